@@ -1,0 +1,56 @@
+# Quick start: `make demo` and `make test`. Each installs what is missing first:
+# the Debian packages of packages-debian.txt, then a virtual environment in .venv
+# with camproj built by pip (scikit-build-core + CMake + pybind11).
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP_SYS  := $(VENV)/.system-deps
+STAMP_PY   := $(VENV)/.python-deps
+STAMP_PKG  := $(VENV)/.camproj-built
+CORE_SOURCES := $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp bindings/*.cpp bindings/*.hpp) \
+                CMakeLists.txt pyproject.toml
+DEMO_OUT ?= out/demo
+
+.PHONY: all install demo test lint format bench clean
+all: install
+
+$(STAMP_SYS): packages-debian.txt scripts/install-system-deps.sh
+	bash scripts/install-system-deps.sh
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	touch $@
+
+$(STAMP_PY): $(STAMP_SYS) pyproject.toml
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q "scikit-build-core>=0.8" "pybind11>=2.10" \
+	  "numpy>=1.22" "opencv-python-headless>=4.6" "pybullet>=3.2.5" "pytest>=7" "ruff>=0.4"
+	touch $@
+
+# Editable install: Python sources are live; the C++ extension rebuilds when cpp/ or
+# bindings/ change (this rule's prerequisites).
+$(STAMP_PKG): $(STAMP_PY) $(CORE_SOURCES)
+	$(PY) -m pip install -q --no-build-isolation -e ".[test]"
+	touch $@
+
+install: $(STAMP_PKG)
+
+demo: install
+	$(VENV)/bin/camproj demo --out $(DEMO_OUT)
+
+lint: install
+	$(VENV)/bin/ruff check python tests bench
+	$(VENV)/bin/ruff format --check python tests bench
+	clang-format --dry-run -Werror $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp bindings/*.cpp bindings/*.hpp)
+
+format: install
+	$(VENV)/bin/ruff format python tests bench
+	$(VENV)/bin/ruff check --fix python tests bench
+	clang-format -i $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp bindings/*.cpp bindings/*.hpp)
+
+test: lint
+	$(PY) -m pytest -q
+
+bench: install
+	$(PY) bench/run.py
+
+clean:
+	rm -rf build out $(VENV)

@@ -1,0 +1,27 @@
+// camproj._core: the pybind11 module. Each kernel family of cpp/include/camproj/ has
+// one expose_<family>.cpp here that mirrors its header.
+#include <pybind11/pybind11.h>
+
+#include <Eigen/Core>
+
+namespace py = pybind11;
+
+namespace camproj::bindings {
+void expose_light(py::module_& m);
+}  // namespace camproj::bindings
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "camproj C++ core: per-frame kernels on Eigen, OpenCV and ViSP";
+  py::dict info;
+  info["eigen"] = std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) +
+                  "." + std::to_string(EIGEN_MINOR_VERSION);
+  info["opencv"] = CAMPROJ_OPENCV_VERSION;
+  info["visp"] = CAMPROJ_VISP_VERSION;
+#ifdef NDEBUG
+  info["build_type"] = "Release";
+#else
+  info["build_type"] = "Debug";
+#endif
+  m.attr("build_info") = info;
+  camproj::bindings::expose_light(m);
+}

@@ -1,0 +1,1 @@
+"""Calibration: projected patterns, intrinsics, table plane, projector extrinsics (seed Sec. 3.1-3.2)."""

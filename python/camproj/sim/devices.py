@@ -1,0 +1,142 @@
+"""Simulated devices implementing the interfaces of :mod:`camproj.rig`.
+
+Each gives only what its hardware would: colour and noisy depth from the Kinect, colour
+from the wrist camera, the bitmap the system chose for the projector, joint encoders
+from the arm. Poses and masks stay in :mod:`camproj.sim.truth`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as pb
+
+from camproj.rig.interfaces import Intrinsics, RGBDFrame
+from camproj.sim.depth_model import KinectDepthModel
+from camproj.sim.light import ProjectorLight
+from camproj.sim.world import ARM_JOINTS, FINGER_JOINTS, FINGER_MAX_M, PHYSICS_HZ, SimWorld
+
+
+def as_bitmap(image: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """Validate a projector image: (H, W) or (H, W, 3) uint8 at the projector's size."""
+    a = np.asarray(image)
+    if a.dtype != np.uint8:
+        raise TypeError(f"projector bitmap: expected dtype uint8, got {a.dtype}")
+    if a.ndim == 3 and a.shape[2] == 4:
+        a = a[:, :, :3]
+    if a.shape[:2] != (intr.height, intr.width) or a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] != 3):
+        raise ValueError(
+            f"projector bitmap: expected shape ({intr.height}, {intr.width}) or "
+            f"({intr.height}, {intr.width}, 3), got {a.shape}"
+        )
+    return np.ascontiguousarray(a)
+
+
+class SimProjector:
+    """The DLP projector: shows a bitmap; its light reaches the cameras' views."""
+
+    def __init__(self, world: SimWorld) -> None:
+        self.intrinsics = world.rig.projector.intrinsics
+        self._bitmap = np.zeros((self.intrinsics.height, self.intrinsics.width), dtype=np.uint8)
+        self.light = ProjectorLight(world)
+
+    def show(self, bitmap: np.ndarray) -> None:
+        self._bitmap = as_bitmap(bitmap, self.intrinsics).copy()
+
+    def blank(self) -> None:
+        self._bitmap = np.zeros((self.intrinsics.height, self.intrinsics.width), dtype=np.uint8)
+
+    @property
+    def bitmap(self) -> np.ndarray:
+        return self._bitmap
+
+
+class SimKinect:
+    """Kinect-like RGB-D camera: registered colour and depth, depth with sensor defects.
+
+    ``sensor_seed`` seeds the depth noise; frame k of a run draws from the stream
+    ``(sensor_seed, k)``, so a trial is a pure function of its seeds.
+    """
+
+    def __init__(self, world: SimWorld, projector: SimProjector, sensor_seed: int = 0) -> None:
+        self.world = world
+        self.projector = projector
+        self.intrinsics = world.rig.kinect.intrinsics
+        self.model = KinectDepthModel()
+        self.sensor_seed = sensor_seed
+        self.frames_taken = 0
+
+    def capture(self) -> RGBDFrame:
+        T = self.world.rig.kinect.T_table_view
+        view = self.world.renderer.render(T, self.intrinsics)
+        rgb, _ = self.projector.light.composite(view, T, self.intrinsics, self.projector.bitmap)
+        rng = np.random.default_rng([self.sensor_seed, self.frames_taken])
+        self.frames_taken += 1
+        depth = self.model.apply(view.depth_m, rng)
+        return RGBDFrame(rgb=rgb, depth_m=depth, intrinsics=self.intrinsics)
+
+
+class SimWristCamera:
+    """Colour camera on the arm's hand (mount: :func:`camproj.sim.world.wrist_camera_mount`)."""
+
+    def __init__(self, world: SimWorld, projector: SimProjector) -> None:
+        self.world = world
+        self.projector = projector
+        w, h = world.rig.wrist_camera_px
+        self.intrinsics = Intrinsics.from_hfov(w, h, world.rig.wrist_camera_hfov_deg)
+
+    def capture(self) -> np.ndarray:
+        T = self.world.T_table_wrist()
+        view = self.world.renderer.render(T, self.intrinsics)
+        rgb, _ = self.projector.light.composite(view, T, self.intrinsics, self.projector.bitmap)
+        return rgb
+
+
+class SimArm:
+    """The 7-dof Panda with its two-finger gripper, driven by joint velocities."""
+
+    n_joints = len(ARM_JOINTS)
+
+    def __init__(self, world: SimWorld) -> None:
+        self.world = world
+        self.uid = world.arm_uid
+        c = world.client
+        info = [pb.getJointInfo(self.uid, j, physicsClientId=c) for j in ARM_JOINTS]
+        self.lower_rad = np.array([i[8] for i in info])
+        self.upper_rad = np.array([i[9] for i in info])
+        self.max_velocity_rad_s = np.array([i[11] for i in info])
+        self._finger_m = FINGER_MAX_M
+
+    def joint_positions(self) -> np.ndarray:
+        s = pb.getJointStates(self.uid, list(ARM_JOINTS), physicsClientId=self.world.client)
+        return np.array([x[0] for x in s])
+
+    def joint_velocities(self) -> np.ndarray:
+        s = pb.getJointStates(self.uid, list(ARM_JOINTS), physicsClientId=self.world.client)
+        return np.array([x[1] for x in s])
+
+    def command_joint_velocities(self, qdot_rad_s: np.ndarray, dt_s: float) -> None:
+        """Integrate ``qdot_rad_s`` (clipped to the joint's rate limits) for ``dt_s`` seconds.
+
+        The servo tracks the integrated joint positions with PyBullet's position control,
+        which holds the arm against gravity like the real robot's joint controllers.
+        """
+        qdot = np.clip(np.asarray(qdot_rad_s, dtype=float), -self.max_velocity_rad_s, self.max_velocity_rad_s)
+        if qdot.shape != (self.n_joints,):
+            raise ValueError(f"qdot_rad_s: expected shape ({self.n_joints},), got {qdot.shape}")
+        n = max(1, int(round(dt_s * PHYSICS_HZ)))
+        q = self.joint_positions()
+        for k in range(1, n + 1):
+            target = np.clip(q + qdot * k / PHYSICS_HZ, self.lower_rad, self.upper_rad)
+            self.world.hold_arm(self.uid, target, self._finger_m)
+            self.world.step(1)
+
+    def stop(self) -> None:
+        self.world.hold_arm(self.uid, self.joint_positions(), self._finger_m)
+
+    def set_gripper(self, opening_m: float) -> None:
+        self._finger_m = float(np.clip(opening_m / 2.0, 0.0, FINGER_MAX_M))
+        self.world.hold_arm(self.uid, self.joint_positions(), self._finger_m)
+
+    def gripper_opening_m(self) -> float:
+        s = pb.getJointStates(self.uid, list(FINGER_JOINTS), physicsClientId=self.world.client)
+        return float(s[0][0] + s[1][0])

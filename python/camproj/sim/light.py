@@ -1,0 +1,107 @@
+"""The projector's light in every simulated camera view.
+
+For each rendered camera frame: the room-lit render, a per-pixel albedo, the exact
+depth, and a depth map rendered from the projector's pose (its shadow map) go to the
+C++ kernel ``camproj._core.composite_projector``, which adds the light of the bitmap
+now shown, with shadows, fall-off and saturation (see ``cpp/include/camproj/light.hpp``;
+the projector is the dual of a pinhole camera, seed Sec. 2.1). The Kinect's depth is
+untouched: it measures in the infrared.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as pb
+
+from camproj import _core
+from camproj.frames import inv_T
+from camproj.rig.interfaces import Intrinsics
+from camproj.sim.render import RenderedView
+from camproj.sim.world import SimWorld
+
+
+class AlbedoTable:
+    """Surface reflectance per (body, link), from the visual shapes' colours.
+
+    PyBullet's segmentation code is ``uid + ((link + 1) << 24)``; the lookup is one
+    fancy index. Textured links (a URDF without an rgba override) take the room-lit
+    colour itself, brightened by the inverse of the renderer's mean room shading.
+    """
+
+    TEXTURED_GAIN = 1.2
+
+    def __init__(self, world: SimWorld) -> None:
+        c = world.client
+        n_bodies = pb.getNumBodies(physicsClientId=c)
+        uids = [pb.getBodyUniqueId(i, physicsClientId=c) for i in range(n_bodies)]
+        max_links = max(pb.getNumJoints(u, physicsClientId=c) for u in uids) + 1
+        self.lut = np.zeros((max(uids) + 1, max_links + 1, 3), dtype=np.uint8)
+        self.textured = np.zeros((max(uids) + 1, max_links + 1), dtype=bool)
+        for u in uids:
+            data = pb.getVisualShapeData(u, pb.VISUAL_SHAPE_DATA_TEXTURE_UNIQUE_IDS, physicsClientId=c)
+            for d in data:
+                link, rgba = d[1], d[7]
+                self.lut[u, link + 1] = np.round(np.clip(rgba[:3], 0, 1) * 255).astype(np.uint8)
+                if len(d) > 8 and d[8] >= 0:
+                    self.textured[u, link + 1] = True
+
+    def image(self, view: RenderedView) -> np.ndarray:
+        seg = view.segmentation
+        hit = seg >= 0
+        uid = np.where(hit, seg & 0xFFFFFF, 0)
+        link1 = np.where(hit, (seg >> 24), 0)
+        uid = np.minimum(uid, self.lut.shape[0] - 1)
+        link1 = np.minimum(link1, self.lut.shape[1] - 1)
+        albedo = self.lut[uid, link1]
+        albedo[~hit] = 0
+        tex = self.textured[uid, link1] & hit
+        if tex.any():
+            bright = np.clip(view.rgb[tex].astype(np.float32) * self.TEXTURED_GAIN, 0, 255)
+            albedo[tex] = bright.astype(np.uint8)
+        return np.ascontiguousarray(albedo)
+
+
+class ProjectorLight:
+    """Composites the projector's light into views of one world.
+
+    The shadow map is re-rendered only when the world's geometry changed
+    (``SimWorld.version``).
+    """
+
+    def __init__(self, world: SimWorld) -> None:
+        self.world = world
+        rig = world.rig
+        self.T_table_p = rig.projector.T_table_view
+        self.K_proj = rig.projector.intrinsics.K
+        self.shadow_intr = rig.projector.intrinsics.scaled(*rig.projector_shadow_px)
+        self._shadow_version = -1
+        self._shadow: np.ndarray | None = None
+        self._albedo = AlbedoTable(world)
+
+    def shadow_map(self) -> np.ndarray:
+        if self._shadow_version != self.world.version or self._shadow is None:
+            view = self.world.renderer.render(self.T_table_p, self.shadow_intr)
+            self._shadow = view.depth_m
+            self._shadow_version = self.world.version
+        return self._shadow
+
+    def composite(
+        self, view: RenderedView, T_table_cam: np.ndarray, intr: Intrinsics, bitmap: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Camera image with the projector's light; returns (rgb uint8, irradiance float32)."""
+        light = self.world.rig.lighting
+        T_p_c = inv_T(self.T_table_p) @ T_table_cam
+        return _core.composite_projector(
+            view.rgb,
+            self._albedo.image(view),
+            view.depth_m,
+            intr.K,
+            np.ascontiguousarray(T_p_c),
+            self.shadow_map(),
+            self.shadow_intr.K,
+            bitmap,
+            self.K_proj,
+            room_gain=light.room_gain,
+            projector_irradiance=light.projector_irradiance,
+            black_level=light.projector_black_level,
+        )

@@ -1,0 +1,225 @@
+"""The PyBullet world of the simulated rig: table, objects, arm.
+
+The PyBullet world frame is the table frame (origin at the table-top centre, z up, y
+away from the camera-projector rig), so object poses read from PyBullet are table-frame
+poses. The world is built from a :class:`~camproj.sim.scene.Scene` and a
+:class:`~camproj.sim.rig_config.RigConfig`; objects are dropped onto the table and the
+physics settles before anything is sensed.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pybullet as pb
+import pybullet_data
+
+from camproj.frames import make_T
+from camproj.sim.render import Renderer
+from camproj.sim.rig_config import RigConfig
+from camproj.sim.scene import ObjectSpec, Scene, resting_height_m, spawn_orientation_quat
+
+log = logging.getLogger("camproj.sim")
+
+PHYSICS_HZ = 240.0
+DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)
+
+# Panda joints as pybullet_data's franka_panda/panda.urdf numbers them.
+ARM_JOINTS = tuple(range(7))
+FINGER_JOINTS = (9, 10)
+HAND_LINK = 8
+TCP_LINK = 11  # panda_grasptarget, between the fingertips
+# A folded pose that keeps the arm clear of the workspace, the Kinect's view of the
+# table and the projector's light, with the wrist camera looking down at the table.
+REST_Q = (0.0, -0.55, 0.0, -2.55, 0.0, 2.05, 0.785)
+FINGER_MAX_M = 0.04  # per finger
+
+
+def wrist_camera_mount(tilt_deg: float = 20.0) -> np.ndarray:
+    """``T_hand_cam``: the wrist camera's pose in the Panda hand frame.
+
+    The camera sits 7 cm beside the fingers' plane (hand +x), 3 cm along the approach
+    axis, its optical axis along the approach axis (hand +z) tilted by ``tilt_deg``
+    toward +x, image x along the fingers' motion axis (hand +y).
+    """
+    a = np.radians(tilt_deg)
+    x_c = np.array([0.0, 1.0, 0.0])
+    z_c = np.array([np.sin(a), 0.0, np.cos(a)])
+    y_c = np.cross(z_c, x_c)
+    return make_T(np.column_stack([x_c, y_c, z_c]), [0.07, 0.0, 0.03])
+
+
+class SimWorld:
+    """One PyBullet client holding the rig and a scene.
+
+    ``version`` increases whenever the geometry may have changed (a physics step, a
+    joint reset), so that views of an unchanged world can be cached.
+    """
+
+    def __init__(self, scene: Scene, rig: RigConfig | None = None, renderer: str | None = None) -> None:
+        self.scene = scene
+        self.rig = rig if rig is not None else scene.rig_config()
+        self.client = pb.connect(pb.DIRECT)
+        self.version = 0
+        try:
+            pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
+            pb.setGravity(0, 0, -9.81, physicsClientId=self.client)
+            pb.setTimeStep(1.0 / PHYSICS_HZ, physicsClientId=self.client)
+            self.renderer = Renderer(self.client, renderer)
+            self.table_uid = self._build_table()
+            self.arm_uid = self._load_arm()
+            self.object_uids: list[int] = [self._spawn(o) for o in scene.objects]
+            self.settle()
+        except Exception:
+            pb.disconnect(self.client)
+            raise
+
+    # -- construction -------------------------------------------------------------------
+    def _build_table(self) -> int:
+        c = self.client
+        sx, sy = self.rig.table_size_m
+        th = self.rig.table_thickness_m
+        floor = pb.loadURDF("plane.urdf", [0, 0, -self.rig.table_height_m], physicsClientId=c)
+        pb.changeVisualShape(floor, -1, rgbaColor=[0.35, 0.35, 0.38, 1], physicsClientId=c)
+        half = [sx / 2, sy / 2, th / 2]
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        vis = pb.createVisualShape(
+            pb.GEOM_BOX, halfExtents=half, rgbaColor=list(self.rig.table_rgba), physicsClientId=c
+        )
+        uid = pb.createMultiBody(0, col, vis, basePosition=[0, 0, -th / 2], physicsClientId=c)
+        pb.changeDynamics(uid, -1, lateralFriction=0.9, physicsClientId=c)
+        # a back wall behind the table: the seed removes the background at the disparity
+        # histogram's peak (Sec. 3.3), so the rig has one
+        wall_half = [1.5, 0.02, 1.2]
+        wcol = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=wall_half, physicsClientId=c)
+        wvis = pb.createVisualShape(
+            pb.GEOM_BOX, halfExtents=wall_half, rgbaColor=[0.82, 0.82, 0.8, 1], physicsClientId=c
+        )
+        pb.createMultiBody(0, wcol, wvis, basePosition=[0, 1.3, 0.45 - 0.75], physicsClientId=c)
+        return uid
+
+    def _load_arm(self) -> int:
+        c = self.client
+        yaw = np.radians(self.rig.arm_base_yaw_deg)
+        uid = pb.loadURDF(
+            "franka_panda/panda.urdf",
+            list(self.rig.arm_base_table),
+            pb.getQuaternionFromEuler([0, 0, yaw]),
+            useFixedBase=True,
+            flags=pb.URDF_USE_SELF_COLLISION,
+            physicsClientId=c,
+        )
+        for j, q in zip(ARM_JOINTS, REST_Q):
+            pb.resetJointState(uid, j, q, physicsClientId=c)
+        for j in FINGER_JOINTS:
+            pb.resetJointState(uid, j, FINGER_MAX_M, physicsClientId=c)
+        self.hold_arm(uid, REST_Q, FINGER_MAX_M)
+        return uid
+
+    def hold_arm(self, uid: int, q: tuple[float, ...] | np.ndarray, finger_m: float) -> None:
+        """Position-hold the arm at ``q`` (rad) and the fingers at ``finger_m`` each."""
+        c = self.client
+        pb.setJointMotorControlArray(
+            uid, list(ARM_JOINTS), pb.POSITION_CONTROL, targetPositions=list(q),
+            forces=[87.0] * 4 + [12.0] * 3, physicsClientId=c,
+        )  # fmt: skip
+        pb.setJointMotorControlArray(
+            uid, list(FINGER_JOINTS), pb.POSITION_CONTROL, targetPositions=[finger_m] * 2,
+            forces=[20.0, 20.0], physicsClientId=c,
+        )  # fmt: skip
+
+    def _spawn(self, o: ObjectSpec) -> int:
+        c = self.client
+        z = resting_height_m(o) + 0.002
+        quat = spawn_orientation_quat(o)
+        pos = [o.xy[0], o.xy[1], z]
+        if o.shape == "urdf":
+            uid = pb.loadURDF(o.urdf, pos, quat, globalScaling=o.scale, physicsClientId=c)
+            if o.rgba is not None:
+                for link in range(-1, pb.getNumJoints(uid, physicsClientId=c)):
+                    pb.changeVisualShape(
+                        uid, link, rgbaColor=list(o.rgba), textureUniqueId=-1, physicsClientId=c
+                    )
+        else:
+            rgba = list(o.rgba) if o.rgba is not None else list(DEFAULT_RGBA)
+            if o.shape == "box":
+                kw = {"halfExtents": [s / 2 for s in o.size]}
+                geom = pb.GEOM_BOX
+                vkw = kw
+            elif o.shape == "sphere":
+                geom, kw = pb.GEOM_SPHERE, {"radius": o.radius}
+                vkw = kw
+            elif o.shape == "cylinder":
+                geom = pb.GEOM_CYLINDER
+                kw = {"radius": o.radius, "height": o.height}
+                vkw = {"radius": o.radius, "length": o.height}
+            else:  # capsule
+                geom = pb.GEOM_CAPSULE
+                kw = {"radius": o.radius, "height": o.height}
+                vkw = {"radius": o.radius, "length": o.height}
+            col = pb.createCollisionShape(geom, physicsClientId=c, **kw)
+            vis = pb.createVisualShape(geom, rgbaColor=rgba, physicsClientId=c, **vkw)
+            mass = max(0.02, 600.0 * _volume_m3(o))  # light plastic / cardboard density
+            uid = pb.createMultiBody(mass, col, vis, basePosition=pos, baseOrientation=quat, physicsClientId=c)
+        pb.changeDynamics(
+            uid, -1, lateralFriction=0.8, rollingFriction=0.002, spinningFriction=0.002, physicsClientId=c
+        )
+        return uid
+
+    # -- simulation ---------------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        for _ in range(n):
+            pb.stepSimulation(physicsClientId=self.client)
+        self.version += 1
+
+    def settle(self, max_s: float = 3.0, tol_m_s: float = 2e-3) -> float:
+        """Step until every object rests (speed below ``tol_m_s``); returns seconds used."""
+        steps = 0
+        while steps < max_s * PHYSICS_HZ:
+            self.step(24)
+            steps += 24
+            speeds = [
+                np.linalg.norm(pb.getBaseVelocity(u, physicsClientId=self.client)[0])
+                for u in self.object_uids
+            ]
+            if steps >= 48 and (not speeds or max(speeds) < tol_m_s):
+                break
+        return steps / PHYSICS_HZ
+
+    def close(self) -> None:
+        if self.client >= 0:
+            self.renderer.close()
+            pb.disconnect(self.client)
+            self.client = -1
+
+    def __enter__(self) -> SimWorld:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- poses the simulator knows (the rig's devices and the evaluators use them) ------
+    def link_pose(self, uid: int, link: int) -> np.ndarray:
+        """``T_table_link`` of a body's link (-1: the base)."""
+        if link < 0:
+            pos, orn = pb.getBasePositionAndOrientation(uid, physicsClientId=self.client)
+        else:
+            s = pb.getLinkState(uid, link, computeForwardKinematics=True, physicsClientId=self.client)
+            pos, orn = s[4], s[5]
+        R = np.reshape(pb.getMatrixFromQuaternion(orn), (3, 3))
+        return make_T(R, pos)
+
+    def T_table_wrist(self) -> np.ndarray:
+        return self.link_pose(self.arm_uid, HAND_LINK) @ wrist_camera_mount()
+
+
+def _volume_m3(o: ObjectSpec) -> float:
+    if o.shape == "box":
+        return float(np.prod(o.size))
+    if o.shape == "sphere":
+        return 4.0 / 3.0 * np.pi * o.radius**3
+    if o.shape == "cylinder":
+        return np.pi * o.radius**2 * o.height
+    return np.pi * o.radius**2 * o.height + 4.0 / 3.0 * np.pi * o.radius**3
+

@@ -65,11 +65,11 @@ class RigConfig:
     workspace_x_m: tuple[float, float] = (-0.25, 0.25)
     workspace_y_m: tuple[float, float] = (-0.15, 0.15)
     kinect: ViewConfig = field(
-        default_factory=lambda: ViewConfig((0.0, -0.85, 0.55), (0.0, 0.0, 0.0), 640, 480, 62.0)
+        default_factory=lambda: ViewConfig((0.0, -0.72, 0.52), (0.0, 0.0, 0.0), 640, 480, 62.0)
     )
     projector: ViewConfig = field(
         default_factory=lambda: ViewConfig(
-            (0.16, -0.82, 0.60), (0.0, -0.03, 0.0), 1280, 800, 40.0
+            (0.16, -0.70, 0.58), (0.0, -0.03, 0.0), 1280, 800, 45.0
         )
     )
     # shadow map resolution rendered from the projector's pose (same frustum)

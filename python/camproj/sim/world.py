@@ -10,6 +10,9 @@ physics settles before anything is sensed.
 from __future__ import annotations
 
 import logging
+import os
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pybullet as pb
@@ -82,21 +85,31 @@ class SimWorld:
         th = self.rig.table_thickness_m
         floor = pb.loadURDF("plane.urdf", [0, 0, -self.rig.table_height_m], physicsClientId=c)
         pb.changeVisualShape(floor, -1, rgbaColor=[0.35, 0.35, 0.38, 1], physicsClientId=c)
+        rgba = list(self.rig.table_rgba)
         half = [sx / 2, sy / 2, th / 2]
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
-        vis = pb.createVisualShape(
-            pb.GEOM_BOX, halfExtents=half, rgbaColor=list(self.rig.table_rgba), physicsClientId=c
-        )
-        uid = pb.createMultiBody(0, col, vis, basePosition=[0, 0, -th / 2], physicsClientId=c)
+        # The visible top is a tessellated matte sheet with an explicit up normal: a box's
+        # two big triangles get a visible diagonal from the EGL renderer's vertex lighting.
+        top = pb.createVisualShape(
+            pb.GEOM_MESH, fileName=_grid_obj("table"), meshScale=[sx, sy, 1.0], rgbaColor=rgba,
+            visualFramePosition=[0, 0, th / 2], physicsClientId=c,
+        )  # fmt: skip
+        uid = pb.createMultiBody(0, col, top, basePosition=[0, 0, -th / 2], physicsClientId=c)
         pb.changeDynamics(uid, -1, lateralFriction=0.9, physicsClientId=c)
-        # a back wall behind the table: the seed removes the background at the disparity
-        # histogram's peak (Sec. 3.3), so the rig has one
-        wall_half = [1.5, 0.02, 1.2]
-        wcol = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=wall_half, physicsClientId=c)
-        wvis = pb.createVisualShape(
-            pb.GEOM_BOX, halfExtents=wall_half, rgbaColor=[0.82, 0.82, 0.8, 1], physicsClientId=c
-        )
-        pb.createMultiBody(0, wcol, wvis, basePosition=[0, 1.3, 0.45 - 0.75], physicsClientId=c)
+        sides = pb.createVisualShape(
+            pb.GEOM_BOX, halfExtents=[sx / 2, sy / 2, th / 2 - 0.002],
+            rgbaColor=[0.6 * v for v in rgba[:3]] + [1.0], physicsClientId=c,
+        )  # fmt: skip
+        pb.createMultiBody(0, -1, sides, basePosition=[0, 0, -th / 2 - 0.002], physicsClientId=c)
+        # A wall behind the table: the seed removes such a background at the disparity
+        # histogram's peak (Sec. 3.3), so the rig has one. Its face is a sheet like the top.
+        wall = pb.createVisualShape(
+            pb.GEOM_MESH, fileName=_grid_obj("wall"), meshScale=[3.0, 2.4, 1.0],
+            rgbaColor=[0.82, 0.82, 0.8, 1], physicsClientId=c,
+        )  # fmt: skip
+        wall_orn = pb.getQuaternionFromEuler([np.pi / 2, 0, 0])  # sheet normal toward -y
+        pb.createMultiBody(0, -1, wall, basePosition=[0, 1.3, 0.45], baseOrientation=wall_orn,
+                           physicsClientId=c)  # fmt: skip
         return uid
 
     def _load_arm(self) -> int:
@@ -212,6 +225,27 @@ class SimWorld:
 
     def T_table_wrist(self) -> np.ndarray:
         return self.link_pose(self.arm_uid, HAND_LINK) @ wrist_camera_mount()
+
+
+def _grid_obj(name: str, n: int = 8) -> str:
+    """Path of a unit square sheet (z = 0, normal +z) of n x n quads, as an OBJ file.
+
+    One file per use: PyBullet caches meshes by file name, colour included.
+    """
+    path = Path(tempfile.gettempdir()) / "camproj-assets" / f"sheet{n}-{name}.obj"
+    if not path.exists():
+        g = np.linspace(-0.5, 0.5, n + 1)
+        lines = [f"v {x:.6f} {y:.6f} 0" for y in g for x in g] + ["vn 0 0 1"]
+        for i in range(n):
+            for j in range(n):
+                a = i * (n + 1) + j + 1
+                b, cc, d = a + 1, a + n + 1, a + n + 2
+                lines += [f"f {a}//1 {b}//1 {d}//1", f"f {a}//1 {d}//1 {cc}//1"]
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text("\n".join(lines) + "\n")
+        os.replace(tmp, path)  # atomic: parallel workers never read half a file
+    return str(path)
 
 
 def _volume_m3(o: ObjectSpec) -> float:

@@ -19,7 +19,9 @@ def client_and_renderer(request):
 
 
 def _sphere(c, pos, radius):
-    vis = pb.createVisualShape(pb.GEOM_SPHERE, radius=radius, rgbaColor=[1, 0, 0, 1], physicsClientId=c)
+    vis = pb.createVisualShape(
+        pb.GEOM_SPHERE, radius=radius, rgbaColor=[1, 0, 0, 1], physicsClientId=c
+    )
     return pb.createMultiBody(0, -1, vis, basePosition=pos, physicsClientId=c)
 
 

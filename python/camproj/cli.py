@@ -39,22 +39,26 @@ def _load_pattern(spec: str, intr: object) -> np.ndarray:
     path = Path(spec)
     img = cv2.imread(str(path), cv2.IMREAD_COLOR) if path.is_file() else None
     if img is None:
-        raise InputError("--pattern", f"not checkerboard|white|none and not a readable image: {spec}")
+        raise InputError(
+            "--pattern", f"not checkerboard|white|none and not a readable image: {spec}"
+        )
     img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
     if img.shape[:2] != (intr.height, intr.width):
         img = cv2.resize(img, (intr.width, intr.height), interpolation=cv2.INTER_AREA)
     return np.ascontiguousarray(img)
 
 
-def render_scene(scene_path: str | None, out: Path, pattern: str, renderer: str | None = None) -> dict:
+def render_scene(
+    scene_path: str | None, out: Path, pattern: str, renderer: str | None = None
+) -> dict:
     """Render the Kinect and wrist views of a scene with ``pattern`` projected.
 
     Writes ``rgb.png``, ``depth.png`` (16-bit mm, 0 = no reading), ``projector.png``,
     ``wrist_rgb.png`` and ``render.json`` into ``out``; returns the metadata written.
     """
+    from camproj.scenes import default_scene_path
     from camproj.sim.depth_model import depth_to_png_mm
     from camproj.sim.rig import SimRig
-    from camproj.scenes import default_scene_path
     from camproj.sim.scene import load_scene
 
     scene = load_scene(scene_path or default_scene_path())
@@ -107,7 +111,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
               f"({meta['renderer']})")  # fmt: skip
     montage = np.concatenate([views["none"], views["checkerboard"], views["white"]], axis=1)
     _write_png(out / "demo.png", montage)
-    print(f"demo: wrote {out / 'demo.png'} (room light | checkerboard | white) and per-pattern views")
+    print(
+        f"demo: wrote {out / 'demo.png'} (room light | checkerboard | white) and per-pattern views"
+    )
     return 0
 
 
@@ -142,7 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-v", "--verbose", action="store_true", help="log what runs (renderer, timings)")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    r = sub.add_parser("render", help="render a scene's Kinect and wrist views with a projected pattern")
+    r = sub.add_parser(
+        "render", help="render a scene's Kinect and wrist views with a projected pattern"
+    )
     r.add_argument("--scene", help="scene JSON file (default: the built-in default scene)")
     r.add_argument("--out", required=True, help="output directory")
     r.add_argument(

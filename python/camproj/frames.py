@@ -46,7 +46,9 @@ def rot_z(angle_rad: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def look_at(position: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1.0)) -> np.ndarray:
+def look_at(
+    position: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1.0)
+) -> np.ndarray:
     """Pose ``T_ref_cam`` of an optical frame at ``position`` looking at ``target``.
 
     The optical frame follows OpenCV: z forward along the optical axis, x to the right

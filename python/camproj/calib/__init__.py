@@ -1,1 +1,1 @@
-"""Calibration: projected patterns, intrinsics, table plane, projector extrinsics (seed Sec. 3.1-3.2)."""
+"""Calibration: projected patterns, intrinsics, table plane, projector pose (seed 3.1, 3.2)."""

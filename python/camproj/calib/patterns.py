@@ -32,7 +32,12 @@ def checkerboard(
     cx, cy = centre_px if centre_px is not None else (W / 2.0, H / 2.0)
     x0 = int(round(cx - bw / 2.0))
     y0 = int(round(cy - bh / 2.0))
-    if x0 - square_px < 0 or y0 - square_px < 0 or x0 + bw + square_px > W or y0 + bh + square_px > H:
+    if (
+        x0 - square_px < 0
+        or y0 - square_px < 0
+        or x0 + bw + square_px > W
+        or y0 + bh + square_px > H
+    ):
         raise ValueError("checkerboard: the board with its border does not fit the bitmap")
     bitmap = np.zeros((H, W), dtype=np.uint8)
     bitmap[y0 - square_px : y0 + bh + square_px, x0 - square_px : x0 + bw + square_px] = 255
@@ -40,7 +45,9 @@ def checkerboard(
     cells = ((yy // square_px) + (xx // square_px)) % 2 == 0
     bitmap[y0 : y0 + bh, x0 : x0 + bw] = np.where(cells, 0, 255).astype(np.uint8)
     gx, gy = np.meshgrid(np.arange(1, cols + 1), np.arange(1, rows + 1))
-    corners = np.column_stack([(x0 + gx * square_px - 0.5).ravel(), (y0 + gy * square_px - 0.5).ravel()])
+    corners = np.column_stack(
+        [(x0 + gx * square_px - 0.5).ravel(), (y0 + gy * square_px - 0.5).ravel()]
+    )
     return bitmap, corners.astype(np.float64)
 
 

@@ -70,7 +70,9 @@ class KinectDepthModel:
         """Pixels the IR emitter cannot light (it sits to the right of the camera)."""
         cols = np.arange(z.shape[1], dtype=np.float64)[None, :]
         # column of each surface point in the emitter's view (emitter at +baseline on x)
-        q = np.where(valid, cols - self.focal_px * self.baseline_m / np.where(valid, z, 1.0), -np.inf)
+        q = np.where(
+            valid, cols - self.focal_px * self.baseline_m / np.where(valid, z, 1.0), -np.inf
+        )
         # a pixel is hidden from the emitter when a pixel to its right maps at or left of
         # it in the emitter's view: that nearer surface blocks the emitter's ray
         q_rev = q[:, ::-1]
@@ -79,7 +81,9 @@ class KinectDepthModel:
         hidden_rev = np.isfinite(q_rev) & (q_rev > prev_min + 0.5)
         return hidden_rev[:, ::-1]
 
-    def _edge_dropout(self, z: np.ndarray, valid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def _edge_dropout(
+        self, z: np.ndarray, valid: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
         edge = np.zeros(z.shape, dtype=bool)
         thr = self.edge_jump_rel * z
         for axis in (0, 1):

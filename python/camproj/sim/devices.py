@@ -23,7 +23,11 @@ def as_bitmap(image: np.ndarray, intr: Intrinsics) -> np.ndarray:
         raise TypeError(f"projector bitmap: expected dtype uint8, got {a.dtype}")
     if a.ndim == 3 and a.shape[2] == 4:
         a = a[:, :, :3]
-    if a.shape[:2] != (intr.height, intr.width) or a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] != 3):
+    if (
+        a.shape[:2] != (intr.height, intr.width)
+        or a.ndim not in (2, 3)
+        or (a.ndim == 3 and a.shape[2] != 3)
+    ):
         raise ValueError(
             f"projector bitmap: expected shape ({intr.height}, {intr.width}) or "
             f"({intr.height}, {intr.width}, 3), got {a.shape}"
@@ -120,7 +124,9 @@ class SimArm:
         The servo tracks the integrated joint positions with PyBullet's position control,
         which holds the arm against gravity like the real robot's joint controllers.
         """
-        qdot = np.clip(np.asarray(qdot_rad_s, dtype=float), -self.max_velocity_rad_s, self.max_velocity_rad_s)
+        qdot = np.clip(
+            np.asarray(qdot_rad_s, dtype=float), -self.max_velocity_rad_s, self.max_velocity_rad_s
+        )
         if qdot.shape != (self.n_joints,):
             raise ValueError(f"qdot_rad_s: expected shape ({self.n_joints},), got {qdot.shape}")
         n = max(1, int(round(dt_s * PHYSICS_HZ)))

@@ -38,7 +38,9 @@ class AlbedoTable:
         self.lut = np.zeros((max(uids) + 1, max_links + 1, 3), dtype=np.uint8)
         self.textured = np.zeros((max(uids) + 1, max_links + 1), dtype=bool)
         for u in uids:
-            data = pb.getVisualShapeData(u, pb.VISUAL_SHAPE_DATA_TEXTURE_UNIQUE_IDS, physicsClientId=c)
+            data = pb.getVisualShapeData(
+                u, pb.VISUAL_SHAPE_DATA_TEXTURE_UNIQUE_IDS, physicsClientId=c
+            )
             for d in data:
                 link, rgba = d[1], d[7]
                 self.lut[u, link + 1] = np.round(np.clip(rgba[:3], 0, 1) * 255).astype(np.uint8)

@@ -22,6 +22,7 @@ import pybullet as pb
 
 from camproj.frames import inv_T
 from camproj.rig.interfaces import Intrinsics
+from camproj.sim._quiet import quiet_fds
 
 log = logging.getLogger("camproj.render")
 
@@ -104,7 +105,10 @@ class Renderer:
         if loader is None:
             return -1
         try:
-            return pb.loadPlugin(loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.client)
+            with quiet_fds():  # the plugin prints its GL vendor report
+                return pb.loadPlugin(
+                    loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.client
+                )
         except Exception:  # noqa: BLE001 - any failure means: fall back to TinyRenderer
             return -1
 
@@ -112,7 +116,20 @@ class Renderer:
         egl = self.name == "egl"
         renderer = pb.ER_BULLET_HARDWARE_OPENGL if egl else pb.ER_TINY_RENDERER
         offset = (0.0, 0.0) if egl else TINY_PIXEL_OFFSET
-        _, _, rgba, zbuf, seg = pb.getCameraImage(
+        with quiet_fds():  # the EGL plugin reports its GL vendor on some calls
+            _, _, rgba, zbuf, seg = self._get_image(T_world_cam, intr, renderer, offset)
+        H, W = intr.height, intr.width
+        rgb = np.ascontiguousarray(np.reshape(rgba, (H, W, 4))[:, :, :3], dtype=np.uint8)
+        z = np.reshape(np.asarray(zbuf, dtype=np.float64), (H, W))
+        depth = FAR_M * NEAR_M / (FAR_M - (FAR_M - NEAR_M) * z)
+        depth[z >= 1.0 - 1e-7] = 0.0
+        seg = np.reshape(np.asarray(seg, dtype=np.int64), (H, W)).astype(np.int32)
+        return RenderedView(rgb, depth.astype(np.float32), seg)
+
+    def _get_image(
+        self, T_world_cam: np.ndarray, intr: Intrinsics, renderer: int, offset: tuple[float, float]
+    ) -> tuple:
+        return pb.getCameraImage(
             intr.width,
             intr.height,
             viewMatrix=_gl(view_matrix(T_world_cam)),
@@ -126,18 +143,12 @@ class Renderer:
             flags=pb.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
             physicsClientId=self.client,
         )
-        H, W = intr.height, intr.width
-        rgb = np.ascontiguousarray(np.reshape(rgba, (H, W, 4))[:, :, :3], dtype=np.uint8)
-        z = np.reshape(np.asarray(zbuf, dtype=np.float64), (H, W))
-        depth = FAR_M * NEAR_M / (FAR_M - (FAR_M - NEAR_M) * z)
-        depth[z >= 1.0 - 1e-7] = 0.0
-        seg = np.reshape(np.asarray(seg, dtype=np.int64), (H, W)).astype(np.int32)
-        return RenderedView(rgb, depth.astype(np.float32), seg)
 
     def close(self) -> None:
         if self._plugin >= 0:
             try:
-                pb.unloadPlugin(self._plugin, physicsClientId=self.client)
+                with quiet_fds():
+                    pb.unloadPlugin(self._plugin, physicsClientId=self.client)
             except Exception:  # noqa: BLE001 - the client may be gone already
                 pass
             self._plugin = -1

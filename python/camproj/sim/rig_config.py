@@ -68,9 +68,7 @@ class RigConfig:
         default_factory=lambda: ViewConfig((0.0, -0.72, 0.52), (0.0, 0.0, 0.0), 640, 480, 62.0)
     )
     projector: ViewConfig = field(
-        default_factory=lambda: ViewConfig(
-            (0.16, -0.70, 0.58), (0.0, -0.03, 0.0), 1280, 800, 45.0
-        )
+        default_factory=lambda: ViewConfig((0.16, -0.70, 0.58), (0.0, -0.03, 0.0), 1280, 800, 45.0)
     )
     # shadow map resolution rendered from the projector's pose (same frustum)
     projector_shadow_px: tuple[int, int] = (640, 400)
@@ -127,7 +125,9 @@ def _override_view(base: ViewConfig, spec: object, key: str, source: str | None)
         pos = _vec3(spec["position_table"], f"{key}.position_table", source)
         view = replace(view, position_table=pos)
     if "target_table" in spec:
-        view = replace(view, target_table=_vec3(spec["target_table"], f"{key}.target_table", source))
+        view = replace(
+            view, target_table=_vec3(spec["target_table"], f"{key}.target_table", source)
+        )
     if "hfov_deg" in spec:
         hfov = _positive(spec["hfov_deg"], f"{key}.hfov_deg", source)
         if hfov >= 170:
@@ -138,11 +138,15 @@ def _override_view(base: ViewConfig, spec: object, key: str, source: str | None)
         if not (
             isinstance(r, list) and len(r) == 2 and all(isinstance(v, int) and v >= 16 for v in r)
         ):
-            raise SceneError(f"{key}.resolution_px", "expected [width, height], integers >= 16", source)
+            raise SceneError(
+                f"{key}.resolution_px", "expected [width, height], integers >= 16", source
+            )
         view = replace(view, width_px=r[0], height_px=r[1])
     d = np.subtract(view.target_table, view.position_table)
     if np.linalg.norm(d) < 1e-6 or np.linalg.norm(np.cross(d, [0, 0, 1])) < 1e-6:
-        raise SceneError(key, "the device must look at a target that is not straight below it", source)
+        raise SceneError(
+            key, "the device must look at a target that is not straight below it", source
+        )
     return view
 
 
@@ -152,7 +156,9 @@ def _override_lighting(base: LightingConfig, spec: object, source: str | None) -
     values = {}
     for k, v in spec.items():
         if k not in LIGHTING_KEYS:
-            raise SceneError(f"lighting.{k}", f"unknown key (allowed: {sorted(LIGHTING_KEYS)})", source)
+            raise SceneError(
+                f"lighting.{k}", f"unknown key (allowed: {sorted(LIGHTING_KEYS)})", source
+            )
         if k == "projector_black_level":
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v < 1:
                 raise SceneError(f"lighting.{k}", "expected a number in [0, 1)", source)

@@ -60,7 +60,9 @@ class SimWorld:
     joint reset), so that views of an unchanged world can be cached.
     """
 
-    def __init__(self, scene: Scene, rig: RigConfig | None = None, renderer: str | None = None) -> None:
+    def __init__(
+        self, scene: Scene, rig: RigConfig | None = None, renderer: str | None = None
+    ) -> None:
         self.scene = scene
         self.rig = rig if rig is not None else scene.rig_config()
         self.client = pb.connect(pb.DIRECT)
@@ -174,9 +176,16 @@ class SimWorld:
             col = pb.createCollisionShape(geom, physicsClientId=c, **kw)
             vis = pb.createVisualShape(geom, rgbaColor=rgba, physicsClientId=c, **vkw)
             mass = max(0.02, 600.0 * _volume_m3(o))  # light plastic / cardboard density
-            uid = pb.createMultiBody(mass, col, vis, basePosition=pos, baseOrientation=quat, physicsClientId=c)
+            uid = pb.createMultiBody(
+                mass, col, vis, basePosition=pos, baseOrientation=quat, physicsClientId=c
+            )
         pb.changeDynamics(
-            uid, -1, lateralFriction=0.8, rollingFriction=0.002, spinningFriction=0.002, physicsClientId=c
+            uid,
+            -1,
+            lateralFriction=0.8,
+            rollingFriction=0.002,
+            spinningFriction=0.002,
+            physicsClientId=c,
         )
         return uid
 
@@ -218,7 +227,9 @@ class SimWorld:
         if link < 0:
             pos, orn = pb.getBasePositionAndOrientation(uid, physicsClientId=self.client)
         else:
-            s = pb.getLinkState(uid, link, computeForwardKinematics=True, physicsClientId=self.client)
+            s = pb.getLinkState(
+                uid, link, computeForwardKinematics=True, physicsClientId=self.client
+            )
             pos, orn = s[4], s[5]
         R = np.reshape(pb.getMatrixFromQuaternion(orn), (3, 3))
         return make_T(R, pos)
@@ -256,4 +267,3 @@ def _volume_m3(o: ObjectSpec) -> float:
     if o.shape == "cylinder":
         return np.pi * o.radius**2 * o.height
     return np.pi * o.radius**2 * o.height + 4.0 / 3.0 * np.pi * o.radius**3
-

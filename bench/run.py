@@ -5,114 +5,26 @@
 Every entry builds its inputs once; then, in this one process and on one thread, each
 implementation is warmed up and timed ``--repeat`` times, and the median is reported.
 ``ratio`` = reference_ms / cpp_ms. ``peer_ms`` is an OpenCV-Python equivalent, or null
-where OpenCV has none.
-
-Adding an entry: write a function that builds the inputs and returns a :class:`Case`, and
-decorate it with ``@entry("name")``.
+where OpenCV has none. Entries live in ``bench/entries_*.py``.
 """
 
 from __future__ import annotations
 
-import os
+import argparse
+import importlib
+import json
+import sys
+from pathlib import Path
+from typing import List
 
-# One thread everywhere, before numpy (and its BLAS) is imported.
-for _var in (
-    "OMP_NUM_THREADS",
-    "OPENBLAS_NUM_THREADS",
-    "MKL_NUM_THREADS",
-    "NUMEXPR_NUM_THREADS",
-    "VECLIB_MAXIMUM_THREADS",
-):
-    os.environ[_var] = "1"
-
-import argparse  # noqa: E402
-import json  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Callable, Dict, List  # noqa: E402
-
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
-
-try:
-    import cv2  # noqa: E402
-
-    cv2.setNumThreads(1)
-except ImportError:  # the harness runs without OpenCV; peers are then null
-    cv2 = None
-
-try:
-    import camproj  # noqa: F401, E402
-except ImportError:  # run from a checkout without an install of the Python sources
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python"))
+from harness import ENTRIES, cv2, time_ms  # noqa: E402  (sets one thread before numpy)
 
 from camproj import _core  # noqa: E402
 
-
-@dataclass
-class Case:
-    """The callables of one entry, all on the same prebuilt inputs."""
-
-    cpp: Callable[[], object]
-    reference: Callable[[], object]
-    peer: Callable[[], object] | None = None
-    note: str = ""
-
-
-ENTRIES: Dict[str, Callable[[], Case]] = {}
-
-
-def entry(name: str) -> Callable[[Callable[[], Case]], Callable[[], Case]]:
-    """Register a benchmark entry under ``name``."""
-
-    def register(build: Callable[[], Case]) -> Callable[[], Case]:
-        if name in ENTRIES:
-            raise ValueError(f"duplicate benchmark entry {name!r}")
-        ENTRIES[name] = build
-        return build
-
-    return register
-
-
-def time_ms(fn: Callable[[], object], repeat: int, warmup: int = 2) -> float:
-    """Median wall time of ``fn()`` over ``repeat`` runs after ``warmup`` runs, in ms."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(times)
-
-
-# ---------------------------------------------------------------------------------------
-# entries
-
-
-@entry("composite_projector_640x480")
-def _composite_projector() -> Case:
-    """Projector light on a 640x480 camera frame: the synthetic table + box scene, an
-    800x600 RGB bitmap, a 400x300 shadow map; outputs preallocated (the per-frame use)."""
-    from camproj.reference import light as ref
-    from camproj.reference import synthetic as syn
-
-    sc = syn.make_scene(shadow_size=(400, 300))
-    bitmap = syn.pattern_bitmap(sc.proj.width, sc.proj.height, rgb=True, seed=0)
-    args = sc.args(bitmap)
-    out = np.empty_like(sc.room)
-    irr = np.empty(sc.room.shape, np.float32)
-    return Case(
-        cpp=lambda: _core.composite_projector(*args, out=out, irradiance_out=irr),
-        reference=lambda: ref.composite_projector(*args, out=out, irradiance_out=irr),
-        peer=None,  # OpenCV has no projector-light / shadow-map compositing
-        note="no OpenCV equivalent (peer null)",
-    )
-
-
-# ---------------------------------------------------------------------------------------
+for _module in sorted(Path(__file__).resolve().parent.glob("entries_*.py")):
+    importlib.import_module(_module.stem)
 
 
 def run(names: List[str], repeat: int) -> List[dict]:

@@ -46,21 +46,24 @@ class AlbedoTable:
                 self.lut[u, link + 1] = np.round(np.clip(rgba[:3], 0, 1) * 255).astype(np.uint8)
                 if len(d) > 8 and d[8] >= 0:
                     self.textured[u, link + 1] = True
+        # flat tables indexed by 1 + uid * links + (link + 1); entry 0 is "no surface"
+        self._flat = np.concatenate([np.zeros((1, 3), np.uint8), self.lut.reshape(-1, 3)])
+        self._flat_textured = np.concatenate([[False], self.textured.reshape(-1)])
+        self._any_textured = bool(self.textured.any())
+        self._gain_lut = np.clip(np.round(np.arange(256) * self.TEXTURED_GAIN), 0, 255).astype(np.uint8)
 
     def image(self, view: RenderedView) -> np.ndarray:
         seg = view.segmentation
-        hit = seg >= 0
-        uid = np.where(hit, seg & 0xFFFFFF, 0)
-        link1 = np.where(hit, (seg >> 24), 0)
-        uid = np.minimum(uid, self.lut.shape[0] - 1)
-        link1 = np.minimum(link1, self.lut.shape[1] - 1)
-        albedo = self.lut[uid, link1]
-        albedo[~hit] = 0
-        tex = self.textured[uid, link1] & hit
-        if tex.any():
-            bright = np.clip(view.rgb[tex].astype(np.float32) * self.TEXTURED_GAIN, 0, 255)
-            albedo[tex] = bright.astype(np.uint8)
-        return np.ascontiguousarray(albedo)
+        n_uid, n_link = self.textured.shape
+        uid = np.minimum(seg & 0xFFFFFF, n_uid - 1)
+        link1 = np.minimum(seg >> 24, n_link - 1)
+        code = np.where(seg >= 0, uid * n_link + link1 + 1, 0)  # 0: no surface
+        albedo = np.take(self._flat, code, axis=0)
+        if self._any_textured:
+            tex = np.take(self._flat_textured, code)
+            if tex.any():
+                albedo = np.where(tex[:, :, None], self._gain_lut[view.rgb], albedo)
+        return albedo
 
 
 class ProjectorLight:

@@ -86,7 +86,9 @@ class SimWorld:
         sx, sy = self.rig.table_size_m
         th = self.rig.table_thickness_m
         floor = pb.loadURDF("plane.urdf", [0, 0, -self.rig.table_height_m], physicsClientId=c)
-        pb.changeVisualShape(floor, -1, rgbaColor=[0.35, 0.35, 0.38, 1], physicsClientId=c)
+        pb.changeVisualShape(
+            floor, -1, rgbaColor=[0.35, 0.35, 0.38, 1], textureUniqueId=-1, physicsClientId=c
+        )
         rgba = list(self.rig.table_rgba)
         half = [sx / 2, sy / 2, th / 2]
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)

@@ -50,7 +50,8 @@ class AlbedoTable:
         self._flat = np.concatenate([np.zeros((1, 3), np.uint8), self.lut.reshape(-1, 3)])
         self._flat_textured = np.concatenate([[False], self.textured.reshape(-1)])
         self._any_textured = bool(self.textured.any())
-        self._gain_lut = np.clip(np.round(np.arange(256) * self.TEXTURED_GAIN), 0, 255).astype(np.uint8)
+        gain = np.round(np.arange(256) * self.TEXTURED_GAIN)
+        self._gain_lut = np.clip(gain, 0, 255).astype(np.uint8)
 
     def image(self, view: RenderedView) -> np.ndarray:
         seg = view.segmentation

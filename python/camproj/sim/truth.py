@@ -10,8 +10,28 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 
-from camproj.sim.scene import footprint_table
+from camproj.sim.scene import footprint_table, spawn_position, spawn_rotation
 from camproj.sim.world import TCP_LINK, SimWorld
+
+
+def settled_yaw_change_rad(spec: object, T_table_object: np.ndarray) -> float:
+    """Rotation about the table normal between the spawn and the settled pose, radians."""
+    R_delta = T_table_object[:3, :3] @ spawn_rotation(spec).T
+    return float(np.arctan2(R_delta[1, 0] - R_delta[0, 1], R_delta[0, 0] + R_delta[1, 1]))
+
+
+def settled_footprint(spec: object, T_table_object: np.ndarray) -> np.ndarray:
+    """The object's table footprint at its settled pose (counter-clockwise, metres).
+
+    The spawn footprint is carried by the planar motion between the spawn pose and the
+    settled pose (objects settle flat; a tilt of a few degrees is ignored).
+    """
+    fp = footprint_table(spec)
+    p0 = np.asarray(spawn_position(spec), dtype=float)
+    dyaw = settled_yaw_change_rad(spec, T_table_object)
+    c, s = np.cos(dyaw), np.sin(dyaw)
+    R2 = np.array([[c, -s], [s, c]])
+    return (fp - p0[:2]) @ R2.T + T_table_object[:2, 3]
 
 
 class SimTruth:
@@ -35,7 +55,8 @@ class SimTruth:
         out = []
         for i, (spec, uid) in enumerate(zip(self.world.scene.objects, self.world.object_uids)):
             T = self.world.link_pose(uid, -1)
-            yaw = float(np.degrees(np.arctan2(T[1, 0], T[0, 0])))
+            yaw = spec.yaw_deg + np.degrees(settled_yaw_change_rad(spec, T))
+            yaw = float((yaw + 180.0) % 360.0 - 180.0)
             out.append(
                 {
                     "index": i,
@@ -45,7 +66,7 @@ class SimTruth:
                     "position_table": T[:3, 3].tolist(),
                     "yaw_deg": yaw,
                     "lying": bool(spec.lying),
-                    "footprint_table": footprint_table(spec).tolist(),
+                    "footprint_table": settled_footprint(spec, T).tolist(),
                 }
             )
         return out
@@ -59,3 +80,22 @@ class SimTruth:
         """Bodies the arm touches now (other than itself)."""
         pts = pb.getContactPoints(bodyA=self.world.arm_uid, physicsClientId=self.world.client)
         return sorted({p[2] for p in pts if p[2] != self.world.arm_uid})
+
+
+def truth_dict(truth: SimTruth) -> dict:
+    """``truth.json``: per object its scene index, settled pose and table footprint, and
+    the Kinect's optical centre, all in the table frame (for evaluators)."""
+    objects = []
+    for o in truth.objects():
+        objects.append(
+            {
+                "index": o["index"],
+                "name": o["name"],
+                "position_table": [round(v, 5) for v in o["position_table"]],
+                "yaw_deg": round(o["yaw_deg"], 3),
+                "lying": o["lying"],
+                "footprint_table": [[round(x, 5), round(y, 5)] for x, y in o["footprint_table"]],
+            }
+        )
+    cam = truth.T_table_kinect()[:3, 3]
+    return {"camera_position_table": [round(float(v), 5) for v in cam], "objects": objects}

@@ -1,0 +1,148 @@
+"""The detection criterion of seed Sec. 5.2, made exact.
+
+The seed counts a detection as successful "if the generated pattern is aligned with the
+center of the object and orientated along the side close to the direction of the
+multi-view system". Here, over ``detections.json`` and ``truth.json`` (table frame):
+
+- a detection *matches* a true object when its reference point p_π lies inside the
+  object's footprint, or within 3 cm of the footprint's centre, in the table plane;
+- a true object is *detected* when exactly one detection matches it and, where the
+  footprint's long side exceeds its short side by 30 % or more, that detection's w is
+  within 25° of the outward normal of the footprint side facing the camera: the side
+  whose outward normal points most nearly at the camera's position projected on the
+  table; where two sides are within 15° of each other in that, either side counts. For
+  near-symmetric footprints (upright cylinders, spheres, square boxes) any w pointing
+  into the camera's half-plane counts;
+- a detection matching no object is a false positive and counts against the scene.
+
+The footprint's sides are those of its minimum-area bounding rectangle, so circles and
+rounded footprints get four sides like boxes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import cv2
+import numpy as np
+
+CENTRE_RADIUS_M = 0.03
+ELONGATION = 1.3
+FACING_TOL_DEG = 25.0
+SIDE_TIE_DEG = 15.0
+
+
+@dataclass
+class ObjectScore:
+    index: int
+    detected: bool
+    matches: int  # detections whose p_π matched this object
+    number: int | None  # the matching detection's number when exactly one
+    position_error_m: float | None  # p_π to the footprint centre
+    facing_error_deg: float | None  # w to the accepted side normal (None: symmetric)
+    elongated: bool
+    reason: str | None  # why not detected
+
+
+@dataclass
+class SceneScore:
+    objects: list[ObjectScore]
+    false_positives: list[int]  # numbers of detections matching no object
+
+    @property
+    def detected(self) -> int:
+        return sum(o.detected for o in self.objects)
+
+    @property
+    def success(self) -> bool:
+        return self.detected == len(self.objects) and not self.false_positives
+
+    def to_dict(self) -> dict:
+        return {
+            "objects": [asdict(o) for o in self.objects],
+            "false_positives": self.false_positives,
+            "detected": self.detected,
+            "success": self.success,
+        }
+
+
+def _inside(poly: np.ndarray, p: np.ndarray) -> bool:
+    return (
+        cv2.pointPolygonTest(
+            poly.astype(np.float32).reshape(-1, 1, 2), (float(p[0]), float(p[1])), False
+        )
+        >= 0
+    )
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    c = float(np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-12))
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def side_normals(footprint: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Centre, outward unit normals (4, 2) and long/short side lengths of the footprint's
+    minimum-area bounding rectangle."""
+    (cx, cy), (w, h), angle = cv2.minAreaRect(footprint.astype(np.float32))
+    a = np.radians(angle)
+    ex = np.array([np.cos(a), np.sin(a)])
+    ey = np.array([-np.sin(a), np.cos(a)])
+    normals = np.array([ex, -ex, ey, -ey])
+    return np.array([cx, cy]), normals, max(w, h), min(w, h)
+
+
+def accepted_normals(footprint: np.ndarray, camera_xy: np.ndarray) -> tuple[np.ndarray, bool]:
+    """The outward normals w may follow, and whether the footprint counts as elongated."""
+    centre, normals, long_m, short_m = side_normals(footprint)
+    to_cam = camera_xy - centre
+    elongated = long_m >= ELONGATION * max(short_m, 1e-9)
+    angles = np.array([_angle_deg(n, to_cam) for n in normals])
+    best = angles.min()
+    return normals[angles <= best + SIDE_TIE_DEG], elongated
+
+
+def score_scene(detections: dict, truth: dict) -> SceneScore:
+    """Score one scene's ``detections.json`` against its ``truth.json`` (both as dicts)."""
+    cam = np.asarray(truth["camera_position_table"][:2], dtype=float)
+    dets = [
+        (
+            d["number"],
+            np.asarray(d["reference_point_table"][:2], dtype=float),
+            np.asarray(d["facing_table"][:2], dtype=float),
+        )
+        for d in detections.get("objects", [])
+    ]
+    matched_any: set[int] = set()
+    scores = []
+    for obj in truth["objects"]:
+        fp = np.asarray(obj["footprint_table"], dtype=float)
+        centre = fp.mean(axis=0) if len(fp) < 3 else side_normals(fp)[0]
+        hits = [
+            (num, p, w)
+            for num, p, w in dets
+            if _inside(fp, p) or np.linalg.norm(p - centre) <= CENTRE_RADIUS_M
+        ]
+        matched_any.update(num for num, _, _ in hits)
+        normals, elongated = accepted_normals(fp, cam)
+        score = ObjectScore(obj["index"], False, len(hits), None, None, None, elongated, None)
+        if not hits:
+            score.reason = "missed"
+        elif len(hits) > 1:
+            score.reason = f"split into {len(hits)} detections"
+        else:
+            num, p, w = hits[0]
+            score.number = num
+            score.position_error_m = float(np.linalg.norm(p - centre))
+            if elongated:
+                err = min(_angle_deg(w, n) for n in normals)
+                score.facing_error_deg = err
+                score.detected = err <= FACING_TOL_DEG
+                if not score.detected:
+                    score.reason = f"facing off by {err:.0f} deg"
+            else:
+                score.detected = float(np.dot(w, cam - centre)) > 0
+                if not score.detected:
+                    score.reason = "facing away from the camera"
+        scores.append(score)
+    fps = [num for num, _, _ in dets if num not in matched_any]
+    return SceneScore(scores, fps)

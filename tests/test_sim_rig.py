@@ -139,3 +139,20 @@ def test_arm_moves_under_velocity_commands_and_stops(box_rig):
     box_rig.world.step(60)
     assert np.all(np.abs(arm.joint_positions() - q1) < 0.01)
     arm.command_joint_velocities(-qdot, 0.25)
+
+
+def test_replacing_the_scene_equals_building_it_anew():
+    a = parse_scene({"name": "a", "seed": 2, "objects": [BOX]})
+    sphere = {"shape": "sphere", "radius": 0.03, "rgba": [0.9, 0.2, 0.2, 1], "xy": [0.1, -0.05]}
+    b = parse_scene({"name": "b", "seed": 3, "objects": [sphere], "lighting": {"room_gain": 0.8}})
+    with SimRig(a) as reused, SimRig(b) as fresh:
+        reused.replace_scene(b)
+        assert [o["name"] for o in reused.truth.objects()] == [None]
+        pa = np.array(reused.truth.objects()[0]["position_table"])
+        pb_ = np.array(fresh.truth.objects()[0]["position_table"])
+        assert np.allclose(pa, pb_, atol=1e-3)
+        fa, fb = reused.kinect.capture(), fresh.kinect.capture()
+        assert np.abs(fa.rgb.astype(int) - fb.rgb.astype(int)).mean() < 1.0
+        assert np.array_equal(fa.depth_m > 0, fb.depth_m > 0) or (
+            np.mean((fa.depth_m > 0) != (fb.depth_m > 0)) < 0.002
+        )

@@ -83,6 +83,7 @@ class ProjectorLight:
         self._shadow_version = -1
         self._shadow: np.ndarray | None = None
         self._albedo = AlbedoTable(world)
+        self._albedo_version = world.scene_version
 
     def shadow_map(self) -> np.ndarray:
         if self._shadow_version != self.world.version or self._shadow is None:
@@ -96,6 +97,9 @@ class ProjectorLight:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Camera image with the projector's light; returns (rgb uint8, irradiance float32)."""
         light = self.world.rig.lighting
+        if self._albedo_version != self.world.scene_version:
+            self._albedo = AlbedoTable(self.world)
+            self._albedo_version = self.world.scene_version
         T_p_c = inv_T(self.T_table_p) @ T_table_cam
         return _core.composite_projector(
             view.rgb,

@@ -35,6 +35,13 @@ class SimRig:
         self.arm = SimArm(self.world)
         self.truth = SimTruth(self.world)
 
+    def replace_scene(self, scene: Scene, sensor_seed: int | None = None) -> None:
+        """Put another scene on the same rig (same devices, new objects and lighting)."""
+        self.world.replace_scene(scene)
+        self.projector.blank()
+        self.kinect.sensor_seed = scene.seed if sensor_seed is None else sensor_seed
+        self.kinect.frames_taken = 0
+
     @property
     def renderer_name(self) -> str:
         return self.world.renderer.name

@@ -57,7 +57,8 @@ class SimWorld:
     """One PyBullet client holding the rig and a scene.
 
     ``version`` increases whenever the geometry may have changed (a physics step, a
-    joint reset), so that views of an unchanged world can be cached.
+    joint reset), so that views of an unchanged world can be cached;
+    ``scene_version`` whenever bodies were added or removed.
     """
 
     def __init__(
@@ -67,6 +68,7 @@ class SimWorld:
         self.rig = rig if rig is not None else scene.rig_config()
         self.client = pb.connect(pb.DIRECT)
         self.version = 0
+        self.scene_version = 0  # increases when the set of bodies changes
         try:
             pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
             pb.setGravity(0, 0, -9.81, physicsClientId=self.client)
@@ -190,6 +192,33 @@ class SimWorld:
             physicsClientId=c,
         )
         return uid
+
+    def replace_scene(self, scene: Scene, rig: RigConfig | None = None) -> None:
+        """Swap the objects (and the lighting) for another scene's, keeping the client,
+        the renderer and the arm: a study reuses one world across its trials.
+
+        The devices' geometry must not change (a new world is needed for that).
+        """
+        rig = rig if rig is not None else scene.rig_config()
+        same = (rig.kinect, rig.projector, rig.table_size_m, rig.arm_base_table)
+        if same != (
+            self.rig.kinect,
+            self.rig.projector,
+            self.rig.table_size_m,
+            self.rig.arm_base_table,
+        ):
+            raise ValueError("replace_scene: the rig's geometry differs; build a new SimWorld")
+        for uid in self.object_uids:
+            pb.removeBody(uid, physicsClientId=self.client)
+        for j, q in zip(ARM_JOINTS, REST_Q):
+            pb.resetJointState(self.arm_uid, j, q, physicsClientId=self.client)
+        for j in FINGER_JOINTS:
+            pb.resetJointState(self.arm_uid, j, FINGER_MAX_M, physicsClientId=self.client)
+        self.hold_arm(self.arm_uid, REST_Q, FINGER_MAX_M)
+        self.scene, self.rig = scene, rig
+        self.object_uids = [self._spawn(o) for o in scene.objects]
+        self.settle()
+        self.scene_version += 1
 
     # -- simulation ---------------------------------------------------------------------
     def step(self, n: int = 1) -> None:

@@ -1,0 +1,79 @@
+"""How far a calibration is from the simulator's truth (an evaluator: it reads truth).
+
+Perception never imports this module. The true table plane in the Kinect frame comes
+from ``truth.T_table_kinect()`` (the table top is z = 0 of the table frame), the true
+projector pose from ``T_p_w = inv(T_table_projector) @ T_table_kinect``, and the true
+intrinsics from the rig's configuration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from camproj.calib.calibration import Calibration
+from camproj.frames import inv_T
+
+# the goals of the calibration (seed Sec. 3.1, 3.2 on the simulated rig)
+GOALS = {
+    "normal_deg": 0.5,
+    "plane_offset_mm": 3.0,
+    "projector_position_mm": 10.0,
+    "projector_rotation_deg": 1.0,
+}
+
+
+def rotation_angle_deg(R: np.ndarray) -> float:
+    """Angle (degrees) of a rotation matrix."""
+    c = (np.trace(R) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def true_T_p_w(truth: object) -> np.ndarray:
+    """The simulator's ``T_p_w`` (Kinect-frame points into the projector frame)."""
+    return inv_T(truth.T_table_projector()) @ truth.T_table_kinect()  # type: ignore[attr-defined]
+
+
+def calibration_errors(cal: Calibration, truth: object) -> dict:
+    """Errors of ``cal`` against ``truth`` (a :class:`camproj.sim.truth.SimTruth`).
+
+    Keys: ``normal_deg`` (angle between the estimated and true table normals),
+    ``plane_offset_mm`` (the estimated plane's height at the true table-frame origin,
+    signed), ``table_origin_mm`` (distance from the calibration's table origin to where
+    the Kinect's optical axis truly meets the table), ``projector_position_mm`` and
+    ``projector_rotation_deg`` (the projector's pose in the Kinect frame against the
+    truth), ``kinect_fx_px`` ... ``kinect_cy_px`` and ``projector_fx_px`` ...
+    ``projector_cy_px`` (estimate minus truth), ``rms_kinect_px``, ``rms_projector_px``,
+    and ``within_goals`` (all of :data:`GOALS` met, in absolute value).
+    """
+    T_w_table = inv_T(truth.T_table_kinect())  # type: ignore[attr-defined]
+    n_true = T_w_table[:3, 2]
+    origin_true = T_w_table[:3, 3]
+    d_true = -float(n_true @ origin_true)
+    n = cal.normal_w
+    normal_deg = float(np.degrees(np.arccos(np.clip(n @ n_true, -1.0, 1.0))))
+    offset_mm = float(cal.height_above_table(origin_true)) * 1000.0
+    axis_hit = np.array([0.0, 0.0, -d_true / n_true[2]])
+    table_origin_mm = float(np.linalg.norm(cal.T_w_table[:3, 3] - axis_hit)) * 1000.0
+
+    T_w_p_true = inv_T(true_T_p_w(truth))
+    T_w_p = cal.T_w_p
+    position_mm = float(np.linalg.norm(T_w_p[:3, 3] - T_w_p_true[:3, 3])) * 1000.0
+    rotation_deg = rotation_angle_deg(T_w_p[:3, :3].T @ T_w_p_true[:3, :3])
+
+    world = truth.world  # type: ignore[attr-defined]
+    k_true = world.rig.kinect.intrinsics
+    p_true = world.rig.projector.intrinsics
+    out = {
+        "normal_deg": normal_deg,
+        "plane_offset_mm": offset_mm,
+        "table_origin_mm": table_origin_mm,
+        "projector_position_mm": position_mm,
+        "projector_rotation_deg": rotation_deg,
+    }
+    for name, est, true in (("kinect", cal.kinect, k_true), ("projector", cal.projector, p_true)):
+        for k in ("fx", "fy", "cx", "cy"):
+            out[f"{name}_{k}_px"] = float(getattr(est, k) - getattr(true, k))
+    out["rms_kinect_px"] = float(cal.rms_kinect_px)
+    out["rms_projector_px"] = float(cal.rms_projector_px)
+    out["within_goals"] = bool(all(abs(out[k]) <= v for k, v in GOALS.items()))
+    return out

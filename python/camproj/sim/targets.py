@@ -1,0 +1,398 @@
+"""A physical checkerboard target for the simulated rig, and the person who holds it.
+
+:class:`CheckerboardTarget` is one PyBullet multibody: a white plate whose front is
+tiled with black and white squares (true geometry, each colour on its own links so the
+projector's light finds the right albedo; no textures). The back of the plate is plain white,
+for projecting on. It has no collision shape and no mass: a board held by a person,
+placed by :meth:`CheckerboardTarget.set_pose` anywhere in the table frame and taken
+away by :meth:`CheckerboardTarget.park` (far out of every view).
+
+The board frame: origin at the centre of the plate's front face, z out of the printed
+face, x along the rows of inner corners (OpenCV's column index), y along the columns.
+
+:class:`SimBoardPresenter` plays the person holding the board during calibration. It
+may use table-frame poses (that is the person's job: looking at the camera's monitor
+and at where the projector's pattern falls) but the calibration never reads them: it
+only knows the board's model (:class:`camproj.calib.procedure.BoardModel`).
+
+The target is part of the world only while calibrating: create it, use it, and
+:meth:`CheckerboardTarget.remove` it (the presenter does so on :meth:`close`).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pybullet as pb
+
+from camproj.calib.calibration import CalibrationError
+from camproj.calib.procedure import BoardModel
+from camproj.frames import inv_T, make_T, transform_points
+
+WHITE_RGBA = (0.92, 0.92, 0.9, 1.0)
+BLACK_RGBA = (0.04, 0.04, 0.04, 1.0)
+PARK_POSITION = (40.0, 40.0, -40.0)  # far beyond every view's far plane (6 m)
+
+
+class CheckerboardTarget:
+    """A printed checkerboard on a white plate, as one PyBullet multibody.
+
+    ``model``: inner corners (columns, rows) and square size; the board has one more
+    square each way (black corner squares) and a white margin of ``margin_m`` (default
+    one square) around them. ``rig``: a :class:`camproj.sim.rig.SimRig`.
+
+    Geometry: two meshes with flat face normals, the white one (the plate's back and
+    edges, the margin and the white squares) as the base link and the black squares as
+    a second link, the squares flush with each other on the front face (z = 0), the
+    back face at ``z = -thickness_m``. Flat per-face normals matter: PyBullet's box
+    primitives shade their faces with a diagonal gradient (averaged corner normals),
+    which would blur the squares' corners; coplanar overlapping faces would z-fight.
+    """
+
+    def __init__(
+        self,
+        rig: object,
+        model: BoardModel | None = None,
+        margin_m: float | None = None,
+        thickness_m: float = 0.006,
+    ) -> None:
+        self.rig = rig
+        self.world = rig.world  # type: ignore[attr-defined]
+        self.model = model if model is not None else BoardModel()
+        self.margin_m = self.model.square_m if margin_m is None else float(margin_m)
+        self.thickness_m = float(thickness_m)
+        cols, rows = self.model.inner_corners
+        s = self.model.square_m
+        m = self.margin_m
+        cw, ch = (cols + 1) * s, (rows + 1) * s  # the checkered area
+        self.size_m = (cw + 2 * m, ch + 2 * m)
+        hx, hy, t = self.size_m[0] / 2, self.size_m[1] / 2, self.thickness_m
+        white = _Mesh()
+        black = _Mesh()
+        for r in range(rows + 1):
+            for q in range(cols + 1):
+                x0, y0 = -cw / 2 + q * s, -ch / 2 + r * s
+                (black if (r + q) % 2 == 0 else white).quad_z(x0, y0, x0 + s, y0 + s, 0.0)
+        if m > 0:  # the margin around the squares, in four strips
+            white.quad_z(-hx, -hy, hx, -ch / 2, 0.0)
+            white.quad_z(-hx, ch / 2, hx, hy, 0.0)
+            white.quad_z(-hx, -ch / 2, -cw / 2, ch / 2, 0.0)
+            white.quad_z(cw / 2, -ch / 2, hx, ch / 2, 0.0)
+        white.quad_z(-hx, -hy, hx, hy, -t, back=True)
+        white.edges(hx, hy, t)
+        tag = f"{cols}x{rows}-{s * 1e3:.2f}-{m * 1e3:.2f}-{t * 1e3:.2f}"
+        c = self.world.client
+        vis_white = pb.createVisualShape(
+            pb.GEOM_MESH, fileName=white.write(f"board-{tag}-white"), physicsClientId=c
+        )
+        vis_black = pb.createVisualShape(
+            pb.GEOM_MESH, fileName=black.write(f"board-{tag}-black"), physicsClientId=c
+        )
+        self.uid = pb.createMultiBody(
+            baseMass=0,
+            baseCollisionShapeIndex=-1,
+            baseVisualShapeIndex=vis_white,
+            basePosition=list(PARK_POSITION),
+            linkMasses=[0],
+            linkCollisionShapeIndices=[-1],
+            linkVisualShapeIndices=[vis_black],
+            linkPositions=[[0, 0, 0]],
+            linkOrientations=[[0, 0, 0, 1]],
+            linkInertialFramePositions=[[0, 0, 0]],
+            linkInertialFrameOrientations=[[0, 0, 0, 1]],
+            linkParentIndices=[0],
+            linkJointTypes=[pb.JOINT_FIXED],
+            linkJointAxis=[[0, 0, 1]],
+            physicsClientId=c,
+        )
+        for link, rgba in ((-1, WHITE_RGBA), (0, BLACK_RGBA)):
+            pb.changeVisualShape(
+                self.uid, link, rgbaColor=list(rgba), textureUniqueId=-1, physicsClientId=c
+            )
+        self.T_table_board = make_T(np.eye(3), PARK_POSITION)
+        self._refresh_light()
+
+    def _refresh_light(self) -> None:
+        # the projector's light looks surface albedo up per body: a new body bumps
+        # SimWorld.scene_version (a new albedo table), a moved one SimWorld.version (a
+        # new shadow map)
+        self.world.scene_version += 1
+        self.world.version += 1
+
+    def corners_board(self) -> np.ndarray:
+        """The plate's four corners (4, 3) on its front face, board frame."""
+        hx, hy = self.size_m[0] / 2, self.size_m[1] / 2
+        return np.array([[-hx, -hy, 0], [hx, -hy, 0], [hx, hy, 0], [-hx, hy, 0]], dtype=float)
+
+    def inner_corners_board(self) -> np.ndarray:
+        """The checkerboard's inner corners (N, 3), board frame, row by row."""
+        cols, rows = self.model.inner_corners
+        s = self.model.square_m
+        gx, gy = np.meshgrid(np.arange(cols), np.arange(rows))
+        x = (gx.ravel() - (cols - 1) / 2) * s
+        y = (gy.ravel() - (rows - 1) / 2) * s
+        return np.column_stack([x, y, np.zeros(x.shape)])
+
+    def set_pose(self, T_table_board: np.ndarray) -> None:
+        """Hold the board at ``T_table_board`` (its front-face frame in the table frame)."""
+        T = np.asarray(T_table_board, dtype=float)
+        pb.resetBasePositionAndOrientation(
+            self.uid, T[:3, 3].tolist(), _quat(T[:3, :3]), physicsClientId=self.world.client
+        )
+        self.T_table_board = T.copy()
+        self.world.version += 1
+
+    def park(self) -> None:
+        """Take the board far out of every view."""
+        self.set_pose(make_T(np.eye(3), PARK_POSITION))
+
+    def remove(self) -> None:
+        """Take the board out of the world altogether."""
+        if self.uid >= 0 and self.world.client >= 0:
+            pb.removeBody(self.uid, physicsClientId=self.world.client)
+            self.uid = -1
+            self._refresh_light()
+
+
+class _Mesh:
+    """A triangle mesh of flat quads with one normal each, written as an OBJ file."""
+
+    def __init__(self) -> None:
+        self.v: list[tuple[float, float, float]] = []
+        self.n: list[tuple[float, float, float]] = []
+        self.f: list[tuple[int, int, int, int]] = []  # 1-based vertex indices, normal
+
+    def quad(self, corners: list[tuple[float, float, float]], normal: tuple) -> None:
+        """A quad from four corners counter-clockwise seen from its ``normal`` side."""
+        base = len(self.v)
+        self.v += corners
+        self.n.append(normal)
+        k = len(self.n)
+        a, b, c, d = base + 1, base + 2, base + 3, base + 4
+        self.f += [(a, b, c, k), (a, c, d, k)]
+
+    def quad_z(
+        self, x0: float, y0: float, x1: float, y1: float, z: float, back: bool = False
+    ) -> None:
+        if back:
+            self.quad([(x0, y0, z), (x0, y1, z), (x1, y1, z), (x1, y0, z)], (0, 0, -1))
+        else:
+            self.quad([(x0, y0, z), (x1, y0, z), (x1, y1, z), (x0, y1, z)], (0, 0, 1))
+
+    def edges(self, hx: float, hy: float, t: float) -> None:
+        z0, z1 = -t, 0.0
+        self.quad([(-hx, -hy, z0), (hx, -hy, z0), (hx, -hy, z1), (-hx, -hy, z1)], (0, -1, 0))
+        self.quad([(hx, hy, z0), (-hx, hy, z0), (-hx, hy, z1), (hx, hy, z1)], (0, 1, 0))
+        self.quad([(hx, -hy, z0), (hx, hy, z0), (hx, hy, z1), (hx, -hy, z1)], (1, 0, 0))
+        self.quad([(-hx, hy, z0), (-hx, -hy, z0), (-hx, -hy, z1), (-hx, hy, z1)], (-1, 0, 0))
+
+    def write(self, name: str) -> str:
+        """Write to the shared asset folder (one file per geometry: PyBullet caches
+        meshes by file name) atomically; returns the path."""
+        path = Path(tempfile.gettempdir()) / "camproj-assets" / f"{name}.obj"
+        if not path.exists():
+            lines = [f"v {x:.7f} {y:.7f} {z:.7f}" for x, y, z in self.v]
+            lines += [f"vn {x:.1f} {y:.1f} {z:.1f}" for x, y, z in self.n]
+            lines += [f"f {a}//{k} {b}//{k} {c}//{k}" for a, b, c, k in self.f]
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text("\n".join(lines) + "\n")
+            os.replace(tmp, path)  # atomic: parallel workers never read half a file
+        return str(path)
+
+
+def _quat(R: np.ndarray) -> list[float]:
+    """PyBullet quaternion (x, y, z, w) of a rotation matrix, via its rotation vector."""
+    rvec, _ = cv2.Rodrigues(np.asarray(R, dtype=np.float64))
+    angle = float(np.linalg.norm(rvec))
+    axis = rvec.ravel() / angle if angle > 1e-12 else np.array([1.0, 0.0, 0.0])
+    return [*(axis * np.sin(angle / 2)).tolist(), float(np.cos(angle / 2))]
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _rotation_about(axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    a = np.asarray(axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle_rad) * K + (1 - np.cos(angle_rad)) * K @ K
+
+
+class SimBoardPresenter:
+    """The person holding the checkerboard during calibration (simulated).
+
+    ``show_front(k, n)`` holds the printed side toward the Kinect in the k-th of n
+    varied poses (0.6-1.0 m away where the table allows it, tilted 25-40 deg, spread
+    over the image); ``show_back(k, n, box_px)`` holds the plain back toward the rig
+    where the projector draws the projector pixel box ``(u0, v0, u1, v1)``, tilted
+    15-30 deg; ``take_away()`` clears the views. Poses are drawn from ``seed`` and
+    kept only if the board is seen whole and stays above the table, as a person would.
+    The rig's nominal device poses (the rig configuration, what the person sees) are
+    used; the calibration itself never reads them.
+    """
+
+    front_tilt_deg = (30.0, 40.0)
+    front_distance_m = (0.6, 1.0)
+    back_tilt_deg = (15.0, 30.0)
+
+    def __init__(self, rig: object, model: BoardModel | None = None, seed: int = 0) -> None:
+        self.rig = rig
+        self.target = CheckerboardTarget(rig, model)
+        self.model = self.target.model
+        self.seed = int(seed)
+        cfg = rig.world.rig  # type: ignore[attr-defined]
+        self._kinect = cfg.kinect
+        self._projector = cfg.projector
+        self._table_half = (cfg.table_size_m[0] / 2, cfg.table_size_m[1] / 2)
+
+    # -- the presenter protocol --------------------------------------------------------
+    def show_front(self, index: int, count: int) -> None:
+        rng = np.random.default_rng([self.seed, 1, index])
+        self.target.set_pose(self._front_pose(index, count, rng))
+
+    def show_back(self, index: int, count: int, box_px: tuple[float, ...]) -> None:
+        rng = np.random.default_rng([self.seed, 2, index])
+        self.target.set_pose(self._back_pose(index, count, box_px, rng))
+
+    def take_away(self) -> None:
+        self.target.park()
+
+    def close(self) -> None:
+        self.target.remove()
+
+    # -- poses -------------------------------------------------------------------------
+    def _in_kinect_image(
+        self, T_table_board: np.ndarray, margin_px: float, whole: bool = False
+    ) -> bool:
+        """Whether the checkered area and a bit of white around it (or, ``whole``, the
+        whole plate) is in the Kinect's image."""
+        intr = self._kinect.intrinsics
+        if whole:
+            corners = self.target.corners_board()
+        else:
+            cols, rows = self.model.inner_corners
+            s = self.model.square_m
+            hx, hy = (cols + 1) * s / 2 + 0.8 * s, (rows + 1) * s / 2 + 0.8 * s
+            corners = np.array([[-hx, -hy, 0], [hx, -hy, 0], [hx, hy, 0], [-hx, hy, 0]])
+        P = transform_points(T_table_board, corners)
+        Pk = transform_points(inv_T(self._kinect.T_table_view), P)
+        if np.any(Pk[:, 2] < 0.3):
+            return False
+        u = intr.fx * Pk[:, 0] / Pk[:, 2] + intr.cx
+        v = intr.fy * Pk[:, 1] / Pk[:, 2] + intr.cy
+        return bool(
+            np.all(u > margin_px)
+            and np.all(u < intr.width - 1 - margin_px)
+            and np.all(v > margin_px)
+            and np.all(v < intr.height - 1 - margin_px)
+        )
+
+    def _above_table(self, T_table_board: np.ndarray, clearance_m: float = 0.015) -> bool:
+        P = transform_points(T_table_board, self.target.corners_board())
+        back = P - T_table_board[:3, 2] * self.target.thickness_m
+        return bool(np.all(P[:, 2] > clearance_m) and np.all(back[:, 2] > clearance_m))
+
+    def _front_pose(self, index: int, count: int, rng: np.random.Generator) -> np.ndarray:
+        intr = self._kinect.intrinsics
+        T_tk = self._kinect.T_table_view
+        cam = T_tk[:3, 3]
+        # spread the board's centre over a 3 x 3 grid of image cells (shuffled order) in
+        # the part of the image where the whole board can be seen above the table; nearer
+        # than 0.6 m only where the table leaves no room (low in the image)
+        order = np.random.default_rng([self.seed, 0]).permutation(9)
+        cell = int(order[index % 9])
+        gu, gv = cell % 3, cell // 3
+        for attempt in range(3000):
+            if attempt < 1500:
+                u = (0.2 + 0.6 * (gu + rng.uniform()) / 3) * intr.width
+                v = (0.15 + 0.55 * (gv + rng.uniform()) / 3) * intr.height
+            else:
+                u, v = rng.uniform(0, intr.width), rng.uniform(0, intr.height)
+            d_lo, d_hi = self.front_distance_m
+            d = rng.uniform(d_lo if attempt < 500 else min(d_lo, 0.45), d_hi)
+            ray_k = np.array([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, 1.0])
+            ray = T_tk[:3, :3] @ (ray_k / np.linalg.norm(ray_k))
+            centre = cam + d * ray
+            z = -ray  # the printed face toward the camera
+            x = T_tk[:3, 0] - (T_tk[:3, 0] @ z) * z
+            x /= np.linalg.norm(x)
+            R = np.column_stack([x, np.cross(z, x), z])
+            phi = rng.uniform(0, 2 * np.pi)
+            tilt = np.radians(rng.uniform(*self.front_tilt_deg))
+            axis = R @ np.array([np.cos(phi), np.sin(phi), 0.0])
+            roll = np.radians(rng.uniform(-20.0, 20.0))
+            R = _rotation_about(axis, tilt) @ R @ _rotation_about([0, 0, 1], roll)
+            T = make_T(R, centre)
+            if self._in_kinect_image(T, 6.0) and self._above_table(T):
+                return T
+        raise CalibrationError(
+            "board not found",
+            "the person holding the board found no pose where the Kinect sees all of it",
+        )
+
+    def _back_pose(
+        self, index: int, count: int, box_px: tuple[float, ...], rng: np.random.Generator
+    ) -> np.ndarray:
+        pintr = self._projector.intrinsics
+        T_tp = self._projector.T_table_view
+        u0, v0, u1, v1 = (float(b) for b in box_px)
+        box = np.array([[u0, v0], [u1, v0], [u1, v1], [u0, v1]])
+        rays_p = np.column_stack(
+            [(box[:, 0] - pintr.cx) / pintr.fx, (box[:, 1] - pintr.cy) / pintr.fy, np.ones(4)]
+        )
+        centre_p = np.array(
+            [((u0 + u1) / 2 - pintr.cx) / pintr.fx, ((v0 + v1) / 2 - pintr.cy) / pintr.fy, 1.0]
+        )
+        centre_p /= np.linalg.norm(centre_p)
+        cam = self._kinect.T_table_view[:3, 3]
+        half = np.array(self.target.size_m) / 2 - 0.015
+        # first the pose asked for (a tilt direction per index, 0.55-0.8 m from the
+        # projector), then nearer, then any tilt direction, then a smaller tilt
+        for attempt in range(4000):
+            d = rng.uniform(0.55 if attempt < 1000 else 0.4, 0.8)
+            centre = transform_points(T_tp, d * centre_p)
+            # the back (-z of the board) toward the rig, between the projector and the
+            # Kinect: z points away from them
+            z = _unit(centre - T_tp[:3, 3]) + _unit(centre - cam)
+            z /= np.linalg.norm(z)
+            x = T_tp[:3, 0] - (T_tp[:3, 0] @ z) * z
+            x /= np.linalg.norm(x)
+            R = np.column_stack([-x, np.cross(z, -x), z])  # x flipped: seen from the back
+            phi = 2 * np.pi * (index + rng.uniform(-0.15, 0.15)) / max(count, 1)
+            if attempt >= 2000:
+                phi = rng.uniform(0, 2 * np.pi)
+            lo, hi = self.back_tilt_deg if attempt < 3000 else (5.0, self.back_tilt_deg[0])
+            tilt = np.radians(rng.uniform(lo, hi))
+            axis = R @ np.array([np.cos(phi), np.sin(phi), 0.0])
+            R = _rotation_about(axis, tilt) @ R
+            T = make_T(R, centre)
+            # where the box's corner rays meet the board's back face
+            T_board_p = inv_T(T) @ T_tp
+            o = T_board_p[:3, 3]
+            dirs = rays_p @ T_board_p[:3, :3].T
+            back_z = -self.target.thickness_m
+            s = (back_z - o[2]) / dirs[:, 2]
+            hits = o + s[:, None] * dirs
+            on_board = np.all(s > 0) and np.all(np.abs(hits[:, :2]) < half)
+            to_cam = cam - centre
+            facing = -(R[:, 2] @ to_cam) / np.linalg.norm(to_cam) > 0.4
+            far_enough = np.linalg.norm(to_cam) > 0.58
+            if (
+                on_board
+                and facing
+                and far_enough
+                and self._in_kinect_image(T, 6.0, whole=True)
+                and self._above_table(T)
+            ):
+                return T
+        raise CalibrationError(
+            "board not found",
+            "the person holding the board found no pose where the Kinect sees its back "
+            "under the projected pattern",
+        )

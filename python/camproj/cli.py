@@ -16,7 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from camproj.errors import InputError
+from camproj.errors import CamprojError, InputError
 
 EXIT_INPUT = 2
 
@@ -117,6 +117,94 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load_scene_arg(path: str | None) -> object:
+    from camproj.scenes import default_scene_path
+    from camproj.sim.scene import load_scene
+
+    return load_scene(path or default_scene_path())
+
+
+def _calibration(args: argparse.Namespace, scene: object) -> object:
+    """``--calibration FILE``, or calibrate the scene's rig first."""
+    from camproj.calib.calibration import Calibration
+    from camproj.perception.pipeline import calibrate_rig_for
+
+    if args.calibration:
+        return Calibration.load(args.calibration)
+    return calibrate_rig_for(scene)
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from camproj.calib.evaluate import calibration_errors
+    from camproj.calib.procedure import calibrate
+    from camproj.perception.pipeline import empty_like
+    from camproj.sim.rig import SimRig
+
+    scene = (
+        empty_like(_load_scene_arg(args.scene))
+        if not args.keep_objects
+        else _load_scene_arg(args.scene)
+    )
+    with SimRig(scene) as rig:
+        cal = calibrate(rig, views=args.views, seed=args.seed)
+        errors = calibration_errors(cal, rig.truth)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cal.save(out / "calibration.json")
+    (out / "calibration_errors.json").write_text(json.dumps(errors, indent=2) + "\n")
+    print(f"wrote {out / 'calibration.json'}")
+    for k, v in errors.items():
+        print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
+    return 0
+
+
+def cmd_detect(args: argparse.Namespace) -> int:
+    from camproj.perception.pipeline import detect_on_rig, save_detection
+    from camproj.sim.rig import SimRig
+
+    scene = _load_scene_arg(args.scene)
+    cal = _calibration(args, scene)
+    with SimRig(scene) as rig:
+        frame, det = detect_on_rig(rig, cal)
+        dets, _ = save_detection(Path(args.out), scene, rig, frame, det)
+    print(f"{scene.name}: {len(det.objects)} objects detected in {det.timing_ms['total']:.1f} ms")
+    for o in dets["objects"]:
+        x, y, _ = o["reference_point_table"]
+        print(f"  {o['number']}: at ({x:+.3f}, {y:+.3f}) m on the table, {o['pixels']} px")
+    return 0
+
+
+def cmd_select(args: argparse.Namespace) -> int:
+    from camproj.feedback.choice import FixedChoice, TerminalChoice
+    from camproj.feedback.session import run_select
+
+    scene = _load_scene_arg(args.scene)
+    cal = _calibration(args, scene)
+    source = FixedChoice(args.select) if args.select is not None else TerminalChoice()
+    choice = run_select(scene, cal, Path(args.out), source, redetect_s=args.redetect_s)
+    if choice is None:
+        print("nothing selected")
+    else:
+        print(f"selected {choice}")
+    return 0
+
+
+def cmd_trials(args: argparse.Namespace) -> int:
+    from camproj.trials.detection_study import run_study
+
+    summary = run_study(
+        args.study,
+        Path(args.out),
+        limit=args.limit,
+        repeats=args.repeats,
+        objects=args.objects.split(",") if args.objects else None,
+        seed=args.seed,
+        calibration=args.calibration,
+    )
+    print(summary)
+    return 0
+
+
 def cmd_scene(args: argparse.Namespace) -> int:
     from camproj.sim.generator import generate_scene
     from camproj.sim.scene import save_scene
@@ -175,6 +263,42 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="-", help="output file, - for standard output [-]")
     s.set_defaults(func=cmd_scene)
 
+    cal = sub.add_parser(
+        "calibrate", help="calibrate the Kinect, the projector and the table plane"
+    )
+    cal.add_argument("--out", required=True, help="output directory (calibration.json)")
+    cal.add_argument("--scene", help="scene whose rig to calibrate (its objects are removed)")
+    cal.add_argument("--keep-objects", action="store_true", help="calibrate with the objects there")
+    cal.add_argument("--views", type=int, default=12, help="board views for the Kinect [12]")
+    cal.add_argument("--seed", type=int, default=0, help="seed of the board poses [0]")
+    cal.set_defaults(func=cmd_calibrate)
+
+    det = sub.add_parser("detect", help="detect the salient objects of a scene (seed Sec. 3.3-3.4)")
+    det.add_argument("--scene", help="scene JSON file (default: the built-in default scene)")
+    det.add_argument("--out", required=True, help="output directory")
+    det.add_argument("--calibration", help="calibration.json (default: calibrate first)")
+    det.set_defaults(func=cmd_detect)
+
+    sel = sub.add_parser("select", help="project numbers and ask which object to grasp")
+    sel.add_argument("--scene", help="scene JSON file (default: the built-in default scene)")
+    sel.add_argument("--out", required=True, help="output directory")
+    sel.add_argument("--calibration", help="calibration.json (default: calibrate first)")
+    sel.add_argument("--select", type=int, help="answer N without asking")
+    sel.add_argument(
+        "--redetect-s", type=float, default=2.0, help="re-detect every S seconds while waiting [2]"
+    )
+    sel.set_defaults(func=cmd_select)
+
+    tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5")
+    tr.add_argument("study", choices=["single", "multi"], help="single- or multi-object detection")
+    tr.add_argument("--out", required=True, help="output directory")
+    tr.add_argument("--limit", type=int, help="run at most N trials")
+    tr.add_argument("--repeats", type=int, default=3, help="repeats per pose or scene [3]")
+    tr.add_argument("--objects", help="single: comma-separated library names")
+    tr.add_argument("--seed", type=int, default=0, help="study seed [0]")
+    tr.add_argument("--calibration", help="calibration.json (default: calibrate first)")
+    tr.set_defaults(func=cmd_trials)
+
     c = sub.add_parser("check-scene", help="validate a scene file (exit 2 with the field at fault)")
     c.add_argument("scene", help="scene JSON file")
     c.set_defaults(func=cmd_check_scene)
@@ -191,6 +315,9 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except InputError as e:
         print(f"camproj {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except CamprojError as e:  # a named failure (calibration not possible, ...)
+        print(f"camproj {args.command}: failed: {e}", file=sys.stderr)
         return EXIT_INPUT
 
 

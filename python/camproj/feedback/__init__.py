@@ -1,0 +1,1 @@
+"""Feedback patterns: arrows and numbers on the table, the projector bitmap, the choice."""

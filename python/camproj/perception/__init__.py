@@ -1,0 +1,1 @@
+"""Perception: saliency with depth -> regions -> clouds -> object frames (seed Sec. 3.3, 3.4)."""

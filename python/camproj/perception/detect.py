@@ -1,0 +1,187 @@
+"""Salient-object detection with depth and object frames (seed Sec. 3.3 and 3.4).
+
+One call per RGB-D frame, camera frame only, from the calibration alone:
+
+1. disparity pre-processing (Fig. 3 b-d): the table removed (Mᵢᵀπ ≤ margin), then the
+   background (the disparity histogram's peak when it lies beyond the workspace, and
+   anything outside the workspace volume: the seed's range alternative);
+2. the saliency map: Itti's intensity, colour-opponency and orientation features plus
+   the pre-processed disparity, weighted by W = −log p(M) (Sec. 2.2, Fig. 3 e);
+3. the thresholded saliency (Fig. 3 f), intersected with the pre-processed disparity and
+   cut into 8-connected regions; regions below an area threshold are dropped;
+4. per region, its points, Mahalanobis outlier removal, PCA axes, the reference point p_π
+   and the facing direction w (Eq. 2).
+
+Every hot step is a C++ kernel of ``camproj._core``; this module only orchestrates.
+Detection runs on a frame captured with the projector blanked, so the system never
+takes its own patterns for objects.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from camproj import _core
+from camproj.calib.calibration import Calibration
+from camproj.rig.interfaces import RGBDFrame
+
+
+@dataclass(frozen=True)
+class DetectionParams:
+    """Tunable thresholds of the detector (units in the names)."""
+
+    table_margin_m: float = 0.01  # points this close to the table plane are table
+    max_height_m: float = 0.35  # above this height over the table: not an object
+    # the workspace volume in the calibration's table frame (the range threshold of 3.3)
+    workspace_x_m: tuple[float, float] = (-0.30, 0.30)
+    workspace_y_m: tuple[float, float] = (-0.22, 0.22)
+    saliency_threshold: float = 0.15  # on the [0, 1] saliency map
+    weight_tau: float = 0.5  # the threshold τ of p(M), a fraction of each map's maximum
+    min_area_px: int = 150  # regions smaller than this (full-resolution pixels) are dropped
+    mahalanobis_T: float = 2.5  # the outlier threshold T of Sec. 3.4
+    min_points: int = 30
+
+
+@dataclass
+class DetectedObject:
+    """One detected object, camera (``w``) frame, metres."""
+
+    number: int
+    p_pi_w: np.ndarray  # reference point on the table (Sec. 3.4)
+    w_w: np.ndarray  # facing direction (Eq. 2), unit, in the table plane
+    w_prime_w: np.ndarray  # N_π × w
+    axes_w: np.ndarray  # (3, 3) columns x1, x2, x3 of the object frame
+    mean_w: np.ndarray  # origin of the object frame (mean of the inliers)
+    extent_m: np.ndarray  # along x1, x2, and height above the table
+    eigenvalues_m2: np.ndarray
+    pixels: int
+    bbox_px: tuple[int, int, int, int]  # u0, v0, u1, v1 (inclusive)
+    label: int  # its label in the region image
+    # the region's points dropped onto the table plane, their convex hull (K, 3), camera
+    # frame: the object's footprint as the depth map sees it
+    footprint_w: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    @property
+    def T_w_o(self) -> np.ndarray:
+        """The object frame's pose ``ʷH_o`` (seed Sec. 4.2)."""
+        T = np.eye(4)
+        T[:3, :3] = self.axes_w
+        T[:3, 3] = self.mean_w
+        return T
+
+
+@dataclass
+class Detection:
+    objects: list[DetectedObject]
+    disparity_raw: np.ndarray
+    disparity_table_removed: np.ndarray
+    disparity_background_removed: np.ndarray
+    saliency: np.ndarray  # (H/4, W/4) in [0, 1]
+    saliency_thresholded: np.ndarray  # bool, same size
+    labels: np.ndarray  # (H, W) int32 regions, 0 = none
+    weights: np.ndarray  # W(M) of intensity, colour, orientation, disparity
+    timing_ms: dict = field(default_factory=dict)
+
+
+def detect(frame: RGBDFrame, cal: Calibration, params: DetectionParams | None = None) -> Detection:
+    """Detect the salient objects of one RGB-D frame (seed Sec. 3.3, 3.4)."""
+    p = params or DetectionParams()
+    K = cal.kinect.K
+    depth = np.ascontiguousarray(frame.depth_m, dtype=np.float32)
+    rgb = np.ascontiguousarray(frame.rgb, dtype=np.uint8)
+    plane = np.ascontiguousarray(cal.plane_w, dtype=np.float64)
+    t0 = time.perf_counter()
+    raw, table_removed, objects_disp = _core.preprocess_disparity(
+        depth, K, plane, np.ascontiguousarray(cal.T_w_table),
+        table_margin_m=p.table_margin_m, max_height_m=p.max_height_m,
+        workspace_x_m=p.workspace_x_m, workspace_y_m=p.workspace_y_m,
+    )  # fmt: skip
+    t1 = time.perf_counter()
+    saliency, _, weights = _core.saliency(rgb, objects_disp, weight_tau=p.weight_tau)
+    t2 = time.perf_counter()
+    thresholded = saliency > p.saliency_threshold
+    labels, n = _core.segment_regions(
+        thresholded.astype(np.uint8), objects_disp, min_area_px=p.min_area_px
+    )
+    t3 = time.perf_counter()
+    points, offsets = _core.region_points(depth, K, labels, n)
+    frames = _core.object_frames(
+        points, offsets, plane, mahalanobis_T=p.mahalanobis_T, min_points=p.min_points
+    )
+    t4 = time.perf_counter()
+    objects = _objects(frames, labels, n, K)
+    _add_footprints(objects, points, offsets, plane)
+    t5 = time.perf_counter()
+    timing = {
+        "preprocess": 1e3 * (t1 - t0),
+        "saliency": 1e3 * (t2 - t1),
+        "segmentation": 1e3 * (t1 - t0 + t3 - t2),
+        "frames": 1e3 * (t4 - t3),
+        "total": 1e3 * (t5 - t0),
+    }
+    return Detection(
+        objects=objects,
+        disparity_raw=raw,
+        disparity_table_removed=table_removed,
+        disparity_background_removed=objects_disp,
+        saliency=saliency,
+        saliency_thresholded=thresholded,
+        labels=labels,
+        weights=weights,
+        timing_ms={k: round(v, 3) for k, v in timing.items()},
+    )
+
+
+def _add_footprints(
+    objects: list[DetectedObject], points: np.ndarray, offsets: np.ndarray, plane: np.ndarray
+) -> None:
+    """Each object's footprint: the convex hull of its region's points on the table plane."""
+    import cv2
+
+    n = plane[:3]
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    for o in objects:
+        P = points[offsets[o.label - 1] : offsets[o.label]].astype(np.float64)
+        if len(P) < 3:
+            continue
+        on_plane = P - np.outer(P @ n + plane[3], n)
+        uv = np.column_stack([on_plane @ e1, on_plane @ e2]).astype(np.float32)
+        hull = cv2.convexHull(uv).reshape(-1, 2).astype(np.float64)
+        o.footprint_w = np.outer(hull[:, 0], e1) + np.outer(hull[:, 1], e2) - plane[3] * n
+
+
+def _objects(frames: dict, labels: np.ndarray, n: int, K: np.ndarray) -> list[DetectedObject]:
+    """Valid regions as objects, numbered 1..n left to right as the camera sees them."""
+    if n == 0:
+        return []
+    counts = np.bincount(labels.reshape(-1), minlength=n + 1)
+    rows = np.nonzero(frames["valid"])[0]
+    # left to right: the image column of each reference point (ties: by row, then label)
+    p = frames["p_pi"][rows]
+    u = K[0, 0] * p[:, 0] / p[:, 2] + K[0, 2]
+    order = rows[np.lexsort((rows, u))] if rows.size else rows
+    out = []
+    for number, r in enumerate(order, start=1):
+        label = int(r) + 1
+        vs, us = np.nonzero(labels == label)
+        out.append(
+            DetectedObject(
+                number=number,
+                p_pi_w=frames["p_pi"][r].copy(),
+                w_w=frames["w"][r].copy(),
+                w_prime_w=frames["w_prime"][r].copy(),
+                axes_w=frames["axes"][r].copy(),
+                mean_w=frames["mean"][r].copy(),
+                extent_m=frames["extent_m"][r].copy(),
+                eigenvalues_m2=frames["eigenvalues"][r].copy(),
+                pixels=int(counts[label]),
+                bbox_px=(int(us.min()), int(vs.min()), int(us.max()), int(vs.max())),
+                label=label,
+            )
+        )
+    return out

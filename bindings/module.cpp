@@ -8,6 +8,9 @@ namespace py = pybind11;
 
 namespace camproj::bindings {
 void expose_light(py::module_& m);
+void expose_saliency(py::module_& m);
+void expose_cloud(py::module_& m);
+void expose_raster(py::module_& m);
 }  // namespace camproj::bindings
 
 PYBIND11_MODULE(_core, m) {
@@ -24,4 +27,7 @@ PYBIND11_MODULE(_core, m) {
 #endif
   m.attr("build_info") = info;
   camproj::bindings::expose_light(m);
+  camproj::bindings::expose_saliency(m);
+  camproj::bindings::expose_cloud(m);
+  camproj::bindings::expose_raster(m);
 }

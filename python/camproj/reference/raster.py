@@ -54,7 +54,7 @@ def draw_segments(bitmap: np.ndarray, segments_px: np.ndarray, widths_px: np.nda
             continue
         vv, uu = np.mgrid[v0 : v1 + 1, u0 : u1 + 1]
         d = p1 - p0
-        L2 = float(d @ d)
+        L2 = float(d[0] * d[0] + d[1] * d[1])  # no BLAS: exact and the same as the C++
         if L2 > 0:
             t = np.clip(((uu - p0[0]) * d[0] + (vv - p0[1]) * d[1]) / L2, 0.0, 1.0)
         else:

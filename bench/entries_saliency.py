@@ -66,25 +66,25 @@ def opencv_saliency(
         }
     size2 = (W // 4, H // 4)
 
-    def feature_sum(names: Tuple[str, ...], opponent: bool) -> np.ndarray:
+    def feature_sum(names: Tuple[str, ...]) -> np.ndarray:
         acc = np.zeros(size2[::-1], np.float32)
         for name in names:
             ch = chans[name]
             for c, s in ref.PAIRS:
                 cen = ch[c]
                 up = cv2.resize(ch[s], cen.shape[::-1], interpolation=cv2.INTER_LINEAR)
-                fm = cv2.absdiff(cen, -up) if opponent else cv2.absdiff(cen, up)
+                fm = cv2.absdiff(cen, up)
                 if c != ref.OUTPUT_LEVEL:
                     fm = cv2.resize(fm, size2, interpolation=cv2.INTER_LINEAR)
                 acc += _normalize_cv(fm, ref.FEATURE_FLOOR)
-        return _normalize_cv(acc, 0.0)
+        return ref.scale_to_unit(acc)
 
     cons = np.stack(
         [
-            feature_sum(("I",), False),
-            feature_sum(("RG", "BY"), True),
-            feature_sum(tuple(f"O{deg}" for deg in ref.ORIENTATIONS_DEG), False),
-            _normalize_cv(d, 0.0),
+            feature_sum(("I",)),
+            feature_sum(("RG", "BY")),
+            feature_sum(tuple(f"O{deg}" for deg in ref.ORIENTATIONS_DEG)),
+            ref.scale_to_unit(d),
         ]
     )
     weights = np.array([ref.feature_weight(m, weight_tau) for m in cons], np.float32)

@@ -1124,8 +1124,8 @@ void saliency(const ConstU8Map& rgb, const ConstFMap& disparity, double weight_t
     int feature;
   };
   const Channel channels[] = {
-      {ws.pyr[0], Combine::kDiff, 0}, {ws.rg, Combine::kSum, 1},
-      {ws.by, Combine::kSum, 1},      {ws.ori[0], Combine::kDiff, 2},
+      {ws.pyr[0], Combine::kDiff, 0}, {ws.rg, Combine::kDiff, 1},
+      {ws.by, Combine::kDiff, 1},     {ws.ori[0], Combine::kDiff, 2},
       {ws.ori[1], Combine::kDiff, 2}, {ws.ori[2], Combine::kDiff, 2},
       {ws.ori[3], Combine::kDiff, 2},
   };
@@ -1154,8 +1154,13 @@ void saliency(const ConstU8Map& rgb, const ConstFMap& disparity, double weight_t
 
   float cmax[kFeatures];
   for (int f = 0; f < kFeatures; ++f) {
+    // Conspicuity maps are only brought to one scale, [0, 1] (seed 2.2: "a normalization
+    // step ... to convert all feature maps to the same scale"); how much each counts is
+    // the information-theoretic weight's job. Itti's peak-promoting N(.) here would
+    // suppress a map with several objects of similar strength, the disparity map first.
     float amax = 0.f;
-    const float factor = normalization_factor(k, ws.acc[f], 0.f, ws, &amax);
+    (void)normalization_factor(k, ws.acc[f], 0.f, ws, &amax);
+    const float factor = amax > 0.f ? static_cast<float>(1.0 / static_cast<double>(amax)) : 0.f;
     cmax[f] = amax * factor;  // = max(acc * factor): rounding is monotone
     for (int y = 0; y < h2; ++y) {
       k.scale(ws.acc[f].row(y), factor, false, w2,

@@ -43,15 +43,18 @@
 //     f = float((d + 0.5) * n_src / n_dst - 0.5), i0 = floor(f), w1 = f - i0, w0 = 1 - w1;
 //     outside [0, n_src - 1) the sample is clamped to the edge pixel with weights (1, 0);
 //     horizontal pass first: t = S[i0] w0 + S[i1] w1, then vertical the same way. Feature
-//     maps: |I_c - up(I_s)| (6); colour |(R - G)(c) - (G - R)(s)| per Itti, computed as
-//     |RG_c + up(RG_s)| (bitwise the same) for RG and BY (12); orientation |O_c - up(O_s)|
-//     (24).
+//     maps: |I_c - up(I_s)| (6); colour |RG_c - up(RG_s)| and |BY_c - up(BY_s)| (12), the
+//     centre-surround difference of each opponency as Itti's own code computes it (the
+//     paper's |(R-G)(c) - (G-R)(s)| reads as a sum, which lights up any uniformly
+//     coloured surface, a beige table included); orientation |O_c - up(O_s)| (24).
 //  5. Each feature map is brought to level 2 (up() when c > 2), normalised by N(., 1e-4)
 //     and summed, channel by channel (I; RG then BY; 0, 45, 90, 135 degrees) and pair by
 //     pair in the order above, into the conspicuity maps of intensity, colour and
-//     orientation, each normalised again by N(., 0). The disparity conspicuity map is
-//     N(D_2, 0) (N's first step scales D_2 to [0, 1]); after pre-processing the disparity is
-//     object-only, so it needs no centre-surround.
+//     orientation, each then scaled to [0, 1] (seed 2.2: normalisation "to convert all
+//     feature maps to the same scale"; the IT weights of step 6 decide how much each
+//     counts: Itti's N(.) there would suppress a map with several objects of similar
+//     strength). The disparity conspicuity map is D_2 scaled to [0, 1]; after
+//     pre-processing the disparity is object-only, so it needs no centre-surround.
 //     N(M, floor), Itti's map normalisation (normalize_map below): with m = max M, a map with
 //     m <= floor is all zeros (floor 1e-4 for the feature maps, whose values are on the
 //     [0, 1] intensity scale: it keeps rounding noise of uniform images from being blown up).

@@ -30,16 +30,18 @@ The math (sizes for a 640x480 input in brackets):
    order, border reflect-101).
 4. Centre-surround pairs ``(c, s)`` = (2,5) (2,6) (3,6) (3,7) (4,7) (4,8). ``up`` is
    bilinear resizing with cv2.resize INTER_LINEAR half-pixel centres (``resize``).
-   Intensity ``|I_c - up(I_s)|``; colour, Itti's ``|(R - G)(c) - (G - R)(s)|``, which is
-   computed as ``|RG_c + up(RG_s)|`` (bitwise the same); orientation
-   ``|O_c - up(O_s)|``: 6 + 12 + 24 feature maps.
+   Intensity ``|I_c - up(I_s)|``; colour ``|RG_c - up(RG_s)|`` and ``|BY_c - up(BY_s)|``
+   (the centre-surround difference of each opponency, as Itti's own code does; the
+   paper's ``|(R-G)(c) - (G-R)(s)|`` reads as a sum, which lights up any uniform colour);
+   orientation ``|O_c - up(O_s)|``: 6 + 12 + 24 feature maps.
 5. Each feature map is brought to level 2 (``up``, when ``c > 2``), normalised with
    ``normalize(map, FEATURE_FLOOR)`` and summed, channel by channel (I; RG then BY;
    0, 45, 90, 135 degrees) and pair by pair in the order above, into the intensity,
-   colour and orientation conspicuity maps, which are normalised again
-   (``normalize(map, 0)``). The disparity conspicuity map is ``normalize(D_2, 0)`` (its
-   first step scales D_2 to [0, 1]): after pre-processing D is object-only, so no
-   centre-surround is needed.
+   colour and orientation conspicuity maps, each then scaled to [0, 1]
+   (``scale_to_unit``; seed 2.2 normalises "to the same scale" and lets the IT weights
+   decide; Itti's N would suppress a map with several similar objects). The disparity
+   conspicuity map is ``D_2`` scaled to [0, 1]: after pre-processing D is object-only,
+   so no centre-surround is needed.
 6. Weights ``W_i = feature_weight(M_i, weight_tau)`` and
    ``S = ((W0 M0 + W1 M1) + W2 M2) + W3 M3``, divided by its maximum when that is > 0.
 """
@@ -254,6 +256,14 @@ def normalize(m: np.ndarray, floor: float = 0.0) -> np.ndarray:
     return m * scale
 
 
+def scale_to_unit(m: np.ndarray) -> np.ndarray:
+    """A conspicuity map brought to [0, 1] (seed 2.2's "same scale"); zeros stay zeros."""
+    mx = np.float32(m.max())
+    if not mx > 0:
+        return np.zeros_like(m)
+    return m * np.float32(1.0 / float(mx))
+
+
 def feature_weight(m: np.ndarray, tau: float) -> float:
     """Seed section 2.2: ``p(M) = sum M_tau / sum M`` with ``M_tau = M`` where
     ``M > float32(tau) * max M`` (else 0), ``W(M) = -log p(M)`` (natural log); 0 for a map
@@ -361,24 +371,24 @@ def saliency(
         chans[f"O{deg}"] = {lev: ori[lev][t] for lev in lv}
     out_shape = (H // 4, W // 4)
 
-    def feature_sum(names: Tuple[str, ...], opponent: bool) -> np.ndarray:
+    def feature_sum(names: Tuple[str, ...]) -> np.ndarray:
         acc = np.zeros(out_shape, np.float32)
         for name in names:
             ch = chans[name]
             for c, s in PAIRS:
                 up = resize(ch[s], ch[c].shape)
-                fm = np.abs(ch[c] + up) if opponent else np.abs(ch[c] - up)
+                fm = np.abs(ch[c] - up)
                 if c != OUTPUT_LEVEL:
                     fm = resize(fm, out_shape)
                 acc = acc + normalize(fm, FEATURE_FLOOR)
-        return normalize(acc, 0.0)
+        return scale_to_unit(acc)
 
     cons = np.stack(
         [
-            feature_sum(("I",), False),
-            feature_sum(("RG", "BY"), True),
-            feature_sum(tuple(f"O{deg}" for deg in ORIENTATIONS_DEG), False),
-            normalize(d, 0.0),
+            feature_sum(("I",)),
+            feature_sum(("RG", "BY")),
+            feature_sum(tuple(f"O{deg}" for deg in ORIENTATIONS_DEG)),
+            scale_to_unit(d),
         ]
     )
     weights = np.array([feature_weight(m, weight_tau) for m in cons], np.float32)

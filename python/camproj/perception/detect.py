@@ -33,7 +33,7 @@ from camproj.rig.interfaces import RGBDFrame
 class DetectionParams:
     """Tunable thresholds of the detector (units in the names)."""
 
-    table_margin_m: float = 0.01  # points this close to the table plane are table
+    table_margin_m: float = 0.007  # points this close to the table plane are table
     max_height_m: float = 0.35  # above this height over the table: not an object
     # the workspace volume in the calibration's table frame (the range threshold of 3.3)
     workspace_x_m: tuple[float, float] = (-0.30, 0.30)
@@ -43,6 +43,11 @@ class DetectionParams:
     min_area_px: int = 150  # regions smaller than this (full-resolution pixels) are dropped
     mahalanobis_T: float = 2.5  # the outlier threshold T of Sec. 3.4
     min_points: int = 30
+    # Beyond the seed: take p_π and w from the minimum-area rectangle of the region's
+    # points dropped onto the table (its centre, and its side normals chosen by Eq. 2's
+    # rule) instead of from the PCA of the visible surface, which tilts on tall or
+    # obliquely seen boxes (the seed's Fig. 15 b failure). False: the seed's method.
+    footprint_facing: bool = True
 
 
 @dataclass
@@ -114,6 +119,9 @@ def detect(frame: RGBDFrame, cal: Calibration, params: DetectionParams | None = 
     t4 = time.perf_counter()
     objects = _objects(frames, labels, n, K)
     _add_footprints(objects, points, offsets, plane)
+    if p.footprint_facing:
+        for o in objects:
+            _facing_from_footprint(o, plane)
     t5 = time.perf_counter()
     timing = {
         "preprocess": 1e3 * (t1 - t0),
@@ -153,6 +161,37 @@ def _add_footprints(
         uv = np.column_stack([on_plane @ e1, on_plane @ e2]).astype(np.float32)
         hull = cv2.convexHull(uv).reshape(-1, 2).astype(np.float64)
         o.footprint_w = np.outer(hull[:, 0], e1) + np.outer(hull[:, 1], e2) - plane[3] * n
+
+
+SQUARE_FOOTPRINT = 1.2  # footprint rectangles less elongated than this keep the PCA's w
+
+
+def _facing_from_footprint(o: DetectedObject, plane: np.ndarray) -> None:
+    """p_π := the footprint rectangle's centre; w := the rectangle side normal chosen as
+    Eq. (2) chooses between x_π1 and x_π2 (each signed toward the camera, then the one
+    nearer the camera's direction), unless the rectangle is nearly square; w' = N_π × w."""
+    import cv2
+
+    if len(o.footprint_w) < 3:
+        return
+    n = plane[:3]
+    e1 = o.w_prime_w / np.linalg.norm(o.w_prime_w)
+    e2 = np.cross(n, e1)
+    uv = np.column_stack([o.footprint_w @ e1, o.footprint_w @ e2]).astype(np.float32)
+    (cu, cv), (rw, rh), angle = cv2.minAreaRect(uv)
+    base = o.footprint_w[0] - (o.footprint_w[0] @ e1) * e1 - (o.footprint_w[0] @ e2) * e2
+    p = base + cu * e1 + cv * e2
+    a = np.radians(angle)
+    axes = [np.cos(a) * e1 + np.sin(a) * e2, -np.sin(a) * e1 + np.cos(a) * e2]
+    to_cam = -p - (-p @ n) * n
+    to_cam /= max(np.linalg.norm(to_cam), 1e-12)
+    axes = [ax if ax @ to_cam >= 0 else -ax for ax in axes]
+    w = max(axes, key=lambda ax: float(ax @ to_cam))
+    o.p_pi_w = p
+    if max(rw, rh) < SQUARE_FOOTPRINT * max(min(rw, rh), 1e-6):
+        return  # a near-square footprint has no telling side: keep the PCA's w (Eq. 2)
+    o.w_w = w / np.linalg.norm(w)
+    o.w_prime_w = np.cross(n, o.w_w)
 
 
 def _objects(frames: dict, labels: np.ndarray, n: int, K: np.ndarray) -> list[DetectedObject]:

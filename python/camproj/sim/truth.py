@@ -10,28 +10,30 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 
-from camproj.sim.scene import footprint_table, spawn_position, spawn_rotation
+from camproj.sim.scene import footprint_table
 from camproj.sim.world import TCP_LINK, SimWorld
 
 
-def settled_yaw_change_rad(spec: object, T_table_object: np.ndarray) -> float:
-    """Rotation about the table normal between the spawn and the settled pose, radians."""
-    R_delta = T_table_object[:3, :3] @ spawn_rotation(spec).T
-    return float(np.arctan2(R_delta[1, 0] - R_delta[0, 1], R_delta[0, 0] + R_delta[1, 1]))
+def planar_motion(T_spawn: np.ndarray, T_settled: np.ndarray) -> tuple[float, np.ndarray]:
+    """Rotation about the table normal (rad) and 2-D rigid map of a body's settling.
 
-
-def settled_footprint(spec: object, T_table_object: np.ndarray) -> np.ndarray:
-    """The object's table footprint at its settled pose (counter-clockwise, metres).
-
-    The spawn footprint is carried by the planar motion between the spawn pose and the
-    settled pose (objects settle flat; a tilt of a few degrees is ignored).
+    Both poses are PyBullet's base frames (for a URDF, its centre-of-mass frame); the
+    motion maps the spawn pose's table footprint onto the settled one. A tilt of a few
+    degrees while settling is ignored.
     """
-    fp = footprint_table(spec)
-    p0 = np.asarray(spawn_position(spec), dtype=float)
-    dyaw = settled_yaw_change_rad(spec, T_table_object)
+    R_delta = T_settled[:3, :3] @ T_spawn[:3, :3].T
+    dyaw = float(np.arctan2(R_delta[1, 0] - R_delta[0, 1], R_delta[0, 0] + R_delta[1, 1]))
     c, s = np.cos(dyaw), np.sin(dyaw)
     R2 = np.array([[c, -s], [s, c]])
-    return (fp - p0[:2]) @ R2.T + T_table_object[:2, 3]
+    t2 = T_settled[:2, 3] - R2 @ T_spawn[:2, 3]
+    return dyaw, np.column_stack([R2, t2])
+
+
+def settled_footprint(spec: object, T_spawn: np.ndarray, T_settled: np.ndarray) -> np.ndarray:
+    """The object's table footprint at its settled pose (counter-clockwise, metres)."""
+    _, M = planar_motion(T_spawn, T_settled)
+    fp = footprint_table(spec)
+    return fp @ M[:, :2].T + M[:, 2]
 
 
 class SimTruth:
@@ -53,9 +55,11 @@ class SimTruth:
     def objects(self) -> list[dict]:
         """Settled pose of every scene object in the table frame."""
         out = []
-        for i, (spec, uid) in enumerate(zip(self.world.scene.objects, self.world.object_uids)):
-            T = self.world.link_pose(uid, -1)
-            yaw = spec.yaw_deg + np.degrees(settled_yaw_change_rad(spec, T))
+        world = self.world
+        for i, (spec, uid) in enumerate(zip(world.scene.objects, world.object_uids)):
+            T = world.link_pose(uid, -1)
+            T0 = world.spawn_poses[i]
+            yaw = spec.yaw_deg + np.degrees(planar_motion(T0, T)[0])
             yaw = float((yaw + 180.0) % 360.0 - 180.0)
             out.append(
                 {
@@ -66,7 +70,7 @@ class SimTruth:
                     "position_table": T[:3, 3].tolist(),
                     "yaw_deg": yaw,
                     "lying": bool(spec.lying),
-                    "footprint_table": settled_footprint(spec, T).tolist(),
+                    "footprint_table": settled_footprint(spec, T0, T).tolist(),
                 }
             )
         return out

@@ -77,6 +77,7 @@ class SimWorld:
             self.table_uid = self._build_table()
             self.arm_uid = self._load_arm()
             self.object_uids: list[int] = [self._spawn(o) for o in scene.objects]
+            self.spawn_poses = [self.link_pose(u, -1) for u in self.object_uids]
             self.settle()
         except Exception:
             pb.disconnect(self.client)
@@ -217,6 +218,7 @@ class SimWorld:
         self.hold_arm(self.arm_uid, REST_Q, FINGER_MAX_M)
         self.scene, self.rig = scene, rig
         self.object_uids = [self._spawn(o) for o in scene.objects]
+        self.spawn_poses = [self.link_pose(u, -1) for u in self.object_uids]
         self.settle()
         self.scene_version += 1
 

@@ -1,0 +1,114 @@
+"""Detection end to end on the simulated rig (seed Sec. 3.3, 3.4), scored by Sec. 5.2."""
+
+import json
+
+import numpy as np
+import pytest
+
+from camproj.calib.procedure import calibrate
+from camproj.cli import main
+from camproj.perception.detect import detect
+from camproj.perception.figures import detections_dict
+from camproj.perception.pipeline import capture_blanked, detect_on_rig
+from camproj.rig.interfaces import RGBDFrame
+from camproj.scenes import default_scene_path
+from camproj.sim.rig import SimRig
+from camproj.sim.scene import load_scene, parse_scene
+from camproj.sim.truth import truth_dict
+from camproj.trials.evaluate import score_scene
+
+
+@pytest.fixture(scope="module")
+def cal(tmp_path_factory):
+    with SimRig(parse_scene({"name": "empty", "objects": []})) as rig:
+        c = calibrate(rig, views=8)
+    path = tmp_path_factory.mktemp("cal") / "calibration.json"
+    c.save(path)
+    return c, path
+
+
+@pytest.fixture(scope="module")
+def default_rig():
+    rig = SimRig(load_scene(default_scene_path()))
+    yield rig
+    rig.close()
+
+
+def _score(rig, det):
+    dets = detections_dict(det, "x", T_table_w=rig.world.rig.kinect.T_table_view)
+    return score_scene(dets, truth_dict(rig.truth))
+
+
+def test_default_scene_every_object_found_and_facing_the_camera(cal, default_rig):
+    _, det = detect_on_rig(default_rig, cal[0])
+    s = _score(default_rig, det)
+    assert s.success, s.to_dict()
+    assert [o.number for o in det.objects] == [1, 2, 3, 4]
+    # numbered left to right as the camera sees them
+    us = [o.bbox_px[0] + o.bbox_px[2] for o in det.objects]
+    assert us == sorted(us)
+    for o in det.objects:
+        n = cal[0].plane_w[:3]
+        assert abs(o.p_pi_w @ n + cal[0].plane_w[3]) < 1e-6  # p_π on the table plane
+        assert abs(o.w_w @ n) < 1e-6 and abs(np.linalg.norm(o.w_w) - 1) < 1e-9
+        assert o.w_w @ (-o.p_pi_w) > 0  # w points toward the camera
+
+
+def test_numbers_are_stable_on_repeated_detection(cal, default_rig):
+    a = detect_on_rig(default_rig, cal[0])[1]
+    b = detect_on_rig(default_rig, cal[0])[1]
+    pa = {o.number: o.p_pi_w for o in a.objects}
+    pb = {o.number: o.p_pi_w for o in b.objects}
+    assert pa.keys() == pb.keys()
+    assert all(np.linalg.norm(pa[k] - pb[k]) < 0.01 for k in pa)
+
+
+def test_projected_patterns_are_not_taken_for_objects(cal, default_rig):
+    proj = default_rig.projector
+    proj.show(np.full((proj.intrinsics.height, proj.intrinsics.width), 255, np.uint8))
+    frame = capture_blanked(default_rig)
+    assert proj.bitmap.max() == 255  # the pattern is back on after the capture
+    proj.blank()
+    assert len(detect(frame, cal[0]).objects) == 4
+
+
+def test_depth_holes_make_no_objects_and_no_crash(cal, default_rig):
+    frame = capture_blanked(default_rig)
+    depth = frame.depth_m.copy()
+    depth[:, :320] = 0.0  # the left half of the depth map is missing
+    det = detect(RGBDFrame(frame.rgb, depth, frame.intrinsics), cal[0])
+    assert all(o.bbox_px[2] >= 300 for o in det.objects)
+    none = detect(RGBDFrame(frame.rgb, np.zeros_like(depth), frame.intrinsics), cal[0])
+    assert none.objects == []
+
+
+def test_empty_table_gives_no_detection(cal):
+    with SimRig(parse_scene({"name": "empty", "objects": []})) as rig:
+        _, det = detect_on_rig(rig, cal[0])
+    assert det.objects == []
+
+
+def test_detect_command_writes_the_fig3_pictures(cal, tmp_path):
+    out = tmp_path / "d"
+    assert main(["detect", "--out", str(out), "--calibration", str(cal[1])]) == 0
+    for name in (
+        "detections.json", "truth.json", "disparity_raw.png", "disparity_table_removed.png",
+        "disparity_background_removed.png", "saliency.png", "saliency_thresholded.png",
+        "overlay.png",
+    ):  # fmt: skip
+        assert (out / name).is_file(), name
+    d = json.loads((out / "detections.json").read_text())
+    o = d["objects"][0]
+    for key in ("number", "reference_point_table", "facing_table", "reference_point_camera",
+                "facing_camera", "axes_table", "extent_m", "pixels", "bbox_px"):  # fmt: skip
+        assert key in o
+    assert set(d["timing_ms"]) >= {"saliency", "segmentation", "frames", "total"}
+    t = json.loads((out / "truth.json").read_text())
+    assert len(t["objects"]) == 4 and len(t["camera_position_table"]) == 3
+
+
+def test_bad_calibration_file_exits_2(tmp_path):
+    bad = tmp_path / "cal.json"
+    bad.write_text('{"kinect": {}}')
+    assert main(["detect", "--out", str(tmp_path / "x"), "--calibration", str(bad)]) == 2
+    assert not (tmp_path / "x").exists()

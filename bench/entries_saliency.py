@@ -4,8 +4,9 @@
 disparity feature of seed §3.3 and the weights of seed §2.2) written the way one would with
 OpenCV: cv2.pyrDown for the pyramids, cv2.filter2D with the full 9x9 Gabor kernels,
 cv2.resize INTER_LINEAR for the across-scale maps and cv2.dilate for the 3x3 maxima of N(.),
-numpy for the per-pixel feature formulas. It is not bit-exact (OpenCV rounds differently,
-so N(.) may pick slightly different local maxima), but it computes the same maps.
+numpy for the per-pixel feature formulas; the disparity (scaled to [0, 1]) goes through the
+same pyramid and centre-surround maps as the intensity. It is not bit-exact (OpenCV rounds
+differently, so N(.) may pick slightly different local maxima), but it computes the same maps.
 """
 
 from __future__ import annotations
@@ -42,21 +43,19 @@ def opencv_saliency(
 ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The OpenCV-Python peer of camproj._core.saliency (see the module docstring)."""
     H, W = ref.check_inputs(rgb, disparity, weight_tau)
-    feats = ref.level0_features(rgb)
+    feats = ref.level0_features(rgb) + (ref.disparity_feature(disparity),)
     pyr = []
     for f in feats:
         levels = [f]
         for _ in range(1, ref.LEVELS):
             levels.append(cv2.pyrDown(levels[-1]))
         pyr.append(levels)
-    d = ref.sanitize_disparity(disparity)
-    for _ in range(ref.OUTPUT_LEVEL):
-        d = cv2.pyrDown(d)
-    I_, R_, G_, B_, Y_ = pyr
+    I_, R_, G_, B_, Y_, D_ = pyr
     lv = range(ref.OUTPUT_LEVEL, ref.LEVELS)
     kernels = ref.gabor_kernels_2d()
     chans = {
         "I": {lev: I_[lev] for lev in lv},
+        "D": {lev: D_[lev] for lev in lv},
         "RG": {lev: cv2.subtract(R_[lev], G_[lev]) for lev in lv},
         "BY": {lev: cv2.subtract(B_[lev], Y_[lev]) for lev in lv},
     }
@@ -84,7 +83,7 @@ def opencv_saliency(
             feature_sum(("I",)),
             feature_sum(("RG", "BY")),
             feature_sum(tuple(f"O{deg}" for deg in ref.ORIENTATIONS_DEG)),
-            ref.scale_to_unit(d),
+            feature_sum(("D",)),
         ]
     )
     weights = np.array([ref.feature_weight(m, weight_tau) for m in cons], np.float32)
@@ -98,7 +97,7 @@ def opencv_saliency(
 @entry("saliency_640x480")
 def _saliency() -> Case:
     """Saliency map of a rendered-like 640x480 table-top frame (boxes, a sphere, a
-    cylinder on a beige table; object-only disparity): 9-level pyramids, 42 centre-surround
+    cylinder on a beige table; object-only disparity): 9-level pyramids, 48 centre-surround
     feature maps, N(.), the seed §2.2 weights; outputs at 160x120."""
     rgb, disp = ref.synthetic_table_scene(480, 640, seed=0)
     return Case(

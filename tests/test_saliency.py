@@ -177,7 +177,13 @@ def test_agrees_with_the_opencv_peer(scene640):
     for i in range(4):
         assert np.corrcoef(c_p[i].ravel(), c_c[i].ravel())[0, 1] > 0.999
     assert np.corrcoef(s_p.ravel(), s_c.ravel())[0, 1] > 0.999
-    np.testing.assert_allclose(w_p, w_c, rtol=0.01, atol=1e-3)
+    np.testing.assert_allclose(w_p[:3], w_c[:3], rtol=0.01, atol=1e-3)
+    # The disparity is exactly 0 on the table, so its coarse feature maps have plateaus
+    # (at the image corners D_c = 0 and up(D_s) is clamped to an edge pixel). The exact
+    # kernels' x4 bilinear step turns such a plateau into a 1-ulp ripple of many local
+    # maxima, cv2.resize keeps it flat (one): N(.) of the (4, 7) map differs by 30% and
+    # W_D by 1.7% here (0.888 vs 0.903), so the disparity weight gets 3%.
+    np.testing.assert_allclose(w_p[3], w_c[3], rtol=0.03)
 
 
 # --------------------------------------------------------------------- model properties
@@ -219,12 +225,68 @@ def test_disparity_only_object_is_salient(impl):
     obj[100:150, 200:260] = True
     disp[obj] = 25.0
     s, c, w = IMPLS[impl](rgb, disp)
-    assert w[3] > 0 and np.all(w[:3] == 0)
+    assert w[3] > 0.5 and np.all(w[:3] == 0)
     assert s.max() == 1.0
-    assert np.all(s[~level2_box(obj, margin=2)] == 0)
+    np.testing.assert_allclose(s, c[3], atol=1e-6)  # S = W3 M3 / max(W3 M3)
+    iy, ix = np.unravel_index(np.argmax(s), s.shape)
+    assert level2_box(obj, margin=0)[iy, ix]
     assert s[27:36, 52:63].min() > 0.5  # level 2: rows 25..37, columns 50..64, blurred edges
-    # the disparity conspicuity is the (only) object's blurred mask, scaled to [0, 1]
-    assert c[3].max() == 1.0
+    # Centre-surround maps have surround tails beyond the object, as the intensity and
+    # colour maps do (test_lone_coloured_blob_is_the_maximum): s is no longer exactly 0
+    # outside the object (which held while c[3] was the blurred mask itself), but low.
+    assert s[~level2_box(obj, margin=4)].max() < 0.25
+
+
+def table_scene_objects(H: int, W: int) -> dict:
+    """The five objects of ``synthetic_table_scene(H, W)`` (its geometry), level-0 masks."""
+    y, x = np.mgrid[0:H, 0:W]
+    u, v = x / W, y / H
+    return {
+        "red box": (u >= 0.12) & (u < 0.27) & (v >= 0.42) & (v < 0.66),
+        "blue box": (u >= 0.58) & (u < 0.70) & (v >= 0.38) & (v < 0.55),
+        "green box": (u >= 0.38) & (u < 0.48) & (v >= 0.55) & (v < 0.82),
+        "sphere": ((u - 0.82) * W) ** 2 + ((v - 0.72) * H) ** 2 < (0.075 * H) ** 2,
+        "cylinder": (np.abs(u - 0.33) < 0.035) & (v > 0.36) & (v < 0.50),
+    }
+
+
+def _check_disparity_conspicuity(m: np.ndarray, objs: dict, disp: np.ndarray) -> None:
+    """m (level 2) has a peak on every object and its high values only on objects."""
+    for name, mask in objs.items():
+        assert m[level2_box(mask, margin=0)].max() > 0.6, name
+    near = level2_box(disp > 0, margin=1)
+    assert m[~near].max() < 0.5  # between objects only the surround tails (0.43)
+
+
+@impl_params
+def test_disparity_conspicuity_peaks_on_objects(impl, scene640):
+    """Disparity goes through the centre-surround maps like intensity: its conspicuity map
+    peaks on each object and its seed 2.2 weight is comparable to the other features'.
+    The object-only map itself (the disparity at level 2 scaled to [0, 1], the former
+    conspicuity map) has nearly all its mass above tau max: W = -log p(M) ~ 0."""
+    rgb, disp = scene640
+    objs = table_scene_objects(*disp.shape)
+    assert np.array_equal(np.logical_or.reduce(list(objs.values())), disp > 0)
+    s, c, w = IMPLS[impl](rgb, disp)
+    _check_disparity_conspicuity(c[3], objs, disp)
+    assert w[3] > 0.5 and w[3] > 0.2 * w[:3].max()  # measured 0.90 vs 1.36, 0.93, 2.56
+    object_only = ref.scale_to_unit(ref.pyr_down(ref.pyr_down(ref.disparity_feature(disp))))
+    assert ref.feature_weight(object_only, 0.5) < 0.1  # measured 0.054
+
+
+@impl_params
+def test_disparity_only_objects_are_salient_with_uniform_colour(impl, scene640):
+    """The table scene's disparity with a uniform image: depth alone makes every object
+    salient."""
+    _, disp = scene640
+    H, W = disp.shape
+    objs = table_scene_objects(H, W)
+    s, c, w = IMPLS[impl](uniform(H, W, (150, 140, 120)), disp)
+    assert np.all(w[:3] == 0) and w[3] > 0.5
+    assert np.all(c[:3] == 0)
+    _check_disparity_conspicuity(s, objs, disp)
+    iy, ix = np.unravel_index(np.argmax(s), s.shape)
+    assert level2_box(disp > 0, margin=0)[iy, ix]
 
 
 @impl_params

@@ -54,8 +54,8 @@ namespace camproj::saliency {
 
 namespace {
 
-constexpr int kFeaturesAtLevel0 = 5;                // I, R, G, B, Y
-constexpr int kLevel0Maps = kFeaturesAtLevel0 + 1;  // and the disparity
+constexpr int kLevel0Maps = 6;    // I, R, G, B, Y and the disparity D
+constexpr int kDisparityMap = 5;  // the index of D among them
 constexpr int kTaps = 2 * kGaborRadius + 1;
 constexpr int kOrientations = 4;
 constexpr int kPairs = 6;
@@ -273,22 +273,23 @@ CAMPROJ_ALWAYS_INLINE void scale_body(const float* __restrict a, float f, bool d
   }
 }
 
-/// Level-0 features of one row (step 1): out = I, R, G, B, Y, D rows of W floats.
+/// Level-0 features of one row (step 1): out = I, R, G, B, Y, D rows of W floats, with
+/// D = disparity_value(d) * dscale (dscale = float(1 / max valid d), or 0).
 CAMPROJ_ALWAYS_INLINE void features_tail(const std::uint8_t* px, const float* d, int x0, int W,
-                                         float smax, float* const* out) {
+                                         float smax, float dscale, float* const* out) {
   for (int x = x0; x < W; ++x) {
     colour_features(static_cast<float>(px[3 * x]), static_cast<float>(px[3 * x + 1]),
                     static_cast<float>(px[3 * x + 2]), smax, out[0][x], out[1][x], out[2][x],
                     out[3][x], out[4][x]);
-    out[5][x] = disparity_value(d[x]);
+    out[kDisparityMap][x] = disparity_value(d[x]) * dscale;
   }
 }
 
-void features_row_base(const std::uint8_t* px, const float* d, int W, float smax,
+void features_row_base(const std::uint8_t* px, const float* d, int W, float smax, float dscale,
                        float* const* out) {
   int x = 0;
 #if CAMPROJ_SALIENCY_SSE2
-  const F4 smax4(smax);
+  const F4 smax4(smax), dscale4(dscale);
   for (; x + 4 <= W; x += 4) {
     F4 fr, fg, fb, I, R, G, B, Y;
     load_rgb4(px + 3 * x, fr, fg, fb);
@@ -298,10 +299,10 @@ void features_row_base(const std::uint8_t* px, const float* d, int W, float smax
     store4(out[2] + x, G);
     store4(out[3] + x, B);
     store4(out[4] + x, Y);
-    store4(out[5] + x, disparity_value(load4(d + x)));
+    store4(out[kDisparityMap] + x, disparity_value(load4(d + x)) * dscale4);
   }
 #endif
-  features_tail(px, d, x, W, smax, out);
+  features_tail(px, d, x, W, smax, dscale, out);
 }
 
 /// Horizontal half of pyrDown on a reflect-padded row p (p[j] = src[j - 2]), wd outputs;
@@ -417,10 +418,28 @@ float max_of(const float* p, int n) {
   return m;
 }
 
+/// max of disparity_value over n values (0 when none is valid): D's scale (step 1).
+float max_disparity(const float* d, std::size_t n) {
+  float m = 0.f;
+  std::size_t i = 0;
+#if CAMPROJ_SALIENCY_SSE2
+  F4 m0(0.f), m1(0.f);  // two chains, as in max_of
+  for (; i + 8 <= n; i += 8) {
+    m0 = vmax(disparity_value(load4(d + i)), m0);
+    m1 = vmax(disparity_value(load4(d + i + 4)), m1);
+  }
+  float t[4];
+  store4(t, vmax(m0, m1));
+  m = vmax(vmax(t[0], t[1]), vmax(t[2], t[3]));
+#endif
+  for (; i < n; ++i) m = vmax(disparity_value(d[i]), m);
+  return m;
+}
+
 #if CAMPROJ_SALIENCY_AVX2
 /// features_row_base with eight lanes (AVX2): the same operations, in the same order.
 CAMPROJ_AVX2_TARGET void features_row_avx2(const std::uint8_t* px, const float* d, int W,
-                                           float smax, float* const* out) {
+                                           float smax, float dscale, float* const* out) {
   // Byte shuffles that gather the r, g, b bytes of 8 pixels from bytes 0-15 and 8-23.
   const __m128i r_lo = _mm_setr_epi8(0, 3, 6, 9, 12, 15, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1);
   const __m128i r_hi =
@@ -435,6 +454,7 @@ CAMPROJ_AVX2_TARGET void features_row_avx2(const std::uint8_t* px, const float* 
   const __m256 three = _mm256_set1_ps(3.f), c765 = _mm256_set1_ps(kInv765);
   const __m256 half = _mm256_set1_ps(0.5f), sign = _mm256_set1_ps(-0.f);
   const __m256 dmin = _mm256_set1_ps(FLT_MIN), dmax = _mm256_set1_ps(kMaxDisparity);
+  const __m256 dscale8 = _mm256_set1_ps(dscale);
   int x = 0;
   for (; x + 8 <= W; x += 8) {
     const std::uint8_t* q = px + 3 * x;
@@ -467,9 +487,9 @@ CAMPROJ_AVX2_TARGET void features_row_avx2(const std::uint8_t* px, const float* 
     const __m256 dv = _mm256_loadu_ps(d + x);
     const __m256 valid =
         _mm256_and_ps(_mm256_cmp_ps(dv, dmin, _CMP_GE_OQ), _mm256_cmp_ps(dv, dmax, _CMP_LE_OQ));
-    _mm256_storeu_ps(out[5] + x, _mm256_and_ps(valid, dv));
+    _mm256_storeu_ps(out[kDisparityMap] + x, _mm256_mul_ps(_mm256_and_ps(valid, dv), dscale8));
   }
-  features_tail(px, d, x, W, smax, out);
+  features_tail(px, d, x, W, smax, dscale, out);
 }
 
 // The even / odd floats of a, b (16 consecutive floats), in order: vshufps works within
@@ -568,7 +588,7 @@ CAMPROJ_AVX2_TARGET int max_rgb_sum_avx2(const std::uint8_t* px, std::size_t n) 
 /// The row kernels of one ISA.
 struct Kernels {
   int (*max_rgb_sum)(const std::uint8_t*, std::size_t);
-  void (*features_row)(const std::uint8_t*, const float*, int, float, float* const*);
+  void (*features_row)(const std::uint8_t*, const float*, int, float, float, float* const*);
   void (*pyr_row)(const float*, int, float*);
   void (*pyr_col)(const float* const*, int, float*);
   void (*fir9)(const float* const*, const float*, int, bool, float*);
@@ -761,15 +781,14 @@ const Gabor& gabor() {
 }
 
 struct Workspace {
-  Plane pyr[kFeaturesAtLevel0][kLevels];  // levels 1..8 of I, R, G, B, Y
-  Plane disp[kOutputLevel + 1];           // levels 1..2 of the disparity
-  Plane rg[kLevels], by[kLevels];         // levels 2..8
-  Plane ori[kOrientations][kLevels];      // levels 2..8
-  Plane hg, hh, hc, hs, cc, ss, gg;       // Gabor passes of one level
-  Plane tmp, tmp2;                        // resize rows, level-c feature maps
-  std::vector<float> pad;                 // one reflect-padded row
-  std::vector<float> feat;                // level-0 feature rows, padded
-  std::vector<float> ring;                // horizontally filtered level-0 rows
+  Plane pyr[kLevel0Maps][kLevels];    // levels 1..8 of I, R, G, B, Y, D
+  Plane rg[kLevels], by[kLevels];     // levels 2..8
+  Plane ori[kOrientations][kLevels];  // levels 2..8
+  Plane hg, hh, hc, hs, cc, ss, gg;   // Gabor passes of one level
+  Plane tmp, tmp2;                    // resize rows, level-c feature maps
+  std::vector<float> pad;             // one reflect-padded row
+  std::vector<float> feat;            // level-0 feature rows, padded
+  std::vector<float> ring;            // horizontally filtered level-0 rows
   PaddedMap fm, acc[kFeatures];
   std::vector<float> hmax;         // N(.): three rows of horizontal 3-maxima
   std::vector<int> cand;           // N(.): candidates (offsets in the padded map)...
@@ -825,7 +844,7 @@ void pyr_down(const Kernels& k, const Plane& src, Plane& dst, Workspace& ws) {
 
 /// Level 0 -> level 1 of I, R, G, B, Y and the disparity, steps 1 + 2.
 void level0_to_level1(const Kernels& k, const ConstU8Map& rgb, const ConstFMap& disparity, int smax,
-                      Workspace& ws) {
+                      float dscale, Workspace& ws) {
   const int H = static_cast<int>(rgb.rows());
   const int W = static_cast<int>(disparity.cols());
   const int h1 = H / 2, w1 = W / 2;
@@ -833,8 +852,7 @@ void level0_to_level1(const Kernels& k, const ConstU8Map& rgb, const ConstFMap& 
   ws.feat.resize(static_cast<std::size_t>(kLevel0Maps) * pw);
   ws.ring.resize(static_cast<std::size_t>(5) * kLevel0Maps * w1);
   int tag[5] = {-1, -1, -1, -1, -1};
-  for (int f = 0; f < kFeaturesAtLevel0; ++f) ws.pyr[f][1].shape(h1, w1);
-  ws.disp[1].shape(h1, w1);
+  for (int m = 0; m < kLevel0Maps; ++m) ws.pyr[m][1].shape(h1, w1);
   float* rows_out[kLevel0Maps];
   for (int m = 0; m < kLevel0Maps; ++m) rows_out[m] = ws.feat.data() + m * pw + 2;
   const float smax_f = static_cast<float>(smax);
@@ -846,7 +864,8 @@ void level0_to_level1(const Kernels& k, const ConstU8Map& rgb, const ConstFMap& 
     if (tag[r % 5] == r) return;
     tag[r % 5] = r;
     k.features_row(rgb.data() + static_cast<std::ptrdiff_t>(r) * 3 * W,
-                   disparity.data() + static_cast<std::ptrdiff_t>(r) * W, W, smax_f, rows_out);
+                   disparity.data() + static_cast<std::ptrdiff_t>(r) * W, W, smax_f, dscale,
+                   rows_out);
     for (int m = 0; m < kLevel0Maps; ++m) {
       float* p = rows_out[m] - 2;
       p[0] = p[4];  // reflect-101: f[-2] = f[2], f[-1] = f[1], f[W] = f[W-2], f[W+1] = f[W-3]
@@ -864,7 +883,7 @@ void level0_to_level1(const Kernels& k, const ConstU8Map& rgb, const ConstFMap& 
       filtered_row(rows[j]);
     }
     for (int m = 0; m < kLevel0Maps; ++m) {
-      Plane& out = m < kFeaturesAtLevel0 ? ws.pyr[m][1] : ws.disp[1];
+      Plane& out = ws.pyr[m][1];
       const float* r[5];
       for (int j = 0; j < 5; ++j) r[j] = ring_row(m, rows[j]);
       k.pyr_col(r, w1, out.row(y));
@@ -1062,13 +1081,6 @@ float checked_tau(double tau) {
   return static_cast<float>(tau);
 }
 
-void copy_padded(const Plane& src, PaddedMap& dst) {
-  dst.shape(src.h, src.w);
-  for (int y = 0; y < src.h; ++y) {
-    std::memcpy(dst.row(y), src.row(y), sizeof(float) * static_cast<std::size_t>(src.w));
-  }
-}
-
 }  // namespace
 
 void saliency(const ConstU8Map& rgb, const ConstFMap& disparity, double weight_tau,
@@ -1096,11 +1108,13 @@ void saliency(const ConstU8Map& rgb, const ConstFMap& disparity, double weight_t
 
   // Steps 1-2: features and pyramids.
   const int smax = k.max_rgb_sum(rgb.data(), static_cast<std::size_t>(H * W));
-  level0_to_level1(k, rgb, disparity, smax, ws);
+  // D = valid disparity * float(1 / max): [0, 1], the scale of I (as scale_to_unit below).
+  const float dmax = max_disparity(disparity.data(), static_cast<std::size_t>(H * W));
+  const float dscale = dmax > 0.f ? static_cast<float>(1.0 / static_cast<double>(dmax)) : 0.f;
+  level0_to_level1(k, rgb, disparity, smax, dscale, ws);
   for (int l = 2; l < kLevels; ++l) {
-    for (int f = 0; f < kFeaturesAtLevel0; ++f) pyr_down(k, ws.pyr[f][l - 1], ws.pyr[f][l], ws);
+    for (int m = 0; m < kLevel0Maps; ++m) pyr_down(k, ws.pyr[m][l - 1], ws.pyr[m][l], ws);
   }
-  pyr_down(k, ws.disp[1], ws.disp[2], ws);
 
   // Step 3: opponency and orientation per level.
   for (int l = kOutputLevel; l < kLevels; ++l) {
@@ -1127,7 +1141,7 @@ void saliency(const ConstU8Map& rgb, const ConstFMap& disparity, double weight_t
       {ws.pyr[0], Combine::kDiff, 0}, {ws.rg, Combine::kDiff, 1},
       {ws.by, Combine::kDiff, 1},     {ws.ori[0], Combine::kDiff, 2},
       {ws.ori[1], Combine::kDiff, 2}, {ws.ori[2], Combine::kDiff, 2},
-      {ws.ori[3], Combine::kDiff, 2},
+      {ws.ori[3], Combine::kDiff, 2}, {ws.pyr[kDisparityMap], Combine::kDiff, 3},
   };
   const int n_fm = (h2 + 2) * ws.fm.stride;  // axpy runs over the whole padded buffers
   for (const Channel& ch : channels) {
@@ -1150,7 +1164,6 @@ void saliency(const ConstU8Map& rgb, const ConstFMap& disparity, double weight_t
       if (factor > 0.f) k.axpy(ws.acc[ch.feature].v.data(), ws.fm.v.data(), factor, n_fm);
     }
   }
-  copy_padded(ws.disp[2], ws.acc[3]);
 
   float cmax[kFeatures];
   for (int f = 0; f < kFeatures; ++f) {

@@ -18,13 +18,16 @@
 //     R = r - (g + b) 0.5, G = g - (r + b) 0.5, B = b - (r + g) 0.5,
 //     Y = ((r + g) 0.5 - |r - g| 0.5) - b, negatives set to 0.
 //     Disparity: a value d is valid when FLT_MIN <= d <= 1e30 (NaN, inf, negatives, zero,
-//     denormals and absurdly large values count as 0; the cap keeps the pyramid sums
-//     finite). It is used in its own units: N(.) below is scale-free.
+//     denormals and absurdly large values count as 0; the cap keeps the sums finite).
+//     D = d * float(1 / dmax), dmax = the largest valid d as a float (D = 0 everywhere when
+//     nothing is valid): the disparity's units are arbitrary, and on I's [0, 1] scale the
+//     feature-map floor of step 5 means the same for D as for I. (A power-of-two rescaling
+//     of the input gives the same bits; any other changes only the rounding.)
 //  2. Gaussian pyramid, levels 0..8 [640x480, 320x240, ..., 5x4, 3x2]: the 5-tap binomial
 //     [1 4 6 4 1] / 16 with decimation and border reflect-101, as cv2.pyrDown (output size
 //     ((w + 1) / 2, (h + 1) / 2)); the horizontal pass first, then the vertical one, each
 //     ((a0 + a4) + (a1 + a3) * 4) + a2 * 6, and the result times 1 / 256. Pyramids of I, R,
-//     G, B, Y to level 8, of the disparity D to level 2.
+//     G, B, Y and D to level 8.
 //  3. Per level l in 2..8: RG = R - G, BY = B - Y; orientation O_theta = |Gabor_theta * I_l|
 //     for theta = 0, 45, 90, 135 degrees: 9 x 9 kernels, isotropic Gaussian envelope sigma =
 //     2 px, wavelength lambda = 4 px, phase 0 (the real, even part), made exactly zero-mean
@@ -46,18 +49,24 @@
 //     maps: |I_c - up(I_s)| (6); colour |RG_c - up(RG_s)| and |BY_c - up(BY_s)| (12), the
 //     centre-surround difference of each opponency as Itti's own code computes it (the
 //     paper's |(R-G)(c) - (G-R)(s)| reads as a sum, which lights up any uniformly
-//     coloured surface, a beige table included); orientation |O_c - up(O_s)| (24).
+//     coloured surface, a beige table included); orientation |O_c - up(O_s)| (24);
+//     disparity |D_c - up(D_s)| (6), as the intensity.
 //  5. Each feature map is brought to level 2 (up() when c > 2), normalised by N(., 1e-4)
-//     and summed, channel by channel (I; RG then BY; 0, 45, 90, 135 degrees) and pair by
-//     pair in the order above, into the conspicuity maps of intensity, colour and
-//     orientation, each then scaled to [0, 1] (seed 2.2: normalisation "to convert all
+//     and summed, channel by channel (I; RG then BY; 0, 45, 90, 135 degrees; D) and pair by
+//     pair in the order above, into the conspicuity maps of intensity, colour, orientation
+//     and disparity, each then scaled to [0, 1] (seed 2.2: normalisation "to convert all
 //     feature maps to the same scale"; the IT weights of step 6 decide how much each
 //     counts: Itti's N(.) there would suppress a map with several objects of similar
-//     strength). The disparity conspicuity map is D_2 scaled to [0, 1]; after
-//     pre-processing the disparity is object-only, so it needs no centre-surround.
+//     strength). The disparity is not used as D_2 itself: pre-processed, it is object-only
+//     (zero but on the objects), so nearly all of its mass lies above tau max, p(M) ~ 1 and
+//     W = -ln p(M) ~ 0 (0.05 on synthetic_table_scene, against 0.9 to 2.6 for the other
+//     maps): depth would hardly count, against seed 3.3's intent (isolate the objects out
+//     of the table plane). Its centre-surround maps have the structure of the other
+//     features' maps, so the weights of step 6 compare like with like (W 0.90 there).
 //     N(M, floor), Itti's map normalisation (normalize_map below): with m = max M, a map with
 //     m <= floor is all zeros (floor 1e-4 for the feature maps, whose values are on the
-//     [0, 1] intensity scale: it keeps rounding noise of uniform images from being blown up).
+//     [0, 1] scale of I and D: it keeps rounding noise of uniform images from being blown
+//     up).
 //     A local maximum is a pixel v > 0.05 m that is > its 8-neighbours before it in raster
 //     order (up-left, up, up-right, left) and >= those after it; neighbours outside the map
 //     do not count. A plateau of equal values thus gives one local maximum, and the first
@@ -124,11 +133,11 @@ using FMap = Eigen::Map<RowMajorF>;
 
 /// The saliency model, steps 1-6 above, for one frame.
 ///
-/// rgb: H x 3W (RGB uint8); disparity: H x W (pre-processed, object-only); weight_tau: the
-/// threshold tau of p(M), in [0, 1). Writes saliency_out (H/4 x W/4, in [0, 1]),
-/// conspicuity_out (4 H/4 x W/4: the maps of intensity, colour, orientation and disparity
-/// stacked vertically) and weights_out (W(M) of the four maps). Outputs must not overlap the
-/// inputs. Reuses a per-thread workspace (no allocation once warm). Throws
+/// rgb: H x 3W (RGB uint8); disparity: H x W (pre-processed, object-only, any positive
+/// scale); weight_tau: the threshold tau of p(M), in [0, 1). Writes saliency_out (H/4 x W/4,
+/// in [0, 1]), conspicuity_out (4 H/4 x W/4: the maps of intensity, colour, orientation and
+/// disparity stacked vertically) and weights_out (W(M) of the four maps). Outputs must not
+/// overlap the inputs. Reuses a per-thread workspace (no allocation once warm). Throws
 /// std::invalid_argument on sizes that are not multiples of 4 or below 64, inconsistent
 /// shapes or a weight_tau outside [0, 1).
 void saliency(const ConstU8Map& rgb, const ConstFMap& disparity, double weight_tau,

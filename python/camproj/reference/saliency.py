@@ -17,13 +17,15 @@ The math (sizes for a 640x480 input in brackets):
    ``R = r - (g + b) 0.5``, ``G = g - (r + b) 0.5``, ``B = b - (r + g) 0.5``,
    ``Y = ((r + g) 0.5 - |r - g| 0.5) - b``, negatives set to 0.
    Disparity: a value ``d`` is valid when ``FLT_MIN <= d <= 1e30`` (NaN, inf, negatives,
-   zero, denormals and absurdly large values count as 0; the cap keeps the pyramid sums
-   finite); it is used in its own units (N(.) is scale-free).
+   zero, denormals and absurdly large values count as 0; the cap keeps the sums finite);
+   ``D = d * float32(1 / max d)`` over the valid values (``disparity_feature``; 0 when none
+   is valid): the disparity's units are arbitrary, and on I's [0, 1] scale the feature-map
+   floor of step 5 means the same for D as for I.
 2. Gaussian pyramid, levels 0..8 [640x480 ... 3x2], ``pyr_down``: the 5-tap binomial
    ``[1, 4, 6, 4, 1]`` with decimation, border reflect-101 (what cv2.pyrDown computes; size
    ``((w + 1) // 2, (h + 1) // 2)``), horizontal pass first then vertical, each pass
    ``((a0 + a4) + (a1 + a3) * 4) + a2 * 6`` and the result times ``1 / 256``. Pyramids of
-   I, R, G, B, Y to level 8; of the disparity D to level 2.
+   I, R, G, B, Y and D to level 8.
 3. Per level ``l`` in 2..8: ``RG = R - G``, ``BY = B - Y``; orientation: the real part of
    four 9x9 Gabor filters (see ``gabor_kernels``) on ``I_l``, absolute response, computed
    separably (a 9-tap horizontal pass, then a 9-tap vertical pass, taps accumulated in
@@ -33,15 +35,21 @@ The math (sizes for a 640x480 input in brackets):
    Intensity ``|I_c - up(I_s)|``; colour ``|RG_c - up(RG_s)|`` and ``|BY_c - up(BY_s)|``
    (the centre-surround difference of each opponency, as Itti's own code does; the
    paper's ``|(R-G)(c) - (G-R)(s)|`` reads as a sum, which lights up any uniform colour);
-   orientation ``|O_c - up(O_s)|``: 6 + 12 + 24 feature maps.
+   orientation ``|O_c - up(O_s)|``; disparity ``|D_c - up(D_s)|`` (as the intensity):
+   6 + 12 + 24 + 6 feature maps.
 5. Each feature map is brought to level 2 (``up``, when ``c > 2``), normalised with
    ``normalize(map, FEATURE_FLOOR)`` and summed, channel by channel (I; RG then BY;
-   0, 45, 90, 135 degrees) and pair by pair in the order above, into the intensity,
-   colour and orientation conspicuity maps, each then scaled to [0, 1]
+   0, 45, 90, 135 degrees; D) and pair by pair in the order above, into the intensity,
+   colour, orientation and disparity conspicuity maps, each then scaled to [0, 1]
    (``scale_to_unit``; seed 2.2 normalises "to the same scale" and lets the IT weights
-   decide; Itti's N would suppress a map with several similar objects). The disparity
-   conspicuity map is ``D_2`` scaled to [0, 1]: after pre-processing D is object-only,
-   so no centre-surround is needed.
+   decide; Itti's N would suppress a map with several similar objects). Why the
+   disparity goes through centre-surround rather than serving as ``D_2`` itself: the
+   pre-processed disparity is object-only (zero but on the objects), so nearly all of
+   its mass lies above ``tau * max``, ``p(M) ~ 1`` and ``W = -log p(M) ~ 0`` (0.05 on
+   ``synthetic_table_scene``, against 0.9 to 2.6 for the other maps): depth would hardly
+   count, against seed 3.3's intent (isolate the objects out of the table plane). Its
+   centre-surround maps have the structure of the other features' maps, so the IT
+   weights compare like with like (W 0.90 there).
 6. Weights ``W_i = feature_weight(M_i, weight_tau)`` and
    ``S = ((W0 M0 + W1 M1) + W2 M2) + W3 M3``, divided by its maximum when that is > 0.
 """
@@ -336,13 +344,20 @@ def sanitize_disparity(disparity: np.ndarray) -> np.ndarray:
     return np.where(ok, disparity, _F(0)).astype(np.float32)
 
 
+def disparity_feature(disparity: np.ndarray) -> np.ndarray:
+    """The level-0 disparity feature ``D`` (step 1): the valid disparities scaled by
+    ``float32(1 / max)`` to [0, 1], the scale of ``I`` (zeros where nothing is valid)."""
+    return scale_to_unit(sanitize_disparity(disparity))
+
+
 def saliency(
     rgb: np.ndarray, disparity: np.ndarray, *, weight_tau: float = 0.5
 ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Saliency map of an RGB image and its pre-processed disparity (see the module doc).
 
     rgb (H, W, 3) uint8 RGB; disparity (H, W) float32, object-only (0 elsewhere, any
-    positive scale; NaN / inf / negative count as 0); H and W multiples of 4 and >= 64.
+    positive scale: it is scaled to [0, 1]; NaN / inf / negative count as 0); H and W
+    multiples of 4 and >= 64.
     Returns ``(saliency (H/4, W/4) float32 in [0, 1], conspicuity (4, H/4, W/4) float32
     [intensity, colour, orientation, disparity], weights (4,) float32)``. Raises TypeError
     for a wrong dtype and ValueError for a wrong shape, size, layout or ``weight_tau``
@@ -350,19 +365,21 @@ def saliency(
     """
     H, W = check_inputs(rgb, disparity, weight_tau)
     feats = level0_features(rgb)
-    pyr = []  # pyr[f][lev]: the pyramid of feature f in (I, R, G, B, Y)
+    pyr = []  # pyr[f][lev]: the pyramid of feature f in (I, R, G, B, Y, D)
     for f in feats:
         levels = [f]
         for _ in range(1, LEVELS):
             levels.append(pyr_down(levels[-1]))
         pyr.append(levels)
-    d = sanitize_disparity(disparity)
-    for _ in range(OUTPUT_LEVEL):
-        d = pyr_down(d)
-    I_, R_, G_, B_, Y_ = pyr
+    levels = [disparity_feature(disparity)]
+    for _ in range(1, LEVELS):
+        levels.append(pyr_down(levels[-1]))
+    pyr.append(levels)
+    I_, R_, G_, B_, Y_, D_ = pyr
     lv = range(OUTPUT_LEVEL, LEVELS)
     chans = {
         "I": {lev: I_[lev] for lev in lv},
+        "D": {lev: D_[lev] for lev in lv},
         "RG": {lev: R_[lev] - G_[lev] for lev in lv},
         "BY": {lev: B_[lev] - Y_[lev] for lev in lv},
     }
@@ -388,7 +405,7 @@ def saliency(
             feature_sum(("I",)),
             feature_sum(("RG", "BY")),
             feature_sum(tuple(f"O{deg}" for deg in ORIENTATIONS_DEG)),
-            scale_to_unit(d),
+            feature_sum(("D",)),
         ]
     )
     weights = np.array([feature_weight(m, weight_tau) for m in cons], np.float32)

@@ -192,6 +192,13 @@ def cmd_select(args: argparse.Namespace) -> int:
 def cmd_trials(args: argparse.Namespace) -> int:
     from camproj.trials.detection_study import run_study
 
+    if args.study == "patterns":
+        from camproj.trials.pattern_study import run_pattern_study
+
+        print(run_pattern_study(Path(args.out), n_scenes=args.limit or 60, seed=args.seed,
+                                calibration=args.calibration))  # fmt: skip
+        return 0
+
     summary = run_study(
         args.study,
         Path(args.out),
@@ -290,7 +297,10 @@ def build_parser() -> argparse.ArgumentParser:
     sel.set_defaults(func=cmd_select)
 
     tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5")
-    tr.add_argument("study", choices=["single", "multi"], help="single- or multi-object detection")
+    tr.add_argument(
+        "study", choices=["single", "multi", "patterns"],
+        help="single- or multi-object detection (Sec. 5.2), or the patterns' placement",
+    )  # fmt: skip
     tr.add_argument("--out", required=True, help="output directory")
     tr.add_argument("--limit", type=int, help="run at most N trials")
     tr.add_argument("--repeats", type=int, default=3, help="repeats per pose or scene [3]")

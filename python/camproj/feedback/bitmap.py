@@ -60,8 +60,9 @@ def render_bitmap(patterns: list[PatternSpec], cal: Calibration) -> tuple[np.nda
 
 def design_limits(cal: Calibration, depth_m: np.ndarray, margin_px: int = 12) -> DesignLimits:
     """Where patterns may go: the table seen in the depth map (points within 1 cm of π),
-    inside the projector's frustum less ``margin_px``; a convex polygon in the
-    calibration's table frame."""
+    inside the projector's frustum less ``margin_px`` (a convex polygon in the
+    calibration's table frame), and where they may not: every depth point standing on the
+    table, whether or not it was detected as an object."""
     plane = TablePlane(inv_T(cal.T_w_table))
     K = cal.kinect.K
     z = depth_m[::4, ::4]
@@ -72,6 +73,8 @@ def design_limits(cal: Calibration, depth_m: np.ndarray, margin_px: int = 12) ->
     )
     h = X @ cal.plane_w[:3] + cal.plane_w[3]
     table = plane.to_2d(X[np.abs(h) < 0.01]).astype(np.float32)
+    # what stands on the table (1.5 cm up to 35 cm), detected or not, dropped onto it
+    occupied = plane.to_2d(X[(h > 0.015) & (h < 0.35)])
     if len(table) < 3:
         return DesignLimits(np.zeros((0, 2)))
     table_hull = cv2.convexHull(table).reshape(-1, 2)
@@ -93,4 +96,4 @@ def design_limits(cal: Calibration, depth_m: np.ndarray, margin_px: int = 12) ->
     if area <= 0 or inter is None:
         return DesignLimits(np.zeros((0, 2)))
     poly = cv2.convexHull(inter.reshape(-1, 2).astype(np.float32)).reshape(-1, 2)
-    return DesignLimits(poly.astype(np.float64))
+    return DesignLimits(poly.astype(np.float64), occupied)

@@ -52,6 +52,9 @@ _DIGITS = {
 
 ARROW_HEAD_DEG = 30.0
 CLEARANCE_M = 0.015
+PATTERN_GAP_M = 0.02  # between two patterns, so that "2" and "3" never read as "23"
+FOOTPRINT_MARGIN_M = 0.012  # around an object's footprint as the depth map sees it
+HIDDEN_DEPTH_M = 0.03  # the camera does not see an object's far side: sweep it that far
 MOVE_FURTHER_M = (0.01, 0.02, 0.03, 0.04, 0.06, 0.08, 0.10)
 MOVE_NEARER_M = (-0.01, -0.02)
 ROTATE_DEG = (15, -15, 30, -30, 45, -45, 60, -60, 75, -75)
@@ -130,6 +133,13 @@ def _inside_convex(poly: np.ndarray, pts: np.ndarray) -> bool:
     return bool(np.all(cross >= -1e-9))
 
 
+def _any_inside_convex(poly: np.ndarray, pts: np.ndarray) -> bool:
+    e = np.roll(poly, -1, axis=0) - poly
+    rel = pts[:, None, :] - poly[None, :, :]
+    cross = e[None, :, 0] * rel[:, :, 1] - e[None, :, 1] * rel[:, :, 0]
+    return bool(np.any(np.all(cross >= 0, axis=1)))
+
+
 @dataclass(frozen=True)
 class TablePlane:
     """2-D coordinates on the table (the calibration's table frame) for conflict checks."""
@@ -188,6 +198,8 @@ class DesignLimits:
     """Where patterns may go (table plane, the calibration's table frame, metres)."""
 
     allowed_2d: np.ndarray  # convex CCW polygon: the visible table inside the projector frustum
+    # every depth point standing above the table (objects seen or not detected), 2-D
+    occupied_2d: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def design(
@@ -199,7 +211,12 @@ def design(
     ``p_pi_w``, ``w_w``, ``w_prime_w``, ``extent_m`` and ``footprint_w`` are used).
     """
     kind = force_kind or ("arrow" if len(objects) == 1 else "number")
-    feet = {o.number: plane.to_2d(o.footprint_w) for o in objects}
+    feet = {
+        o.number: obstacle(
+            plane.to_2d(o.footprint_w), plane.to_2d(o.p_pi_w)[0], plane.dir_2d(o.w_w)
+        )
+        for o in objects
+    }
     placed: list[tuple[int, np.ndarray]] = []
     out = []
     for o in sorted(objects, key=lambda o: o.number):
@@ -209,6 +226,16 @@ def design(
             placed.append((o.number, pattern_hull(spec, plane)))
         out.append(spec)
     return out
+
+
+def obstacle(footprint_2d: np.ndarray, p_2d: np.ndarray, w_2d: np.ndarray) -> np.ndarray:
+    """An object's keep-out polygon: its seen footprint swept HIDDEN_DEPTH_M away from the
+    camera (−w: the side the depth map cannot see) and widened by FOOTPRINT_MARGIN_M."""
+    if len(footprint_2d) < 3:
+        return footprint_2d
+    w = w_2d / max(np.linalg.norm(w_2d), 1e-12)
+    swept = np.concatenate([footprint_2d, footprint_2d - HIDDEN_DEPTH_M * w])
+    return widened_hull(swept, FOOTPRINT_MARGIN_M)
 
 
 def nominal_pattern(o: object, kind: str, plane: TablePlane) -> PatternSpec:
@@ -244,8 +271,16 @@ def _conflict(
     for num, fp in feet.items():
         if len(fp) >= 3 and convex_polygons_overlap(hull, fp, tol_m=0.0):
             return f"object {num}" if num != spec.number else "its own object"
+    if len(limits.occupied_2d):
+        near = widened_hull(hull, FOOTPRINT_MARGIN_M)
+        lo, hi = near.min(axis=0), near.max(axis=0)
+        pts = limits.occupied_2d
+        box = pts[np.all((pts >= lo) & (pts <= hi), axis=1)]
+        if len(box) and _any_inside_convex(near, box):
+            return "an object the depth map sees there"
+    gapped = widened_hull(hull, PATTERN_GAP_M)
     for num, other in placed:
-        if convex_polygons_overlap(hull, other, tol_m=0.0):
+        if convex_polygons_overlap(gapped, other, tol_m=0.0):
             return f"number {num}" if spec.kind == "number" else f"pattern {num}"
     return None
 

@@ -18,6 +18,7 @@ from camproj.sim.rig_config import RigConfig
 from camproj.sim.scene import (
     ObjectSpec,
     Scene,
+    box_table,
     convex_polygons_distance,
     convex_polygons_overlap,
     footprint_table,
@@ -284,7 +285,8 @@ def test_footprints():
     upright = ObjectSpec("capsule", (0.0, 0.0), radius=0.02, height=0.1)
     assert np.allclose(np.linalg.norm(footprint_table(upright), axis=1), 0.02)
     duck = ObjectSpec("urdf", (0.0, 0.0), 30.0, urdf="duck_vhacd.urdf")
-    assert footprint_table(duck).shape == (4, 2) and _ccw_convex(footprint_table(duck))
+    assert footprint_table(duck).shape[0] > 4 and _ccw_convex(footprint_table(duck))
+    assert box_table(duck).shape == (4, 2) and _ccw_convex(box_table(duck))
     for name in library_names():
         assert _ccw_convex(footprint_table(library_object(name, (0.0, 0.0), 37.0)))
 
@@ -364,7 +366,11 @@ def test_rolled_duck_geometry_matches_pybullet():
         c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
         R = np.array([[c, -s], [s, c]])
         corners = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
-        np.testing.assert_allclose(footprint_table(duck), corners @ R.T + [0.1, -0.05], atol=1e-5)
+        np.testing.assert_allclose(box_table(duck), corners @ R.T + [0.1, -0.05], atol=1e-5)
+        # the footprint, the hull of the mesh seen from above, lies inside that box
+        local = (footprint_table(duck) - [0.1, -0.05]) @ R
+        assert np.all(local >= corners.min(axis=0) - 1e-6)
+        assert np.all(local <= corners.max(axis=0) + 1e-6)
     # standing, the duck is taller than lying on its side
     lying = ObjectSpec("urdf", (0, 0), urdf="duck_vhacd.urdf", scale=0.85)
     assert object_height_m(duck) > object_height_m(lying) + 0.01

@@ -53,8 +53,8 @@ _DIGITS = {
 ARROW_HEAD_DEG = 30.0
 CLEARANCE_M = 0.015
 PATTERN_GAP_M = 0.02  # between two patterns, so that "2" and "3" never read as "23"
-FOOTPRINT_MARGIN_M = 0.012  # around an object's footprint as the depth map sees it
-HIDDEN_DEPTH_M = 0.03  # the camera does not see an object's far side: sweep it that far
+FOOTPRINT_MARGIN_M = 0.015  # around an object's footprint as the depth map sees it
+HIDDEN_DEPTH_M = 0.04  # the camera does not see an object's far side: sweep it that far
 MOVE_FURTHER_M = (0.01, 0.02, 0.03, 0.04, 0.06, 0.08, 0.10)
 MOVE_NEARER_M = (-0.01, -0.02)
 ROTATE_DEG = (15, -15, 30, -30, 45, -45, 60, -60, 75, -75)
@@ -238,12 +238,18 @@ def obstacle(footprint_2d: np.ndarray, p_2d: np.ndarray, w_2d: np.ndarray) -> np
     return widened_hull(swept, FOOTPRINT_MARGIN_M)
 
 
+def keep_out(o: object, plane: TablePlane) -> np.ndarray:
+    """The keep-out polygon of a detected object, table 2-D (see :func:`obstacle`)."""
+    return obstacle(plane.to_2d(o.footprint_w), plane.to_2d(o.p_pi_w)[0], plane.dir_2d(o.w_w))
+
+
 def nominal_pattern(o: object, kind: str, plane: TablePlane) -> PatternSpec:
     """The seed's pattern for one object, before any conflict resolution."""
     p2 = plane.to_2d(o.p_pi_w)[0]
     w2 = plane.dir_2d(o.w_w)
     w2 = w2 / max(np.linalg.norm(w2), 1e-12)
-    reach = _reach_along(plane.to_2d(o.footprint_w), p2, w2)
+    # the pattern starts just beyond the object's keep-out polygon along w
+    reach = _reach_along(keep_out(o, plane), p2, w2) - CLEARANCE_M + 0.005
     size = float(max(o.extent_m[0], o.extent_m[1]))
     if kind == "arrow":
         L = float(np.clip(o.extent_m[0], 0.04, 0.15))

@@ -591,6 +591,41 @@ def _urdf_aabb_cached(
     return tuple(float(v) for v in lo), tuple(float(v) for v in hi)
 
 
+@functools.cache
+def _urdf_outline_cached(
+    urdf: str, scale: float, roll_deg: float
+) -> tuple[tuple[float, float], ...]:
+    import cv2
+    import pybullet
+
+    cid = _pybullet_client()
+    body = pybullet.loadURDF(
+        resolve_urdf(urdf),
+        baseOrientation=_matrix_to_quat(rot_x(math.radians(roll_deg))),
+        useFixedBase=True,
+        globalScaling=scale,
+        physicsClientId=cid,
+    )
+    try:
+        pts = []
+        for link, lo, hi in _link_boxes(body, cid):
+            v = _link_vertices(body, link, cid)
+            if v is None:  # not a single mesh: its box's corners
+                v = np.array([[x, y, 0.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])])
+            pts.append(v[:, :2])
+        hull = cv2.convexHull(np.concatenate(pts).astype(np.float32)).reshape(-1, 2)
+    finally:
+        pybullet.removeBody(body, physicsClientId=cid)
+    return tuple((float(x), float(y)) for x, y in hull)
+
+
+def urdf_outline(urdf: str, scale: float = 1.0, roll_deg: float = 0.0) -> np.ndarray:
+    """Counter-clockwise convex hull (N, 2), metres, of a URDF's collision vertices seen
+    from above, its base frame at the origin rolled by ``roll_deg`` about x (no yaw):
+    tighter than its box for shapes such as the teddy or the mug's handle. Cached."""
+    return np.array(_urdf_outline_cached(urdf, float(scale), float(roll_deg)))
+
+
 def urdf_aabb(
     urdf: str, scale: float = 1.0, roll_deg: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -627,6 +662,18 @@ def _stadium(length_m: float, r_m: float, n_half: int = CIRCLE_SEGMENTS // 2) ->
     return np.vstack([right, left])
 
 
+def box_local(obj: ObjectSpec) -> np.ndarray:
+    """The object's bounding rectangle (4, 2) in its own frame (before yaw and xy): the
+    footprint's for primitives, the x-y rectangle of the (rolled) AABB for a URDF. Its
+    sides are the "sides" of the evaluator's facing criterion."""
+    if obj.shape == "urdf":
+        lo, hi = urdf_aabb(obj.urdf, obj.scale, obj.roll_deg)
+        return _rectangle(lo[0], hi[0], lo[1], hi[1])
+    f = footprint_local(obj)
+    lo, hi = f.min(axis=0), f.max(axis=0)
+    return _rectangle(lo[0], hi[0], lo[1], hi[1])
+
+
 def footprint_local(obj: ObjectSpec) -> np.ndarray:
     """The footprint (N, 2) in the object's own frame (before yaw and xy), metres."""
     if obj.shape == "box":
@@ -642,8 +689,7 @@ def footprint_local(obj: ObjectSpec) -> np.ndarray:
             return _rectangle(-h, h, -r, r)
         return _stadium(obj.height, obj.radius)
     if obj.shape == "urdf":
-        lo, hi = urdf_aabb(obj.urdf, obj.scale, obj.roll_deg)
-        return _rectangle(lo[0], hi[0], lo[1], hi[1])
+        return urdf_outline(obj.urdf, obj.scale, obj.roll_deg)
     raise ValueError(f"unknown shape {obj.shape!r}")
 
 
@@ -653,12 +699,20 @@ def footprint_table(obj: ObjectSpec) -> np.ndarray:
 
     Box: its rectangle; upright cylinder, capsule and sphere: a 32-gon circle; lying
     cylinder: a ``height`` x ``2 radius`` rectangle along the yaw direction; lying
-    capsule: the same with round ends; URDF: the x-y rectangle of its scaled AABB when
-    rolled by ``roll_deg`` (see :func:`urdf_aabb`), turned by the yaw.
+    capsule: the same with round ends; URDF: the convex hull of its scaled collision
+    vertices seen from above when rolled by ``roll_deg`` (:func:`urdf_outline`), turned
+    by the yaw.
     """
     c, s = math.cos(math.radians(obj.yaw_deg)), math.sin(math.radians(obj.yaw_deg))
     R = np.array([[c, -s], [s, c]])
     return footprint_local(obj) @ R.T + np.asarray(obj.xy)
+
+
+def box_table(obj: ObjectSpec) -> np.ndarray:
+    """:func:`box_local` placed on the table like :func:`footprint_table` (CCW)."""
+    c, s = math.cos(math.radians(obj.yaw_deg)), math.sin(math.radians(obj.yaw_deg))
+    R = np.array([[c, -s], [s, c]])
+    return box_local(obj) @ R.T + np.asarray(obj.xy)
 
 
 def resting_height_m(obj: ObjectSpec) -> float:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 
-from camproj.sim.scene import footprint_table
+from camproj.sim.scene import box_table, footprint_table
 from camproj.sim.world import TCP_LINK, SimWorld
 
 
@@ -29,10 +29,13 @@ def planar_motion(T_spawn: np.ndarray, T_settled: np.ndarray) -> tuple[float, np
     return dyaw, np.column_stack([R2, t2])
 
 
-def settled_footprint(spec: object, T_spawn: np.ndarray, T_settled: np.ndarray) -> np.ndarray:
-    """The object's table footprint at its settled pose (counter-clockwise, metres)."""
+def settled_footprint(
+    spec: object, T_spawn: np.ndarray, T_settled: np.ndarray, box: bool = False
+) -> np.ndarray:
+    """The object's table footprint (or, with ``box``, its bounding rectangle) at its
+    settled pose (counter-clockwise, metres)."""
     _, M = planar_motion(T_spawn, T_settled)
-    fp = footprint_table(spec)
+    fp = box_table(spec) if box else footprint_table(spec)
     return fp @ M[:, :2].T + M[:, 2]
 
 
@@ -71,6 +74,7 @@ class SimTruth:
                     "yaw_deg": yaw,
                     "lying": bool(spec.lying),
                     "footprint_table": settled_footprint(spec, T0, T).tolist(),
+                    "box_table": settled_footprint(spec, T0, T, box=True).tolist(),
                 }
             )
         return out
@@ -87,8 +91,10 @@ class SimTruth:
 
 
 def truth_dict(truth: SimTruth) -> dict:
-    """``truth.json``: per object its scene index, settled pose and table footprint, and
-    the Kinect's optical centre, all in the table frame (for evaluators)."""
+    """``truth.json``: per object its scene index, settled pose, table footprint (the
+    convex hull of its shape seen from above) and bounding rectangle (whose sides the
+    facing criterion uses), and the Kinect's optical centre, all in the table frame
+    (for evaluators)."""
     objects = []
     for o in truth.objects():
         objects.append(
@@ -99,6 +105,7 @@ def truth_dict(truth: SimTruth) -> dict:
                 "yaw_deg": round(o["yaw_deg"], 3),
                 "lying": o["lying"],
                 "footprint_table": [[round(x, 5), round(y, 5)] for x, y in o["footprint_table"]],
+                "box_table": [[round(x, 5), round(y, 5)] for x, y in o["box_table"]],
             }
         )
     cam = truth.T_table_kinect()[:3, 3]

@@ -15,8 +15,10 @@ multi-view system". Here, over ``detections.json`` and ``truth.json`` (table fra
   into the camera's half-plane counts;
 - a detection matching no object is a false positive and counts against the scene.
 
-The footprint's sides are those of its minimum-area bounding rectangle, so circles and
-rounded footprints get four sides like boxes.
+The footprint's sides are those of the object's bounding rectangle (``box_table`` of
+``truth.json``: its own box for primitives, the box of its rolled collision geometry
+for a mesh), or, without one, the footprint's minimum-area rectangle; circles and
+rounded footprints so get four sides like boxes.
 """
 
 from __future__ import annotations
@@ -123,7 +125,8 @@ def score_scene(detections: dict, truth: dict) -> SceneScore:
             if _inside(fp, p) or np.linalg.norm(p - centre) <= CENTRE_RADIUS_M
         ]
         matched_any.update(num for num, _, _ in hits)
-        normals, elongated = accepted_normals(fp, cam)
+        box = np.asarray(obj.get("box_table", fp), dtype=float)
+        normals, elongated = accepted_normals(box, cam)
         score = ObjectScore(obj["index"], False, len(hits), None, None, None, elongated, None)
         if not hits:
             score.reason = "missed"

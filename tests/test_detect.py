@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-from camproj.calib.procedure import calibrate
 from camproj.cli import main
 from camproj.perception.detect import detect
 from camproj.perception.figures import detections_dict
@@ -19,12 +18,8 @@ from camproj.trials.evaluate import score_scene
 
 
 @pytest.fixture(scope="module")
-def cal(tmp_path_factory):
-    with SimRig(parse_scene({"name": "empty", "objects": []})) as rig:
-        c = calibrate(rig, views=8)
-    path = tmp_path_factory.mktemp("cal") / "calibration.json"
-    c.save(path)
-    return c, path
+def cal(calibration):
+    return calibration
 
 
 @pytest.fixture(scope="module")

@@ -52,6 +52,18 @@ def pattern_scene_result(rig: SimRig, cal: Calibration) -> dict:
     return {"patterns": pats, "overlapping_pairs": int(overlaps)}
 
 
+def _stats(name: str, values: list[float]) -> dict:
+    """Mean, 90th percentile and maximum of ``values`` as ``name_mean`` etc. (None if empty)."""
+    if not values:
+        return {f"{name}_{k}": None for k in ("mean", "p90", "max")}
+    v = np.asarray(values, dtype=float)
+    return {
+        f"{name}_mean": float(v.mean()),
+        f"{name}_p90": float(np.percentile(v, 90)),
+        f"{name}_max": float(v.max()),
+    }
+
+
 def run_pattern_study(
     out: Path, n_scenes: int = 60, seed: int = 0, calibration: str | None = None
 ) -> str:
@@ -85,18 +97,8 @@ def run_pattern_study(
         "scenes_with_overlap": sum(r["overlapping_pairs"] > 0 for r in rows),
         "patterns_on_objects": sum(bool(p.get("on_object")) for p in shown),
         "landing_measured": len(land),
-        "vertex_error_mm_mean": 1e3 * float(np.mean([x["vertex_error_m"] for x in land]))
-        if land
-        else None,
-        "vertex_error_mm_p90": 1e3 * float(np.percentile([x["vertex_error_m"] for x in land], 90))
-        if land
-        else None,
-        "orientation_error_deg_mean": float(np.mean([x["orientation_error_deg"] for x in land]))
-        if land
-        else None,
-        "orientation_error_deg_max": float(np.max([x["orientation_error_deg"] for x in land]))
-        if land
-        else None,
+        **_stats("vertex_error_mm", [1e3 * x["vertex_error_m"] for x in land]),
+        **_stats("orientation_error_deg", [x["orientation_error_deg"] for x in land]),
         "elapsed_s": round(time.perf_counter() - t0, 1),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

@@ -1,0 +1,17 @@
+"""Shared fixtures: one calibration of the default rig for the whole test session."""
+
+import pytest
+
+from camproj.calib.procedure import calibrate
+from camproj.sim.rig import SimRig
+from camproj.sim.scene import parse_scene
+
+
+@pytest.fixture(scope="session")
+def calibration(tmp_path_factory):
+    """(Calibration, path to its calibration.json) of the default rig, 8 board views."""
+    with SimRig(parse_scene({"name": "empty", "objects": []})) as rig:
+        cal = calibrate(rig, views=8)
+    path = tmp_path_factory.mktemp("cal") / "calibration.json"
+    cal.save(path)
+    return cal, path

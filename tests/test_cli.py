@@ -77,3 +77,13 @@ def test_every_subcommand_has_help():
             [sys.executable, "-m", "camproj.cli", cmd, "--help"], capture_output=True, text=True
         )
         assert proc.returncode == 0 and "usage" in proc.stdout
+
+
+def test_demo_runs_the_whole_pipeline_that_exists(tmp_path):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out)]) == 0
+    for rel in ("demo.png", "checkerboard/rgb.png", "calibration.json", "detect/overlay.png",
+                "detect/detections.json", "select/pattern.json", "select/projector.png",
+                "select/scene_with_patterns.png"):  # fmt: skip
+        assert (out / rel).is_file(), rel
+    assert json.loads((out / "select" / "pattern.json").read_text())["selected"] == 1

@@ -101,19 +101,33 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The main job on the built-in default scene (grows with the pipeline)."""
+    """The main job on the built-in default scene (grows with the pipeline): the rig
+    rendered with patterns, calibration, detection, numbers projected, object 1 chosen."""
+    from camproj.feedback.choice import FixedChoice
+    from camproj.feedback.session import run_select
+    from camproj.perception.pipeline import calibrate_rig_for, detect_on_rig, save_detection
+    from camproj.sim.rig import SimRig
+
     out = Path(args.out)
     views = {}
     for pattern in ("none", "checkerboard", "white"):
         meta = render_scene(args.scene, out / pattern, pattern)
         views[pattern] = cv2.cvtColor(cv2.imread(str(out / pattern / "rgb.png")), cv2.COLOR_BGR2RGB)
-        print(f"demo: {pattern:12s} kinect {meta['timing_ms']['kinect_frame']:7.1f} ms "
-              f"({meta['renderer']})")  # fmt: skip
+        print(f"demo: rendered with {pattern:12s} ({meta['renderer']} renderer)")
     montage = np.concatenate([views["none"], views["checkerboard"], views["white"]], axis=1)
     _write_png(out / "demo.png", montage)
-    print(
-        f"demo: wrote {out / 'demo.png'} (room light | checkerboard | white) and per-pattern views"
-    )
+    scene = _load_scene_arg(args.scene)
+    cal = calibrate_rig_for(scene)
+    cal.save(out / "calibration.json")
+    print(f"demo: calibrated (reprojection {cal.rms_kinect_px:.2f} px Kinect, "
+          f"{cal.rms_projector_px:.2f} px projector)")  # fmt: skip
+    with SimRig(scene) as rig:
+        frame, det = detect_on_rig(rig, cal)
+        save_detection(out / "detect", scene, rig, frame, det)
+    print(f"demo: detected {len(det.objects)} objects in {det.timing_ms['total']:.1f} ms "
+          f"-> {out / 'detect'}")  # fmt: skip
+    choice = run_select(scene, cal, out / "select", FixedChoice(args.select))
+    print(f"demo: numbers projected, object {choice} selected -> {out / 'select'}")
     return 0
 
 
@@ -257,6 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="run the main job on the built-in default scene")
     d.add_argument("--out", default="out/demo", help="output directory [out/demo]")
     d.add_argument("--scene", help="another scene file instead of the default")
+    d.add_argument("--select", type=int, default=1, help="the object to select [1]")
     d.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("scene", help="generate a valid scene file from an integer seed")

@@ -91,9 +91,33 @@ class Detection:
     timing_ms: dict = field(default_factory=dict)
 
 
-def detect(frame: RGBDFrame, cal: Calibration, params: DetectionParams | None = None) -> Detection:
-    """Detect the salient objects of one RGB-D frame (seed Sec. 3.3, 3.4)."""
+def reference_kernels() -> object:
+    """The numpy twins of the detection kernels, in the shape of ``camproj._core``."""
+    from types import SimpleNamespace
+
+    from camproj.reference import cloud, saliency
+
+    return SimpleNamespace(
+        preprocess_disparity=cloud.preprocess_disparity,
+        saliency=saliency.saliency,
+        segment_regions=cloud.segment_regions,
+        region_points=cloud.region_points,
+        object_frames=cloud.object_frames,
+    )
+
+
+def detect(
+    frame: RGBDFrame,
+    cal: Calibration,
+    params: DetectionParams | None = None,
+    kernels: object = _core,
+) -> Detection:
+    """Detect the salient objects of one RGB-D frame (seed Sec. 3.3, 3.4).
+
+    ``kernels``: the C++ core (default) or :func:`reference_kernels` (the numpy twins).
+    """
     p = params or DetectionParams()
+    _core = kernels  # noqa: N806 - the kernels of this call
     K = cal.kinect.K
     depth = np.ascontiguousarray(frame.depth_m, dtype=np.float32)
     rgb = np.ascontiguousarray(frame.rgb, dtype=np.uint8)
@@ -198,7 +222,13 @@ def _objects(frames: dict, labels: np.ndarray, n: int, K: np.ndarray) -> list[De
     """Valid regions as objects, numbered 1..n left to right as the camera sees them."""
     if n == 0:
         return []
-    counts = np.bincount(labels.reshape(-1), minlength=n + 1)
+    # one pass over the label image: each region's pixel count and bounding box
+    flat = np.flatnonzero(labels)
+    lab = labels.reshape(-1)[flat]
+    vs_all, us_all = np.divmod(flat, labels.shape[1])
+    order_px = np.argsort(lab, kind="stable")
+    bounds = np.searchsorted(lab[order_px], np.arange(1, n + 2))
+    counts = np.diff(bounds)
     rows = np.nonzero(frames["valid"])[0]
     # left to right: the image column of each reference point (ties: by row, then label)
     p = frames["p_pi"][rows]
@@ -207,7 +237,8 @@ def _objects(frames: dict, labels: np.ndarray, n: int, K: np.ndarray) -> list[De
     out = []
     for number, r in enumerate(order, start=1):
         label = int(r) + 1
-        vs, us = np.nonzero(labels == label)
+        sel = order_px[bounds[r] : bounds[r + 1]]
+        vs, us = vs_all[sel], us_all[sel]
         out.append(
             DetectedObject(
                 number=number,
@@ -218,7 +249,7 @@ def _objects(frames: dict, labels: np.ndarray, n: int, K: np.ndarray) -> list[De
                 mean_w=frames["mean"][r].copy(),
                 extent_m=frames["extent_m"][r].copy(),
                 eigenvalues_m2=frames["eigenvalues"][r].copy(),
-                pixels=int(counts[label]),
+                pixels=int(counts[r]),
                 bbox_px=(int(us.min()), int(vs.min()), int(us.max()), int(vs.max())),
                 label=label,
             )

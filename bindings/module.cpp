@@ -11,6 +11,7 @@ void expose_light(py::module_& m);
 void expose_saliency(py::module_& m);
 void expose_cloud(py::module_& m);
 void expose_raster(py::module_& m);
+void expose_track(py::module_& m);
 void expose_servo(py::module_& m);
 }  // namespace camproj::bindings
 
@@ -31,5 +32,6 @@ PYBIND11_MODULE(_core, m) {
   camproj::bindings::expose_saliency(m);
   camproj::bindings::expose_cloud(m);
   camproj::bindings::expose_raster(m);
+  camproj::bindings::expose_track(m);
   camproj::bindings::expose_servo(m);
 }

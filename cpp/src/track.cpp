@@ -1,0 +1,487 @@
+// Arrow features and pyramidal Lucas-Kanade; the math is documented in camproj/track.hpp.
+// Seed §4.3 (arrow difference image, Hough segments ab, ac, ad meeting at a) and §5.3 (KLT).
+#include "camproj/track.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+// One rounding per operation, as the numpy twin does (no fused multiply-adds).
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+
+namespace camproj::track {
+
+namespace {
+
+[[noreturn]] void fail(const std::string& msg) { throw std::invalid_argument(msg); }
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+struct Line {
+  Eigen::Vector2d c{0.0, 0.0};    // a point on the line (centroid of its pixels)
+  Eigen::Vector2d dir{1.0, 0.0};  // unit direction
+  Eigen::Vector2d n{0.0, 1.0};    // unit normal
+  double rho = 0.0;               // n . p = rho on the line
+};
+
+struct Points {
+  std::vector<double> x, y;
+};
+
+/// Total least squares over the pixels idx; false when fewer than 2.
+bool fit_tls(const Points& P, const std::vector<int>& idx, Line& L) {
+  if (idx.size() < 2) return false;
+  double sx = 0.0, sy = 0.0;
+  for (int i : idx) {
+    sx += P.x[i];
+    sy += P.y[i];
+  }
+  const double m = static_cast<double>(idx.size());
+  const double mx = sx / m, my = sy / m;
+  double sxx = 0.0, syy = 0.0, sxy = 0.0;
+  for (int i : idx) {
+    const double dx = P.x[i] - mx, dy = P.y[i] - my;
+    sxx += dx * dx;
+    syy += dy * dy;
+    sxy += dx * dy;
+  }
+  const double phi = 0.5 * std::atan2(2.0 * sxy, sxx - syy);
+  L.c = {mx, my};
+  L.dir = {std::cos(phi), std::sin(phi)};
+  L.n = {-L.dir.y(), L.dir.x()};
+  L.rho = L.n.dot(L.c);
+  return true;
+}
+
+std::vector<int> in_band(const Points& P, const std::vector<char>& alive, const Line& L,
+                         double band) {
+  std::vector<int> out;
+  const int N = static_cast<int>(P.x.size());
+  for (int i = 0; i < N; ++i) {
+    if (alive[i] && std::abs(L.n.x() * P.x[i] + L.n.y() * P.y[i] - L.rho) <= band) {
+      out.push_back(i);
+    }
+  }
+  return out;
+}
+
+struct Segment {
+  Line line;
+  Eigen::Vector2d e0, e1;  // run ends (pixel projections onto the line)
+};
+
+/// Least-squares intersection of the lines; false when near-parallel.
+bool intersect(const std::vector<Line>& lines, Eigen::Vector2d& a) {
+  Eigen::Matrix2d M = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d r = Eigen::Vector2d::Zero();
+  for (const Line& L : lines) {
+    M(0, 0) += L.n.x() * L.n.x();
+    M(0, 1) += L.n.x() * L.n.y();
+    M(1, 1) += L.n.y() * L.n.y();
+    r.x() += L.n.x() * L.rho;
+    r.y() += L.n.y() * L.rho;
+  }
+  M(1, 0) = M(0, 1);
+  const double tr = M(0, 0) + M(1, 1);
+  const double det = M(0, 0) * M(1, 1) - M(0, 1) * M(0, 1);
+  const double lmin = 0.5 * (tr - std::sqrt(std::max(tr * tr - 4.0 * det, 0.0)));
+  if (!(lmin >= 0.05)) return false;
+  a.x() = (M(1, 1) * r.x() - M(0, 1) * r.y()) / det;
+  a.y() = (M(0, 0) * r.y() - M(0, 1) * r.x()) / det;
+  return true;
+}
+
+double cross(const Eigen::Vector2d& u, const Eigen::Vector2d& v) {
+  return u.x() * v.y() - u.y() * v.x();
+}
+
+ArrowFeatures failed(std::string reason) {
+  ArrowFeatures f;
+  f.a = f.b = f.c = f.d = Eigen::Vector2d::Constant(kNaN);
+  f.ok = false;
+  f.reason = std::move(reason);
+  return f;
+}
+
+}  // namespace
+
+ArrowFeatures arrow_features(const std::uint8_t* diff, int H, int W, const ArrowParams& p) {
+  if (H < 1 || W < 1) fail("diff: empty image");
+  if (p.threshold < 1 || p.threshold > 255) fail("threshold must be in [1, 255]");
+  if (!(p.band > 0.0 && p.band <= 50.0)) fail("band must be in (0, 50]");
+  if (p.min_votes < 2) fail("min_votes must be >= 2");
+  if (!(p.min_length >= 2.0)) fail("min_length must be >= 2");
+  if (p.max_gap < 0) fail("max_gap must be >= 0");
+  if (p.theta_bins < 8 || p.theta_bins > 3600) fail("theta_bins must be in [8, 3600]");
+
+  // mask pixels, raster order
+  Points P;
+  const std::uint8_t thr = static_cast<std::uint8_t>(p.threshold);
+  for (int y = 0; y < H; ++y) {
+    const std::uint8_t* row = diff + static_cast<std::ptrdiff_t>(y) * W;
+    for (int x = 0; x < W; ++x) {
+      if (row[x] >= thr) {
+        P.x.push_back(x);
+        P.y.push_back(y);
+      }
+    }
+  }
+  const int N = static_cast<int>(P.x.size());
+  if (N < 3 * p.min_votes) return failed("too few pixels above the threshold");
+  constexpr int kMaxPixels = 200000;
+  if (N > kMaxPixels) return failed("too many pixels above the threshold");
+
+  // Hough accumulator
+  const int T = p.theta_bins;
+  const int D = static_cast<int>(std::ceil(std::hypot(static_cast<double>(W), H)));
+  const int R = 2 * D + 1;
+  std::vector<double> ct(T), st(T);
+  for (int k = 0; k < T; ++k) {
+    const double th = k * kPi / T;
+    ct[k] = std::cos(th);
+    st[k] = std::sin(th);
+  }
+  std::vector<std::int32_t> acc(static_cast<std::size_t>(T) * R, 0);
+  auto vote = [&](int i, std::int32_t s) {
+    const double x = P.x[i], y = P.y[i];
+    std::int32_t* a = acc.data();
+    for (int k = 0; k < T; ++k, a += R) {
+      // x cos + y sin + 0.5 + D > 0: the truncation is the floor
+      a[static_cast<int>(x * ct[k] + y * st[k] + 0.5 + D)] += s;
+    }
+  };
+  for (int i = 0; i < N; ++i) vote(i, 1);
+  std::vector<char> alive(N, 1);
+
+  std::vector<Segment> segs;
+  for (int attempt = 0; attempt < 9 && segs.size() < 3; ++attempt) {
+    const auto it = std::max_element(acc.begin(), acc.end());
+    if (*it < p.min_votes) break;
+    const auto flat = static_cast<int>(it - acc.begin());
+    const int k = flat / R;
+    Line L;
+    L.n = {ct[k], st[k]};
+    L.dir = {-st[k], ct[k]};
+    L.rho = flat % R - D;
+    std::vector<int> band_idx = in_band(P, alive, L, p.band);
+    for (int r = 0; r < 2; ++r) {
+      if (!fit_tls(P, band_idx, L)) break;
+      band_idx = in_band(P, alive, L, p.band);
+    }
+    if (band_idx.empty()) {  // cannot happen for a peak of >= 2 votes; guard the loop
+      band_idx = in_band(P, alive, Line{{0, 0}, {-st[k], ct[k]}, {ct[k], st[k]}, L.rho}, 0.5);
+      for (int i : band_idx) {
+        vote(i, -1);
+        alive[i] = 0;
+      }
+      continue;
+    }
+    // longest run of occupied unit bins along the line
+    std::vector<double> t(band_idx.size());
+    double tmin = std::numeric_limits<double>::infinity();
+    for (std::size_t j = 0; j < band_idx.size(); ++j) {
+      const int i = band_idx[j];
+      t[j] = L.dir.x() * (P.x[i] - L.c.x()) + L.dir.y() * (P.y[i] - L.c.y());
+      tmin = std::min(tmin, t[j]);
+    }
+    std::vector<int> bin(band_idx.size());
+    int nb = 0;
+    for (std::size_t j = 0; j < t.size(); ++j) {
+      bin[j] = static_cast<int>(std::floor(t[j] - tmin));
+      nb = std::max(nb, bin[j] + 1);
+    }
+    std::vector<char> occ(nb, 0);
+    for (int b : bin) occ[b] = 1;
+    int best_s = -1, best_e = -1, run_s = -1, last = -1;
+    for (int b = 0; b < nb; ++b) {
+      if (!occ[b]) continue;
+      if (run_s < 0 || b - last - 1 > p.max_gap) {
+        if (run_s >= 0 && last - run_s > best_e - best_s) {
+          best_s = run_s;
+          best_e = last;
+        }
+        run_s = b;
+      }
+      last = b;
+    }
+    if (last - run_s > best_e - best_s) {
+      best_s = run_s;
+      best_e = last;
+    }
+    double t0 = std::numeric_limits<double>::infinity(), t1 = -t0;
+    for (std::size_t j = 0; j < band_idx.size(); ++j) {
+      if (bin[j] < best_s || bin[j] > best_e) continue;
+      const int i = band_idx[j];
+      vote(i, -1);
+      alive[i] = 0;
+      t0 = std::min(t0, t[j]);
+      t1 = std::max(t1, t[j]);
+    }
+    if (best_e - best_s + 1 < p.min_length) continue;
+    segs.push_back({L, L.c + t0 * L.dir, L.c + t1 * L.dir});
+  }
+  if (segs.size() < 3) {
+    return failed("found " + std::to_string(segs.size()) + " line segments, need 3");
+  }
+
+  std::vector<Line> lines = {segs[0].line, segs[1].line, segs[2].line};
+  Eigen::Vector2d a;
+  if (!intersect(lines, a)) return failed("no intersection: the lines are near-parallel");
+  for (const Line& L : lines) {
+    if (std::abs(L.n.dot(a) - L.rho) > 3.0 * p.band) {
+      return failed("the three lines do not meet at one point");
+    }
+  }
+  Eigen::Vector2d e[3];
+  for (int i = 0; i < 3; ++i) {
+    const double d0 = (segs[i].e0 - a).norm(), d1 = (segs[i].e1 - a).norm();
+    e[i] = d0 > d1 ? segs[i].e0 : segs[i].e1;
+    const double near = std::min(d0, d1), far = std::max(d0, d1);
+    if (near > 0.35 * far + 2.0 * p.band) {
+      return failed("the segments do not meet at their ends");
+    }
+  }
+
+  // refinement: pixels assigned to their nearest segment [a, e_i], away from the vertex
+  double phi_min = kPi, len_min = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < 3; ++i) {
+    len_min = std::min(len_min, (e[i] - a).norm());
+    for (int j = i + 1; j < 3; ++j) {
+      const Eigen::Vector2d ui = (e[i] - a).normalized(), uj = (e[j] - a).normalized();
+      phi_min = std::min(phi_min, std::acos(std::clamp(ui.dot(uj), -1.0, 1.0)));
+    }
+  }
+  if (!(phi_min > 1e-3)) return failed("two segments overlap");
+  const double r_ex = std::min(p.band / std::sin(0.5 * phi_min), 0.4 * len_min);
+  std::vector<int> assigned[3];
+  for (int i = 0; i < N; ++i) {
+    const double px = P.x[i] - a.x(), py = P.y[i] - a.y();
+    if (px * px + py * py < r_ex * r_ex) continue;
+    int best = -1;
+    double best_d = p.band;
+    for (int s = 0; s < 3; ++s) {
+      const double ex = e[s].x() - a.x(), ey = e[s].y() - a.y();
+      const double l2 = ex * ex + ey * ey;
+      const double u = std::clamp((px * ex + py * ey) / l2, 0.0, 1.0);
+      const double dx = px - u * ex, dy = py - u * ey;
+      const double dist = std::sqrt(dx * dx + dy * dy);
+      if (dist <= best_d) {
+        best_d = dist;
+        best = s;
+      }
+    }
+    if (best >= 0) assigned[best].push_back(i);
+  }
+  for (int s = 0; s < 3; ++s) {
+    if (!fit_tls(P, assigned[s], lines[s])) return failed("a segment lost its pixels");
+  }
+  if (!intersect(lines, a)) return failed("no intersection: the lines are near-parallel");
+
+  // ends along the refined lines
+  Eigen::Vector2d u[3], end[3];
+  for (int s = 0; s < 3; ++s) {
+    const Line& L = lines[s];
+    u[s] = L.dir.dot(e[s] - a) >= 0.0 ? L.dir : Eigen::Vector2d(-L.dir);
+    double t_ext = -std::numeric_limits<double>::infinity();
+    for (int i : assigned[s]) {
+      if (std::abs(L.n.x() * P.x[i] + L.n.y() * P.y[i] - L.rho) > 1.0) continue;
+      t_ext = std::max(t_ext, u[s].x() * (P.x[i] - a.x()) + u[s].y() * (P.y[i] - a.y()));
+    }
+    if (!(t_ext > 0.0)) return failed("a segment has no end");
+    int count = 0;
+    for (int i : assigned[s]) {
+      const double t = u[s].x() * (P.x[i] - a.x()) + u[s].y() * (P.y[i] - a.y());
+      if (t >= 0.25 * t_ext && t <= 0.75 * t_ext) ++count;
+    }
+    const double w = count / (0.5 * t_ext);
+    end[s] = a + (t_ext - 0.5 * w) * u[s];
+  }
+
+  // labels
+  int shaft = 0;
+  double best_score = -2.0;
+  for (int s = 0; s < 3; ++s) {
+    const Eigen::Vector2d bis = u[(s + 1) % 3] + u[(s + 2) % 3];
+    const double nb = bis.norm();
+    const double score = nb > 0.0 ? u[s].dot(bis) / nb : -1.0;
+    if (score > best_score) {
+      best_score = score;
+      shaft = s;
+    }
+  }
+  ArrowFeatures f;
+  f.a = a;
+  f.b = end[shaft];
+  const Eigen::Vector2d h1 = end[(shaft + 1) % 3], h2 = end[(shaft + 2) % 3];
+  const double c1 = cross(f.b - a, h1 - a), c2 = cross(f.b - a, h2 - a);
+  if (!(c1 * c2 < 0.0)) return failed("the head segments lie on one side of the shaft");
+  f.c = c1 < 0.0 ? h1 : h2;
+  f.d = c1 < 0.0 ? h2 : h1;
+  f.ok = true;
+  return f;
+}
+
+// ---------------------------------------------------------------------------------------
+// KLT
+
+namespace {
+
+struct Img {
+  const std::uint8_t* data;
+  int w, h;
+  std::ptrdiff_t step;
+};
+
+/// Bilinear samples at (x + j, y + i), i, j in [-half, half], clamped to the image;
+/// out is (2 half + 1)^2 row-major.
+void sample(const Img& im, double x, double y, int half, double* out) {
+  const double fx0 = std::floor(x), fy0 = std::floor(y);
+  const double ax = x - fx0, ay = y - fy0;
+  const double w00 = (1.0 - ax) * (1.0 - ay), w01 = ax * (1.0 - ay);
+  const double w10 = (1.0 - ax) * ay, w11 = ax * ay;
+  const int x0 = static_cast<int>(fx0), y0 = static_cast<int>(fy0);
+  const int n = 2 * half + 1;
+  if (x0 - half >= 0 && y0 - half >= 0 && x0 + half + 1 < im.w && y0 + half + 1 < im.h) {
+    for (int i = 0; i < n; ++i) {
+      const std::uint8_t* r0 = im.data + (y0 - half + i) * im.step + (x0 - half);
+      const std::uint8_t* r1 = r0 + im.step;
+      double* o = out + i * n;
+      for (int j = 0; j < n; ++j) {
+        o[j] = w00 * r0[j] + w01 * r0[j + 1] + w10 * r1[j] + w11 * r1[j + 1];
+      }
+    }
+    return;
+  }
+  int xs0[256], xs1[256];
+  for (int j = 0; j < n; ++j) {
+    xs0[j] = std::clamp(x0 - half + j, 0, im.w - 1);
+    xs1[j] = std::clamp(x0 - half + j + 1, 0, im.w - 1);
+  }
+  for (int i = 0; i < n; ++i) {
+    const std::uint8_t* r0 = im.data + std::clamp(y0 - half + i, 0, im.h - 1) * im.step;
+    const std::uint8_t* r1 = im.data + std::clamp(y0 - half + i + 1, 0, im.h - 1) * im.step;
+    double* o = out + i * n;
+    for (int j = 0; j < n; ++j) {
+      o[j] = w00 * r0[xs0[j]] + w01 * r0[xs1[j]] + w10 * r1[xs0[j]] + w11 * r1[xs1[j]];
+    }
+  }
+}
+
+}  // namespace
+
+void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
+               const double* points, int n, const KltParams& p, double* out, bool* status,
+               double* error) {
+  if (H < 1 || W < 1) fail("prev: empty image");
+  if (p.window < 3 || p.window % 2 == 0 || p.window > 127) {
+    fail("window must be odd, in [3, 127]");
+  }
+  if (p.levels < 0 || p.levels > 10) fail("levels must be in [0, 10]");
+  if (p.iterations < 1) fail("iterations must be >= 1");
+  if (!(p.epsilon > 0.0)) fail("epsilon must be > 0");
+  if (!(p.min_eigen >= 0.0)) fail("min_eigen must be >= 0");
+  if (n == 0) return;
+
+  std::vector<cv::Mat> pyr_prev(p.levels + 1), pyr_next(p.levels + 1);
+  pyr_prev[0] = cv::Mat(H, W, CV_8U, const_cast<std::uint8_t*>(prev));
+  pyr_next[0] = cv::Mat(H, W, CV_8U, const_cast<std::uint8_t*>(next));
+  for (int l = 1; l <= p.levels; ++l) {
+    cv::pyrDown(pyr_prev[l - 1], pyr_prev[l]);
+    cv::pyrDown(pyr_next[l - 1], pyr_next[l]);
+  }
+  auto img = [](const cv::Mat& m) {
+    return Img{m.ptr<std::uint8_t>(0), m.cols, m.rows, static_cast<std::ptrdiff_t>(m.step[0])};
+  };
+
+  const int h = p.window / 2, nw = p.window, ne = nw + 2;
+  const double area = static_cast<double>(nw) * nw;
+  std::vector<double> E(ne * ne), A(nw * nw), Ix(nw * nw), Iy(nw * nw), B(nw * nw);
+  const double eps2 = p.epsilon * p.epsilon;
+
+  for (int q = 0; q < n; ++q) {
+    const double px = points[2 * q], py = points[2 * q + 1];
+    status[q] = false;
+    error[q] = kNaN;
+    out[2 * q] = px;
+    out[2 * q + 1] = py;
+    if (!std::isfinite(px) || !std::isfinite(py)) continue;
+    double gx = 0.0, gy = 0.0;
+    bool lost = false;
+    for (int l = p.levels; l >= 0 && !lost; --l) {
+      const Img ip = img(pyr_prev[l]), in = img(pyr_next[l]);
+      const double s = std::ldexp(1.0, -l);
+      const double Px = px * s, Py = py * s;
+      sample(ip, Px, Py, h + 1, E.data());
+      double gxx = 0.0, gxy = 0.0, gyy = 0.0;
+      for (int i = 0; i < nw; ++i) {
+        for (int j = 0; j < nw; ++j) {
+          const int k = i * nw + j;
+          const double* e = E.data() + (i + 1) * ne + (j + 1);
+          A[k] = e[0];
+          Ix[k] = 0.5 * (e[1] - e[-1]);
+          Iy[k] = 0.5 * (e[ne] - e[-ne]);
+          gxx += Ix[k] * Ix[k];
+          gxy += Ix[k] * Iy[k];
+          gyy += Iy[k] * Iy[k];
+        }
+      }
+      const double tr = gxx + gyy, det = gxx * gyy - gxy * gxy;
+      const double lmin = 0.5 * (tr - std::sqrt(std::max(tr * tr - 4.0 * det, 0.0)));
+      double vx = 0.0, vy = 0.0;
+      auto outside = [&](double x, double y) {
+        return !(x >= 0.0 && y >= 0.0 && x <= ip.w - 1.0 && y <= ip.h - 1.0);
+      };
+      if (!(lmin / area >= p.min_eigen) || !(det > 0.0)) {
+        lost = true;
+      } else {
+        for (int it = 0; it < p.iterations; ++it) {
+          const double qx = Px + gx + vx, qy = Py + gy + vy;
+          if (outside(qx, qy)) {
+            lost = true;
+            break;
+          }
+          sample(in, qx, qy, h, B.data());
+          double bx = 0.0, by = 0.0;
+          for (int k = 0; k < nw * nw; ++k) {
+            const double dk = A[k] - B[k];
+            bx += dk * Ix[k];
+            by += dk * Iy[k];
+          }
+          const double ex = (gyy * bx - gxy * by) / det, ey = (gxx * by - gxy * bx) / det;
+          vx += ex;
+          vy += ey;
+          if (ex * ex + ey * ey < eps2) break;
+        }
+        if (!lost && outside(Px + gx + vx, Py + gy + vy)) lost = true;
+      }
+      if (lost || l == 0) {
+        out[2 * q] = (Px + gx + vx) / s;
+        out[2 * q + 1] = (Py + gy + vy) / s;
+        if (!lost) {
+          sample(in, Px + gx + vx, Py + gy + vy, h, B.data());
+          double sad = 0.0;
+          for (int k = 0; k < nw * nw; ++k) sad += std::abs(A[k] - B[k]);
+          error[q] = sad / area;
+          status[q] = true;
+        }
+      } else {
+        gx = 2.0 * (gx + vx);
+        gy = 2.0 * (gy + vy);
+      }
+    }
+  }
+}
+
+}  // namespace camproj::track

@@ -13,7 +13,14 @@ import pybullet as pb
 from camproj.rig.interfaces import Intrinsics, RGBDFrame
 from camproj.sim.depth_model import KinectDepthModel
 from camproj.sim.light import ProjectorLight
-from camproj.sim.world import ARM_JOINTS, FINGER_JOINTS, FINGER_MAX_M, PHYSICS_HZ, SimWorld
+from camproj.sim.world import (
+    ARM_JOINTS,
+    FINGER_JOINTS,
+    FINGER_MAX_M,
+    HAND_LINK,
+    PHYSICS_HZ,
+    SimWorld,
+)
 
 
 def as_bitmap(image: np.ndarray, intr: Intrinsics) -> np.ndarray:
@@ -138,6 +145,34 @@ class SimArm:
 
     def stop(self) -> None:
         self.world.hold_arm(self.uid, self.joint_positions(), self._finger_m)
+
+    def move_to(self, q_rad: np.ndarray, settle_steps: int = 30) -> None:
+        """Go to joint configuration ``q_rad`` (clipped to the limits) and hold there.
+
+        The simulator places the arm (a joint-space move whose path is not of interest,
+        as for calibration poses) and lets the controllers settle.
+        """
+        q = np.clip(np.asarray(q_rad, dtype=float), self.lower_rad, self.upper_rad)
+        for j, qj in zip(ARM_JOINTS, q):
+            pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
+        self.world.hold_arm(self.uid, q, self._finger_m)
+        self.world.step(settle_steps)
+
+    def hand_pose(self) -> np.ndarray:
+        """Forward kinematics from the encoders: the hand (end-effector) pose in the
+        arm's reference frame (here the table frame the arm is mounted in)."""
+        return self.world.link_pose(self.uid, HAND_LINK)
+
+    def jacobian(self) -> np.ndarray:
+        """(6, 7) geometric Jacobian of the hand frame's origin (linear; angular) in the
+        arm's reference frame, from the encoders and the arm's model."""
+        q = list(self.joint_positions()) + [self._finger_m, self._finger_m]
+        zeros = [0.0] * len(q)
+        lin, ang = pb.calculateJacobian(
+            self.uid, HAND_LINK, [0.0, 0.0, 0.0], q, zeros, zeros,
+            physicsClientId=self.world.client,
+        )  # fmt: skip
+        return np.vstack([np.asarray(lin)[:, :7], np.asarray(ang)[:, :7]])
 
     def set_gripper(self, opening_m: float) -> None:
         self._finger_m = float(np.clip(opening_m / 2.0, 0.0, FINGER_MAX_M))

@@ -396,3 +396,35 @@ class SimBoardPresenter:
             "the person holding the board found no pose where the Kinect sees its back "
             "under the projected pattern",
         )
+
+
+def hand_eye_candidate_poses(rig: object, count: int = 30, seed: int = 0) -> list[np.ndarray]:
+    """Arm configurations an operator would jog to for the hand–eye calibration: the
+    wrist camera 0.35–0.5 m from the projected board's centre (where the projector aims),
+    looking at it from 5–35° off the vertical, turned freely about its axis. The
+    operator aims with the wrist camera's nominal mount and the arm's own inverse
+    kinematics; whether the camera then sees the whole board is for the calibration to
+    find out."""
+    from camproj.frames import inv_T, look_at
+    from camproj.sim.world import HAND_LINK, wrist_camera_mount
+
+    rng = np.random.default_rng(seed)
+    centre = np.array(rig.world.rig.projector.target_table)
+    T_cam_hand = inv_T(wrist_camera_mount())
+    out = []
+    for _ in range(count):
+        dist = rng.uniform(0.35, 0.5)
+        tilt, az = np.radians(rng.uniform(5, 35)), rng.uniform(-np.pi, np.pi)
+        eye = centre + dist * np.array(
+            [np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), np.cos(tilt)]
+        )
+        spin = rng.uniform(-np.pi, np.pi)
+        up = np.array([np.cos(spin), np.sin(spin), 0.0])
+        T_cam = look_at(eye, centre, up=up)
+        T_hand = T_cam @ T_cam_hand
+        q = pb.calculateInverseKinematics(
+            rig.arm.uid, HAND_LINK, T_hand[:3, 3].tolist(), _quat(T_hand[:3, :3]),
+            maxNumIterations=200, physicsClientId=rig.world.client,
+        )  # fmt: skip
+        out.append(np.array(q[:7]))
+    return out

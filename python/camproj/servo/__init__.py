@@ -1,0 +1,1 @@
+"""Grasping by visual servoing on the projected arrow (seed Sec. 4)."""

@@ -48,6 +48,22 @@ def object_frame_for_grasp(obj: object, plane_w: np.ndarray) -> np.ndarray:
     return make_T(np.column_stack([x1, x2, x3]), origin)
 
 
+def grasp_goals(
+    obj: object, plane_w: np.ndarray, T_e_t: np.ndarray, T_e_c: np.ndarray
+) -> list[GraspGoal]:
+    """Both tool frames of Eqs. (3)–(5) that close the fingers across x₂ (x₁ or −x₁
+    forward)."""
+    T_t_c = inv_T(T_e_t) @ T_e_c  # Eq. (4)
+    out = []
+    for flip in (False, True):
+        T_w_o = object_frame_for_grasp(obj, plane_w)
+        if flip:
+            T_w_o = T_w_o @ make_T(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
+        T_w_t = T_w_o @ make_T(R_O_T, np.zeros(3))  # Eq. (3)
+        out.append(GraspGoal(T_w_o, T_w_t, T_w_t @ T_t_c, T_t_c, float(obj.extent_m[1])))
+    return out
+
+
 def grasp_goal(obj: object, plane_w: np.ndarray, T_e_t: np.ndarray, T_e_c: np.ndarray) -> GraspGoal:
     """Eqs. (3)–(5), choosing the tool frame whose camera looks toward the Kinect side."""
     T_t_c = inv_T(T_e_t) @ T_e_c  # Eq. (4)

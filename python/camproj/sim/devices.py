@@ -102,6 +102,15 @@ class SimWristCamera:
         return rgb
 
 
+def _rotation_to_quat(R: np.ndarray) -> list[float]:
+    """(x, y, z, w) of a rotation matrix."""
+    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
+    x = np.copysign(np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2.0, R[2, 1] - R[1, 2])
+    y = np.copysign(np.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2])) / 2.0, R[0, 2] - R[2, 0])
+    z = np.copysign(np.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2])) / 2.0, R[1, 0] - R[0, 1])
+    return [float(x), float(y), float(z), float(w)]
+
+
 class SimArm:
     """The 7-dof Panda with its two-finger gripper, driven by joint velocities."""
 
@@ -162,6 +171,35 @@ class SimArm:
         """Forward kinematics from the encoders: the hand (end-effector) pose in the
         arm's reference frame (here the table frame the arm is mounted in)."""
         return self.world.link_pose(self.uid, HAND_LINK)
+
+    def start_pose_q(self, eye_offset_m: tuple = (0.0, 0.22, 0.48)) -> np.ndarray:
+        """The arm's start configuration for grasping (a set-up pose of the rig, like a
+        taught home pose): the wrist camera ``eye_offset_m`` from the workspace centre,
+        looking at it. Inverse kinematics of the arm's model, computed once."""
+        if getattr(self, "_start_q", None) is None:
+            from camproj.frames import inv_T, look_at
+            from camproj.sim.world import wrist_camera_mount
+
+            rig = self.world.rig
+            centre = np.array([np.mean(rig.workspace_x_m), np.mean(rig.workspace_y_m), 0.0])
+            T_cam = look_at(centre + np.asarray(eye_offset_m), centre, up=(0.0, 1.0, 0.0))
+            T_hand = T_cam @ inv_T(wrist_camera_mount())
+            m = T_hand[:3, :3]
+            quat = _rotation_to_quat(m)
+            q = pb.calculateInverseKinematics(
+                self.uid, HAND_LINK, T_hand[:3, 3].tolist(), quat, maxNumIterations=300,
+                physicsClientId=self.world.client,
+            )  # fmt: skip
+            self._start_q = np.clip(np.array(q[:7]), self.lower_rad, self.upper_rad)
+        return self._start_q.copy()
+
+    def tool_in_hand(self) -> np.ndarray:
+        """``T_e_t``: the tool frame (between the fingertips) in the hand frame, from the
+        gripper's model (the URDF's fixed joints; seed Sec. 4.2, "via a CAD model")."""
+        from camproj.frames import inv_T
+        from camproj.sim.world import TCP_LINK
+
+        return inv_T(self.hand_pose()) @ self.world.link_pose(self.uid, TCP_LINK)
 
     def jacobian(self) -> np.ndarray:
         """(6, 7) geometric Jacobian of the hand frame's origin (linear; angular) in the

@@ -1,0 +1,381 @@
+"""Grasping by visual servoing on the projected arrow (seed Sec. 4, 5.3).
+
+Status: work in progress, not wired into a command. The pieces run (arrow extraction
+and matching from the start pose, KLT on the four dots, the control laws, the arm's
+damped least-squares motion with speed limits and named failures), but from the start
+pose the goal camera is up to ~120° away and the servo loses the features; see the
+grasping issue's note.
+
+1. Detect, number (the user's choice), and compute the goal: ``T_w_t`` (Eq. 3), the
+   pre-grasp camera pose ``PREGRASP_M`` above it along the approach (Eqs. 4, 5).
+2. Design the arrow on the table on the side the wrist camera looks at, project it;
+   capture the wrist view blanked and with the arrow, find a, b, c, d by Hough on the
+   difference (``_core.arrow_features``), match them to the goal image a′…d′ (Sec. 4.2).
+3. Project only the four vertices as dots and track them with pyramidal KLT
+   (``_core.klt_track``, Sec. 5.3). Each step: the pose of the camera from the four
+   points (their positions on the table are known) by PnP, the pose error to the goal
+   camera, the control law (SIPVS, or ViSP's IBVS / PBVS), the camera twist carried to
+   joint velocities through the arm's Jacobian (damped least squares), speed limits.
+4. Converged: descend along the approach, close, lift, carry to the hand-over point
+   (at most 0.25 m/s within 0.5 m of the person, ISO 10218-1's reduced speed) and
+   release. Any safety condition stops the arm and names the failure.
+
+The loop sees the wrist images, the bitmap it chose, the encoders and the arm's model
+and calibrations (hand-eye, system). Errors against the truth are computed by the
+evaluator at the end, not fed back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from camproj import _core
+from camproj.calib.calibration import Calibration
+from camproj.errors import CamprojError
+from camproj.feedback.bitmap import render_bitmap
+from camproj.feedback.design import PatternSpec, arrow_segments
+from camproj.frames import inv_T, make_T
+from camproj.servo.goal import (
+    GraspGoal,
+    camera_side_direction,
+    goal_image,
+    grasp_goal,
+    grasp_goals,
+)
+from camproj.servo.handeye import HandEye
+
+PREGRASP_M = 0.10  # the servo's goal: the grasp pose raised along the approach
+ARROW_STROKE_M = 0.006  # thin enough for one Hough line per stroke
+ARROW_CLEARANCE_M = 0.05  # tip to the object's reach: clear of what the object hides
+DT_S = 0.05  # control period
+MAX_STEPS = 300
+LOST_FRAMES = 3
+V_MAX_M_S = 0.5  # tool speed bound everywhere
+V_PERSON_M_S = 0.25  # within PERSON_RADIUS of the hand-over point (ISO 10218-1)
+DAMPING = 0.02
+CONVERGED_PX = 1.0
+CONVERGED_M = 0.002
+CONVERGED_DEG = 0.3
+
+
+class GraspFailure(CamprojError):
+    """A named failure that stopped the arm."""
+
+    def __init__(self, reason: str, detail: str = "") -> None:
+        self.reason = reason
+        super().__init__(f"{reason}{': ' + detail if detail else ''}")
+
+
+@dataclass
+class Step:
+    t_s: float
+    image_error_px: float
+    pose_t_m: float
+    pose_deg: float
+    twist: np.ndarray
+
+
+@dataclass
+class GraspRun:
+    goal: GraspGoal
+    arrow_w: np.ndarray  # a, b, c, d in the Kinect frame
+    goal_px: np.ndarray  # a', b', c', d'
+    steps: list[Step] = field(default_factory=list)
+    frames: list[np.ndarray] = field(default_factory=list)
+    kinect_frames: list[np.ndarray] = field(default_factory=list)
+    first_wrist: np.ndarray | None = None
+    first_px: np.ndarray | None = None
+    last_wrist: np.ndarray | None = None
+    last_px: np.ndarray | None = None
+    failure: str | None = None
+    peak_speed_near_person_m_s: float = 0.0
+    peak_speed_m_s: float = 0.0
+
+
+def arrow_for_grasp(obj: object, goal: GraspGoal, plane_w: np.ndarray) -> PatternSpec:
+    """The arrow of Sec. 3.4, pointing at the object from the side the wrist camera looks
+    at at the goal pose, so that it stays in view during the approach (Sec. 4.1)."""
+    u = camera_side_direction(goal, plane_w)
+    n = plane_w[:3] / np.linalg.norm(plane_w[:3])
+    L = float(np.clip(obj.extent_m[0], 0.06, 0.09))
+    reach = 0.5 * float(max(obj.extent_m[0], obj.extent_m[1]))
+    segs = arrow_segments(L, reach + ARROW_CLEARANCE_M)
+    spec = PatternSpec(1, "arrow", segs, ARROW_STROKE_M, obj.p_pi_w, u, np.cross(n, u))
+    from camproj.feedback.design import finalise
+
+    return finalise(spec)
+
+
+def dots_bitmap(points_w: np.ndarray, cal: Calibration, radius_px: float = 7.0) -> np.ndarray:
+    px = _core.project_to_projector(np.ascontiguousarray(points_w), cal.T_p_w, cal.projector.K)
+    bitmap = np.zeros((cal.projector.height, cal.projector.width), np.uint8)
+    segs = np.stack([px, px], axis=1)
+    _core.draw_segments(bitmap, np.ascontiguousarray(segs), np.full(len(px), 2 * radius_px))
+    return bitmap
+
+
+def _rotation_deg(R: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+
+
+def _grey(rgb: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+
+
+def _normalised(px: np.ndarray, K: np.ndarray) -> np.ndarray:
+    return np.column_stack([(px[:, 0] - K[0, 2]) / K[0, 0], (px[:, 1] - K[1, 2]) / K[1, 1]])
+
+
+def _pose_error(points_w: np.ndarray, px: np.ndarray, K: np.ndarray, dist: np.ndarray,
+                T_w_cgoal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """(pose error [c*t_c, θu], current T_w_c) from the four tracked points by PnP."""
+    ok, rv, tv = cv2.solvePnP(points_w, px, K, dist, flags=cv2.SOLVEPNP_IPPE)
+    if not ok:
+        raise GraspFailure("features lost", "the pose could not be estimated")
+    T_c_w = make_T(cv2.Rodrigues(rv)[0], tv.reshape(3))
+    T_w_c = inv_T(T_c_w)
+    T_g_c = inv_T(T_w_cgoal) @ T_w_c
+    return np.concatenate([T_g_c[:3, 3], cv2.Rodrigues(T_g_c[:3, :3])[0].reshape(3)]), T_w_c
+
+
+class ArmMotion:
+    """Camera or tool twists to joint velocities (damped least squares), with limits."""
+
+    def __init__(self, rig: object, he: HandEye, T_e_t: np.ndarray, T_arm_person: np.ndarray,
+                 person_radius_m: float) -> None:  # fmt: skip
+        self.rig, self.arm, self.he, self.T_e_t = rig, rig.arm, he, T_e_t
+        self.person = T_arm_person[:3, 3]
+        self.person_radius_m = person_radius_m
+        self.peak_near = 0.0
+        self.peak = 0.0
+
+    def apply(self, twist_frame: np.ndarray, T_e_frame: np.ndarray, dt_s: float) -> None:
+        """Move so that the frame ``T_e_frame`` (on the hand) has ``twist_frame`` (v, ω in
+        that frame) for ``dt_s``."""
+        T_a_e = self.arm.hand_pose()
+        T_a_f = T_a_e @ T_e_frame
+        R = T_a_f[:3, :3]
+        v_f, w_f = R @ twist_frame[:3], R @ twist_frame[3:]
+        # the hand origin's velocity from the frame's
+        v_e = v_f + np.cross(w_f, T_a_e[:3, 3] - T_a_f[:3, 3])
+        tool = (T_a_e @ self.T_e_t)[:3, 3]
+        v_tool = v_e + np.cross(w_f, tool - T_a_e[:3, 3])
+        limit = (
+            V_PERSON_M_S if np.linalg.norm(tool - self.person) < self.person_radius_m else V_MAX_M_S
+        )
+        speed = float(np.linalg.norm(v_tool))
+        if speed > limit:
+            scale = limit / speed
+            v_e, w_f, v_tool = v_e * scale, w_f * scale, v_tool * scale
+        J = self.arm.jacobian()
+        x = np.concatenate([v_e, w_f])
+        qdot = J.T @ np.linalg.solve(J @ J.T + DAMPING**2 * np.eye(6), x)
+        q = self.arm.joint_positions()
+        if np.any(q + qdot * dt_s < self.arm.lower_rad + 1e-3) or np.any(
+            q + qdot * dt_s > self.arm.upper_rad - 1e-3
+        ):
+            self.arm.stop()
+            raise GraspFailure("joint limit")
+        self.arm.command_joint_velocities(qdot, dt_s)
+        s = float(np.linalg.norm(v_tool))
+        self.peak = max(self.peak, s)
+        if np.linalg.norm(tool - self.person) < self.person_radius_m:
+            self.peak_near = max(self.peak_near, s)
+
+    def tool_to(self, T_a_t_goal: np.ndarray, speed_m_s: float, contacts_ok: set | None = None,
+                check: object = None, max_s: float = 10.0) -> None:  # fmt: skip
+        """Straight-line tool motion to a pose (position and orientation), bounded speed."""
+        t = 0.0
+        while t < max_s:
+            T_a_t = self.arm.hand_pose() @ self.T_e_t
+            dp = T_a_t_goal[:3, 3] - T_a_t[:3, 3]
+            dR = T_a_t_goal[:3, :3] @ T_a_t[:3, :3].T
+            dw = cv2.Rodrigues(dR)[0].reshape(3)
+            if np.linalg.norm(dp) < 0.002 and np.linalg.norm(dw) < np.radians(0.5):
+                return
+            v = dp / DT_S
+            if np.linalg.norm(v) > speed_m_s:
+                v = v / np.linalg.norm(v) * speed_m_s
+            w = np.clip(dw / DT_S, -0.8, 0.8)
+            R_t = T_a_t[:3, :3]
+            self.apply(np.concatenate([R_t.T @ v, R_t.T @ w]), self.T_e_t, DT_S)
+            if check is not None:
+                check()
+            t += DT_S
+        raise GraspFailure("too many steps", "a tool motion did not reach its goal")
+
+
+def _controller(name: str, gain: float) -> object:
+    if name == "sipvs":
+        gains = _core.SipvsGains(gain=gain)
+        return lambda s, s_star, p, Z, v_prev, sdot: _core.sipvs_step(
+            s, s_star, p, Z, v_prev, sdot, gains
+        )
+    if name == "ibvs":
+        law = _core.IbvsVisp(gain)
+        return lambda s, s_star, p, Z, v_prev, sdot: (law.step(s, s_star, Z), Z)
+    if name == "pbvs":
+        law = _core.PbvsVisp(gain)
+        return lambda s, s_star, p, Z, v_prev, sdot: (law.step(p), Z)
+    raise ValueError(f"unknown controller {name!r} (sipvs, ibvs, pbvs)")
+
+
+def match_features(
+    found: dict, points_w: np.ndarray, K: np.ndarray, dist: np.ndarray
+) -> np.ndarray:
+    """a, b, c, d from the Hough features, with c and d checked against the arrow's known
+    table geometry (the assignment whose PnP reprojection is better wins)."""
+    a, b, c, d = (np.asarray(found[k], dtype=float) for k in ("a", "b", "c", "d"))
+    best = None
+    for cand in (np.array([a, b, c, d]), np.array([a, b, d, c])):
+        ok, rv, tv = cv2.solvePnP(points_w, cand, K, dist, flags=cv2.SOLVEPNP_IPPE)
+        if not ok:
+            continue
+        proj, _ = cv2.projectPoints(points_w, rv, tv, K, dist)
+        err = float(np.linalg.norm(proj.reshape(-1, 2) - cand, axis=1).mean())
+        if best is None or err < best[0]:
+            best = (err, cand)
+    if best is None or best[0] > 5.0:
+        raise GraspFailure("features lost", "the arrow's vertices do not fit its design")
+    return best[1]
+
+
+def servo_to_goal(
+    rig: object, cal: Calibration, he: HandEye, obj: object, controller: str = "sipvs",
+    gain: float = 0.6, max_steps: int = MAX_STEPS, record: bool = True,
+) -> GraspRun:  # fmt: skip
+    """Steps 1–3 of the module doc: returns the run (``failure`` set if it stopped)."""
+    arm, wrist = rig.arm, rig.wrist
+    K, dist = he.wrist.K, he.wrist_dist
+    T_e_t = arm.tool_in_hand()
+    arm.set_gripper(0.08)
+    arm.move_to(arm.start_pose_q())  # the taught start pose, the workspace in view
+    rig.projector.blank()
+    dark = _grey(wrist.capture())
+    goal = grasp_goal(obj, cal.plane_w, T_e_t, he.T_e_c)
+    run = None
+    for attempt in range(2):
+        T_w_cgoal = goal.T_w_t @ make_T(np.eye(3), [0.0, 0.0, -PREGRASP_M]) @ goal.T_t_c
+        arrow = arrow_for_grasp(obj, goal, cal.plane_w)
+        segs = arrow.segments_w
+        pts_w = np.array([segs[0][0], segs[0][1], segs[1][1], segs[2][1]])
+        goal_px = goal_image(pts_w, T_w_cgoal, K)
+        run = GraspRun(goal, pts_w, goal_px)
+        W, H = he.wrist.width, he.wrist.height
+        if np.any(goal_px < 10) or np.any(goal_px[:, 0] > W - 10) or np.any(goal_px[:, 1] > H - 10):
+            run.failure = "arrow out of the goal view"
+            return run
+        bitmap, _ = render_bitmap([arrow], cal)
+        rig.projector.show(bitmap)
+        lit = wrist.capture()
+        found = _core.arrow_features(np.ascontiguousarray(cv2.absdiff(_grey(lit), dark)))
+        if not found["ok"]:
+            run.failure = f"features lost: arrow not found ({found['reason']})"
+            return run
+        try:
+            px = match_features(found, pts_w, K, dist)
+        except GraspFailure as e:
+            run.failure = str(e)
+            return run
+        if attempt:
+            break
+        # of the two tool frames that close across x2, servo to the one nearer the
+        # camera's present orientation (seen through the arrow), then redraw for it
+        _, T_w_c_now = _pose_error(pts_w, px, K, dist, T_w_cgoal)
+        options = grasp_goals(obj, cal.plane_w, T_e_t, he.T_e_c)
+        angle = [_rotation_deg(g.T_w_c[:3, :3].T @ T_w_c_now[:3, :3]) for g in options]
+        nearer = options[int(np.argmin(angle))]
+        if np.allclose(nearer.T_w_t, goal.T_w_t):
+            break
+        goal = nearer
+    rig.projector.show(dots_bitmap(pts_w, cal))  # Sec. 5.3: only the four vertices
+    img = wrist.capture()
+    run.first_wrist, run.first_px = img, px.copy()
+    prev = _grey(img)
+    law = _controller(controller, gain)
+    motion = ArmMotion(rig, he, T_e_t, make_T(np.eye(3), rig.world.rig.handover_table),
+                       rig.world.rig.person_radius_m)  # fmt: skip
+    depths = np.full(4, 0.5)
+    v_prev = np.zeros(6)
+    s_prev = _normalised(px, K)
+    s_star = _normalised(goal_px, K)
+    lost = 0
+    try:
+        for k in range(max_steps):
+            p_err, _ = _pose_error(pts_w, px, K, dist, T_w_cgoal)
+            s = _normalised(px, K)
+            sdot = (s - s_prev) / DT_S if k else np.zeros((4, 2))
+            twist, depths = law(s, s_star, p_err, depths, v_prev, sdot)
+            img_err = float(np.linalg.norm(px - goal_px, axis=1).mean())
+            t_err = float(np.linalg.norm(p_err[:3]))
+            r_err = float(np.degrees(np.linalg.norm(p_err[3:])))
+            run.steps.append(Step(k * DT_S, img_err, t_err, r_err, twist.copy()))
+            if (
+                img_err < CONVERGED_PX
+                and np.linalg.norm(p_err[:3]) < CONVERGED_M
+                and np.degrees(np.linalg.norm(p_err[3:])) < CONVERGED_DEG
+            ):
+                break
+            motion.apply(twist, he.T_e_c, DT_S)
+            if rig.truth.arm_contacts():
+                raise GraspFailure("unexpected contact", "before the grasp")
+            img = wrist.capture()
+            nxt = _grey(img)
+            new, status, _ = _core.klt_track(prev, nxt, np.ascontiguousarray(px))
+            inside = np.all((new >= 2) & (new <= [W - 3, H - 3]), axis=1)
+            if not (np.all(status) and np.all(inside)):
+                lost += 1
+                if lost > LOST_FRAMES:
+                    raise GraspFailure("features lost", f"for {lost} frames")
+            else:
+                lost = 0
+                s_prev, px, prev = s, new, nxt
+            v_prev = twist
+            if record and k % 2 == 0:
+                run.frames.append(img)
+                run.kinect_frames.append(rig.kinect.capture().rgb)
+        else:
+            raise GraspFailure("too many steps", f"not converged in {max_steps}")
+    except GraspFailure as e:
+        arm.stop()
+        run.failure = str(e)
+    run.last_wrist, run.last_px = img, px.copy()
+    run.peak_speed_m_s, run.peak_speed_near_person_m_s = motion.peak, motion.peak_near
+    run.motion = motion  # type: ignore[attr-defined]
+    return run
+
+
+def grasp_and_deliver(rig: object, run: GraspRun, target_uid: int) -> tuple[bool, bool, str | None]:
+    """Step 4: descend, close, lift, carry to the hand-over point, release."""
+    motion: ArmMotion = run.motion  # type: ignore[attr-defined]
+    arm = rig.arm
+
+    def no_contact_but_target() -> None:
+        if set(rig.truth.arm_contacts()) - {target_uid}:
+            raise GraspFailure("unexpected contact", "while descending")
+
+    try:
+        T_a_t = arm.hand_pose() @ motion.T_e_t
+        motion.tool_to(
+            T_a_t @ make_T(np.eye(3), [0, 0, PREGRASP_M]), 0.05, check=no_contact_but_target
+        )
+        arm.set_gripper(0.0)
+        rig.world.step(240)
+        T_a_t = arm.hand_pose() @ motion.T_e_t
+        motion.tool_to(make_T(T_a_t[:3, :3], T_a_t[:3, 3] + [0, 0, 0.15]), 0.15)
+        grasped = arm.gripper_opening_m() > 0.004 and target_uid in rig.truth.arm_contacts()
+        T_a_t = arm.hand_pose() @ motion.T_e_t
+        motion.tool_to(
+            make_T(T_a_t[:3, :3], np.asarray(rig.world.rig.handover_table)), V_MAX_M_S, max_s=20.0
+        )
+        arm.set_gripper(0.08)
+        rig.world.step(120)
+        run.peak_speed_m_s, run.peak_speed_near_person_m_s = motion.peak, motion.peak_near
+        return grasped, grasped, None
+    except GraspFailure as e:
+        arm.stop()
+        run.peak_speed_m_s, run.peak_speed_near_person_m_s = motion.peak, motion.peak_near
+        return False, False, str(e)

@@ -12,8 +12,9 @@
 Choices where the seed is silent (docs/grasping.md): F_o's origin for the grasp is the
 footprint centre lifted by half the object's height (the points' mean lies on the
 visible surface, nearer the camera); of the two tool frames that close across x₂
-(x₁ or −x₁ forward), the one whose wrist camera looks toward the Kinect's side is
-taken, so the arrow in front of the object stays in the wrist camera's view.
+(x₁ or −x₁ forward), the one whose wrist camera sits on the side of a given point (for
+the grasp: the workspace's middle) is taken, so the arrow drawn on that side stays in
+the wrist camera's view.
 """
 
 from __future__ import annotations
@@ -64,8 +65,14 @@ def grasp_goals(
     return out
 
 
-def grasp_goal(obj: object, plane_w: np.ndarray, T_e_t: np.ndarray, T_e_c: np.ndarray) -> GraspGoal:
-    """Eqs. (3)–(5), choosing the tool frame whose camera looks toward the Kinect side."""
+def grasp_goal(
+    obj: object, plane_w: np.ndarray, T_e_t: np.ndarray, T_e_c: np.ndarray,
+    toward_w: np.ndarray | None = None,
+) -> GraspGoal:  # fmt: skip
+    """Eqs. (3)–(5), choosing the tool frame whose wrist camera sits on the side of the
+    object facing ``toward_w`` (default: the Kinect, the world origin); the grasp uses
+    the workspace's middle, so that the arrow, drawn on the camera's side, is in the
+    wrist camera's view both from the start pose and at the goal."""
     T_t_c = inv_T(T_e_t) @ T_e_c  # Eq. (4)
     best = None
     for flip in (False, True):
@@ -77,7 +84,8 @@ def grasp_goal(obj: object, plane_w: np.ndarray, T_e_t: np.ndarray, T_e_c: np.nd
         # the camera's offset from the tool, in the table plane, against the way to the
         # Kinect (the world origin): larger is better
         off = T_w_c[:3, 3] - T_w_t[:3, 3]
-        score = float(off @ (-T_w_t[:3, 3]))
+        target = np.zeros(3) if toward_w is None else np.asarray(toward_w, dtype=float)
+        score = float(off @ (target - T_w_t[:3, 3]))
         if best is None or score > best[0]:
             best = (score, GraspGoal(T_w_o, T_w_t, T_w_c, T_t_c, float(obj.extent_m[1])))
     return best[1]

@@ -1,10 +1,13 @@
 """Grasping by visual servoing on the projected arrow (seed Sec. 4, 5.3).
 
-Status: work in progress, not wired into a command. The pieces run (arrow extraction
-and matching from the start pose, KLT on the four dots, the control laws, the arm's
-damped least-squares motion with speed limits and named failures), but from the start
-pose the goal camera is up to ~120° away and the servo loses the features; see the
-grasping issue's note.
+Status: work in progress, not wired into a command. What runs: the arrow drawn on the
+workspace-middle side of the object, Hough features matched against its geometry, KLT
+on the four projected dots, PnP with continuity, a goal path that keeps looking at the
+arrow with feed-forward, the SIPVS / IBVS / PBVS step, camera twists to joints by
+damped least squares with null-space joint-limit avoidance, ISO 10218-1 speed limits
+and named failures. Open: in cluttered scenes the grasp arrow can land on a neighbour
+(it should go through the pattern conflict resolution of ``feedback.design``), and the
+servo has not yet converged end to end; see the grasping issue's note.
 
 1. Detect, number (the user's choice), and compute the goal: ``T_w_t`` (Eq. 3), the
    pre-grasp camera pose ``PREGRASP_M`` above it along the approach (Eqs. 4, 5).
@@ -43,15 +46,14 @@ from camproj.servo.goal import (
     camera_side_direction,
     goal_image,
     grasp_goal,
-    grasp_goals,
 )
 from camproj.servo.handeye import HandEye
 
 PREGRASP_M = 0.10  # the servo's goal: the grasp pose raised along the approach
-ARROW_STROKE_M = 0.006  # thin enough for one Hough line per stroke
+ARROW_STROKE_M = 0.007  # thin enough for one Hough line per stroke
 ARROW_CLEARANCE_M = 0.05  # tip to the object's reach: clear of what the object hides
 DT_S = 0.05  # control period
-MAX_STEPS = 300
+MAX_STEPS = 400
 LOST_FRAMES = 3
 V_MAX_M_S = 0.5  # tool speed bound everywhere
 V_PERSON_M_S = 0.25  # within PERSON_RADIUS of the hand-over point (ISO 10218-1)
@@ -59,6 +61,9 @@ DAMPING = 0.02
 CONVERGED_PX = 1.0
 CONVERGED_M = 0.002
 CONVERGED_DEG = 0.3
+NULL_GAIN = 0.5  # joint-limit avoidance in the null space, rad/s at a joint's limit
+PATH_M_S = 0.08  # the goal path's speed bounds
+PATH_DEG_S = 20.0
 
 
 class GraspFailure(CamprojError):
@@ -100,7 +105,7 @@ def arrow_for_grasp(obj: object, goal: GraspGoal, plane_w: np.ndarray) -> Patter
     at at the goal pose, so that it stays in view during the approach (Sec. 4.1)."""
     u = camera_side_direction(goal, plane_w)
     n = plane_w[:3] / np.linalg.norm(plane_w[:3])
-    L = float(np.clip(obj.extent_m[0], 0.06, 0.09))
+    L = float(np.clip(obj.extent_m[0], 0.09, 0.12))
     reach = 0.5 * float(max(obj.extent_m[0], obj.extent_m[1]))
     segs = arrow_segments(L, reach + ARROW_CLEARANCE_M)
     spec = PatternSpec(1, "arrow", segs, ARROW_STROKE_M, obj.p_pi_w, u, np.cross(n, u))
@@ -130,15 +135,74 @@ def _normalised(px: np.ndarray, K: np.ndarray) -> np.ndarray:
 
 
 def _pose_error(points_w: np.ndarray, px: np.ndarray, K: np.ndarray, dist: np.ndarray,
-                T_w_cgoal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """(pose error [c*t_c, θu], current T_w_c) from the four tracked points by PnP."""
-    ok, rv, tv = cv2.solvePnP(points_w, px, K, dist, flags=cv2.SOLVEPNP_IPPE)
+                T_w_cgoal: np.ndarray, T_w_c_prev: np.ndarray | None = None,
+                ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """(pose error [c*t_c, θu], current T_w_c) from the four tracked points by PnP; with
+    the previous pose, refined from it (four coplanar points have two poses that fit
+    nearly as well: continuity picks the right one)."""
+    if T_w_c_prev is None:
+        ok, rv, tv = cv2.solvePnP(points_w, px, K, dist, flags=cv2.SOLVEPNP_IPPE)
+    else:
+        T = inv_T(T_w_c_prev)
+        rv0, tv0 = cv2.Rodrigues(T[:3, :3])[0], T[:3, 3].reshape(3, 1).copy()
+        ok, rv, tv = cv2.solvePnP(points_w, px, K, dist, rv0, tv0, useExtrinsicGuess=True,
+                                  flags=cv2.SOLVEPNP_ITERATIVE)  # fmt: skip
     if not ok:
         raise GraspFailure("features lost", "the pose could not be estimated")
     T_c_w = make_T(cv2.Rodrigues(rv)[0], tv.reshape(3))
     T_w_c = inv_T(T_c_w)
     T_g_c = inv_T(T_w_cgoal) @ T_w_c
     return np.concatenate([T_g_c[:3, 3], cv2.Rodrigues(T_g_c[:3, :3])[0].reshape(3)]), T_w_c
+
+
+class GoalPath:
+    """Camera goal poses from the start to the final goal that keep looking at the
+    arrow: the position moves straight, the optical axis stays aimed at the arrow's
+    centroid (the start's and the goal's own offsets from that aim are blended), the
+    image's up turns from the start's to the goal's; at most ``PATH_M_S`` and
+    ``PATH_DEG_S``, with a smooth start and stop."""
+
+    def __init__(self, T_start: np.ndarray, T_goal: np.ndarray, target_w: np.ndarray) -> None:
+        self.T0, self.T1, self.c = T_start, T_goal, np.asarray(target_w, dtype=float)
+        self.up0, self.up1 = -T_start[:3, 1], -T_goal[:3, 1]
+        self.Q0 = self._aim(T_start[:3, 3], self.up0).T @ T_start[:3, :3]
+        self.Q1 = self._aim(T_goal[:3, 3], self.up1).T @ T_goal[:3, :3]
+        self.dq = cv2.Rodrigues(self.Q0.T @ self.Q1)[0].reshape(3)
+        dist = float(np.linalg.norm(T_goal[:3, 3] - T_start[:3, 3]))
+        rot = cv2.Rodrigues(T_start[:3, :3].T @ T_goal[:3, :3])[0]
+        ang = float(np.degrees(np.linalg.norm(rot)))
+        self.duration_s = max(dist / PATH_M_S, ang / PATH_DEG_S, DT_S)
+
+    def _aim(self, p: np.ndarray, up: np.ndarray) -> np.ndarray:
+        from camproj.frames import look_at
+
+        return look_at(p, self.c, up=up)[:3, :3]
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.duration_s
+
+    def feedforward(self, t_s: float, T_w_c: np.ndarray) -> np.ndarray:
+        """The goal's own twist at ``t_s``, in the current camera frame: tracking a moving
+        goal without the lag of a proportional law."""
+        if t_s >= self.duration_s:
+            return np.zeros(6)
+        d = inv_T(self.at(t_s)) @ self.at(t_s + DT_S)
+        v = d[:3, 3] / DT_S
+        w = cv2.Rodrigues(d[:3, :3])[0].reshape(3) / DT_S
+        R_c_g = T_w_c[:3, :3].T @ self.at(t_s)[:3, :3]
+        return np.concatenate([R_c_g @ v, R_c_g @ w])
+
+    def at(self, t_s: float) -> np.ndarray:
+        a = min(1.0, t_s / self.duration_s)
+        a = a * a * (3 - 2 * a)  # smooth start and stop
+        if a >= 1.0:
+            return self.T1.copy()
+        p = (1 - a) * self.T0[:3, 3] + a * self.T1[:3, 3]
+        up = (1 - a) * self.up0 + a * self.up1
+        if np.linalg.norm(up) < 1e-6:
+            up = self.up0
+        R = self._aim(p, up) @ self.Q0 @ cv2.Rodrigues(a * self.dq)[0]
+        return make_T(R, p)
 
 
 class ArmMotion:
@@ -172,13 +236,20 @@ class ArmMotion:
             v_e, w_f, v_tool = v_e * scale, w_f * scale, v_tool * scale
         J = self.arm.jacobian()
         x = np.concatenate([v_e, w_f])
-        qdot = J.T @ np.linalg.solve(J @ J.T + DAMPING**2 * np.eye(6), x)
+        J_pinv = J.T @ np.linalg.inv(J @ J.T + DAMPING**2 * np.eye(6))
         q = self.arm.joint_positions()
+        # the seventh joint's redundancy keeps the joints away from their limits
+        # (a gradient toward mid-range, projected into the Jacobian's null space)
+        mid = 0.5 * (self.arm.lower_rad + self.arm.upper_rad)
+        span = self.arm.upper_rad - self.arm.lower_rad
+        qdot = J_pinv @ x + (np.eye(7) - J_pinv @ J) @ (NULL_GAIN * (mid - q) / (span / 2) ** 2)
         if np.any(q + qdot * dt_s < self.arm.lower_rad + 1e-3) or np.any(
             q + qdot * dt_s > self.arm.upper_rad - 1e-3
         ):
             self.arm.stop()
-            raise GraspFailure("joint limit")
+            bad = np.nonzero((q + qdot * dt_s < self.arm.lower_rad + 1e-3)
+                             | (q + qdot * dt_s > self.arm.upper_rad - 1e-3))[0]  # fmt: skip
+            raise GraspFailure("joint limit", f"joint {int(bad[0]) + 1} at {q[bad[0]]:.2f} rad")
         self.arm.command_joint_velocities(qdot, dt_s)
         s = float(np.linalg.norm(v_tool))
         self.peak = max(self.peak, s)
@@ -243,6 +314,16 @@ def match_features(
     return best[1]
 
 
+def see_arrow(rig: object, bitmap: np.ndarray) -> dict:
+    """The arrow's features in the wrist view: the view with the projector blanked, then
+    with the arrow, and the Hough features of their difference (seed Sec. 4.3)."""
+    rig.projector.blank()
+    dark = _grey(rig.wrist.capture())
+    rig.projector.show(bitmap)
+    lit = _grey(rig.wrist.capture())
+    return _core.arrow_features(np.ascontiguousarray(cv2.absdiff(lit, dark)))
+
+
 def servo_to_goal(
     rig: object, cal: Calibration, he: HandEye, obj: object, controller: str = "sipvs",
     gain: float = 0.6, max_steps: int = MAX_STEPS, record: bool = True,
@@ -253,25 +334,48 @@ def servo_to_goal(
     T_e_t = arm.tool_in_hand()
     arm.set_gripper(0.08)
     arm.move_to(arm.start_pose_q())  # the taught start pose, the workspace in view
-    rig.projector.blank()
-    dark = _grey(wrist.capture())
-    goal = grasp_goal(obj, cal.plane_w, T_e_t, he.T_e_c)
-    run = None
-    for attempt in range(2):
-        T_w_cgoal = goal.T_w_t @ make_T(np.eye(3), [0.0, 0.0, -PREGRASP_M]) @ goal.T_t_c
-        arrow = arrow_for_grasp(obj, goal, cal.plane_w)
-        segs = arrow.segments_w
-        pts_w = np.array([segs[0][0], segs[0][1], segs[1][1], segs[2][1]])
-        goal_px = goal_image(pts_w, T_w_cgoal, K)
-        run = GraspRun(goal, pts_w, goal_px)
-        W, H = he.wrist.width, he.wrist.height
-        if np.any(goal_px < 10) or np.any(goal_px[:, 0] > W - 10) or np.any(goal_px[:, 1] > H - 10):
-            run.failure = "arrow out of the goal view"
-            return run
-        bitmap, _ = render_bitmap([arrow], cal)
-        rig.projector.show(bitmap)
-        lit = wrist.capture()
-        found = _core.arrow_features(np.ascontiguousarray(cv2.absdiff(_grey(lit), dark)))
+    goal = grasp_goal(obj, cal.plane_w, T_e_t, he.T_e_c, toward_w=cal.T_w_table[:3, 3])
+    T_w_cgoal = goal.T_w_t @ make_T(np.eye(3), [0.0, 0.0, -PREGRASP_M]) @ goal.T_t_c
+    arrow = arrow_for_grasp(obj, goal, cal.plane_w)
+    segs = arrow.segments_w
+    pts_w = np.array([segs[0][0], segs[0][1], segs[1][1], segs[2][1]])
+    goal_px = goal_image(pts_w, T_w_cgoal, K)
+    run = GraspRun(goal, pts_w, goal_px)
+    W, H = he.wrist.width, he.wrist.height
+    if np.any(goal_px < 10) or np.any(goal_px[:, 0] > W - 10) or np.any(goal_px[:, 1] > H - 10):
+        run.failure = "arrow out of the goal view"
+        return run
+    bitmap, _ = render_bitmap([arrow], cal)
+    found = see_arrow(rig, bitmap)
+    if not found["ok"]:
+        run.failure = f"features lost: arrow not found ({found['reason']})"
+        return run
+    try:
+        px = match_features(found, pts_w, K, dist)
+    except GraspFailure as e:
+        run.failure = str(e)
+        return run
+    # the path: from the camera's start pose (seen through the arrow) to the goal, the goal
+    # pose and its image move along the geodesic at bounded speed (path planning for
+    # visual servoing, as Mezouar and Chaumette; the seed's SIPVS is then a tracking law)
+    _, T_w_c0 = _pose_error(pts_w, px, K, dist, T_w_cgoal)
+    # of the taught start poses (the same view turned about the camera's axis), go to the
+    # one whose turn is nearest the goal's, so the servo need not roll the wrist far;
+    # the turns are read from the arm's forward kinematics and the hand-eye calibration
+    R_rel = T_w_c0[:3, :3].T @ T_w_cgoal[:3, :3]
+    need = float(np.arctan2(R_rel[1, 0], R_rel[0, 0]))
+    R_a_c0 = (arm.hand_pose() @ he.T_e_c)[:3, :3]
+    best = (abs(need), None)
+    for q in arm.start_pose_candidates()[1:]:
+        arm.move_to(q)
+        R = R_a_c0.T @ (arm.hand_pose() @ he.T_e_c)[:3, :3]
+        turn = float(np.arctan2(R[1, 0], R[0, 0]))
+        left = abs(np.angle(np.exp(1j * (need - turn))))
+        if left < best[0]:
+            best = (left, q)
+    arm.move_to(best[1] if best[1] is not None else arm.start_pose_q())
+    if best[1] is not None:  # see the arrow again from there
+        found = see_arrow(rig, bitmap)
         if not found["ok"]:
             run.failure = f"features lost: arrow not found ({found['reason']})"
             return run
@@ -280,17 +384,9 @@ def servo_to_goal(
         except GraspFailure as e:
             run.failure = str(e)
             return run
-        if attempt:
-            break
-        # of the two tool frames that close across x2, servo to the one nearer the
-        # camera's present orientation (seen through the arrow), then redraw for it
-        _, T_w_c_now = _pose_error(pts_w, px, K, dist, T_w_cgoal)
-        options = grasp_goals(obj, cal.plane_w, T_e_t, he.T_e_c)
-        angle = [_rotation_deg(g.T_w_c[:3, :3].T @ T_w_c_now[:3, :3]) for g in options]
-        nearer = options[int(np.argmin(angle))]
-        if np.allclose(nearer.T_w_t, goal.T_w_t):
-            break
-        goal = nearer
+        _, T_w_c0 = _pose_error(pts_w, px, K, dist, T_w_cgoal)
+    path = GoalPath(T_w_c0, T_w_cgoal, pts_w.mean(axis=0))
+    T_w_c_now = T_w_c0
     rig.projector.show(dots_bitmap(pts_w, cal))  # Sec. 5.3: only the four vertices
     img = wrist.capture()
     run.first_wrist, run.first_px = img, px.copy()
@@ -301,20 +397,23 @@ def servo_to_goal(
     depths = np.full(4, 0.5)
     v_prev = np.zeros(6)
     s_prev = _normalised(px, K)
-    s_star = _normalised(goal_px, K)
     lost = 0
     try:
         for k in range(max_steps):
-            p_err, _ = _pose_error(pts_w, px, K, dist, T_w_cgoal)
+            T_w_ck = path.at(k * DT_S)
+            s_star = _normalised(goal_image(pts_w, T_w_ck, K), K)
+            p_err, T_w_c_now = _pose_error(pts_w, px, K, dist, T_w_ck, T_w_c_now)
             s = _normalised(px, K)
             sdot = (s - s_prev) / DT_S if k else np.zeros((4, 2))
             twist, depths = law(s, s_star, p_err, depths, v_prev, sdot)
+            twist = twist + path.feedforward(k * DT_S, T_w_c_now)
             img_err = float(np.linalg.norm(px - goal_px, axis=1).mean())
             t_err = float(np.linalg.norm(p_err[:3]))
             r_err = float(np.degrees(np.linalg.norm(p_err[3:])))
             run.steps.append(Step(k * DT_S, img_err, t_err, r_err, twist.copy()))
             if (
-                img_err < CONVERGED_PX
+                path.done(k * DT_S)
+                and img_err < CONVERGED_PX
                 and np.linalg.norm(p_err[:3]) < CONVERGED_M
                 and np.degrees(np.linalg.norm(p_err[3:])) < CONVERGED_DEG
             ):

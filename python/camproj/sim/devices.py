@@ -149,7 +149,7 @@ class SimArm:
         q = self.joint_positions()
         for k in range(1, n + 1):
             target = np.clip(q + qdot * k / PHYSICS_HZ, self.lower_rad, self.upper_rad)
-            self.world.hold_arm(self.uid, target, self._finger_m)
+            self.world.hold_arm(self.uid, target, self._finger_m, qdot)
             self.world.step(1)
 
     def stop(self) -> None:
@@ -172,26 +172,59 @@ class SimArm:
         arm's reference frame (here the table frame the arm is mounted in)."""
         return self.world.link_pose(self.uid, HAND_LINK)
 
-    def start_pose_q(self, eye_offset_m: tuple = (0.0, 0.22, 0.48)) -> np.ndarray:
-        """The arm's start configuration for grasping (a set-up pose of the rig, like a
-        taught home pose): the wrist camera ``eye_offset_m`` from the workspace centre,
-        looking at it. Inverse kinematics of the arm's model, computed once."""
-        if getattr(self, "_start_q", None) is None:
+    def start_pose_candidates(self, eye_offset_m: tuple = (0.0, 0.02, 0.65)) -> list[np.ndarray]:
+        """Start configurations for grasping (set-up poses of the rig, like taught home
+        poses): the wrist camera ``eye_offset_m`` from the workspace centre, looking at
+        it, turned about its axis in 30° steps; those within the joint limits, the ones
+        leaving the joints the most range first. Inverse kinematics of the arm's model,
+        computed once."""
+        if getattr(self, "_starts", None) is None:
             from camproj.frames import inv_T, look_at
+
+            q_before = self.joint_positions()
             from camproj.sim.world import wrist_camera_mount
 
             rig = self.world.rig
             centre = np.array([np.mean(rig.workspace_x_m), np.mean(rig.workspace_y_m), 0.0])
-            T_cam = look_at(centre + np.asarray(eye_offset_m), centre, up=(0.0, 1.0, 0.0))
-            T_hand = T_cam @ inv_T(wrist_camera_mount())
-            m = T_hand[:3, :3]
-            quat = _rotation_to_quat(m)
-            q = pb.calculateInverseKinematics(
-                self.uid, HAND_LINK, T_hand[:3, 3].tolist(), quat, maxNumIterations=300,
-                physicsClientId=self.world.client,
-            )  # fmt: skip
-            self._start_q = np.clip(np.array(q[:7]), self.lower_rad, self.upper_rad)
-        return self._start_q.copy()
+            scored = []
+            for a in np.radians(np.arange(0, 360, 30)):
+                up = (np.sin(a), np.cos(a), 0.0)
+                T_cam = look_at(centre + np.asarray(eye_offset_m), centre, up=up)
+                T_hand = T_cam @ inv_T(wrist_camera_mount())
+                q = np.array(
+                    pb.calculateInverseKinematics(
+                        self.uid, HAND_LINK, T_hand[:3, 3].tolist(),
+                        _rotation_to_quat(T_hand[:3, :3]), maxNumIterations=300,
+                        physicsClientId=self.world.client,
+                    )[:7]
+                )  # fmt: skip
+                if np.any(q < self.lower_rad) or np.any(q > self.upper_rad):
+                    continue
+                for j, qj in zip(ARM_JOINTS, q):  # keep only where the IK converged
+                    pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
+                reached = self.hand_pose()
+                if (
+                    np.linalg.norm(reached[:3, 3] - T_hand[:3, 3]) > 0.005
+                    or np.degrees(
+                        np.arccos(
+                            np.clip((np.trace(reached[:3, :3].T @ T_hand[:3, :3]) - 1) / 2, -1, 1)
+                        )
+                    )
+                    > 1.0
+                ):
+                    continue
+                span = self.upper_rad - self.lower_rad
+                margin = float(np.min(np.minimum(q - self.lower_rad, self.upper_rad - q) / span))
+                scored.append((margin, q))
+            scored.sort(key=lambda m_q: -m_q[0])
+            self._starts = [q for _, q in scored] or [np.zeros(7)]
+            for j, qj in zip(ARM_JOINTS, q_before):
+                pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
+        return [q.copy() for q in self._starts]
+
+    def start_pose_q(self) -> np.ndarray:
+        """The first of :meth:`start_pose_candidates`."""
+        return self.start_pose_candidates()[0]
 
     def tool_in_hand(self) -> np.ndarray:
         """``T_e_t``: the tool frame (between the fingertips) in the hand frame, from the
@@ -203,14 +236,23 @@ class SimArm:
 
     def jacobian(self) -> np.ndarray:
         """(6, 7) geometric Jacobian of the hand frame's origin (linear; angular) in the
-        arm's reference frame, from the encoders and the arm's model."""
+        frame of :meth:`hand_pose`, from the encoders and the arm's model."""
         q = list(self.joint_positions()) + [self._finger_m, self._finger_m]
         zeros = [0.0] * len(q)
+        # PyBullet takes the point in the link's centre-of-mass frame: the link frame's
+        # origin there is -R_i^T p_i (p_i, R_i: the inertial frame in the link frame)
+        st = pb.getLinkState(self.uid, HAND_LINK, physicsClientId=self.world.client)
+        R_i = np.reshape(pb.getMatrixFromQuaternion(st[3]), (3, 3))
+        origin = (-R_i.T @ np.asarray(st[2])).tolist()
         lin, ang = pb.calculateJacobian(
-            self.uid, HAND_LINK, [0.0, 0.0, 0.0], q, zeros, zeros,
-            physicsClientId=self.world.client,
-        )  # fmt: skip
-        return np.vstack([np.asarray(lin)[:, :7], np.asarray(ang)[:, :7]])
+            self.uid, HAND_LINK, origin, q, zeros, zeros, physicsClientId=self.world.client
+        )
+        # PyBullet gives it in the arm's base frame; hand_pose is in the frame the arm is
+        # mounted in: turn by the mounting (part of the installation, like the base pose
+        # a real arm's controller is configured with)
+        _, orn = pb.getBasePositionAndOrientation(self.uid, physicsClientId=self.world.client)
+        R = np.reshape(pb.getMatrixFromQuaternion(orn), (3, 3))
+        return np.vstack([R @ np.asarray(lin)[:, :7], R @ np.asarray(ang)[:, :7]])
 
     def set_gripper(self, opening_m: float) -> None:
         self._finger_m = float(np.clip(opening_m / 2.0, 0.0, FINGER_MAX_M))

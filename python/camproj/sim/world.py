@@ -137,11 +137,18 @@ class SimWorld:
         self.hold_arm(uid, REST_Q, FINGER_MAX_M)
         return uid
 
-    def hold_arm(self, uid: int, q: tuple[float, ...] | np.ndarray, finger_m: float) -> None:
-        """Position-hold the arm at ``q`` (rad) and the fingers at ``finger_m`` each."""
+    def hold_arm(
+        self, uid: int, q: tuple[float, ...] | np.ndarray, finger_m: float,
+        qdot: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
+        """Drive the arm to ``q`` (rad), moving at ``qdot`` (rad/s, default still), and the
+        fingers to ``finger_m`` each: stiff joint position-velocity control, as a real
+        arm's joint controllers track their trajectory."""
         c = self.client
+        vel = [0.0] * len(ARM_JOINTS) if qdot is None else [float(v) for v in qdot]
         pb.setJointMotorControlArray(
             uid, list(ARM_JOINTS), pb.POSITION_CONTROL, targetPositions=list(q),
+            targetVelocities=vel, positionGains=[0.6] * 7, velocityGains=[1.0] * 7,
             forces=[87.0] * 4 + [12.0] * 3, physicsClientId=c,
         )  # fmt: skip
         pb.setJointMotorControlArray(

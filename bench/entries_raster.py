@@ -14,25 +14,11 @@ import numpy as np
 from harness import Case, cv2, entry
 
 from camproj import _core
+from camproj.feedback.design import DIGIT_SEGMENTS, SEVEN_SEGMENTS
 from camproj.reference import raster as ref
 
 WIDTH, HEIGHT = 1280, 800
 K_P = np.array([[1500.0, 0.0, 639.5], [0.0, 1500.0, 399.5], [0.0, 0.0, 1.0]])
-
-# seven-segment layout in a unit digit box (0..1 wide, 0..2 high)
-_SEG = {
-    "a": ((0, 2), (1, 2)),
-    "b": ((1, 2), (1, 1)),
-    "c": ((1, 1), (1, 0)),
-    "d": ((0, 0), (1, 0)),
-    "e": ((0, 0), (0, 1)),
-    "f": ((0, 1), (0, 2)),
-    "g": ((0, 1), (1, 1)),
-}
-_DIGITS = {
-    "0": "abcdef", "1": "bc", "2": "abged", "3": "abgcd", "4": "fgbc",
-    "5": "afgcd", "6": "afgedc", "7": "abc", "8": "abcdefg", "9": "abcdfg",
-}  # fmt: skip
 
 
 def _look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
@@ -78,8 +64,8 @@ def _numbers_w(T_w_table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         total = len(text) * dw + (len(text) - 1) * gap
         for k, ch in enumerate(text):
             x0 = cx - total / 2 + k * (dw + gap)
-            for name in _DIGITS[ch]:
-                (a0, b0), (a1, b1) = _SEG[name]
+            for name in DIGIT_SEGMENTS[ch]:
+                (a0, b0), (a1, b1) = SEVEN_SEGMENTS[name]
                 segs.append(
                     [[x0 + a0 * dw, cy + (b0 - 1) * h / 2, 0.0],
                      [x0 + a1 * dw, cy + (b1 - 1) * h / 2, 0.0]]

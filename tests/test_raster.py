@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from camproj import _core
+from camproj.feedback.design import DIGIT_SEGMENTS, SEVEN_SEGMENTS
 from camproj.reference import raster as ref
 
 K_P = np.array([[1500.0, 0.0, 639.5], [0.0, 1480.0, 399.5], [0.0, 0.0, 1.0]])
@@ -60,16 +61,7 @@ def assert_same(want: np.ndarray, got: np.ndarray) -> None:
 def seven_segment_numbers(rng, count: int = 5) -> tuple[np.ndarray, np.ndarray]:
     """Realistic patterns in pixels: two-digit numbers, segments 30-80 px, widths 8-15 px,
     each number rotated and sheared a little (a perspective seen locally)."""
-    layout = {
-        "a": ((0, 2), (1, 2)),
-        "b": ((1, 2), (1, 1)),
-        "c": ((1, 1), (1, 0)),
-        "d": ((0, 0), (1, 0)),
-        "e": ((0, 0), (0, 1)),
-        "f": ((0, 1), (0, 2)),
-        "g": ((0, 1), (1, 1)),
-    }
-    digits = {"0": "abcdef", "1": "bc", "2": "abged", "6": "afgedc", "8": "abcdefg", "9": "abcdfg"}
+    layout, digits = SEVEN_SEGMENTS, DIGIT_SEGMENTS
     segs, widths = [], []
     for _ in range(count):
         text = "".join(rng.choice(list(digits), 2))

@@ -84,23 +84,25 @@
 #include <cstdint>
 #include <vector>
 
+#include "camproj/image.hpp"
+
 namespace camproj::cloud {
 
-using RowMajorF = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using RowMajorU8 = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using RowMajorI32 = Eigen::Matrix<std::int32_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using RowMajorD = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using camproj::RowMajorD;
+using camproj::RowMajorF;
+using camproj::RowMajorI32;
+using camproj::RowMajorU8;
 using PointsF = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using VectorI64 = Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>;
 using VectorB = Eigen::Matrix<bool, Eigen::Dynamic, 1>;
 
 /// Views over caller buffers (no copies).
-using ConstFMap = Eigen::Map<const RowMajorF>;
-using FMap = Eigen::Map<RowMajorF>;
-using ConstU8Map = Eigen::Map<const RowMajorU8>;
-using ConstI32Map = Eigen::Map<const RowMajorI32>;
-using I32Map = Eigen::Map<RowMajorI32>;
-using DMap = Eigen::Map<RowMajorD>;
+using camproj::ConstFMap;
+using camproj::ConstI32Map;
+using camproj::ConstU8Map;
+using camproj::DMap;
+using camproj::FMap;
+using camproj::I32Map;
 using ConstPointsMap = Eigen::Map<const PointsF>;
 using PointsMap = Eigen::Map<PointsF>;
 using ConstI64Map = Eigen::Map<const VectorI64>;

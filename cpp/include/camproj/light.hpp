@@ -54,6 +54,8 @@
 #include <array>
 #include <cstdint>
 
+#include "camproj/image.hpp"
+
 namespace camproj::light {
 
 /// Relative depth jump above which a neighbour is not used for the normal (step 2).
@@ -65,14 +67,14 @@ inline constexpr double kGamma = 2.2;
 /// Entries of the linear -> 8-bit encoding table (step 8).
 inline constexpr int kEncodeLutSize = 4096;
 
-using RowMajorU8 = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using RowMajorF = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using camproj::RowMajorF;
+using camproj::RowMajorU8;
 /// Read-only views over caller buffers (no copies). Colour images are H x (3W) maps of
 /// interleaved RGB rows; a bitmap is Hp x (channels * Wp).
-using ConstU8Map = Eigen::Map<const RowMajorU8>;
-using ConstFMap = Eigen::Map<const RowMajorF>;
-using U8Map = Eigen::Map<RowMajorU8>;
-using FMap = Eigen::Map<RowMajorF>;
+using camproj::ConstFMap;
+using camproj::ConstU8Map;
+using camproj::FMap;
+using camproj::U8Map;
 
 /// Scalar parameters of composite_projector (the Python keyword arguments).
 struct CompositeParams {

@@ -50,6 +50,8 @@
 #include <Eigen/Core>
 #include <cstdint>
 
+#include "camproj/image.hpp"
+
 namespace camproj::raster {
 
 using PointsD = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
@@ -57,14 +59,14 @@ using PixelsD = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
 /// One segment per row: u0, v0, u1, v1 (the (M, 2, 2) array of the binding).
 using SegmentsD = Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>;
 using VectorD = Eigen::Matrix<double, Eigen::Dynamic, 1>;
-using RowMajorU8 = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using camproj::RowMajorU8;
 
 /// Views over caller buffers (no copies).
 using ConstPointsMap = Eigen::Map<const PointsD>;
 using PixelsMap = Eigen::Map<PixelsD>;
 using ConstSegmentsMap = Eigen::Map<const SegmentsD>;
 using ConstVectorDMap = Eigen::Map<const VectorD>;
-using U8Map = Eigen::Map<RowMajorU8>;
+using camproj::U8Map;
 
 /// Points with z <= this (in the projector frame) project to NaN.
 inline constexpr double kMinDepth = 1e-9;

@@ -101,6 +101,8 @@
 #include <array>
 #include <cstdint>
 
+#include "camproj/image.hpp"
+
 namespace camproj::saliency {
 
 /// Pyramid levels 0..8.
@@ -124,12 +126,12 @@ inline constexpr float kMaxDisparity = 1e30f;
 /// Colour channels are computed where I >= max(I) / kColourLumaDivisor (step 1).
 inline constexpr int kColourLumaDivisor = 10;
 
-using RowMajorU8 = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using RowMajorF = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using camproj::RowMajorF;
+using camproj::RowMajorU8;
 /// Views over caller buffers (no copies). rgb is an H x (3W) map of interleaved RGB rows.
-using ConstU8Map = Eigen::Map<const RowMajorU8>;
-using ConstFMap = Eigen::Map<const RowMajorF>;
-using FMap = Eigen::Map<RowMajorF>;
+using camproj::ConstFMap;
+using camproj::ConstU8Map;
+using camproj::FMap;
 
 /// The saliency model, steps 1-6 above, for one frame.
 ///

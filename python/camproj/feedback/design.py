@@ -36,7 +36,7 @@ import numpy as np
 from camproj.sim.scene import convex_polygons_overlap
 
 # seven-segment layout in a unit digit box (0..1 wide, 0..2 high, up = +y)
-_SEG = {
+SEVEN_SEGMENTS = {
     "a": ((0, 2), (1, 2)),
     "b": ((1, 2), (1, 1)),
     "c": ((1, 1), (1, 0)),
@@ -45,7 +45,7 @@ _SEG = {
     "f": ((0, 1), (0, 2)),
     "g": ((0, 1), (1, 1)),
 }
-_DIGITS = {
+DIGIT_SEGMENTS = {
     "0": "abcdef", "1": "bc", "2": "abged", "3": "abgcd", "4": "fgbc",
     "5": "afgcd", "6": "afgedc", "7": "abc", "8": "abcdefg", "9": "abcdfg",
 }  # fmt: skip
@@ -104,8 +104,8 @@ def number_segments(number: int, height_m: float, centre_a_m: float) -> np.ndarr
     segs = []
     for k, ch in enumerate(text):
         x0 = -total / 2 + k * (digit_w + gap)
-        for name in _DIGITS[ch]:
-            (x1, y1), (x2, y2) = _SEG[name]
+        for name in DIGIT_SEGMENTS[ch]:
+            (x1, y1), (x2, y2) = SEVEN_SEGMENTS[name]
             p = [
                 (x0 + x1 * digit_w, (y1 - 1) * height_m / 2),
                 (x0 + x2 * digit_w, (y2 - 1) * height_m / 2),

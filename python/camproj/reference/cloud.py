@@ -43,6 +43,8 @@ from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
+from camproj.reference._checks import require as _require
+
 UNIT_TOLERANCE = 1e-6
 AXIS_COS_TOLERANCE = 0.999
 ON_PLANE_M = 0.01
@@ -57,21 +59,6 @@ _FMAX64 = float(_FMAX)
 
 # ---------------------------------------------------------------------------------------
 # argument checks (the messages of bindings/ndarray.hpp and cloud.cpp)
-
-
-def _require(a: object, name: str, dtype: type, shape: tuple) -> np.ndarray:
-    if not isinstance(a, np.ndarray):
-        raise TypeError(f"{name}: expected a numpy.ndarray of {np.dtype(dtype)}, got {type(a)}")
-    if a.dtype != np.dtype(dtype):
-        raise TypeError(f"{name}: expected dtype {np.dtype(dtype)}, got {a.dtype}")
-    if a.ndim != len(shape):
-        raise ValueError(f"{name}: expected {len(shape)} dimensions, got shape {a.shape}")
-    for axis, extent in enumerate(shape):
-        if extent >= 0 and a.shape[axis] != extent:
-            raise ValueError(f"{name}: axis {axis} must have length {extent}, got {a.shape}")
-    if not a.flags.c_contiguous:
-        raise ValueError(f"{name}: array must be C-contiguous (use numpy.ascontiguousarray)")
-    return a
 
 
 def _pinhole(K: np.ndarray) -> Tuple[float, float, float, float]:

@@ -42,6 +42,8 @@ from typing import Tuple
 
 import numpy as np
 
+from camproj.reference._checks import require as _require
+
 DEPTH_JUMP_REL = np.float32(0.05)
 MIN_PROJECTOR_DEPTH = np.float32(1e-6)
 GAMMA = 2.2
@@ -75,24 +77,6 @@ def encode(x: np.ndarray, enc: np.ndarray | None = None) -> np.ndarray:
     x = np.where(x > 0, x, _F(0))
     idx = (x * _F(ENCODE_LUT_SIZE - 1) + _F(0.5)).astype(np.int32)
     return enc[idx]
-
-
-def _require(a: object, name: str, dtype: type, shape: tuple, writable: bool = False) -> np.ndarray:
-    """The checks of bindings/ndarray.hpp: TypeError for dtype, ValueError for the rest."""
-    if not isinstance(a, np.ndarray):
-        raise TypeError(f"{name}: expected a numpy.ndarray of {np.dtype(dtype)}, got {type(a)}")
-    if a.dtype != np.dtype(dtype):
-        raise TypeError(f"{name}: expected dtype {np.dtype(dtype)}, got {a.dtype}")
-    if a.ndim != len(shape):
-        raise ValueError(f"{name}: expected {len(shape)} dimensions, got shape {a.shape}")
-    for axis, extent in enumerate(shape):
-        if extent >= 0 and a.shape[axis] != extent:
-            raise ValueError(f"{name}: axis {axis} must have length {extent}, got {a.shape}")
-    if not a.flags.c_contiguous:
-        raise ValueError(f"{name}: array must be C-contiguous (use numpy.ascontiguousarray)")
-    if writable and not a.flags.writeable:
-        raise ValueError(f"{name}: array must be writable")
-    return a
 
 
 def _pinhole(K: np.ndarray, name: str) -> Tuple[float, float, float, float]:

@@ -61,6 +61,8 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 
+from camproj.reference._checks import require as _require
+
 LEVELS = 9  # pyramid levels 0..8
 OUTPUT_LEVEL = 2  # the maps are returned at level 2, (H / 4, W / 4)
 PAIRS = ((2, 5), (2, 6), (3, 6), (3, 7), (4, 7), (4, 8))  # (centre, surround)
@@ -287,19 +289,6 @@ def feature_weight(m: np.ndarray, tau: float) -> float:
 
 
 # --------------------------------------------------------------------------------- model
-def _require(a: object, name: str, dtype: type, ndim: int) -> np.ndarray:
-    """The checks of bindings/ndarray.hpp: TypeError for dtype, ValueError for the rest."""
-    if not isinstance(a, np.ndarray):
-        raise TypeError(f"{name}: expected a numpy.ndarray of {np.dtype(dtype)}, got {type(a)}")
-    if a.dtype != np.dtype(dtype):
-        raise TypeError(f"{name}: expected dtype {np.dtype(dtype)}, got {a.dtype}")
-    if a.ndim != ndim:
-        raise ValueError(f"{name}: expected {ndim} dimensions, got shape {a.shape}")
-    if not a.flags.c_contiguous:
-        raise ValueError(f"{name}: array must be C-contiguous (use numpy.ascontiguousarray)")
-    return a
-
-
 def check_inputs(rgb: object, disparity: object, weight_tau: float) -> Tuple[int, int]:
     """Validate the arguments of ``saliency``; returns (H, W)."""
     rgb = _require(rgb, "rgb", np.uint8, 3)

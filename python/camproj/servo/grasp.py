@@ -324,6 +324,16 @@ def see_arrow(rig: object, bitmap: np.ndarray) -> dict:
     return _core.arrow_features(np.ascontiguousarray(cv2.absdiff(lit, dark)))
 
 
+def locate_arrow(
+    rig: object, bitmap: np.ndarray, points_w: np.ndarray, K: np.ndarray, dist: np.ndarray
+) -> np.ndarray:
+    """a, b, c, d in the wrist view (Sec. 4.3), or a GraspFailure saying why not."""
+    found = see_arrow(rig, bitmap)
+    if not found["ok"]:
+        raise GraspFailure("features lost", f"arrow not found ({found['reason']})")
+    return match_features(found, points_w, K, dist)
+
+
 def servo_to_goal(
     rig: object, cal: Calibration, he: HandEye, obj: object, controller: str = "sipvs",
     gain: float = 0.6, max_steps: int = MAX_STEPS, record: bool = True,
@@ -346,45 +356,32 @@ def servo_to_goal(
         run.failure = "arrow out of the goal view"
         return run
     bitmap, _ = render_bitmap([arrow], cal)
-    found = see_arrow(rig, bitmap)
-    if not found["ok"]:
-        run.failure = f"features lost: arrow not found ({found['reason']})"
-        return run
     try:
-        px = match_features(found, pts_w, K, dist)
+        px = locate_arrow(rig, bitmap, pts_w, K, dist)
+        _, T_w_c0 = _pose_error(pts_w, px, K, dist, T_w_cgoal)
+        # of the taught start poses (the same view turned about the camera's axis), go
+        # to the one whose turn is nearest the goal's, so the servo need not roll the
+        # wrist far; the turns come from the arm's forward kinematics and the hand-eye
+        R_rel = T_w_c0[:3, :3].T @ T_w_cgoal[:3, :3]
+        need = float(np.arctan2(R_rel[1, 0], R_rel[0, 0]))
+        R_a_c0 = (arm.hand_pose() @ he.T_e_c)[:3, :3]
+        best = (abs(need), None)
+        for q in arm.start_pose_candidates()[1:]:
+            arm.move_to(q)
+            R = R_a_c0.T @ (arm.hand_pose() @ he.T_e_c)[:3, :3]
+            left = abs(np.angle(np.exp(1j * (need - float(np.arctan2(R[1, 0], R[0, 0]))))))
+            if left < best[0]:
+                best = (left, q)
+        arm.move_to(best[1] if best[1] is not None else arm.start_pose_q())
+        if best[1] is not None:  # see the arrow again from there
+            px = locate_arrow(rig, bitmap, pts_w, K, dist)
+            _, T_w_c0 = _pose_error(pts_w, px, K, dist, T_w_cgoal)
     except GraspFailure as e:
         run.failure = str(e)
         return run
-    # the path: from the camera's start pose (seen through the arrow) to the goal, the goal
-    # pose and its image move along the geodesic at bounded speed (path planning for
-    # visual servoing, as Mezouar and Chaumette; the seed's SIPVS is then a tracking law)
-    _, T_w_c0 = _pose_error(pts_w, px, K, dist, T_w_cgoal)
-    # of the taught start poses (the same view turned about the camera's axis), go to the
-    # one whose turn is nearest the goal's, so the servo need not roll the wrist far;
-    # the turns are read from the arm's forward kinematics and the hand-eye calibration
-    R_rel = T_w_c0[:3, :3].T @ T_w_cgoal[:3, :3]
-    need = float(np.arctan2(R_rel[1, 0], R_rel[0, 0]))
-    R_a_c0 = (arm.hand_pose() @ he.T_e_c)[:3, :3]
-    best = (abs(need), None)
-    for q in arm.start_pose_candidates()[1:]:
-        arm.move_to(q)
-        R = R_a_c0.T @ (arm.hand_pose() @ he.T_e_c)[:3, :3]
-        turn = float(np.arctan2(R[1, 0], R[0, 0]))
-        left = abs(np.angle(np.exp(1j * (need - turn))))
-        if left < best[0]:
-            best = (left, q)
-    arm.move_to(best[1] if best[1] is not None else arm.start_pose_q())
-    if best[1] is not None:  # see the arrow again from there
-        found = see_arrow(rig, bitmap)
-        if not found["ok"]:
-            run.failure = f"features lost: arrow not found ({found['reason']})"
-            return run
-        try:
-            px = match_features(found, pts_w, K, dist)
-        except GraspFailure as e:
-            run.failure = str(e)
-            return run
-        _, T_w_c0 = _pose_error(pts_w, px, K, dist, T_w_cgoal)
+    # the path: from the camera's start pose (seen through the arrow) to the goal, the
+    # goal pose and its image move along a path that keeps the arrow in view (path
+    # planning for visual servoing, as Mezouar and Chaumette; SIPVS then tracks it)
     path = GoalPath(T_w_c0, T_w_cgoal, pts_w.mean(axis=0))
     T_w_c_now = T_w_c0
     rig.projector.show(dots_bitmap(pts_w, cal))  # Sec. 5.3: only the four vertices

@@ -39,7 +39,7 @@ from camproj import _core
 from camproj.calib.calibration import Calibration
 from camproj.errors import CamprojError
 from camproj.feedback.bitmap import render_bitmap
-from camproj.feedback.design import PatternSpec, arrow_segments
+from camproj.feedback.design import DesignLimits, PatternSpec, arrow_segments
 from camproj.frames import inv_T, make_T
 from camproj.servo.goal import (
     GraspGoal,
@@ -52,6 +52,7 @@ from camproj.servo.handeye import HandEye
 PREGRASP_M = 0.10  # the servo's goal: the grasp pose raised along the approach
 ARROW_STROKE_M = 0.007  # thin enough for one Hough line per stroke
 ARROW_CLEARANCE_M = 0.05  # tip to the object's reach: clear of what the object hides
+ARROW_MIN_M = 0.09  # long enough for the Hough transform from the start pose
 DT_S = 0.05  # control period
 MAX_STEPS = 400
 LOST_FRAMES = 3
@@ -100,18 +101,29 @@ class GraspRun:
     peak_speed_m_s: float = 0.0
 
 
-def arrow_for_grasp(obj: object, goal: GraspGoal, plane_w: np.ndarray) -> PatternSpec:
-    """The arrow of Sec. 3.4, pointing at the object from the side the wrist camera looks
-    at at the goal pose, so that it stays in view during the approach (Sec. 4.1)."""
-    u = camera_side_direction(goal, plane_w)
-    n = plane_w[:3] / np.linalg.norm(plane_w[:3])
-    L = float(np.clip(obj.extent_m[0], 0.09, 0.12))
-    reach = 0.5 * float(max(obj.extent_m[0], obj.extent_m[1]))
-    segs = arrow_segments(L, reach + ARROW_CLEARANCE_M)
-    spec = PatternSpec(1, "arrow", segs, ARROW_STROKE_M, obj.p_pi_w, u, np.cross(n, u))
-    from camproj.feedback.design import finalise
+def arrow_for_grasp(
+    obj: object, goal: GraspGoal, cal: Calibration, limits: DesignLimits | None = None
+) -> PatternSpec:
+    """The arrow of Sec. 3.4 pointing at the object from the side the wrist camera looks
+    at at the goal pose (so it stays in view during the approach, Sec. 4.1), at least
+    ``ARROW_MIN_M`` long; with ``limits`` it goes through the patterns' conflict
+    resolution, clear of every other object and on the table."""
+    from dataclasses import replace
 
-    return finalise(spec)
+    from camproj.feedback.design import TablePlane, design, finalise
+
+    n = cal.plane_w[:3] / np.linalg.norm(cal.plane_w[:3])
+    u = camera_side_direction(goal, cal.plane_w)
+    ext = np.array(obj.extent_m, dtype=float)
+    ext[0] = max(ext[0], ARROW_MIN_M)
+    aimed = replace(obj, w_w=u, w_prime_w=np.cross(n, u), extent_m=ext)
+    if limits is not None:
+        (spec,) = design([aimed], TablePlane(inv_T(cal.T_w_table)), limits, force_kind="arrow")
+        return replace(spec, stroke_m=ARROW_STROKE_M)
+    reach = 0.5 * float(max(obj.extent_m[0], obj.extent_m[1]))
+    L = float(np.clip(ext[0], ARROW_MIN_M, 0.12))
+    segs = arrow_segments(L, reach + ARROW_CLEARANCE_M)
+    return finalise(PatternSpec(1, "arrow", segs, ARROW_STROKE_M, obj.p_pi_w, u, np.cross(n, u)))
 
 
 def dots_bitmap(points_w: np.ndarray, cal: Calibration, radius_px: float = 7.0) -> np.ndarray:
@@ -162,11 +174,21 @@ class GoalPath:
     image's up turns from the start's to the goal's; at most ``PATH_M_S`` and
     ``PATH_DEG_S``, with a smooth start and stop."""
 
-    def __init__(self, T_start: np.ndarray, T_goal: np.ndarray, target_w: np.ndarray) -> None:
+    def __init__(
+        self, T_start: np.ndarray, T_goal: np.ndarray, target_w: np.ndarray, normal_w: np.ndarray
+    ) -> None:
         self.T0, self.T1, self.c = T_start, T_goal, np.asarray(target_w, dtype=float)
+        self.n = np.asarray(normal_w, dtype=float) / np.linalg.norm(normal_w)
         self.up0, self.up1 = -T_start[:3, 1], -T_goal[:3, 1]
-        self.Q0 = self._aim(T_start[:3, 3], self.up0).T @ T_start[:3, :3]
-        self.Q1 = self._aim(T_goal[:3, 3], self.up1).T @ T_goal[:3, :3]
+        # the image's up turns about the table normal from the start's to the goal's
+        # (a blend of two nearly opposite ups would pass through zero and flip the aim)
+        a0 = self.up0 - (self.up0 @ self.n) * self.n
+        a1 = self.up1 - (self.up1 @ self.n) * self.n
+        self.up_base = a0 / np.linalg.norm(a0)
+        self.up_turn = float(np.arctan2(np.cross(a0, a1) @ self.n, a0 @ a1))
+        a1n = a1 / np.linalg.norm(a1)
+        self.Q0 = self._aim(T_start[:3, 3], self.up_base).T @ T_start[:3, :3]
+        self.Q1 = self._aim(T_goal[:3, 3], a1n).T @ T_goal[:3, :3]
         self.dq = cv2.Rodrigues(self.Q0.T @ self.Q1)[0].reshape(3)
         dist = float(np.linalg.norm(T_goal[:3, 3] - T_start[:3, 3]))
         rot = cv2.Rodrigues(T_start[:3, :3].T @ T_goal[:3, :3])[0]
@@ -198,9 +220,7 @@ class GoalPath:
         if a >= 1.0:
             return self.T1.copy()
         p = (1 - a) * self.T0[:3, 3] + a * self.T1[:3, 3]
-        up = (1 - a) * self.up0 + a * self.up1
-        if np.linalg.norm(up) < 1e-6:
-            up = self.up0
+        up = cv2.Rodrigues(a * self.up_turn * self.n)[0] @ self.up_base
         R = self._aim(p, up) @ self.Q0 @ cv2.Rodrigues(a * self.dq)[0]
         return make_T(R, p)
 
@@ -337,6 +357,7 @@ def locate_arrow(
 def servo_to_goal(
     rig: object, cal: Calibration, he: HandEye, obj: object, controller: str = "sipvs",
     gain: float = 0.6, max_steps: int = MAX_STEPS, record: bool = True,
+    limits: DesignLimits | None = None,
 ) -> GraspRun:  # fmt: skip
     """Steps 1–3 of the module doc: returns the run (``failure`` set if it stopped)."""
     arm, wrist = rig.arm, rig.wrist
@@ -346,7 +367,11 @@ def servo_to_goal(
     arm.move_to(arm.start_pose_q())  # the taught start pose, the workspace in view
     goal = grasp_goal(obj, cal.plane_w, T_e_t, he.T_e_c, toward_w=cal.T_w_table[:3, 3])
     T_w_cgoal = goal.T_w_t @ make_T(np.eye(3), [0.0, 0.0, -PREGRASP_M]) @ goal.T_t_c
-    arrow = arrow_for_grasp(obj, goal, cal.plane_w)
+    arrow = arrow_for_grasp(obj, goal, cal, limits)
+    if not arrow.shown:
+        run = GraspRun(goal, np.zeros((4, 3)), np.zeros((4, 2)))
+        run.failure = f"no room for the arrow ({arrow.adjustment})"
+        return run
     segs = arrow.segments_w
     pts_w = np.array([segs[0][0], segs[0][1], segs[1][1], segs[2][1]])
     goal_px = goal_image(pts_w, T_w_cgoal, K)
@@ -382,7 +407,7 @@ def servo_to_goal(
     # the path: from the camera's start pose (seen through the arrow) to the goal, the
     # goal pose and its image move along a path that keeps the arrow in view (path
     # planning for visual servoing, as Mezouar and Chaumette; SIPVS then tracks it)
-    path = GoalPath(T_w_c0, T_w_cgoal, pts_w.mean(axis=0))
+    path = GoalPath(T_w_c0, T_w_cgoal, pts_w.mean(axis=0), cal.plane_w[:3])
     T_w_c_now = T_w_c0
     rig.projector.show(dots_bitmap(pts_w, cal))  # Sec. 5.3: only the four vertices
     img = wrist.capture()

@@ -46,6 +46,7 @@ from camproj.servo.goal import (
     camera_side_direction,
     goal_image,
     grasp_goal,
+    grasp_goals,
 )
 from camproj.servo.handeye import HandEye
 
@@ -146,14 +147,36 @@ def _normalised(px: np.ndarray, K: np.ndarray) -> np.ndarray:
     return np.column_stack([(px[:, 0] - K[0, 2]) / K[0, 0], (px[:, 1] - K[1, 2]) / K[1, 1]])
 
 
+def pnp_above_table(
+    points_w: np.ndarray, px: np.ndarray, K: np.ndarray, dist: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """The camera pose from coplanar table points: of the two poses that fit (IPPE), the
+    one with the camera above the table, on the Kinect's side of the points' plane;
+    (RMS reprojection error px, rvec, tvec) or None."""
+    n, rvs, tvs, errs = cv2.solvePnPGeneric(points_w, px, K, dist, flags=cv2.SOLVEPNP_IPPE)
+    if not n:
+        return None
+    normal = np.cross(points_w[1] - points_w[0], points_w[2] - points_w[0])
+    normal = normal if normal @ (-points_w[0]) > 0 else -normal  # toward the Kinect
+    best = None
+    for rv, tv, e in zip(rvs, tvs, np.asarray(errs).reshape(-1)):
+        centre = -cv2.Rodrigues(rv)[0].T @ tv.reshape(3)
+        if (centre - points_w[0]) @ normal > 0 and (best is None or e < best[0]):
+            best = (float(e), rv, tv)
+    return best
+
+
 def _pose_error(points_w: np.ndarray, px: np.ndarray, K: np.ndarray, dist: np.ndarray,
                 T_w_cgoal: np.ndarray, T_w_c_prev: np.ndarray | None = None,
                 ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """(pose error [c*t_c, θu], current T_w_c) from the four tracked points by PnP; with
     the previous pose, refined from it (four coplanar points have two poses that fit
-    nearly as well: continuity picks the right one)."""
+    nearly as well: continuity keeps the right one)."""
     if T_w_c_prev is None:
-        ok, rv, tv = cv2.solvePnP(points_w, px, K, dist, flags=cv2.SOLVEPNP_IPPE)
+        best = pnp_above_table(points_w, px, K, dist)
+        ok = best is not None
+        if ok:
+            _, rv, tv = best
     else:
         T = inv_T(T_w_c_prev)
         rv0, tv0 = cv2.Rodrigues(T[:3, :3])[0], T[:3, 3].reshape(3, 1).copy()
@@ -322,13 +345,9 @@ def match_features(
     a, b, c, d = (np.asarray(found[k], dtype=float) for k in ("a", "b", "c", "d"))
     best = None
     for cand in (np.array([a, b, c, d]), np.array([a, b, d, c])):
-        ok, rv, tv = cv2.solvePnP(points_w, cand, K, dist, flags=cv2.SOLVEPNP_IPPE)
-        if not ok:
-            continue
-        proj, _ = cv2.projectPoints(points_w, rv, tv, K, dist)
-        err = float(np.linalg.norm(proj.reshape(-1, 2) - cand, axis=1).mean())
-        if best is None or err < best[0]:
-            best = (err, cand)
+        fit = pnp_above_table(points_w, cand, K, dist)
+        if fit is not None and (best is None or fit[0] < best[0]):
+            best = (fit[0], cand)
     if best is None or best[0] > 5.0:
         raise GraspFailure("features lost", "the arrow's vertices do not fit its design")
     return best[1]
@@ -342,6 +361,12 @@ def see_arrow(rig: object, bitmap: np.ndarray) -> dict:
     rig.projector.show(bitmap)
     lit = _grey(rig.wrist.capture())
     return _core.arrow_features(np.ascontiguousarray(cv2.absdiff(lit, dark)))
+
+
+def pregrasp_camera(goal: GraspGoal) -> np.ndarray:
+    """The servo's goal camera pose: the grasp pose raised ``PREGRASP_M`` along the
+    approach, then Eq. (5)."""
+    return goal.T_w_t @ make_T(np.eye(3), [0.0, 0.0, -PREGRASP_M]) @ goal.T_t_c
 
 
 def locate_arrow(
@@ -365,25 +390,47 @@ def servo_to_goal(
     T_e_t = arm.tool_in_hand()
     arm.set_gripper(0.08)
     arm.move_to(arm.start_pose_q())  # the taught start pose, the workspace in view
-    goal = grasp_goal(obj, cal.plane_w, T_e_t, he.T_e_c, toward_w=cal.T_w_table[:3, 3])
-    T_w_cgoal = goal.T_w_t @ make_T(np.eye(3), [0.0, 0.0, -PREGRASP_M]) @ goal.T_t_c
-    arrow = arrow_for_grasp(obj, goal, cal, limits)
-    if not arrow.shown:
-        run = GraspRun(goal, np.zeros((4, 3)), np.zeros((4, 2)))
-        run.failure = f"no room for the arrow ({arrow.adjustment})"
-        return run
-    segs = arrow.segments_w
-    pts_w = np.array([segs[0][0], segs[0][1], segs[1][1], segs[2][1]])
-    goal_px = goal_image(pts_w, T_w_cgoal, K)
-    run = GraspRun(goal, pts_w, goal_px)
+    goals = [grasp_goal(obj, cal.plane_w, T_e_t, he.T_e_c, toward_w=cal.T_w_table[:3, 3])]
+    goals += [g for g in grasp_goals(obj, cal.plane_w, T_e_t, he.T_e_c)
+              if not np.allclose(g.T_w_t, goals[0].T_w_t)]  # fmt: skip
     W, H = he.wrist.width, he.wrist.height
-    if np.any(goal_px < 10) or np.any(goal_px[:, 0] > W - 10) or np.any(goal_px[:, 1] > H - 10):
-        run.failure = "arrow out of the goal view"
+    run, tried = None, []
+    for goal in goals:
+        T_w_cgoal = pregrasp_camera(goal)
+        arrow = arrow_for_grasp(obj, goal, cal, limits)
+        if not arrow.shown:
+            tried.append(f"no room for the arrow ({arrow.adjustment})")
+            continue
+        segs = arrow.segments_w
+        pts_w = np.array([segs[0][0], segs[0][1], segs[1][1], segs[2][1]])
+        goal_px = goal_image(pts_w, T_w_cgoal, K)
+        run = GraspRun(goal, pts_w, goal_px)
+        if np.any(goal_px < 10) or np.any(goal_px[:, 0] > W - 10) or np.any(goal_px[:, 1] > H - 10):
+            tried.append("arrow out of the goal view")
+            continue
+        bitmap, _ = render_bitmap([arrow], cal)
+        try:
+            arm.move_to(arm.start_pose_q())
+            px = locate_arrow(rig, bitmap, pts_w, K, dist)
+            _, T_w_c0 = _pose_error(pts_w, px, K, dist, T_w_cgoal)
+        except GraspFailure as e:
+            tried.append(str(e))
+            continue
+        # the arm's frame in the Kinect frame, seen once through the arrow (forward
+        # kinematics + hand-eye + the camera's pose from the arrow): only to check that
+        # the arm can reach this goal before servoing to it
+        T_a_w = arm.hand_pose() @ he.T_e_c @ inv_T(T_w_c0)
+        reach = [arm.inverse_kinematics(T_a_w @ T @ inv_T(he.T_e_c))
+                 for T in (T_w_cgoal, goal.T_w_t @ goal.T_t_c)]  # fmt: skip
+        if any(q is None for q in reach):
+            tried.append("goal out of the arm's reach")
+            continue
+        break
+    else:
+        run = run or GraspRun(goals[0], np.zeros((4, 3)), np.zeros((4, 2)))
+        run.failure = "; ".join(tried) or "no goal"
         return run
-    bitmap, _ = render_bitmap([arrow], cal)
     try:
-        px = locate_arrow(rig, bitmap, pts_w, K, dist)
-        _, T_w_c0 = _pose_error(pts_w, px, K, dist, T_w_cgoal)
         # of the taught start poses (the same view turned about the camera's axis), go
         # to the one whose turn is nearest the goal's, so the servo need not roll the
         # wrist far; the turns come from the arm's forward kinematics and the hand-eye

@@ -222,6 +222,43 @@ class SimArm:
                 pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
         return [q.copy() for q in self._starts]
 
+    def inverse_kinematics(
+        self, T_hand: np.ndarray, seeds: list[np.ndarray] | None = None
+    ) -> np.ndarray | None:
+        """Joint angles reaching hand pose ``T_hand`` (frame of :meth:`hand_pose`) within
+        5 mm and 1° and inside the joint limits, or None; the arm's own model, iterated
+        from each of ``seeds`` (default: the present configuration and a mid-range one).
+        The arm does not move."""
+        q_before = self.joint_positions()
+        mid = 0.5 * (self.lower_rad + self.upper_rad)
+        found = None
+        for seed in seeds if seeds is not None else [q_before, mid]:
+            for j, qj in zip(ARM_JOINTS, seed):
+                pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
+            q = np.array(
+                pb.calculateInverseKinematics(
+                    self.uid, HAND_LINK, T_hand[:3, 3].tolist(),
+                    _rotation_to_quat(T_hand[:3, :3]), lowerLimits=self.lower_rad.tolist(),
+                    upperLimits=self.upper_rad.tolist(),
+                    jointRanges=(self.upper_rad - self.lower_rad).tolist(), restPoses=list(mid),
+                    maxNumIterations=400, physicsClientId=self.world.client,
+                )[:7]
+            )  # fmt: skip
+            for j, qj in zip(ARM_JOINTS, q):
+                pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
+            got = self.hand_pose()
+            c = np.clip((np.trace(got[:3, :3].T @ T_hand[:3, :3]) - 1) / 2, -1, 1)
+            ok = (
+                np.linalg.norm(got[:3, 3] - T_hand[:3, 3]) < 0.005
+                and np.degrees(np.arccos(c)) < 1.0
+            )
+            if ok and np.all(q > self.lower_rad) and np.all(q < self.upper_rad):
+                found = q
+                break
+        for j, qj in zip(ARM_JOINTS, q_before):
+            pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
+        return found
+
     def start_pose_q(self) -> np.ndarray:
         """The first of :meth:`start_pose_candidates`."""
         return self.start_pose_candidates()[0]

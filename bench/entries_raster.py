@@ -15,39 +15,19 @@ from harness import Case, cv2, entry
 
 from camproj import _core
 from camproj.feedback.design import DIGIT_SEGMENTS, SEVEN_SEGMENTS
+from camproj.frames import inv_T, look_at
 from camproj.reference import raster as ref
 
 WIDTH, HEIGHT = 1280, 800
 K_P = np.array([[1500.0, 0.0, 639.5], [0.0, 1500.0, 399.5], [0.0, 0.0, 1.0]])
 
 
-def _look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """T_frame_cam of a camera at ``eye`` looking at ``target`` (z forward, y down)."""
-    eye, target = np.asarray(eye, float), np.asarray(target, float)
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    T = np.eye(4)
-    T[:3, :3] = np.column_stack([x, y, z])
-    T[:3, 3] = eye
-    return T
-
-
-def _inv(T: np.ndarray) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, :3] = T[:3, :3].T
-    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
-    return out
-
-
 def _rig() -> tuple[np.ndarray, np.ndarray]:
     """(T_p_w, T_w_table): projector and Kinect poses around the table frame."""
-    T_table_kinect = _look_at((0.0, -0.8, 0.7), (0.0, 0.05, 0.0))
-    T_table_projector = _look_at((0.05, -0.30, 0.75), (0.0, 0.03, 0.0))
-    T_w_table = _inv(T_table_kinect)
-    T_p_w = _inv(T_table_projector) @ T_table_kinect
+    T_table_kinect = look_at((0.0, -0.8, 0.7), (0.0, 0.05, 0.0))
+    T_table_projector = look_at((0.05, -0.30, 0.75), (0.0, 0.03, 0.0))
+    T_w_table = inv_T(T_table_kinect)
+    T_p_w = inv_T(T_table_projector) @ T_table_kinect
     return T_p_w, T_w_table
 
 

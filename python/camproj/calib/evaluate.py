@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from camproj.calib.calibration import Calibration
-from camproj.frames import inv_T
+from camproj.frames import inv_T, rotation_angle_deg
 
 # the goals of the calibration (seed Sec. 3.1, 3.2 on the simulated rig)
 GOALS = {
@@ -20,12 +20,6 @@ GOALS = {
     "projector_position_mm": 10.0,
     "projector_rotation_deg": 1.0,
 }
-
-
-def rotation_angle_deg(R: np.ndarray) -> float:
-    """Angle (degrees) of a rotation matrix."""
-    c = (np.trace(R) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
 def true_T_p_w(truth: object) -> np.ndarray:

@@ -135,10 +135,6 @@ def dots_bitmap(points_w: np.ndarray, cal: Calibration, radius_px: float = 7.0) 
     return bitmap
 
 
-def _rotation_deg(R: np.ndarray) -> float:
-    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
-
-
 def _grey(rgb: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
 

@@ -21,7 +21,7 @@ from camproj.calib import patterns
 from camproj.calib.calibration import Calibration
 from camproj.calib.procedure import find_chessboard
 from camproj.errors import CamprojError
-from camproj.frames import inv_T, make_T, transform_points
+from camproj.frames import inv_T, make_T, rotation_angle_deg, transform_points
 from camproj.rig.interfaces import Intrinsics
 
 INNER = (9, 6)
@@ -148,6 +148,6 @@ def calibrate_hand_eye(
 def hand_eye_errors(he: HandEye, T_e_c_true: np.ndarray) -> dict:
     """Translation (mm) and rotation (deg) of the estimate against the simulator's mount."""
     dT = inv_T(T_e_c_true) @ he.T_e_c
-    ang = np.degrees(np.arccos(np.clip((np.trace(dT[:3, :3]) - 1) / 2, -1, 1)))
+    ang = rotation_angle_deg(dT[:3, :3])
     return {"translation_mm": float(1e3 * np.linalg.norm(dT[:3, 3])), "rotation_deg": float(ang),
             "rms_px": he.rms_px, "views": he.views}  # fmt: skip

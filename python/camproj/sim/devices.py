@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 
+from camproj.frames import inv_T, look_at, quat_from_R, rotation_angle_deg
 from camproj.rig.interfaces import Intrinsics, RGBDFrame
 from camproj.sim.depth_model import KinectDepthModel
 from camproj.sim.light import ProjectorLight
@@ -19,7 +20,9 @@ from camproj.sim.world import (
     FINGER_MAX_M,
     HAND_LINK,
     PHYSICS_HZ,
+    TCP_LINK,
     SimWorld,
+    wrist_camera_mount,
 )
 
 
@@ -102,15 +105,6 @@ class SimWristCamera:
         return rgb
 
 
-def _rotation_to_quat(R: np.ndarray) -> list[float]:
-    """(x, y, z, w) of a rotation matrix."""
-    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
-    x = np.copysign(np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2.0, R[2, 1] - R[1, 2])
-    y = np.copysign(np.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2])) / 2.0, R[0, 2] - R[2, 0])
-    z = np.copysign(np.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2])) / 2.0, R[1, 0] - R[0, 1])
-    return [float(x), float(y), float(z), float(w)]
-
-
 class SimArm:
     """The 7-dof Panda with its two-finger gripper, driven by joint velocities."""
 
@@ -162,8 +156,7 @@ class SimArm:
         as for calibration poses) and lets the controllers settle.
         """
         q = np.clip(np.asarray(q_rad, dtype=float), self.lower_rad, self.upper_rad)
-        for j, qj in zip(ARM_JOINTS, q):
-            pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
+        self._set_joints(q)
         self.world.hold_arm(self.uid, q, self._finger_m)
         self.world.step(settle_steps)
 
@@ -179,11 +172,7 @@ class SimArm:
         leaving the joints the most range first. Inverse kinematics of the arm's model,
         computed once."""
         if getattr(self, "_starts", None) is None:
-            from camproj.frames import inv_T, look_at
-
             q_before = self.joint_positions()
-            from camproj.sim.world import wrist_camera_mount
-
             rig = self.world.rig
             centre = np.array([np.mean(rig.workspace_x_m), np.mean(rig.workspace_y_m), 0.0])
             scored = []
@@ -191,36 +180,38 @@ class SimArm:
                 up = (np.sin(a), np.cos(a), 0.0)
                 T_cam = look_at(centre + np.asarray(eye_offset_m), centre, up=up)
                 T_hand = T_cam @ inv_T(wrist_camera_mount())
-                q = np.array(
-                    pb.calculateInverseKinematics(
-                        self.uid, HAND_LINK, T_hand[:3, 3].tolist(),
-                        _rotation_to_quat(T_hand[:3, :3]), maxNumIterations=300,
-                        physicsClientId=self.world.client,
-                    )[:7]
-                )  # fmt: skip
-                if np.any(q < self.lower_rad) or np.any(q > self.upper_rad):
-                    continue
-                for j, qj in zip(ARM_JOINTS, q):  # keep only where the IK converged
-                    pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
-                reached = self.hand_pose()
-                if (
-                    np.linalg.norm(reached[:3, 3] - T_hand[:3, 3]) > 0.005
-                    or np.degrees(
-                        np.arccos(
-                            np.clip((np.trace(reached[:3, :3].T @ T_hand[:3, :3]) - 1) / 2, -1, 1)
-                        )
-                    )
-                    > 1.0
-                ):
+                q = self._solve_ik(T_hand, maxNumIterations=300)
+                if q is None:
                     continue
                 span = self.upper_rad - self.lower_rad
                 margin = float(np.min(np.minimum(q - self.lower_rad, self.upper_rad - q) / span))
                 scored.append((margin, q))
             scored.sort(key=lambda m_q: -m_q[0])
             self._starts = [q for _, q in scored] or [np.zeros(7)]
-            for j, qj in zip(ARM_JOINTS, q_before):
-                pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
+            self._set_joints(q_before)
         return [q.copy() for q in self._starts]
+
+    def _set_joints(self, q: np.ndarray) -> None:
+        for j, qj in zip(ARM_JOINTS, q):
+            pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
+
+    def _solve_ik(self, T_hand: np.ndarray, **options: object) -> np.ndarray | None:
+        """One inverse-kinematics solve from the present joints (PyBullet's, with
+        ``options``); the solution if it lies within the joint limits and its forward
+        kinematics reaches ``T_hand`` within 5 mm and 1° (the joints are left there),
+        else None (the joints untouched when out of limits)."""
+        q = np.array(
+            pb.calculateInverseKinematics(
+                self.uid, HAND_LINK, T_hand[:3, 3].tolist(), list(quat_from_R(T_hand[:3, :3])),
+                physicsClientId=self.world.client, **options,
+            )[:7]
+        )  # fmt: skip
+        if np.any(q < self.lower_rad) or np.any(q > self.upper_rad):
+            return None
+        self._set_joints(q)
+        got = self.hand_pose()
+        close = np.linalg.norm(got[:3, 3] - T_hand[:3, 3]) <= 0.005
+        return q if close and rotation_angle_deg(got[:3, :3].T @ T_hand[:3, :3]) <= 1.0 else None
 
     def inverse_kinematics(
         self, T_hand: np.ndarray, seeds: list[np.ndarray] | None = None
@@ -233,30 +224,15 @@ class SimArm:
         mid = 0.5 * (self.lower_rad + self.upper_rad)
         found = None
         for seed in seeds if seeds is not None else [q_before, mid]:
-            for j, qj in zip(ARM_JOINTS, seed):
-                pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
-            q = np.array(
-                pb.calculateInverseKinematics(
-                    self.uid, HAND_LINK, T_hand[:3, 3].tolist(),
-                    _rotation_to_quat(T_hand[:3, :3]), lowerLimits=self.lower_rad.tolist(),
-                    upperLimits=self.upper_rad.tolist(),
-                    jointRanges=(self.upper_rad - self.lower_rad).tolist(), restPoses=list(mid),
-                    maxNumIterations=400, physicsClientId=self.world.client,
-                )[:7]
+            self._set_joints(seed)
+            found = self._solve_ik(
+                T_hand, lowerLimits=self.lower_rad.tolist(), upperLimits=self.upper_rad.tolist(),
+                jointRanges=(self.upper_rad - self.lower_rad).tolist(), restPoses=list(mid),
+                maxNumIterations=400,
             )  # fmt: skip
-            for j, qj in zip(ARM_JOINTS, q):
-                pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
-            got = self.hand_pose()
-            c = np.clip((np.trace(got[:3, :3].T @ T_hand[:3, :3]) - 1) / 2, -1, 1)
-            ok = (
-                np.linalg.norm(got[:3, 3] - T_hand[:3, 3]) < 0.005
-                and np.degrees(np.arccos(c)) < 1.0
-            )
-            if ok and np.all(q > self.lower_rad) and np.all(q < self.upper_rad):
-                found = q
+            if found is not None:
                 break
-        for j, qj in zip(ARM_JOINTS, q_before):
-            pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
+        self._set_joints(q_before)
         return found
 
     def start_pose_q(self) -> np.ndarray:
@@ -266,9 +242,6 @@ class SimArm:
     def tool_in_hand(self) -> np.ndarray:
         """``T_e_t``: the tool frame (between the fingertips) in the hand frame, from the
         gripper's model (the URDF's fixed joints; seed Sec. 4.2, "via a CAD model")."""
-        from camproj.frames import inv_T
-        from camproj.sim.world import TCP_LINK
-
         return inv_T(self.hand_pose()) @ self.world.link_pose(self.uid, TCP_LINK)
 
     def jacobian(self) -> np.ndarray:

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from camproj.errors import SceneError
-from camproj.frames import rot_x, rot_y, rot_z
+from camproj.frames import quat_from_R, rot_x, rot_y, rot_z
 from camproj.sim.rig_config import RigConfig
 
 PRIMITIVE_SHAPES = ("box", "cylinder", "capsule", "sphere")
@@ -573,7 +573,7 @@ def _urdf_aabb_cached(
                     margin[link] = max(0.0, float(pad.max()))
         finally:
             pybullet.removeBody(body, physicsClientId=cid)
-    body = load(_matrix_to_quat(rot_x(math.radians(roll_deg))))
+    body = load(quat_from_R(rot_x(math.radians(roll_deg))))
     try:
         boxes = []
         for link, lo, hi in _link_boxes(body, cid):
@@ -601,7 +601,7 @@ def _urdf_outline_cached(
     cid = _pybullet_client()
     body = pybullet.loadURDF(
         resolve_urdf(urdf),
-        baseOrientation=_matrix_to_quat(rot_x(math.radians(roll_deg))),
+        baseOrientation=quat_from_R(rot_x(math.radians(roll_deg))),
         useFixedBase=True,
         globalScaling=scale,
         physicsClientId=cid,
@@ -747,28 +747,6 @@ def object_height_m(obj: ObjectSpec) -> float:
     raise ValueError(f"unknown shape {obj.shape!r}")
 
 
-def _matrix_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method), w >= 0."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    i = int(np.argmax([tr, R[0, 0], R[1, 1], R[2, 2]]))
-    if i == 0:
-        s = 2.0 * math.sqrt(1.0 + tr)
-        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, s / 4]
-    elif i == 1:
-        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        q = [s / 4, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s]
-    elif i == 2:
-        s = 2.0 * math.sqrt(1.0 - R[0, 0] + R[1, 1] - R[2, 2])
-        q = [(R[0, 1] + R[1, 0]) / s, s / 4, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s]
-    else:
-        s = 2.0 * math.sqrt(1.0 - R[0, 0] - R[1, 1] + R[2, 2])
-        q = [(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, s / 4, (R[1, 0] - R[0, 1]) / s]
-    qa = np.array(q) / np.linalg.norm(q)
-    if qa[3] < 0:
-        qa = -qa
-    return tuple(float(v) for v in qa)  # type: ignore[return-value]
-
-
 def spawn_rotation(obj: ObjectSpec) -> np.ndarray:
     """Rotation (3x3) of the object's base frame in the table frame:
     ``Rz(yaw) @ Rx(roll)`` (a URDF's roll about the table's x axis first, then the yaw;
@@ -784,7 +762,7 @@ def spawn_rotation(obj: ObjectSpec) -> np.ndarray:
 
 def spawn_orientation_quat(obj: ObjectSpec) -> tuple[float, float, float, float]:
     """Spawn orientation as a PyBullet quaternion (x, y, z, w); see :func:`spawn_rotation`."""
-    return _matrix_to_quat(spawn_rotation(obj))
+    return quat_from_R(spawn_rotation(obj))
 
 
 def spawn_position(obj: ObjectSpec) -> tuple[float, float, float]:

@@ -25,13 +25,12 @@ import os
 import tempfile
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pybullet as pb
 
 from camproj.calib.calibration import CalibrationError
 from camproj.calib.procedure import BoardModel
-from camproj.frames import inv_T, make_T, transform_points
+from camproj.frames import inv_T, make_T, quat_from_R, transform_points
 
 WHITE_RGBA = (0.92, 0.92, 0.9, 1.0)
 BLACK_RGBA = (0.04, 0.04, 0.04, 1.0)
@@ -141,7 +140,10 @@ class CheckerboardTarget:
         """Hold the board at ``T_table_board`` (its front-face frame in the table frame)."""
         T = np.asarray(T_table_board, dtype=float)
         pb.resetBasePositionAndOrientation(
-            self.uid, T[:3, 3].tolist(), _quat(T[:3, :3]), physicsClientId=self.world.client
+            self.uid,
+            T[:3, 3].tolist(),
+            list(quat_from_R(T[:3, :3])),
+            physicsClientId=self.world.client,
         )
         self.T_table_board = T.copy()
         self.world.version += 1
@@ -203,14 +205,6 @@ class _Mesh:
             tmp.write_text("\n".join(lines) + "\n")
             os.replace(tmp, path)  # atomic: parallel workers never read half a file
         return str(path)
-
-
-def _quat(R: np.ndarray) -> list[float]:
-    """PyBullet quaternion (x, y, z, w) of a rotation matrix, via its rotation vector."""
-    rvec, _ = cv2.Rodrigues(np.asarray(R, dtype=np.float64))
-    angle = float(np.linalg.norm(rvec))
-    axis = rvec.ravel() / angle if angle > 1e-12 else np.array([1.0, 0.0, 0.0])
-    return [*(axis * np.sin(angle / 2)).tolist(), float(np.cos(angle / 2))]
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -423,7 +417,7 @@ def hand_eye_candidate_poses(rig: object, count: int = 30, seed: int = 0) -> lis
         T_cam = look_at(eye, centre, up=up)
         T_hand = T_cam @ T_cam_hand
         q = pb.calculateInverseKinematics(
-            rig.arm.uid, HAND_LINK, T_hand[:3, 3].tolist(), _quat(T_hand[:3, :3]),
+            rig.arm.uid, HAND_LINK, T_hand[:3, 3].tolist(), list(quat_from_R(T_hand[:3, :3])),
             maxNumIterations=200, physicsClientId=rig.world.client,
         )  # fmt: skip
         out.append(np.array(q[:7]))

@@ -156,3 +156,28 @@ def test_replacing_the_scene_equals_building_it_anew():
         assert np.array_equal(fa.depth_m > 0, fb.depth_m > 0) or (
             np.mean((fa.depth_m > 0) != (fb.depth_m > 0)) < 0.002
         )
+
+
+@pytest.mark.parametrize("which", [0, 3])
+def test_arm_jacobian_matches_finite_differences_of_the_forward_kinematics(box_rig, which):
+    # the servo carries camera twists to joints through this Jacobian: a wrong reference
+    # point turns every rotation into a translation error
+    import cv2
+
+    arm = box_rig.arm
+    q0 = arm.start_pose_candidates()[which]
+    arm.move_to(q0)
+    q0 = arm.joint_positions()
+    J = arm.jacobian()
+    T0 = arm.hand_pose()
+    h = 1e-4
+    J_fd = np.zeros((6, 7))
+    for i in range(7):
+        q = q0.copy()
+        q[i] += h
+        arm._set_joints(q)
+        T1 = arm.hand_pose()
+        J_fd[:3, i] = (T1[:3, 3] - T0[:3, 3]) / h
+        J_fd[3:, i] = cv2.Rodrigues(T1[:3, :3] @ T0[:3, :3].T)[0].ravel() / h
+    arm.move_to(q0)
+    np.testing.assert_allclose(J, J_fd, atol=2e-3)

@@ -203,6 +203,23 @@ def cmd_select(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_grasp(args: argparse.Namespace) -> int:
+    from camproj.servo.session import GraspOptions, hand_eye_for, run_grasp
+
+    scene = _load_scene_arg(args.scene)
+    cal = _calibration(args, scene)
+    he = hand_eye_for(scene, cal)
+    out = Path(args.out)
+    opts = GraspOptions(controller=args.controller, start=args.start, record=not args.no_pictures)
+    result = run_grasp(scene, cal, he, out, args.select, opts)
+    if result is None:
+        print("nothing selected")
+        return 0
+    print(json.dumps(result, indent=1))
+    print(f"wrote {out / 'grasp.json'}")
+    return 0 if result["success"] else 1
+
+
 def cmd_trials(args: argparse.Namespace) -> int:
     from camproj.trials.detection_study import run_study
 
@@ -310,6 +327,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--redetect-s", type=float, default=2.0, help="re-detect every S seconds while waiting [2]"
     )
     sel.set_defaults(func=cmd_select)
+
+    g = sub.add_parser("grasp", help="select an object and grasp it by visual servoing (Sec. 4)")
+    g.add_argument("--scene", help="scene JSON file (default: the built-in default scene)")
+    g.add_argument("--out", required=True, help="output directory")
+    g.add_argument("--select", type=int, required=True, help="the object's number")
+    g.add_argument("--controller", choices=["sipvs", "ibvs", "pbvs"], default="sipvs",
+                   help="control law [sipvs]")  # fmt: skip
+    g.add_argument(
+        "--start", type=int, default=0,
+        help="start pose: 0 the goal backed off, K > 0 a perturbation seeded by K [0]",
+    )  # fmt: skip
+    g.add_argument("--calibration", help="calibration.json (default: calibrate first)")
+    g.add_argument("--no-pictures", action="store_true", help="grasp.json and servo.csv only")
+    g.set_defaults(func=cmd_grasp)
 
     tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5")
     tr.add_argument(

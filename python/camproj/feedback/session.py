@@ -86,8 +86,10 @@ def run_select(
     *,
     redetect_s: float = 2.0,
     timeout_s: float | None = None,
+    then: object = None,
 ) -> int | None:
-    """Show the numbers, wait for the answer, write the outputs; returns the choice."""
+    """Show the numbers, wait for the answer, write the outputs; returns the choice.
+    ``then(rig, shown, answer)``, if given, runs next on the same rig (the grasp)."""
     keeper = NumberKeeper()
     t0 = time.monotonic()
     with SimRig(scene) as rig:
@@ -100,6 +102,8 @@ def run_select(
             shown = feedback_round(rig, cal, keeper)
             answer = source.poll(shown.numbers, redetect_s)
         write_outputs(out, scene, rig, shown, answer)
+        if then is not None:
+            then(rig, shown, answer)
     return answer
 
 

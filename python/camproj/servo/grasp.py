@@ -1,31 +1,29 @@
 """Grasping by visual servoing on the projected arrow (seed Sec. 4, 5.3).
 
-Status: work in progress, not wired into a command. What runs: the arrow drawn on the
-workspace-middle side of the object, Hough features matched against its geometry, KLT
-on the four projected dots, PnP with continuity, a goal path that keeps looking at the
-arrow with feed-forward, the SIPVS / IBVS / PBVS step, camera twists to joints by
-damped least squares with null-space joint-limit avoidance, ISO 10218-1 speed limits
-and named failures. Open: in cluttered scenes the grasp arrow can land on a neighbour
-(it should go through the pattern conflict resolution of ``feedback.design``), and the
-servo has not yet converged end to end; see the grasping issue's note.
+1. The goal: ``T_w_t`` (Eq. 3) and the servo's goal camera pose, the grasp pose raised
+   ``PREGRASP_M`` along the approach (Eqs. 4, 5); of the two tool frames, the one on the
+   workspace-middle side first, the other if the first cannot be reached or seen.
+2. The arrow (Sec. 3.4) drawn on the side the wrist camera looks at, through the
+   patterns' conflict resolution, the longest that the goal image holds with margin
+   (:func:`fitted_arrow`); the goal image a′…d′ its vertices seen from the goal pose.
+3. The start: the goal backed off along the optical axis, perturbed for the study's
+   several start poses (:func:`approach_start`). The wrist view blanked and with the
+   arrow; a, b, c, d by Hough on the difference (``_core.arrow_features``), matched by
+   the arrow's structure and checked against its table geometry (Sec. 4.3).
+4. The projector shows only the four vertices as dots (Sec. 5.3); each point is moved
+   to its dot's centroid, then tracked by pyramidal KLT (``_core.klt_track``). Each
+   step: the camera pose from the four points (:class:`PoseEstimator`), the pose error
+   to the goal, the control law (SIPVS, or ViSP's IBVS / PBVS), the camera twist to
+   joint velocities through the arm's Jacobian (damped least squares, null-space
+   joint-limit avoidance), speed limits (ISO 10218-1 near the person).
+5. Converged (or settled): descend along the approach, close, lift, carry to the
+   hand-over point and release (:func:`grasp_and_deliver`). A safety condition
+   (features lost, a point leaving the image, a joint limit, contact, too many steps)
+   stops the arm and names the failure.
 
-1. Detect, number (the user's choice), and compute the goal: ``T_w_t`` (Eq. 3), the
-   pre-grasp camera pose ``PREGRASP_M`` above it along the approach (Eqs. 4, 5).
-2. Design the arrow on the table on the side the wrist camera looks at, project it;
-   capture the wrist view blanked and with the arrow, find a, b, c, d by Hough on the
-   difference (``_core.arrow_features``), match them to the goal image a′…d′ (Sec. 4.2).
-3. Project only the four vertices as dots and track them with pyramidal KLT
-   (``_core.klt_track``, Sec. 5.3). Each step: the pose of the camera from the four
-   points (their positions on the table are known) by PnP, the pose error to the goal
-   camera, the control law (SIPVS, or ViSP's IBVS / PBVS), the camera twist carried to
-   joint velocities through the arm's Jacobian (damped least squares), speed limits.
-4. Converged: descend along the approach, close, lift, carry to the hand-over point
-   (at most 0.25 m/s within 0.5 m of the person, ISO 10218-1's reduced speed) and
-   release. Any safety condition stops the arm and names the failure.
-
-The loop sees the wrist images, the bitmap it chose, the encoders and the arm's model
-and calibrations (hand-eye, system). Errors against the truth are computed by the
-evaluator at the end, not fed back.
+The loop sees the wrist images, the bitmap it chose, the encoders, the arm's model, its
+contact sensing and the calibrations (system, hand–eye). Errors against the truth are
+computed by the evaluator (:mod:`camproj.trials.grasp_eval`), never fed back.
 """
 
 from __future__ import annotations
@@ -53,9 +51,23 @@ from camproj.servo.handeye import HandEye
 PREGRASP_M = 0.10  # the servo's goal: the grasp pose raised along the approach
 ARROW_STROKE_M = 0.007  # thin enough for one Hough line per stroke
 ARROW_CLEARANCE_M = 0.05  # tip to the object's reach: clear of what the object hides
-ARROW_MIN_M = 0.09  # long enough for the Hough transform from the start pose
+ARROW_MIN_M = 0.09
+ARROW_LENGTHS_M = (0.16, 0.14, 0.12, 0.10, 0.08)  # longest first: a wide target for PnP
+GOAL_MARGIN_PX = 30
 DT_S = 0.05  # control period
 MAX_STEPS = 400
+DESCENT_M_S = 0.05
+LIFT_M = 0.15
+LIFT_M_S = 0.15
+HELD_MIN_M = 0.004  # a closed gripper narrower than this holds nothing
+HOUGH_THRESHOLD = 40
+GAIN = 1.0
+BACKOFF_M = 0.12  # the start: the goal backed off along the optical axis
+START_SHIFT_M = 0.03
+START_ROLL_DEG = 20.0
+START_TILT_DEG = 6.0
+SETTLED_S = 1.0
+SETTLED_PX = 3.0
 LOST_FRAMES = 3
 V_MAX_M_S = 0.5  # tool speed bound everywhere
 V_PERSON_M_S = 0.25  # within PERSON_RADIUS of the hand-over point (ISO 10218-1)
@@ -64,8 +76,6 @@ CONVERGED_PX = 1.0
 CONVERGED_M = 0.002
 CONVERGED_DEG = 0.3
 NULL_GAIN = 0.5  # joint-limit avoidance in the null space, rad/s at a joint's limit
-PATH_M_S = 0.08  # the goal path's speed bounds
-PATH_DEG_S = 20.0
 
 
 class GraspFailure(CamprojError):
@@ -90,6 +100,8 @@ class GraspRun:
     goal: GraspGoal
     arrow_w: np.ndarray  # a, b, c, d in the Kinect frame
     goal_px: np.ndarray  # a', b', c', d'
+    T_w_cgoal: np.ndarray = field(default_factory=lambda: np.eye(4))  # the servo's goal
+    controller: str = "sipvs"
     steps: list[Step] = field(default_factory=list)
     frames: list[np.ndarray] = field(default_factory=list)
     kinect_frames: list[np.ndarray] = field(default_factory=list)
@@ -103,11 +115,12 @@ class GraspRun:
 
 
 def arrow_for_grasp(
-    obj: object, goal: GraspGoal, cal: Calibration, limits: DesignLimits | None = None
-) -> PatternSpec:
+    obj: object, goal: GraspGoal, cal: Calibration, limits: DesignLimits | None = None,
+    length_m: float = ARROW_MIN_M,
+) -> PatternSpec:  # fmt: skip
     """The arrow of Sec. 3.4 pointing at the object from the side the wrist camera looks
     at at the goal pose (so it stays in view during the approach, Sec. 4.1), at least
-    ``ARROW_MIN_M`` long; with ``limits`` it goes through the patterns' conflict
+    ``length_m`` long; with ``limits`` it goes through the patterns' conflict
     resolution, clear of every other object and on the table."""
     from dataclasses import replace
 
@@ -116,15 +129,43 @@ def arrow_for_grasp(
     n = cal.plane_w[:3] / np.linalg.norm(cal.plane_w[:3])
     u = camera_side_direction(goal, cal.plane_w)
     ext = np.array(obj.extent_m, dtype=float)
-    ext[0] = max(ext[0], ARROW_MIN_M)
+    ext[0] = length_m
     aimed = replace(obj, w_w=u, w_prime_w=np.cross(n, u), extent_m=ext)
     if limits is not None:
         (spec,) = design([aimed], TablePlane(inv_T(cal.T_w_table)), limits, force_kind="arrow")
         return replace(spec, stroke_m=ARROW_STROKE_M)
     reach = 0.5 * float(max(obj.extent_m[0], obj.extent_m[1]))
-    L = float(np.clip(ext[0], ARROW_MIN_M, 0.12))
-    segs = arrow_segments(L, reach + ARROW_CLEARANCE_M)
+    segs = arrow_segments(length_m, reach + ARROW_CLEARANCE_M)
     return finalise(PatternSpec(1, "arrow", segs, ARROW_STROKE_M, obj.p_pi_w, u, np.cross(n, u)))
+
+
+def arrow_vertices(spec: PatternSpec) -> np.ndarray:
+    """a, b, c, d (Sec. 4.3) of an arrow pattern, in the Kinect frame."""
+    segs = spec.segments_w
+    return np.array([segs[0][0], segs[0][1], segs[1][1], segs[2][1]])
+
+
+def fitted_arrow(
+    obj: object, goal: GraspGoal, T_w_cgoal: np.ndarray, cal: Calibration, K: np.ndarray,
+    size_px: tuple, limits: DesignLimits | None = None,
+) -> tuple[PatternSpec | None, str]:  # fmt: skip
+    """The longest grasp arrow (``ARROW_LENGTHS_M``) that is shown and whose four vertices
+    lie inside the goal image with ``GOAL_MARGIN_PX`` to spare (Sec. 4.1: the pattern is
+    made so the wrist camera sees it at the goal; a wide target makes the pose from four
+    points well conditioned). (spec, "") or (None, why not)."""
+    W, H = size_px
+    why = "no arrow length fits"
+    for L in ARROW_LENGTHS_M:
+        spec = arrow_for_grasp(obj, goal, cal, limits, length_m=L)
+        if not spec.shown:
+            why = f"no room for the arrow ({spec.adjustment})"
+            continue
+        px = goal_image(arrow_vertices(spec), T_w_cgoal, K)
+        m = GOAL_MARGIN_PX
+        if np.all(px >= m) and np.all(px[:, 0] <= W - m) and np.all(px[:, 1] <= H - m):
+            return spec, ""
+        why = "arrow out of the goal view"
+    return None, why
 
 
 def dots_bitmap(points_w: np.ndarray, cal: Calibration, radius_px: float = 7.0) -> np.ndarray:
@@ -162,86 +203,83 @@ def pnp_above_table(
     return best
 
 
-def _pose_error(points_w: np.ndarray, px: np.ndarray, K: np.ndarray, dist: np.ndarray,
-                T_w_cgoal: np.ndarray, T_w_c_prev: np.ndarray | None = None,
-                ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """(pose error [c*t_c, θu], current T_w_c) from the four tracked points by PnP; with
-    the previous pose, refined from it (four coplanar points have two poses that fit
-    nearly as well: continuity keeps the right one)."""
-    if T_w_c_prev is None:
-        best = pnp_above_table(points_w, px, K, dist)
-        ok = best is not None
-        if ok:
-            _, rv, tv = best
-    else:
-        T = inv_T(T_w_c_prev)
-        rv0, tv0 = cv2.Rodrigues(T[:3, :3])[0], T[:3, 3].reshape(3, 1).copy()
-        ok, rv, tv = cv2.solvePnP(points_w, px, K, dist, rv0, tv0, useExtrinsicGuess=True,
-                                  flags=cv2.SOLVEPNP_ITERATIVE)  # fmt: skip
-    if not ok:
-        raise GraspFailure("features lost", "the pose could not be estimated")
-    T_c_w = make_T(cv2.Rodrigues(rv)[0], tv.reshape(3))
-    T_w_c = inv_T(T_c_w)
-    T_g_c = inv_T(T_w_cgoal) @ T_w_c
-    return np.concatenate([T_g_c[:3, 3], cv2.Rodrigues(T_g_c[:3, :3])[0].reshape(3)]), T_w_c
+def snap_to_dots(lit: np.ndarray, dark: np.ndarray, px: np.ndarray, radius_px: int = 9,
+                 iterations: int = 3) -> np.ndarray:  # fmt: skip
+    """Each point moved to the intensity centroid of the projected dot around it (the
+    difference of the view with the dots and the blanked view, Sec. 4.3's differencing):
+    Hough's vertices sit up to half a stroke off the dot centres, and KLT keeps an offset
+    it starts with."""
+    diff = cv2.subtract(lit, dark).astype(np.float32)
+    out = np.array(px, dtype=float)
+    H, W = diff.shape
+    for _ in range(iterations):
+        for i, (x, y) in enumerate(out):
+            x0, y0 = int(round(x)) - radius_px, int(round(y)) - radius_px
+            x1, y1 = x0 + 2 * radius_px + 1, y0 + 2 * radius_px + 1
+            if x0 < 0 or y0 < 0 or x1 > W or y1 > H:
+                continue
+            win = diff[y0:y1, x0:x1]
+            win = np.clip(win - 0.5 * win.max(), 0.0, None)  # the dot, not its halo
+            m = float(win.sum())
+            if m <= 0:
+                continue
+            ys, xs = np.mgrid[y0:y1, x0:x1]
+            out[i] = [(xs * win).sum() / m, (ys * win).sum() / m]
+    return out
 
 
-class GoalPath:
-    """Camera goal poses from the start to the final goal that keep looking at the
-    arrow: the position moves straight, the optical axis stays aimed at the arrow's
-    centroid (the start's and the goal's own offsets from that aim are blended), the
-    image's up turns from the start's to the goal's; at most ``PATH_M_S`` and
-    ``PATH_DEG_S``, with a smooth start and stop."""
+class PoseEstimator:
+    """The camera pose in the Kinect frame from the four tracked points (their table
+    positions are known), steadied by the arm's odometry.
 
-    def __init__(
-        self, T_start: np.ndarray, T_goal: np.ndarray, target_w: np.ndarray, normal_w: np.ndarray
-    ) -> None:
-        self.T0, self.T1, self.c = T_start, T_goal, np.asarray(target_w, dtype=float)
-        self.n = np.asarray(normal_w, dtype=float) / np.linalg.norm(normal_w)
-        self.up0, self.up1 = -T_start[:3, 1], -T_goal[:3, 1]
-        # the image's up turns about the table normal from the start's to the goal's
-        # (a blend of two nearly opposite ups would pass through zero and flip the aim)
-        a0 = self.up0 - (self.up0 @ self.n) * self.n
-        a1 = self.up1 - (self.up1 @ self.n) * self.n
-        self.up_base = a0 / np.linalg.norm(a0)
-        self.up_turn = float(np.arctan2(np.cross(a0, a1) @ self.n, a0 @ a1))
-        a1n = a1 / np.linalg.norm(a1)
-        self.Q0 = self._aim(T_start[:3, 3], self.up_base).T @ T_start[:3, :3]
-        self.Q1 = self._aim(T_goal[:3, 3], a1n).T @ T_goal[:3, :3]
-        self.dq = cv2.Rodrigues(self.Q0.T @ self.Q1)[0].reshape(3)
-        dist = float(np.linalg.norm(T_goal[:3, 3] - T_start[:3, 3]))
-        rot = cv2.Rodrigues(T_start[:3, :3].T @ T_goal[:3, :3])[0]
-        ang = float(np.degrees(np.linalg.norm(rot)))
-        self.duration_s = max(dist / PATH_M_S, ang / PATH_DEG_S, DT_S)
+    A PnP pose of a small coplanar target seen from afar is poorly conditioned (about
+    1 px on the points moves the pose by centimetres and degrees at 0.6 m). The camera's
+    motion between frames is known much better, from the encoders and the hand–eye
+    calibration (``T_a_c = T_a_e T_e_c``). Each frame's PnP gives one reading of the
+    arm's frame in the Kinect frame, ``A_k = T_w_c,k inv(T_a_c,k)``; their weighted mean,
+    with weights growing with the target's size in the image (its fourth power: PnP's
+    depth and tilt errors fall as the square of the size) and a forgetting factor (the
+    hand–eye error makes the readings drift a little with the arm's configuration), is
+    the estimate ``Â``, and the pose is ``Â T_a_c,k``. No prior knowledge of where the arm
+    stands: ``Â`` is learnt from the arrow alone (the seed's Sec. 4 point)."""
 
-    def _aim(self, p: np.ndarray, up: np.ndarray) -> np.ndarray:
-        from camproj.frames import look_at
+    def __init__(self, points_w: np.ndarray, K: np.ndarray, dist: np.ndarray,
+                 forget: float = 0.95) -> None:  # fmt: skip
+        self.points_w, self.K, self.dist, self.forget = points_w, K, dist, forget
+        self.T_w_a: np.ndarray | None = None
+        self._W = 0.0
+        self._R = np.zeros((3, 3))
+        self._t = np.zeros(3)
+        self.last_pnp: np.ndarray | None = None
 
-        return look_at(p, self.c, up=up)[:3, :3]
-
-    def done(self, t_s: float) -> bool:
-        return t_s >= self.duration_s
-
-    def feedforward(self, t_s: float, T_w_c: np.ndarray) -> np.ndarray:
-        """The goal's own twist at ``t_s``, in the current camera frame: tracking a moving
-        goal without the lag of a proportional law."""
-        if t_s >= self.duration_s:
-            return np.zeros(6)
-        d = inv_T(self.at(t_s)) @ self.at(t_s + DT_S)
-        v = d[:3, 3] / DT_S
-        w = cv2.Rodrigues(d[:3, :3])[0].reshape(3) / DT_S
-        R_c_g = T_w_c[:3, :3].T @ self.at(t_s)[:3, :3]
-        return np.concatenate([R_c_g @ v, R_c_g @ w])
-
-    def at(self, t_s: float) -> np.ndarray:
-        a = min(1.0, t_s / self.duration_s)
-        a = a * a * (3 - 2 * a)  # smooth start and stop
-        if a >= 1.0:
-            return self.T1.copy()
-        p = (1 - a) * self.T0[:3, 3] + a * self.T1[:3, 3]
-        up = cv2.Rodrigues(a * self.up_turn * self.n)[0] @ self.up_base
-        R = self._aim(p, up) @ self.Q0 @ cv2.Rodrigues(a * self.dq)[0]
-        return make_T(R, p)
+    def update(self, px: np.ndarray, T_a_c: np.ndarray) -> np.ndarray:
+        prior = None if self.T_w_a is None else self.T_w_a @ T_a_c
+        if prior is None:
+            best = pnp_above_table(self.points_w, px, self.K, self.dist)
+            ok = best is not None
+            if ok:
+                _, rv, tv = best
+        else:
+            T = inv_T(prior)
+            rv0, tv0 = cv2.Rodrigues(T[:3, :3])[0], T[:3, 3].reshape(3, 1).copy()
+            ok, rv, tv = cv2.solvePnP(
+                self.points_w, px, self.K, self.dist, rv0, tv0, useExtrinsicGuess=True,
+                flags=cv2.SOLVEPNP_ITERATIVE,
+            )  # fmt: skip
+        if not ok:
+            raise GraspFailure("features lost", "the pose could not be estimated")
+        T_w_c = inv_T(make_T(cv2.Rodrigues(rv)[0], tv.reshape(3)))
+        self.last_pnp = T_w_c
+        A = T_w_c @ inv_T(T_a_c)
+        size = float(np.linalg.norm(px - px.mean(axis=0), axis=1).mean())
+        w = (size / 100.0) ** 4
+        self._W = self.forget * self._W + w
+        self._R = self.forget * self._R + w * A[:3, :3]
+        self._t = self.forget * self._t + w * A[:3, 3]
+        U, _, Vt = np.linalg.svd(self._R)
+        R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+        self.T_w_a = make_T(R, self._t / self._W)
+        return self.T_w_a @ T_a_c
 
 
 class ArmMotion:
@@ -254,6 +292,7 @@ class ArmMotion:
         self.person_radius_m = person_radius_m
         self.peak_near = 0.0
         self.peak = 0.0
+        self.on_tick: object = None  # called after each motion step (recording)
 
     def apply(self, twist_frame: np.ndarray, T_e_frame: np.ndarray, dt_s: float) -> None:
         """Move so that the frame ``T_e_frame`` (on the hand) has ``twist_frame`` (v, ω in
@@ -290,6 +329,8 @@ class ArmMotion:
                              | (q + qdot * dt_s > self.arm.upper_rad - 1e-3))[0]  # fmt: skip
             raise GraspFailure("joint limit", f"joint {int(bad[0]) + 1} at {q[bad[0]]:.2f} rad")
         self.arm.command_joint_velocities(qdot, dt_s)
+        if self.on_tick is not None:
+            self.on_tick()
         s = float(np.linalg.norm(v_tool))
         self.peak = max(self.peak, s)
         if np.linalg.norm(tool - self.person) < self.person_radius_m:
@@ -351,12 +392,22 @@ def match_features(
 
 def see_arrow(rig: object, bitmap: np.ndarray) -> dict:
     """The arrow's features in the wrist view: the view with the projector blanked, then
-    with the arrow, and the Hough features of their difference (seed Sec. 4.3)."""
+    with the arrow, and the Hough features of their difference (seed Sec. 4.3). The
+    Hough band follows the strokes' half width in the image (twice the mean of the
+    mask's distance transform: across a stroke it rises evenly from 0 to the half
+    width), so a near, thick arrow gives one line per stroke."""
     rig.projector.blank()
     dark = _grey(rig.wrist.capture())
     rig.projector.show(bitmap)
     lit = _grey(rig.wrist.capture())
-    return _core.arrow_features(np.ascontiguousarray(cv2.absdiff(lit, dark)))
+    diff = np.ascontiguousarray(cv2.absdiff(lit, dark))
+    mask = (diff >= HOUGH_THRESHOLD).astype(np.uint8)
+    dt = cv2.distanceTransform(mask, cv2.DIST_L2, 3)
+    half_width = 2.0 * float(dt[mask > 0].mean()) if mask.any() else 0.0
+    band = float(np.clip(half_width + 1.0, 3.0, 15.0))
+    return _core.arrow_features(
+        diff, threshold=HOUGH_THRESHOLD, band=band, min_length=max(15.0, 4 * band)
+    )
 
 
 def pregrasp_camera(goal: GraspGoal) -> np.ndarray:
@@ -375,117 +426,128 @@ def locate_arrow(
     return match_features(found, points_w, K, dist)
 
 
+def approach_start(T_w_cgoal: np.ndarray, start: int) -> np.ndarray:
+    """The camera's start pose for a servo run: the goal camera pose backed off
+    ``BACKOFF_M`` along its optical axis (the arrow then sits where the goal image has
+    it, at about half the size) and, for ``start`` > 0, moved by a perturbation drawn
+    from ``start`` (±``START_SHIFT_M`` per axis, ±``START_ROLL_DEG`` about the optical
+    axis, ±``START_TILT_DEG`` about the others): the study's several start poses."""
+    T = T_w_cgoal @ make_T(np.eye(3), [0.0, 0.0, -BACKOFF_M])
+    if start <= 0:
+        return T
+    rng = np.random.default_rng(1000 + int(start))
+    shift = rng.uniform(-START_SHIFT_M, START_SHIFT_M, 3)
+    rot = np.radians(
+        [rng.uniform(-START_TILT_DEG, START_TILT_DEG), rng.uniform(-START_TILT_DEG, START_TILT_DEG),
+         rng.uniform(-START_ROLL_DEG, START_ROLL_DEG)]
+    )  # fmt: skip
+    return T @ make_T(cv2.Rodrigues(rot)[0], shift)
+
+
 def servo_to_goal(
     rig: object, cal: Calibration, he: HandEye, obj: object, controller: str = "sipvs",
-    gain: float = 0.6, max_steps: int = MAX_STEPS, record: bool = True,
-    limits: DesignLimits | None = None,
+    gain: float = GAIN, max_steps: int = MAX_STEPS, record: bool = True,
+    limits: DesignLimits | None = None, start: int = 0, on_step: object = None,
 ) -> GraspRun:  # fmt: skip
-    """Steps 1–3 of the module doc: returns the run (``failure`` set if it stopped)."""
+    """Steps 1–3 of the module doc: returns the run (``failure`` set if it stopped).
+
+    Getting to the start: the arm moves to the start pose (:func:`approach_start`) by
+    its inverse kinematics, through the arm's frame in the Kinect frame from the
+    hand–eye calibration (``he.T_w_a``); that frame places the start and checks that
+    the goal and the grasp are reachable, and nothing else: the goal pose, the goal
+    image and the servo use only the wrist camera, the arrow and the encoders (the
+    seed's Sec. 4 point). ``on_step(run)``
+    is called after each control step (the evaluator's hook; the loop never reads it).
+    """
     arm, wrist = rig.arm, rig.wrist
     K, dist = he.wrist.K, he.wrist_dist
+    W, H = he.wrist.width, he.wrist.height
     T_e_t = arm.tool_in_hand()
     arm.set_gripper(0.08)
-    arm.move_to(arm.start_pose_q())  # the taught start pose, the workspace in view
     goals = [grasp_goal(obj, cal.plane_w, T_e_t, he.T_e_c, toward_w=cal.T_w_table[:3, 3])]
     goals += [g for g in grasp_goals(obj, cal.plane_w, T_e_t, he.T_e_c)
               if not np.allclose(g.T_w_t, goals[0].T_w_t)]  # fmt: skip
-    W, H = he.wrist.width, he.wrist.height
     run, tried = None, []
     for goal in goals:
         T_w_cgoal = pregrasp_camera(goal)
-        arrow = arrow_for_grasp(obj, goal, cal, limits)
-        if not arrow.shown:
-            tried.append(f"no room for the arrow ({arrow.adjustment})")
+        arrow, why = fitted_arrow(obj, goal, T_w_cgoal, cal, K, (W, H), limits)
+        if arrow is None:
+            tried.append(why)
             continue
-        segs = arrow.segments_w
-        pts_w = np.array([segs[0][0], segs[0][1], segs[1][1], segs[2][1]])
-        goal_px = goal_image(pts_w, T_w_cgoal, K)
-        run = GraspRun(goal, pts_w, goal_px)
-        if np.any(goal_px < 10) or np.any(goal_px[:, 0] > W - 10) or np.any(goal_px[:, 1] > H - 10):
-            tried.append("arrow out of the goal view")
-            continue
+        pts_w = arrow_vertices(arrow)
+        run = GraspRun(goal, pts_w, goal_image(pts_w, T_w_cgoal, K), T_w_cgoal, controller)
         bitmap, _ = render_bitmap([arrow], cal)
+        T_w_cstart = approach_start(T_w_cgoal, start)
+        T_a_w = inv_T(he.T_w_a)
+        seeds = [arm.joint_positions(), *arm.start_pose_candidates()]
+        q_start = arm.inverse_kinematics(T_a_w @ T_w_cstart @ inv_T(he.T_e_c), seeds)
+        if q_start is None:
+            tried.append("unreachable: the start pose")
+            continue
+        # the goal and the grasp reachable from there (the servo would find out late)
+        q_goal = arm.inverse_kinematics(T_a_w @ T_w_cgoal @ inv_T(he.T_e_c), [q_start])
+        if q_goal is None or arm.inverse_kinematics(
+            T_a_w @ goal.T_w_t @ inv_T(T_e_t), [q_goal]
+        ) is None:  # fmt: skip
+            tried.append("unreachable: the goal pose")
+            continue
+        arm.move_to(q_start)
         try:
-            arm.move_to(arm.start_pose_q())
             px = locate_arrow(rig, bitmap, pts_w, K, dist)
-            _, T_w_c0 = _pose_error(pts_w, px, K, dist, T_w_cgoal)
         except GraspFailure as e:
             tried.append(str(e))
-            continue
-        # the arm's frame in the Kinect frame, seen once through the arrow (forward
-        # kinematics + hand-eye + the camera's pose from the arrow): only to check that
-        # the arm can reach this goal before servoing to it
-        T_a_w = arm.hand_pose() @ he.T_e_c @ inv_T(T_w_c0)
-        reach = [arm.inverse_kinematics(T_a_w @ T @ inv_T(he.T_e_c))
-                 for T in (T_w_cgoal, goal.T_w_t @ goal.T_t_c)]  # fmt: skip
-        if any(q is None for q in reach):
-            tried.append("goal out of the arm's reach")
             continue
         break
     else:
         run = run or GraspRun(goals[0], np.zeros((4, 3)), np.zeros((4, 2)))
         run.failure = "; ".join(tried) or "no goal"
         return run
-    try:
-        # of the taught start poses (the same view turned about the camera's axis), go
-        # to the one whose turn is nearest the goal's, so the servo need not roll the
-        # wrist far; the turns come from the arm's forward kinematics and the hand-eye
-        R_rel = T_w_c0[:3, :3].T @ T_w_cgoal[:3, :3]
-        need = float(np.arctan2(R_rel[1, 0], R_rel[0, 0]))
-        R_a_c0 = (arm.hand_pose() @ he.T_e_c)[:3, :3]
-        best = (abs(need), None)
-        for q in arm.start_pose_candidates()[1:]:
-            arm.move_to(q)
-            R = R_a_c0.T @ (arm.hand_pose() @ he.T_e_c)[:3, :3]
-            left = abs(np.angle(np.exp(1j * (need - float(np.arctan2(R[1, 0], R[0, 0]))))))
-            if left < best[0]:
-                best = (left, q)
-        arm.move_to(best[1] if best[1] is not None else arm.start_pose_q())
-        if best[1] is not None:  # see the arrow again from there
-            px = locate_arrow(rig, bitmap, pts_w, K, dist)
-            _, T_w_c0 = _pose_error(pts_w, px, K, dist, T_w_cgoal)
-    except GraspFailure as e:
-        run.failure = str(e)
-        return run
-    # the path: from the camera's start pose (seen through the arrow) to the goal, the
-    # goal pose and its image move along a path that keeps the arrow in view (path
-    # planning for visual servoing, as Mezouar and Chaumette; SIPVS then tracks it)
-    path = GoalPath(T_w_c0, T_w_cgoal, pts_w.mean(axis=0), cal.plane_w[:3])
-    T_w_c_now = T_w_c0
+    goal_px = run.goal_px
+    s_star = _normalised(goal_px, K)
+    rig.projector.blank()
+    dark = _grey(wrist.capture())
     rig.projector.show(dots_bitmap(pts_w, cal))  # Sec. 5.3: only the four vertices
     img = wrist.capture()
-    run.first_wrist, run.first_px = img, px.copy()
     prev = _grey(img)
+    px = snap_to_dots(prev, dark, px)
+    run.first_wrist, run.first_px = img, px.copy()
+    estimator = PoseEstimator(pts_w, K, dist)
     law = _controller(controller, gain)
     motion = ArmMotion(rig, he, T_e_t, make_T(np.eye(3), rig.world.rig.handover_table),
                        rig.world.rig.person_radius_m)  # fmt: skip
-    depths = np.full(4, 0.5)
+    run.motion = motion  # type: ignore[attr-defined]
+    depths = np.full(4, float(np.linalg.norm(T_w_cgoal[:3, 3] - pts_w.mean(axis=0))))
     v_prev = np.zeros(6)
     s_prev = _normalised(px, K)
     lost = 0
+    best_err, best_k = np.inf, 0
     try:
         for k in range(max_steps):
-            T_w_ck = path.at(k * DT_S)
-            s_star = _normalised(goal_image(pts_w, T_w_ck, K), K)
-            p_err, T_w_c_now = _pose_error(pts_w, px, K, dist, T_w_ck, T_w_c_now)
+            T_w_c = estimator.update(px, arm.hand_pose() @ he.T_e_c)
+            T_g_c = inv_T(T_w_cgoal) @ T_w_c
+            p_err = np.concatenate([T_g_c[:3, 3], cv2.Rodrigues(T_g_c[:3, :3])[0].reshape(3)])
             s = _normalised(px, K)
             sdot = (s - s_prev) / DT_S if k else np.zeros((4, 2))
             twist, depths = law(s, s_star, p_err, depths, v_prev, sdot)
-            twist = twist + path.feedforward(k * DT_S, T_w_c_now)
             img_err = float(np.linalg.norm(px - goal_px, axis=1).mean())
             t_err = float(np.linalg.norm(p_err[:3]))
             r_err = float(np.degrees(np.linalg.norm(p_err[3:])))
             run.steps.append(Step(k * DT_S, img_err, t_err, r_err, twist.copy()))
-            if (
-                path.done(k * DT_S)
-                and img_err < CONVERGED_PX
-                and np.linalg.norm(p_err[:3]) < CONVERGED_M
-                and np.degrees(np.linalg.norm(p_err[3:])) < CONVERGED_DEG
-            ):
+            run.last_wrist, run.last_px = img, px.copy()
+            if on_step is not None:
+                on_step(run)
+            if img_err < CONVERGED_PX and t_err < CONVERGED_M and r_err < CONVERGED_DEG:
+                break
+            # the stopping rule when noise keeps the errors from reaching the bounds
+            # (seed Sec. 5.3): no progress on the image error for SETTLED_S
+            if img_err < best_err - 0.05:
+                best_err, best_k = img_err, k
+            elif (k - best_k) * DT_S > SETTLED_S and img_err < SETTLED_PX:
                 break
             motion.apply(twist, he.T_e_c, DT_S)
-            if rig.truth.arm_contacts():
-                raise GraspFailure("unexpected contact", "before the grasp")
+            touched = arm.contact_links()
+            if touched:
+                raise GraspFailure("unexpected contact", f"arm link {min(touched)}, servoing")
             img = wrist.capture()
             nxt = _grey(img)
             new, status, _ = _core.klt_track(prev, nxt, np.ascontiguousarray(px))
@@ -506,40 +568,53 @@ def servo_to_goal(
     except GraspFailure as e:
         arm.stop()
         run.failure = str(e)
-    run.last_wrist, run.last_px = img, px.copy()
+    arm.stop()
     run.peak_speed_m_s, run.peak_speed_near_person_m_s = motion.peak, motion.peak_near
-    run.motion = motion  # type: ignore[attr-defined]
     return run
 
 
-def grasp_and_deliver(rig: object, run: GraspRun, target_uid: int) -> tuple[bool, bool, str | None]:
-    """Step 4: descend, close, lift, carry to the hand-over point, release."""
+def grasp_and_deliver(rig: object, run: GraspRun, on_phase: object = None) -> str | None:
+    """Step 4: descend along the approach to the grasp pose, close, lift, carry to the
+    hand-over point (reduced speed near the person), release; None, or the named
+    failure that stopped the arm. ``on_phase(name)`` is called at "closed", "lifted" and
+    "at hand-over" (the evaluator's hook). The fingers may touch (the object between
+    them); any other link touching something stops the arm."""
     motion: ArmMotion = run.motion  # type: ignore[attr-defined]
     arm = rig.arm
 
-    def no_contact_but_target() -> None:
-        if set(rig.truth.arm_contacts()) - {target_uid}:
-            raise GraspFailure("unexpected contact", "while descending")
+    def fingers_only() -> None:
+        other = arm.contact_links() - arm.finger_links()
+        if other:
+            raise GraspFailure("unexpected contact", f"arm link {min(other)}")
+
+    def phase(name: str) -> None:
+        if on_phase is not None:
+            on_phase(name)
 
     try:
         T_a_t = arm.hand_pose() @ motion.T_e_t
         motion.tool_to(
-            T_a_t @ make_T(np.eye(3), [0, 0, PREGRASP_M]), 0.05, check=no_contact_but_target
+            T_a_t @ make_T(np.eye(3), [0, 0, PREGRASP_M]), DESCENT_M_S, check=fingers_only
         )
         arm.set_gripper(0.0)
         rig.world.step(240)
+        phase("closed")
+        if arm.gripper_opening_m() < HELD_MIN_M:
+            raise GraspFailure("nothing grasped", "the fingers closed on nothing")
         T_a_t = arm.hand_pose() @ motion.T_e_t
-        motion.tool_to(make_T(T_a_t[:3, :3], T_a_t[:3, 3] + [0, 0, 0.15]), 0.15)
-        grasped = arm.gripper_opening_m() > 0.004 and target_uid in rig.truth.arm_contacts()
-        T_a_t = arm.hand_pose() @ motion.T_e_t
-        motion.tool_to(
-            make_T(T_a_t[:3, :3], np.asarray(rig.world.rig.handover_table)), V_MAX_M_S, max_s=20.0
-        )
+        lifted = make_T(T_a_t[:3, :3], T_a_t[:3, 3] + [0, 0, LIFT_M])
+        motion.tool_to(lifted, LIFT_M_S, check=fingers_only)
+        phase("lifted")
+        handover = make_T(T_a_t[:3, :3], np.asarray(rig.world.rig.handover_table))
+        motion.tool_to(handover, V_MAX_M_S, check=fingers_only, max_s=20.0)
+        if arm.gripper_opening_m() < HELD_MIN_M:
+            raise GraspFailure("dropped", "the object slipped on the way")
+        phase("at hand-over")
         arm.set_gripper(0.08)
         rig.world.step(120)
-        run.peak_speed_m_s, run.peak_speed_near_person_m_s = motion.peak, motion.peak_near
-        return grasped, grasped, None
+        return None
     except GraspFailure as e:
         arm.stop()
+        return str(e)
+    finally:
         run.peak_speed_m_s, run.peak_speed_near_person_m_s = motion.peak, motion.peak_near
-        return False, False, str(e)

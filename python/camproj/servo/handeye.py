@@ -39,6 +39,9 @@ class HandEye:
     wrist_dist: np.ndarray
     rms_px: float
     views: int
+    # the arm's frame in the Kinect frame, from the same views (the board is fixed):
+    # used only to place the arm at its start poses, never by the servo or its goal
+    T_w_a: np.ndarray | None = None
 
 
 def projected_board_w(cal: Calibration, bitmap_corners_px: np.ndarray) -> np.ndarray:
@@ -141,8 +144,24 @@ def calibrate_hand_eye(
         R_t2c.append(cv2.Rodrigues(rv)[0])
         t_t2c.append(tv.reshape(3, 1))
     R, t = cv2.calibrateHandEye(R_g2b, t_g2b, R_t2c, t_t2c, method=cv2.CALIB_HAND_EYE_TSAI)
+    T_e_c = make_T(R, t.reshape(3))
+    # the arm's frame on the board (the board is fixed on the table): each view gives
+    # T_board_a = inv(T_c_board) inv(T_e_c) inv(T_a_e); their chordal mean
+    T_boards = [inv_T(make_T(Rc, tc.reshape(3))) @ inv_T(T_e_c) @ inv_T(T_b_e)
+                for T_b_e, Rc, tc in zip(hand_poses, R_t2c, t_t2c)]  # fmt: skip
+    T_table_a = mean_pose(T_boards)
     wrist = Intrinsics(size[0], size[1], K[0, 0], K[1, 1], K[0, 2], K[1, 2])
-    return HandEye(make_T(R, t.reshape(3)), wrist, dist.reshape(-1), float(rms), len(img_pts))
+    return HandEye(T_e_c, wrist, dist.reshape(-1), float(rms), len(img_pts),
+                   cal.T_w_table @ T_table_a)  # fmt: skip
+
+
+def mean_pose(poses: list[np.ndarray]) -> np.ndarray:
+    """Chordal mean of rigid poses: the mean translation, and the rotation nearest the
+    mean rotation matrix (SVD projection onto SO(3))."""
+    R = np.mean([T[:3, :3] for T in poses], axis=0)
+    U, _, Vt = np.linalg.svd(R)
+    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    return make_T(R, np.mean([T[:3, 3] for T in poses], axis=0))
 
 
 def hand_eye_errors(he: HandEye, T_e_c_true: np.ndarray) -> dict:

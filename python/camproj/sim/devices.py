@@ -249,20 +249,30 @@ class SimArm:
         frame of :meth:`hand_pose`, from the encoders and the arm's model."""
         q = list(self.joint_positions()) + [self._finger_m, self._finger_m]
         zeros = [0.0] * len(q)
-        # PyBullet takes the point in the link's centre-of-mass frame: the link frame's
-        # origin there is -R_i^T p_i (p_i, R_i: the inertial frame in the link frame)
-        st = pb.getLinkState(self.uid, HAND_LINK, physicsClientId=self.world.client)
-        R_i = np.reshape(pb.getMatrixFromQuaternion(st[3]), (3, 3))
-        origin = (-R_i.T @ np.asarray(st[2])).tolist()
+        # The point is given as [0, 0, 0]: for this PyBullet (3.2.x) the Jacobian's point
+        # is in the link frame, whatever the docs say about the centre of mass (checked
+        # against finite differences of the forward kinematics in tests/test_sim_rig.py)
         lin, ang = pb.calculateJacobian(
-            self.uid, HAND_LINK, origin, q, zeros, zeros, physicsClientId=self.world.client
-        )
+            self.uid, HAND_LINK, [0.0, 0.0, 0.0], q, zeros, zeros,
+            physicsClientId=self.world.client,
+        )  # fmt: skip
         # PyBullet gives it in the arm's base frame; hand_pose is in the frame the arm is
         # mounted in: turn by the mounting (part of the installation, like the base pose
         # a real arm's controller is configured with)
         _, orn = pb.getBasePositionAndOrientation(self.uid, physicsClientId=self.world.client)
         R = np.reshape(pb.getMatrixFromQuaternion(orn), (3, 3))
         return np.vstack([R @ np.asarray(lin)[:, :7], R @ np.asarray(ang)[:, :7]])
+
+    def contact_links(self) -> set[int]:
+        """The arm's links touching anything but the arm itself: the simulated contact
+        sensing (a real arm's external-torque estimate or skin tells where it is
+        touched, not what touches it)."""
+        pts = pb.getContactPoints(bodyA=self.uid, physicsClientId=self.world.client)
+        return {int(p[3]) for p in pts if p[2] != self.uid}
+
+    def finger_links(self) -> set[int]:
+        """The gripper's finger links (a grasp touches only these)."""
+        return set(FINGER_JOINTS)
 
     def set_gripper(self, opening_m: float) -> None:
         self._finger_m = float(np.clip(opening_m / 2.0, 0.0, FINGER_MAX_M))

@@ -1,0 +1,165 @@
+"""``camproj grasp``: detect, number, select, servo to the arrow, grasp and hand over.
+
+Writes into ``--out``: the selection's outputs (``select/``), ``grasp.json``,
+``servo.csv`` (per control step: the camera's errors against the simulator's truth,
+what the servo itself estimated, and the commanded twist), ``convergence.png`` (the
+seed's Fig. 19 a, b), ``wrist_initial.png`` / ``wrist_final.png`` (Fig. 17 c, d: the
+tracked points and the goal image's) and ``grasp.gif`` (wrist view, Kinect view).
+The truth is read by :mod:`camproj.trials.grasp_eval` only, to score.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from camproj.calib.calibration import Calibration
+from camproj.errors import InputError
+from camproj.servo.handeye import HandEye
+
+GOAL_PX, GOAL_M, GOAL_DEG = 2.0, 0.005, 1.0  # the grasping issue's bounds
+GIF_EVERY = 4  # control steps (or motion ticks) per GIF frame
+
+
+@dataclass
+class GraspOptions:
+    controller: str = "sipvs"
+    start: int = 0
+    record: bool = True  # pictures and GIF (off in studies)
+
+
+def hand_eye_for(scene: object, cal: Calibration, views: int = 16) -> HandEye:
+    """The hand–eye calibration of the scene's rig on an empty table (a setup step)."""
+    from camproj.perception.pipeline import empty_like
+    from camproj.servo.handeye import calibrate_hand_eye
+    from camproj.sim.rig import SimRig
+    from camproj.sim.targets import hand_eye_candidate_poses
+
+    with SimRig(empty_like(scene)) as rig:
+        return calibrate_hand_eye(rig, cal, hand_eye_candidate_poses(rig, 80), views=views)
+
+
+def grasp_selected(rig: object, cal: Calibration, he: HandEye, shown: object, selected: int,
+                   opts: GraspOptions, out: Path | None) -> dict:  # fmt: skip
+    """Servo to the selected object's arrow, grasp and deliver; score against the truth;
+    write the outputs into ``out`` (if given). Returns the ``grasp.json`` dict."""
+    from camproj.feedback.bitmap import design_limits
+    from camproj.servo.grasp import grasp_and_deliver, servo_to_goal
+    from camproj.trials.grasp_eval import GraspTruth
+
+    objs = [o for o in shown.detection.objects if o.number == selected]
+    if not objs:
+        raise InputError("--select", f"no object numbered {selected} (shown: {shown.numbers})")
+    obj = objs[0]
+    truth = GraspTruth.for_detection(rig, obj.p_pi_w)
+    frames: list[np.ndarray] = []
+
+    def grab(wrist_rgb: np.ndarray | None = None) -> None:
+        wrist = rig.wrist.capture() if wrist_rgb is None else wrist_rgb
+        kin = rig.kinect.capture().rgb
+        kin = cv2.resize(kin, (kin.shape[1] * wrist.shape[0] // kin.shape[0], wrist.shape[0]))
+        frames.append(np.hstack([wrist, kin]))
+
+    def on_step(run: object) -> None:
+        truth.on_step(run)
+        if opts.record and (len(run.steps) - 1) % GIF_EVERY == 0:
+            grab(run.last_wrist)
+
+    t0 = time.perf_counter()
+    run = servo_to_goal(rig, cal, he, obj, opts.controller, record=False,
+                        limits=design_limits(cal, shown.frame.depth_m), start=opts.start,
+                        on_step=on_step)  # fmt: skip
+    servo_s = time.perf_counter() - t0
+    final = truth.rows[-1] if truth.rows else None
+    converged = bool(
+        run.failure is None and final is not None and final["image_px"] <= GOAL_PX
+        and final["translation_m"] <= GOAL_M and final["rotation_deg"] <= GOAL_DEG
+    )  # fmt: skip
+    failure = run.failure
+    if failure is None:
+        motion = run.motion  # type: ignore[attr-defined]
+        ticks = [0]
+
+        def tick() -> None:
+            ticks[0] += 1
+            if opts.record and ticks[0] % GIF_EVERY == 0:
+                grab()
+
+        motion.on_tick = tick
+        failure = grasp_and_deliver(rig, run, on_phase=truth.on_phase)
+    result = {
+        "success": bool(failure is None and converged and truth.grasped and truth.delivered),
+        "controller": opts.controller,
+        "selected": int(selected),
+        "start": int(opts.start),
+        "steps": len(run.steps),
+        "final_translation_error_m": None if final is None else round(final["translation_m"], 5),
+        "final_rotation_error_deg": None if final is None else round(final["rotation_deg"], 3),
+        "final_image_error_px": None if final is None else round(final["image_px"], 3),
+        "converged": converged,
+        "grasped": bool(truth.grasped),
+        "delivered": bool(truth.delivered),
+        "failure": failure,
+        "peak_tool_speed_near_person_m_s": round(run.peak_speed_near_person_m_s, 4),
+        "peak_tool_speed_m_s": round(run.peak_speed_m_s, 4),
+        "servo_wall_s": round(servo_s, 2),
+        "goals": {"image_px": GOAL_PX, "translation_m": GOAL_M, "rotation_deg": GOAL_DEG},
+    }
+    if out is not None:
+        write_grasp_outputs(out, run, truth.rows, result, frames if opts.record else None)
+    return result
+
+
+def write_grasp_outputs(out: Path, run: object, truth_rows: list[dict], result: dict,
+                        frames: list[np.ndarray] | None) -> None:  # fmt: skip
+    from camproj.servo.figures import convergence_figure, mark_points, write_gif, write_png
+    from camproj.servo.grasp import DT_S
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "grasp.json").write_text(json.dumps(result, indent=1) + "\n")
+    with open(out / "servo.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["time_s", "translation_error_m", "rotation_error_deg", "image_error_px",
+                    "est_translation_error_m", "est_rotation_error_deg", "est_image_error_px",
+                    "vx_m_s", "vy_m_s", "vz_m_s", "wx_rad_s", "wy_rad_s", "wz_rad_s"])  # fmt: skip
+        for st, tr in zip(run.steps, truth_rows):
+            w.writerow([f"{st.t_s:.3f}", f"{tr['translation_m']:.6f}", f"{tr['rotation_deg']:.4f}",
+                        f"{tr['image_px']:.3f}", f"{st.pose_t_m:.6f}", f"{st.pose_deg:.4f}",
+                        f"{st.image_error_px:.3f}", *[f"{v:.6f}" for v in st.twist]])  # fmt: skip
+    if truth_rows:
+        t = np.arange(len(truth_rows)) * DT_S
+        fig = convergence_figure(
+            t, np.array([r["translation_m"] for r in truth_rows]) * 1e3,
+            np.array([r["rotation_deg"] for r in truth_rows]),
+            np.array([r["image_px"] for r in truth_rows]),
+        )  # fmt: skip
+        write_png(out / "convergence.png", fig)
+    for name, img, px in (("wrist_initial.png", run.first_wrist, run.first_px),
+                          ("wrist_final.png", run.last_wrist, run.last_px)):  # fmt: skip
+        if img is not None:
+            write_png(out / name, mark_points(img, px, run.goal_px))
+    if frames:
+        write_gif(out / "grasp.gif", frames)
+
+
+def run_grasp(scene: object, cal: Calibration, he: HandEye, out: Path, select: int | None,
+              opts: GraspOptions, source: object = None) -> dict | None:  # fmt: skip
+    """Select (``select`` or ask through ``source``), then :func:`grasp_selected`."""
+    from camproj.feedback.choice import FixedChoice
+    from camproj.feedback.session import run_select
+
+    result: dict = {}
+
+    def then(rig: object, shown: object, answer: int | None) -> None:
+        if answer is not None:
+            result.update(grasp_selected(rig, cal, he, shown, answer, opts, out))
+
+    src = source if source is not None else FixedChoice(select)
+    run_select(scene, cal, out / "select", src, then=then)
+    return result or None

@@ -1,0 +1,83 @@
+"""The evaluator of the grasping stage (seed Sec. 5.3): the simulator's truth, read only
+here and only to score, never fed back to the servo.
+
+- Camera errors: the wrist camera's true pose against the goal camera pose (Eq. 5, the
+  servo's goal, expressed in the table frame through the Kinect's true mounting) —
+  translation norm and rotation angle; image error: the arrow's designed vertices
+  projected from the true camera pose with the true wrist intrinsics, against the goal
+  image a′…d′, mean over the four points.
+- Grasped: after the lift, the selected object (the scene object nearest the detection's
+  reference point) is off the table by at least half the lift and touches the fingers.
+- Delivered: on arrival at the hand-over point, still held and within
+  ``DELIVERED_M`` of it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from camproj.frames import inv_T, rotation_angle_deg, transform_points
+
+DELIVERED_M = 0.10
+
+
+@dataclass
+class GraspTruth:
+    rig: object
+    target_uid: int
+    rest_z_m: float
+    rows: list[dict] = field(default_factory=list)
+    grasped: bool = False
+    delivered: bool = False
+
+    @classmethod
+    def for_detection(cls, rig: object, p_pi_w: np.ndarray) -> GraspTruth:
+        T = rig.truth.T_table_kinect()
+        p = transform_points(T, np.asarray(p_pi_w, dtype=float).reshape(1, 3))[0]
+        objs = rig.truth.objects()
+
+        def dist(o: dict) -> float:
+            return float(np.linalg.norm(np.array(o["position_table"][:2]) - p[:2]))
+
+        near = min(objs, key=dist)
+        return cls(rig, int(near["uid"]), float(near["position_table"][2]))
+
+    def camera_errors(
+        self, T_w_cgoal: np.ndarray, arrow_w: np.ndarray, goal_px: np.ndarray
+    ) -> tuple:
+        """(translation m, rotation deg, mean image error px) of the camera now."""
+        truth = self.rig.truth
+        T_table_w = truth.T_table_kinect()
+        T_true = truth.T_table_wrist()
+        d = inv_T(T_table_w @ T_w_cgoal) @ T_true
+        X_c = transform_points(inv_T(T_true) @ T_table_w, arrow_w)
+        K = self.rig.wrist.intrinsics.K
+        px = (K @ (X_c / X_c[:, 2:3]).T).T[:, :2]
+        return (float(np.linalg.norm(d[:3, 3])), float(rotation_angle_deg(d[:3, :3])),
+                float(np.linalg.norm(px - goal_px, axis=1).mean()))  # fmt: skip
+
+    def on_step(self, run: object) -> None:
+        t, r, i = self.camera_errors(run.T_w_cgoal, run.arrow_w, run.goal_px)
+        self.rows.append({"translation_m": t, "rotation_deg": r, "image_px": i})
+
+    def _held(self) -> tuple[bool, np.ndarray]:
+        import pybullet as pb
+
+        c = self.rig.world.client
+        pos = np.array(pb.getBasePositionAndOrientation(self.target_uid, physicsClientId=c)[0])
+        touching = self.target_uid in self.rig.truth.arm_contacts()
+        return touching, pos
+
+    def on_phase(self, name: str) -> None:
+        from camproj.servo.grasp import LIFT_M
+
+        touching, pos = self._held()
+        if name == "lifted":
+            self.grasped = touching and pos[2] - self.rest_z_m >= 0.5 * LIFT_M
+        elif name == "at hand-over":
+            handover = np.asarray(self.rig.world.rig.handover_table)
+            self.delivered = (
+                self.grasped and touching and (np.linalg.norm(pos - handover) <= DELIVERED_M)
+            )

@@ -1,0 +1,143 @@
+"""The grasping stage end to end (seed Sec. 4, 5.3) and its pieces: dot refinement, the
+pose estimator, the start poses, named failures with the arm stopped."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from camproj.frames import inv_T, look_at, make_T, rotation_angle_deg
+from camproj.scenes import default_scene_path
+from camproj.servo.grasp import (
+    BACKOFF_M,
+    START_ROLL_DEG,
+    START_SHIFT_M,
+    PoseEstimator,
+    approach_start,
+    servo_to_goal,
+    snap_to_dots,
+)
+from camproj.sim.scene import load_scene
+
+Z_TABLE = -0.8
+K = np.array([[457.0, 0, 320.0], [0, 457.0, 240.0], [0, 0, 1]])
+
+
+def _dots(px, shape=(480, 640), sigma=2.5):
+    ys, xs = np.mgrid[0 : shape[0], 0 : shape[1]]
+    img = np.zeros(shape)
+    for x, y in px:
+        img += 200 * np.exp(-((xs - x) ** 2 + (ys - y) ** 2) / (2 * sigma**2))
+    return np.clip(img + 30, 0, 255).astype(np.uint8)
+
+
+def test_snap_to_dots_finds_the_dot_centres():
+    true = np.array([[100.3, 200.7], [320.5, 240.2], [500.9, 80.4], [410.0, 400.6]])
+    lit, dark = _dots(true), np.full((480, 640), 30, np.uint8)
+    start = true + [[3.0, -2.0], [-2.5, 2.5], [2.0, 3.0], [-3.0, -1.0]]
+    got = snap_to_dots(lit, dark, start)
+    assert np.abs(got - true).max() < 0.15
+    assert np.abs(start - true).max() > 2.0  # the test moved them
+
+
+def _scene_points():
+    # an arrow's a, b, c, d on a table plane z = -0.8 of a Kinect-like frame (whose origin
+    # is above the table, as the estimator's choice of PnP pose assumes)
+    a_b_c_d = [[0.0, 0.0, 0.0], [0.0, 0.14, 0.0], [-0.035, 0.06, 0.0], [0.035, 0.06, 0.0]]
+    return np.array(a_b_c_d) + [0.0, 0.0, Z_TABLE]
+
+
+def _project(T_w_c, X):
+    Xc = (inv_T(T_w_c) @ np.column_stack([X, np.ones(len(X))]).T).T[:, :3]
+    return (K @ (Xc / Xc[:, 2:3]).T).T[:, :2]
+
+
+def test_pose_estimator_with_exact_points_gives_the_pose_and_smooths_noise():
+    X = _scene_points()
+    T_w_a = make_T(cv2.Rodrigues(np.array([0.1, -0.2, 0.3]))[0], [0.3, -0.2, 0.5])  # arm base
+    rng = np.random.default_rng(3)
+    est, raw_err, fused_err = PoseEstimator(X, K, np.zeros(5)), [], []
+    for k in range(40):
+        eye = np.array([0.05 * np.sin(k / 7), 0.07, Z_TABLE + 0.45 - 0.005 * k])
+        T_w_c = look_at(eye, [0.0, 0.07, Z_TABLE], up=(0, 1, 0))
+        T_a_c = inv_T(T_w_a) @ T_w_c
+        px = _project(T_w_c, X) + rng.normal(0, 0.5, (4, 2))
+        got = est.update(px, T_a_c)
+        if k >= 10:
+            fused_err.append(np.linalg.norm(got[:3, 3] - T_w_c[:3, 3]))
+            raw_err.append(np.linalg.norm(est.last_pnp[:3, 3] - T_w_c[:3, 3]))
+    assert np.mean(fused_err) < 0.5 * np.mean(raw_err)
+    exact = PoseEstimator(X, K, np.zeros(5))
+    T_w_c = look_at([0.02, 0.05, Z_TABLE + 0.3], [0.0, 0.07, Z_TABLE], up=(0, 1, 0))
+    got = exact.update(_project(T_w_c, X), inv_T(T_w_a) @ T_w_c)
+    assert np.allclose(got, T_w_c, atol=1e-6)
+
+
+def test_start_poses_back_off_and_perturb_reproducibly():
+    T_goal = look_at([0.1, 0.0, 0.3], [0.1, 0.1, 0.0], up=(0, 1, 0))
+    T0 = approach_start(T_goal, 0)
+    d = inv_T(T_goal) @ T0
+    assert np.allclose(d[:3, 3], [0, 0, -BACKOFF_M]) and np.allclose(d[:3, :3], np.eye(3))
+    T3 = approach_start(T_goal, 3)
+    assert np.allclose(T3, approach_start(T_goal, 3))
+    off = inv_T(T0) @ T3
+    assert np.abs(off[:3, 3]).max() <= START_SHIFT_M + 1e-12
+    assert 0 < rotation_angle_deg(off[:3, :3]) <= START_ROLL_DEG + 10.0
+    assert not np.allclose(T3, approach_start(T_goal, 4))
+
+
+@pytest.fixture(scope="module")
+def hand_eye(calibration):
+    from camproj.servo.session import hand_eye_for
+
+    return hand_eye_for(load_scene(default_scene_path()), calibration[0])
+
+
+def test_grasp_command_converges_grasps_and_delivers(calibration, tmp_path, hand_eye):
+    """`camproj grasp`'s session on the default scene's object 4 with SIPVS: the camera
+    reaches its goal pose and goal image within the issue's bounds (measured against the
+    simulator's truth), the object is lifted and handed over, at most 0.25 m/s near the
+    person, and every output is written."""
+    from camproj.servo.session import GraspOptions, run_grasp
+
+    out = tmp_path / "g"
+    res = run_grasp(load_scene(default_scene_path()), calibration[0], hand_eye, out, 4,
+                    GraspOptions("sipvs", start=0, record=True))  # fmt: skip
+    assert res["failure"] is None, res
+    assert res["final_image_error_px"] <= 2.0
+    assert res["final_translation_error_m"] <= 0.005 and res["final_rotation_error_deg"] <= 1.0
+    assert res["grasped"] and res["delivered"] and res["success"]
+    assert 0 < res["peak_tool_speed_near_person_m_s"] <= 0.25 + 1e-6
+    assert json.loads((out / "grasp.json").read_text()) == res
+    rows = (out / "servo.csv").read_text().strip().splitlines()
+    assert len(rows) == res["steps"] + 1 and rows[0].startswith("time_s,translation_error_m")
+    for name in ("convergence.png", "wrist_initial.png", "wrist_final.png", "grasp.gif"):
+        assert (out / name).stat().st_size > 1000, name
+    assert (out / "select" / "pattern.json").exists()
+
+
+def test_features_lost_stops_the_arm_with_a_named_failure(calibration, hand_eye):
+    """The projector goes dark mid-servo: KLT loses the dots, the run ends with
+    "features lost" and the arm is held still."""
+    from camproj.feedback.bitmap import design_limits
+    from camproj.perception.pipeline import detect_on_rig
+    from camproj.sim.rig import SimRig
+
+    cal = calibration[0]
+    with SimRig(load_scene(default_scene_path())) as rig:
+        frame, det = detect_on_rig(rig, cal)
+        obj = next(o for o in det.objects if o.number == 4)
+
+        def dark_after_5(run):
+            if len(run.steps) == 5:
+                rig.projector.show = lambda bitmap: None  # nothing lights any more
+                rig.projector.blank()
+
+        run = servo_to_goal(rig, cal, hand_eye, obj, limits=design_limits(cal, frame.depth_m),
+                            on_step=dark_after_5)  # fmt: skip
+        assert run.failure is not None and run.failure.startswith("features lost"), run.failure
+        rig.world.step(60)
+        assert np.abs(rig.arm.joint_velocities()).max() < 0.02

@@ -79,11 +79,17 @@ def test_every_subcommand_has_help():
         assert proc.returncode == 0 and "usage" in proc.stdout
 
 
-def test_demo_runs_the_whole_pipeline_that_exists(tmp_path):
+def test_demo_runs_the_whole_system(tmp_path):
+    """calibrate, detect, number, select object 1, grasp it by SIPVS, hand it over."""
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out)]) == 0
     for rel in ("demo.png", "checkerboard/rgb.png", "calibration.json", "detect/overlay.png",
-                "detect/detections.json", "select/pattern.json", "select/projector.png",
-                "select/scene_with_patterns.png"):  # fmt: skip
+                "detect/detections.json", "grasp/select/pattern.json",
+                "grasp/select/projector.png", "grasp/select/scene_with_patterns.png",
+                "grasp/grasp.json", "grasp/servo.csv", "grasp/convergence.png",
+                "grasp/wrist_initial.png", "grasp/wrist_final.png", "grasp/grasp.gif"):  # fmt: skip
         assert (out / rel).is_file(), rel
-    assert json.loads((out / "select" / "pattern.json").read_text())["selected"] == 1
+    assert json.loads((out / "grasp" / "select" / "pattern.json").read_text())["selected"] == 1
+    res = json.loads((out / "grasp" / "grasp.json").read_text())
+    assert res["selected"] == 1 and res["controller"] == "sipvs"
+    assert res["success"] and res["grasped"] and res["delivered"]

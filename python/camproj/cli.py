@@ -101,12 +101,14 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The main job on the built-in default scene (grows with the pipeline): the rig
-    rendered with patterns, calibration, detection, numbers projected, object 1 chosen."""
-    from camproj.feedback.choice import FixedChoice
-    from camproj.feedback.session import run_select
+    """The main job on the built-in default scene: the rig rendered with patterns,
+    calibration (system and hand-eye), detection, numbers projected, object 1 (or
+    ``--select``) chosen, grasped by SIPVS and handed over, with all the pictures."""
     from camproj.perception.pipeline import calibrate_rig_for, detect_on_rig, save_detection
+    from camproj.servo.handeye import hand_eye_errors
+    from camproj.servo.session import GraspOptions, hand_eye_for, run_grasp
     from camproj.sim.rig import SimRig
+    from camproj.sim.world import wrist_camera_mount
 
     out = Path(args.out)
     views = {}
@@ -126,9 +128,19 @@ def cmd_demo(args: argparse.Namespace) -> int:
         save_detection(out / "detect", scene, rig, frame, det)
     print(f"demo: detected {len(det.objects)} objects in {det.timing_ms['total']:.1f} ms "
           f"-> {out / 'detect'}")  # fmt: skip
-    choice = run_select(scene, cal, out / "select", FixedChoice(args.select))
-    print(f"demo: numbers projected, object {choice} selected -> {out / 'select'}")
-    return 0
+    he = hand_eye_for(scene, cal)
+    err = hand_eye_errors(he, wrist_camera_mount())  # reported against the simulator's mount
+    print(f"demo: hand-eye calibrated from {he.views} views ({err['translation_mm']:.1f} mm, "
+          f"{err['rotation_deg']:.2f} deg from the true mount)")  # fmt: skip
+    res = run_grasp(scene, cal, he, out / "grasp", args.select, GraspOptions("sipvs"))
+    print(f"demo: numbers projected, object {args.select} selected -> {out / 'grasp' / 'select'}")
+    if res is None:
+        return 1
+    print(f"demo: SIPVS {res['steps']} steps, final {res['final_image_error_px']} px, "
+          f"{1e3 * (res['final_translation_error_m'] or 0):.1f} mm, "
+          f"{res['final_rotation_error_deg']} deg; grasped {res['grasped']}, delivered "
+          f"{res['delivered']}, failure {res['failure']} -> {out / 'grasp'}")  # fmt: skip
+    return 0 if res["success"] else 1
 
 
 def _load_scene_arg(path: str | None) -> object:
@@ -223,6 +235,13 @@ def cmd_grasp(args: argparse.Namespace) -> int:
 def cmd_trials(args: argparse.Namespace) -> int:
     from camproj.trials.detection_study import run_study
 
+    if args.study == "grasp":
+        from camproj.trials.grasp_study import run_grasp_study
+
+        print(run_grasp_study(Path(args.out), scenes=args.scenes, starts=args.starts,
+                              controllers=tuple(args.controllers.split(",")), seed=args.seed,
+                              limit=args.limit, calibration=args.calibration))  # fmt: skip
+        return 0
     if args.study == "patterns":
         from camproj.trials.pattern_study import run_pattern_study
 
@@ -344,8 +363,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5")
     tr.add_argument(
-        "study", choices=["single", "multi", "patterns"],
-        help="single- or multi-object detection (Sec. 5.2), or the patterns' placement",
+        "study", choices=["single", "multi", "patterns", "grasp"],
+        help="single- or multi-object detection (Sec. 5.2), the patterns' placement, or "
+        "grasping (Sec. 5.3)",
     )  # fmt: skip
     tr.add_argument("--out", required=True, help="output directory")
     tr.add_argument("--limit", type=int, help="run at most N trials")
@@ -353,6 +373,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--objects", help="single: comma-separated library names")
     tr.add_argument("--seed", type=int, default=0, help="study seed [0]")
     tr.add_argument("--calibration", help="calibration.json (default: calibrate first)")
+    tr.add_argument("--controllers", default="sipvs,ibvs,pbvs",
+                    help="grasp: control laws to compare [sipvs,ibvs,pbvs]")  # fmt: skip
+    tr.add_argument("--scenes", type=int, default=10, help="grasp: generated scenes [10]")
+    tr.add_argument("--starts", type=int, default=3, help="grasp: start poses per scene [3]")
     tr.set_defaults(func=cmd_trials)
 
     c = sub.add_parser("check-scene", help="validate a scene file (exit 2 with the field at fault)")

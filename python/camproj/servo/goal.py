@@ -10,8 +10,9 @@
   camera's intrinsics (Sec. 4.2, ``ᶜx_i = K_c ᶜX_i / ᶜz_i``).
 
 Choices where the seed is silent (docs/grasping.md): F_o's origin for the grasp is the
-footprint centre lifted by half the object's height (the points' mean lies on the
-visible surface, nearer the camera); of the two tool frames that close across x₂
+footprint centre lifted by half the object's height, or to ``GRASP_BELOW_TOP_M`` below
+its top if that is higher (the points' mean lies on the visible surface, nearer the
+camera); of the two tool frames that close across x₂
 (x₁ or −x₁ forward), the one whose wrist camera sits on the side of a given point (for
 the grasp: the workspace's middle) is taken, so the arrow drawn on that side stays in
 the wrist camera's view.
@@ -26,6 +27,9 @@ import numpy as np
 from camproj.frames import inv_T, make_T, transform_points
 
 R_O_T = np.diag([1.0, -1.0, -1.0])  # seed Sec. 4.1, the 180° turn about x
+# the hand's palm sits 4.5 cm above the point between the fingertips: a tall object is
+# grasped at most this far below its top, so the palm stays clear of it
+GRASP_BELOW_TOP_M = 0.035
 
 
 @dataclass
@@ -45,7 +49,8 @@ def object_frame_for_grasp(obj: object, plane_w: np.ndarray) -> np.ndarray:
     x1 /= np.linalg.norm(x1)
     x3 = n
     x2 = np.cross(x3, x1)
-    origin = obj.p_pi_w + 0.5 * float(obj.extent_m[2]) * n
+    h = float(obj.extent_m[2])
+    origin = obj.p_pi_w + max(0.5 * h, h - GRASP_BELOW_TOP_M) * n
     return make_T(np.column_stack([x1, x2, x3]), origin)
 
 

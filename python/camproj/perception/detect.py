@@ -65,6 +65,9 @@ class DetectedObject:
     pixels: int
     bbox_px: tuple[int, int, int, int]  # u0, v0, u1, v1 (inclusive)
     label: int  # its label in the region image
+    # the region touches the image border: the object is cut by the frame and its extent,
+    # p_π and w come from the part in view only
+    truncated: bool = False
     # the region's points dropped onto the table plane, their convex hull (K, 3), camera
     # frame: the object's footprint as the depth map sees it
     footprint_w: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
@@ -91,6 +94,23 @@ class Detection:
     timing_ms: dict = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class TablePlane:
+    """The geometry detection needs besides the frame: the camera matrix ``K``, the
+    support plane ``plane_w = [n, d]`` (unit ``n`` up, ``n·X + d`` = height, m) and a
+    table frame ``T_w_table`` (z = n, origin on the plane) in which the workspace ranges
+    of :class:`DetectionParams` are taken. From a calibration
+    (:meth:`from_calibration`), or from depth alone (camproj.recorded.support)."""
+
+    K: np.ndarray
+    plane_w: np.ndarray
+    T_w_table: np.ndarray
+
+    @staticmethod
+    def from_calibration(cal: Calibration) -> TablePlane:
+        return TablePlane(cal.kinect.K, cal.plane_w, cal.T_w_table)
+
+
 def reference_kernels() -> object:
     """The numpy twins of the detection kernels, in the shape of ``camproj._core``."""
     from types import SimpleNamespace
@@ -108,23 +128,26 @@ def reference_kernels() -> object:
 
 def detect(
     frame: RGBDFrame,
-    cal: Calibration,
+    cal: Calibration | TablePlane,
     params: DetectionParams | None = None,
     kernels: object = _core,
 ) -> Detection:
     """Detect the salient objects of one RGB-D frame (seed Sec. 3.3, 3.4).
 
-    ``kernels``: the C++ core (default) or :func:`reference_kernels` (the numpy twins).
+    ``cal``: the system calibration, or a :class:`TablePlane` (the plane found in the
+    depth when there is no projector calibration). ``kernels``: the C++ core (default) or
+    :func:`reference_kernels` (the numpy twins).
     """
     p = params or DetectionParams()
     _core = kernels  # noqa: N806 - the kernels of this call
-    K = cal.kinect.K
+    table = cal if isinstance(cal, TablePlane) else TablePlane.from_calibration(cal)
+    K = np.ascontiguousarray(table.K, dtype=np.float64)
     depth = np.ascontiguousarray(frame.depth_m, dtype=np.float32)
     rgb = np.ascontiguousarray(frame.rgb, dtype=np.uint8)
-    plane = np.ascontiguousarray(cal.plane_w, dtype=np.float64)
+    plane = np.ascontiguousarray(table.plane_w, dtype=np.float64)
     t0 = time.perf_counter()
     raw, table_removed, objects_disp = _core.preprocess_disparity(
-        depth, K, plane, np.ascontiguousarray(cal.T_w_table),
+        depth, K, plane, np.ascontiguousarray(table.T_w_table, dtype=np.float64),
         table_margin_m=p.table_margin_m, max_height_m=p.max_height_m,
         workspace_x_m=p.workspace_x_m, workspace_y_m=p.workspace_y_m,
     )  # fmt: skip
@@ -234,6 +257,7 @@ def _objects(frames: dict, labels: np.ndarray, n: int, K: np.ndarray) -> list[De
     p = frames["p_pi"][rows]
     u = K[0, 0] * p[:, 0] / p[:, 2] + K[0, 2]
     order = rows[np.lexsort((rows, u))] if rows.size else rows
+    H, W = labels.shape
     out = []
     for number, r in enumerate(order, start=1):
         label = int(r) + 1
@@ -252,6 +276,9 @@ def _objects(frames: dict, labels: np.ndarray, n: int, K: np.ndarray) -> list[De
                 pixels=int(counts[r]),
                 bbox_px=(int(us.min()), int(vs.min()), int(us.max()), int(vs.max())),
                 label=label,
+                truncated=bool(
+                    us.min() == 0 or vs.min() == 0 or us.max() == W - 1 or vs.max() == H - 1
+                ),
             )
         )
     return out

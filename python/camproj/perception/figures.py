@@ -34,6 +34,7 @@ def detections_dict(det: Detection, scene: str, T_table_w: np.ndarray | None = N
                 "extent_m": _r(o.extent_m),
                 "pixels": o.pixels,
                 "bbox_px": list(o.bbox_px),
+                "truncated": o.truncated,
             }
         )
         objects.append(d)

@@ -1,0 +1,65 @@
+// Support plane from depth alone: the table or floor of a recorded RGB-D frame when no
+// projector calibration gives it (seed §3.2 finds π from projected checkerboard corners;
+// without a projector the corners are not there, so the plane is found in the depth map).
+//
+// Conventions as in cloud.hpp: row-major depth (metres, valid when finite and > 0), pixel
+// (u, v) centred at image coordinate (u, v), K = [[fx,0,cx],[0,fy,cy],[0,0,1]], camera x
+// right, y down, z forward; the result plane = [nx, ny, nz, d] with |N| = 1 and d > 0 (N
+// toward the camera), so h(X) = N·X + d is the height above the plane.
+//
+// fit_support_plane, in double arithmetic throughout:
+// 1. Sample cloud S: the pixels (u, v) with u, v multiples of stride_px, in raster order,
+//    with a valid depth z: X = (z a_u, z b_v, z), a_u = (u - cx) / fx, b_v = (v - cy) / fy.
+// 2. RANSAC (Fischler and Bolles, CACM 1981) over S: `iterations` hypotheses, each from
+//    three indices drawn as splitmix64(seed) % |S| (Steele, Lea and Flood, OOPSLA 2014;
+//    the numpy twin draws the same). Draws with a repeated index are skipped. The plane
+//    through p0, p1, p2: n = (p1 - p0) × (p2 - p0) (component by component, in that order),
+//    skipped when |n| < 1e-12; n /= |n|; d = -(n·p0); flipped so that d >= 0. "Below the
+//    camera": a hypothesis is skipped unless ny <= max_normal_y (the camera's image-down
+//    axis points into the plane, so a wall faced square-on or a ceiling never wins). Its
+//    score: the points of S with |nx x + ny y + nz z + d| < inlier_m; the first hypothesis
+//    with the most wins (the dominant plane below the camera).
+// 3. Refinement (seed §3.2: the plane is the null space of the stacked points, by SVD),
+//    refine_iterations times: over every valid pixel of the full image, the inliers of the
+//    current plane (|h| < inlier_m) give their centroid m and covariance C = (1/k) Σ
+//    (X - m)(X - m)ᵀ (accumulated about the shift point -d N of the current plane); the
+//    new N is C's eigenvector of least eigenvalue (Eigen SelfAdjointEigenSolver), which is
+//    the last right singular vector of the centred stacked points; d = -(N·m), signed d > 0.
+//    A pass with fewer than 3 inliers stops the refinement.
+// Result: found (a hypothesis won), plane, hypothesis_inliers (its score over S), inliers
+// (k of the last refinement pass, over the full image) and rms_m (sqrt of the least
+// eigenvalue: the RMS distance of those inliers to the refined plane).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+
+#include "camproj/image.hpp"
+
+namespace camproj {
+
+struct PlaneFitParams {
+  int stride_px = 8;
+  int iterations = 100;
+  double inlier_m = 0.01;
+  double max_normal_y = -0.1;
+  int refine_iterations = 2;
+  std::uint64_t seed = 0;
+};
+
+struct PlaneFit {
+  bool found = false;
+  Eigen::Vector4d plane = Eigen::Vector4d::Zero();
+  std::int64_t hypothesis_inliers = 0;
+  std::int64_t inliers = 0;
+  double rms_m = 0.0;
+};
+
+/// splitmix64: the generator of the RANSAC draws (state advanced, next value returned).
+std::uint64_t splitmix64_next(std::uint64_t& state);
+
+/// Raises std::invalid_argument for a bad K or a non-positive stride / threshold.
+PlaneFit fit_support_plane(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
+                           const PlaneFitParams& params);
+
+}  // namespace camproj

@@ -1,0 +1,157 @@
+// Support plane from depth alone (camproj/plane.hpp): RANSAC, then the seed's §3.2 SVD.
+#include "camproj/plane.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <vector>
+
+namespace camproj {
+
+std::uint64_t splitmix64_next(std::uint64_t& state) {
+  state += 0x9E3779B97F4A7C15ULL;
+  std::uint64_t z = state;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+
+namespace {
+
+// finite and > 0 (NaN fails both comparisons)
+bool valid_depth(float z) { return z > 0.0f && z < std::numeric_limits<float>::infinity(); }
+
+void check(const Eigen::Matrix3d& K, const PlaneFitParams& p) {
+  if (!K.allFinite()) throw std::invalid_argument("K: must be finite");
+  if (K(0, 1) != 0 || K(1, 0) != 0 || K(2, 0) != 0 || K(2, 1) != 0 || K(2, 2) != 1) {
+    throw std::invalid_argument("K: must be a pinhole matrix [[fx,0,cx],[0,fy,cy],[0,0,1]]");
+  }
+  if (!(K(0, 0) > 0 && K(1, 1) > 0)) throw std::invalid_argument("K: fx and fy must be > 0");
+  if (p.stride_px < 1) throw std::invalid_argument("stride_px: must be >= 1");
+  if (p.iterations < 1) throw std::invalid_argument("iterations: must be >= 1");
+  if (!(p.inlier_m > 0 && std::isfinite(p.inlier_m))) {
+    throw std::invalid_argument("inlier_m: must be > 0 and finite");
+  }
+  if (p.refine_iterations < 0) throw std::invalid_argument("refine_iterations: must be >= 0");
+}
+
+}  // namespace
+
+PlaneFit fit_support_plane(const ConstFMap& depth, const Eigen::Matrix3d& K,
+                           const PlaneFitParams& p) {
+  check(K, p);
+  const Eigen::Index H = depth.rows(), W = depth.cols();
+  const double fx = K(0, 0), fy = K(1, 1), cx = K(0, 2), cy = K(1, 2);
+  std::vector<double> a(static_cast<std::size_t>(W)), b(static_cast<std::size_t>(H));
+  for (Eigen::Index u = 0; u < W; ++u) a[u] = (static_cast<double>(u) - cx) / fx;
+  for (Eigen::Index v = 0; v < H; ++v) b[v] = (static_cast<double>(v) - cy) / fy;
+
+  // 1. the sample cloud, one array per coordinate
+  std::vector<double> xs, ys, zs;
+  for (Eigen::Index v = 0; v < H; v += p.stride_px) {
+    for (Eigen::Index u = 0; u < W; u += p.stride_px) {
+      const float zf = depth(v, u);
+      if (!valid_depth(zf)) continue;
+      const double z = zf;
+      xs.push_back(z * a[u]);
+      ys.push_back(z * b[v]);
+      zs.push_back(z);
+    }
+  }
+  PlaneFit fit;
+  const std::size_t n_s = zs.size();
+  if (n_s < 3) return fit;
+
+  // 2. RANSAC
+  std::uint64_t state = p.seed;
+  Eigen::Vector4d best = Eigen::Vector4d::Zero();
+  std::int64_t best_count = -1;
+  for (int it = 0; it < p.iterations; ++it) {
+    const std::size_t i0 = splitmix64_next(state) % n_s;
+    const std::size_t i1 = splitmix64_next(state) % n_s;
+    const std::size_t i2 = splitmix64_next(state) % n_s;
+    if (i0 == i1 || i0 == i2 || i1 == i2) continue;
+    const double e1x = xs[i1] - xs[i0], e1y = ys[i1] - ys[i0], e1z = zs[i1] - zs[i0];
+    const double e2x = xs[i2] - xs[i0], e2y = ys[i2] - ys[i0], e2z = zs[i2] - zs[i0];
+    double nx = e1y * e2z - e1z * e2y;
+    double ny = e1z * e2x - e1x * e2z;
+    double nz = e1x * e2y - e1y * e2x;
+    const double norm = std::sqrt(nx * nx + ny * ny + nz * nz);
+    if (norm < 1e-12) continue;
+    nx /= norm;
+    ny /= norm;
+    nz /= norm;
+    double d = -(nx * xs[i0] + ny * ys[i0] + nz * zs[i0]);
+    if (d < 0) {
+      nx = -nx;
+      ny = -ny;
+      nz = -nz;
+      d = -d;
+    }
+    if (!(ny <= p.max_normal_y)) continue;
+    std::int64_t count = 0;
+    for (std::size_t k = 0; k < n_s; ++k) {
+      count += std::abs(nx * xs[k] + ny * ys[k] + nz * zs[k] + d) < p.inlier_m;
+    }
+    if (count > best_count) {
+      best_count = count;
+      best << nx, ny, nz, d;
+    }
+  }
+  if (best_count < 0) return fit;
+  fit.found = true;
+  fit.plane = best;
+  fit.hypothesis_inliers = best_count;
+
+  // 3. refinement on the full image
+  for (int r = 0; r < p.refine_iterations; ++r) {
+    const Eigen::Vector3d n = fit.plane.head<3>();
+    const double d = fit.plane[3];
+    const Eigen::Vector3d c0 = -d * n;
+    double s[3] = {0, 0, 0}, ss[6] = {0, 0, 0, 0, 0, 0};
+    std::int64_t k = 0;
+    for (Eigen::Index v = 0; v < H; ++v) {
+      const double bv = b[v];
+      for (Eigen::Index u = 0; u < W; ++u) {
+        const float zf = depth(v, u);
+        if (!valid_depth(zf)) continue;
+        const double z = zf, x = z * a[u], y = z * bv;
+        if (!(std::abs(n[0] * x + n[1] * y + n[2] * z + d) < p.inlier_m)) continue;
+        const double dx = x - c0[0], dy = y - c0[1], dz = z - c0[2];
+        s[0] += dx;
+        s[1] += dy;
+        s[2] += dz;
+        ss[0] += dx * dx;
+        ss[1] += dx * dy;
+        ss[2] += dx * dz;
+        ss[3] += dy * dy;
+        ss[4] += dy * dz;
+        ss[5] += dz * dz;
+        ++k;
+      }
+    }
+    if (k < 3) break;
+    const double inv = 1.0 / static_cast<double>(k);
+    const Eigen::Vector3d mean_d(s[0] * inv, s[1] * inv, s[2] * inv);
+    Eigen::Matrix3d C;
+    C << ss[0] * inv, ss[1] * inv, ss[2] * inv, ss[1] * inv, ss[3] * inv, ss[4] * inv, ss[2] * inv,
+        ss[4] * inv, ss[5] * inv;
+    C -= mean_d * mean_d.transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(C);
+    Eigen::Vector3d nn = eig.eigenvectors().col(0);
+    const Eigen::Vector3d m = c0 + mean_d;
+    double dd = -nn.dot(m);
+    if (dd < 0) {
+      nn = -nn;
+      dd = -dd;
+    }
+    fit.plane << nn, dd;
+    fit.inliers = k;
+    fit.rms_m = std::sqrt(std::max(eig.eigenvalues()[0], 0.0));
+  }
+  return fit;
+}
+
+}  // namespace camproj

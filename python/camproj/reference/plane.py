@@ -1,0 +1,131 @@
+"""Numpy twin of ``camproj._core.fit_support_plane`` (cpp/include/camproj/plane.hpp).
+
+The support plane (a table, a floor) of a depth map without a projector calibration:
+RANSAC (Fischler and Bolles, CACM 1981) over a strided sample of the cloud, keeping the
+dominant plane below the camera, then the seed's Sec. 3.2 refinement — the plane as the
+null space of the stacked inlier points, by SVD — on the full-image inliers. The steps,
+the draws (splitmix64, Steele, Lea and Flood, OOPSLA 2014) and the order of the double
+arithmetic of the RANSAC scores are those of plane.hpp, so the winning hypothesis and its
+score equal the C++ ones exactly; the refined plane agrees to rounding (summation order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from camproj.reference._checks import require as _require
+from camproj.reference.cloud import _pinhole
+
+_MASK64 = (1 << 64) - 1
+
+
+def splitmix64(state: int) -> tuple[int, int]:
+    """One splitmix64 step: (new state, value)."""
+    state = (state + 0x9E3779B97F4A7C15) & _MASK64
+    z = state
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
+    return state, z ^ (z >> 31)
+
+
+def _cloud(depth: np.ndarray, K: np.ndarray, stride: int) -> np.ndarray:
+    fx, fy, cx, cy = _pinhole(K)
+    H, W = depth.shape
+    a = (np.arange(0, W, stride, dtype=np.float64) - cx) / fx
+    b = (np.arange(0, H, stride, dtype=np.float64) - cy) / fy
+    z = depth[::stride, ::stride].astype(np.float64)
+    valid = np.isfinite(z) & (z > 0)
+    vv, uu = np.nonzero(valid)
+    zz = z[vv, uu]
+    return np.column_stack([zz * a[uu], zz * b[vv], zz])
+
+
+def _residual(P: np.ndarray, n: np.ndarray, d: float) -> np.ndarray:
+    return P[:, 0] * n[0] + P[:, 1] * n[1] + P[:, 2] * n[2] + d
+
+
+def fit_support_plane(
+    depth_m: np.ndarray,
+    K: np.ndarray,
+    *,
+    stride_px: int = 8,
+    iterations: int = 100,
+    inlier_m: float = 0.01,
+    max_normal_y: float = -0.1,
+    refine_iterations: int = 2,
+    seed: int = 0,
+) -> dict:
+    """See ``camproj._core.fit_support_plane`` and plane.hpp."""
+    depth = _require(depth_m, "depth_m", np.float32, (-1, -1))
+    K = _require(K, "K", np.float64, (3, 3))
+    _pinhole(K)
+    if stride_px < 1:
+        raise ValueError("stride_px: must be >= 1")
+    if iterations < 1:
+        raise ValueError("iterations: must be >= 1")
+    if not (inlier_m > 0 and np.isfinite(inlier_m)):
+        raise ValueError("inlier_m: must be > 0 and finite")
+    if refine_iterations < 0:
+        raise ValueError("refine_iterations: must be >= 0")
+    out = {"found": False, "plane": np.zeros(4), "hypothesis_inliers": 0, "inliers": 0,
+           "rms_m": 0.0}  # fmt: skip
+    S = _cloud(depth, K, stride_px)
+    n_s = len(S)
+    if n_s < 3:
+        return out
+    state = int(seed) & _MASK64
+    hyps = []
+    for _ in range(iterations):
+        idx = []
+        for _k in range(3):
+            state, value = splitmix64(state)
+            idx.append(value % n_s)
+        i0, i1, i2 = idx
+        if i0 == i1 or i0 == i2 or i1 == i2:
+            continue
+        e1, e2 = S[i1] - S[i0], S[i2] - S[i0]
+        n = np.array(
+            [
+                e1[1] * e2[2] - e1[2] * e2[1],
+                e1[2] * e2[0] - e1[0] * e2[2],
+                e1[0] * e2[1] - e1[1] * e2[0],
+            ]
+        )
+        norm = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        if norm < 1e-12:
+            continue
+        n = n / norm
+        d = -(n[0] * S[i0, 0] + n[1] * S[i0, 1] + n[2] * S[i0, 2])
+        if d < 0:
+            n, d = -n, -d
+        if not n[1] <= max_normal_y:
+            continue
+        hyps.append(np.append(n, d))
+    if not hyps:
+        return out
+    Hm = np.array(hyps)  # (k, 4)
+    r = (
+        np.multiply.outer(Hm[:, 0], S[:, 0])
+        + np.multiply.outer(Hm[:, 1], S[:, 1])
+        + np.multiply.outer(Hm[:, 2], S[:, 2])
+        + Hm[:, 3:4]
+    )
+    counts = (np.abs(r) < inlier_m).sum(axis=1)
+    best = int(np.argmax(counts))  # the first of the most
+    plane = Hm[best].copy()
+    out.update(found=True, plane=plane, hypothesis_inliers=int(counts[best]))
+    P = _cloud(depth, K, 1)
+    for _ in range(refine_iterations):
+        n, d = plane[:3], plane[3]
+        inl = P[np.abs(_residual(P, n, d)) < inlier_m]
+        if len(inl) < 3:
+            break
+        m = inl.mean(axis=0)
+        w, V = np.linalg.eigh(np.cov(inl.T, bias=True))
+        nn = V[:, 0]
+        dd = -float(nn @ m)
+        if dd < 0:
+            nn, dd = -nn, -dd
+        plane = np.append(nn, dd)
+        out.update(plane=plane, inliers=len(inl), rms_m=float(np.sqrt(max(w[0], 0.0))))
+    return out

@@ -49,12 +49,18 @@ def _load_pattern(spec: str, intr: object) -> np.ndarray:
 
 
 def render_scene(
-    scene_path: str | None, out: Path, pattern: str, renderer: str | None = None
+    scene_path: str | None,
+    out: Path,
+    pattern: str,
+    renderer: str | None = None,
+    record: str | None = None,
 ) -> dict:
     """Render the Kinect and wrist views of a scene with ``pattern`` projected.
 
     Writes ``rgb.png``, ``depth.png`` (16-bit mm, 0 = no reading), ``projector.png``,
     ``wrist_rgb.png`` and ``render.json`` into ``out``; returns the metadata written.
+    ``record``: also write the Kinect frame as frame 0000 of a recorded-frame directory
+    (``0000_rgb.png``, ``0000_depth.png``, ``intrinsics.json``; docs/recorded.md).
     """
     from camproj.scenes import default_scene_path
     from camproj.sim.depth_model import depth_to_png_mm
@@ -91,11 +97,15 @@ def render_scene(
             },
         }
     (out / "render.json").write_text(json.dumps(meta, indent=2) + "\n")
+    if record:
+        from camproj.recorded.io import write_frame
+
+        write_frame(record, 0, frame)
     return meta
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    meta = render_scene(args.scene, Path(args.out), args.pattern)
+    meta = render_scene(args.scene, Path(args.out), args.pattern, record=args.record)
     print(f"rendered {meta['scene']} with {meta['renderer']} renderer into {args.out}")
     return 0
 
@@ -172,19 +182,73 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _recorded_input(args: argparse.Namespace) -> str | None:
+    """Which recorded input ``detect`` got (``pair``, ``pcd``, ``frames``), None for a
+    scene; one line naming the option at fault for a mix or a missing part."""
+    pair = [args.rgb, args.depth, args.intrinsics]
+    modes = [m for m, on in (("pair", any(pair)), ("pcd", args.pcd), ("frames", args.frames)) if on]
+    if len(modes) > 1 or (modes and args.scene):
+        field = "--" + (modes[1] if len(modes) > 1 else "scene")
+        raise InputError(
+            field, "give one input: --scene, --rgb/--depth/--intrinsics, --pcd or --frames"
+        )
+    if modes == ["pair"] and not all(pair):
+        missing = [n for n, v in zip(("--rgb", "--depth", "--intrinsics"), pair) if not v]
+        raise InputError(missing[0], "required with --rgb/--depth/--intrinsics")
+    return modes[0] if modes else None
+
+
+def _support_params(args: argparse.Namespace) -> object:
+    from camproj.recorded.support import SupportParams
+
+    if not args.range_m > 0:
+        raise InputError("--range-m", f"must be > 0, got {args.range_m}")
+    return SupportParams(max_workspace_half_m=args.range_m)
+
+
+def _print_objects(name: str, det: object, dets: dict) -> None:
+    print(f"{name}: {len(det.objects)} objects detected in {det.timing_ms['total']:.1f} ms")
+    for o in dets["objects"]:
+        cut = ", cut by the image border" if o["truncated"] else ""
+        if "reference_point_table" in o:
+            x, y, _ = o["reference_point_table"]
+            print(f"  {o['number']}: at ({x:+.3f}, {y:+.3f}) m on the table, {o['pixels']} px{cut}")
+        else:
+            x, y, z = o["reference_point_camera"]
+            print(f"  {o['number']}: at ({x:+.3f}, {y:+.3f}, {z:+.3f}) m from the camera, "
+                  f"{o['pixels']} px{cut}")  # fmt: skip
+
+
 def cmd_detect(args: argparse.Namespace) -> int:
+    mode = _recorded_input(args)
+    if mode is not None:
+        from camproj.recorded.run import detect_recorded
+
+        for name, det, dets in detect_recorded(mode, args, Path(args.out), _support_params(args)):
+            _print_objects(name, det, dets)
+        return 0
     from camproj.perception.pipeline import detect_on_rig, save_detection
     from camproj.sim.rig import SimRig
 
     scene = _load_scene_arg(args.scene)
-    cal = _calibration(args, scene)
+    sp = _support_params(args) if args.depth_only else None
+    cal = None if args.depth_only else _calibration(args, scene)
     with SimRig(scene) as rig:
-        frame, det = detect_on_rig(rig, cal)
+        if sp is not None:
+            from camproj.perception.pipeline import capture_blanked
+            from camproj.recorded.io import as_recorded
+            from camproj.recorded.support import detect_depth_only
+
+            frame = as_recorded(capture_blanked(rig))
+            det, _ = detect_depth_only(frame, sp=sp)
+        else:
+            frame, det = detect_on_rig(rig, cal)
         dets, _ = save_detection(Path(args.out), scene, rig, frame, det)
-    print(f"{scene.name}: {len(det.objects)} objects detected in {det.timing_ms['total']:.1f} ms")
-    for o in dets["objects"]:
-        x, y, _ = o["reference_point_table"]
-        print(f"  {o['number']}: at ({x:+.3f}, {y:+.3f}) m on the table, {o['pixels']} px")
+    if args.record:
+        from camproj.recorded.io import write_frame
+
+        write_frame(args.record, 0, frame)
+    _print_objects(scene.name, det, dets)
     return 0
 
 
@@ -266,6 +330,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--pattern", default="checkerboard",
         help="checkerboard | white | none | FILE.png (resized to the projector) [checkerboard]",
     )  # fmt: skip
+    r.add_argument("--record", metavar="DIR",
+                   help="also write the Kinect frame as DIR/0000_rgb.png, 0000_depth.png, "
+                   "intrinsics.json (the layout detect --frames reads)")  # fmt: skip
     r.set_defaults(func=cmd_render)
 
     d = sub.add_parser("demo", help="run the main job on the built-in default scene")
@@ -295,10 +362,23 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--seed", type=int, default=0, help="seed of the board poses [0]")
     cal.set_defaults(func=cmd_calibrate)
 
-    det = sub.add_parser("detect", help="detect the salient objects of a scene (seed Sec. 3.3-3.4)")
+    det = sub.add_parser(
+        "detect", help="detect the salient objects of a scene or a recording (seed Sec. 3.3-3.4)"
+    )
     det.add_argument("--scene", help="scene JSON file (default: the built-in default scene)")
     det.add_argument("--out", required=True, help="output directory")
     det.add_argument("--calibration", help="calibration.json (default: calibrate first)")
+    det.add_argument("--rgb", help="recorded colour PNG (8-bit)")
+    det.add_argument("--depth", help="recorded registered depth PNG (16-bit mm, 0 = no reading)")
+    det.add_argument("--intrinsics", help="intrinsics JSON of --rgb/--depth")
+    det.add_argument("--pcd", help="organized PCD cloud with colour (ascii/binary/compressed)")
+    det.add_argument("--frames", help="directory of NNNN_rgb.png/NNNN_depth.png + intrinsics.json")
+    det.add_argument("--depth-only", action="store_true",
+                     help="scene: the support plane from depth, as for recordings")  # fmt: skip
+    det.add_argument("--range-m", type=float, default=0.35,
+                     help="recordings: the workspace's half-size on the support plane, "
+                     "beyond it is background [0.35]")  # fmt: skip
+    det.add_argument("--record", metavar="DIR", help="scene: also record the frame into DIR")
     det.set_defaults(func=cmd_detect)
 
     sel = sub.add_parser("select", help="project numbers and ask which object to grasp")

@@ -132,6 +132,17 @@ def load_frames(folder: str | Path) -> list[tuple[int, RGBDFrame]]:
     return [(k, load_png_pair(r, d, intr_path)) for k, r, d in frame_paths(folder)]
 
 
+def as_recorded(frame: RGBDFrame) -> RGBDFrame:
+    """``frame`` as a recording holds it: depth in whole millimetres (the 16-bit PNG), read
+    back as :func:`read_depth_mm` reads it, so a simulated frame detected directly and
+    its recording read back see the same depth."""
+    from camproj.sim.depth_model import depth_to_png_mm
+
+    mm = depth_to_png_mm(frame.depth_m)
+    depth = (mm.astype(np.float32) / np.float32(1000.0)).astype(np.float32)
+    return RGBDFrame(rgb=frame.rgb, depth_m=depth, intrinsics=frame.intrinsics)
+
+
 def write_frame(folder: str | Path, number: int, frame: RGBDFrame) -> None:
     """Record ``frame`` as ``NNNN_rgb.png`` / ``NNNN_depth.png`` (+ ``intrinsics.json``)."""
     from camproj.sim.depth_model import depth_to_png_mm

@@ -91,8 +91,8 @@ def fit_support(
 
     ``fit``: ``camproj._core.fit_support_plane`` (default) or its numpy twin. Raises
     :class:`InputError` when no plane below the camera is found."""
-    from camproj.calib.procedure import table_frame
     from camproj.calib.calibration import CalibrationError
+    from camproj.calib.procedure import table_frame
 
     sp = sp or SupportParams()
     fit = fit or _core.fit_support_plane

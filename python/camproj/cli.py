@@ -290,6 +290,15 @@ def cmd_trials(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_defects(args: argparse.Namespace) -> int:
+    from camproj.recorded.defect_study import run_defect_study
+
+    if args.scenes < 1:
+        raise InputError("--scenes", f"must be >= 1, got {args.scenes}")
+    print(run_defect_study(Path(args.out), n_scenes=args.scenes, seed=args.seed))
+    return 0
+
+
 def cmd_scene(args: argparse.Namespace) -> int:
     from camproj.sim.generator import generate_scene
     from camproj.sim.scene import save_scene
@@ -403,6 +412,14 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--seed", type=int, default=0, help="study seed [0]")
     tr.add_argument("--calibration", help="calibration.json (default: calibrate first)")
     tr.set_defaults(func=cmd_trials)
+
+    df = sub.add_parser(
+        "defects", help="detection on clean vs defective recorded depth (docs/recorded.md)"
+    )
+    df.add_argument("--out", required=True, help="output directory")
+    df.add_argument("--scenes", type=int, default=20, help="generated scenes [20]")
+    df.add_argument("--seed", type=int, default=0, help="study seed [0]")
+    df.set_defaults(func=cmd_defects)
 
     c = sub.add_parser("check-scene", help="validate a scene file (exit 2 with the field at fault)")
     c.add_argument("scene", help="scene JSON file")

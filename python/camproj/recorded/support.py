@@ -3,18 +3,22 @@
 The seed (Sec. 3.2) takes the table plane π from the projected checkerboard's corners.
 A recording made without the projector has no such corners, so here:
 
-1. **Flying pixels and speckle** (:func:`remove_flying_pixels`): a depth reading with
-   fewer than ``min_support`` of its 8 neighbours on the same surface (within
-   ``max(support_abs_m, support_rel * z)`` of its depth) is dropped. A flying pixel, mixed
-   between a near border and the far surface behind it, agrees with neither; an isolated
-   speckle agrees with nothing. Every pixel of a real surface, its border included, has
-   at least 3 such neighbours.
-2. **Support plane** (:func:`camproj._core.fit_support_plane`, cpp/include/camproj/plane.hpp):
+1. **Flying pixels and speckle** (:func:`remove_flying_pixels`): a depth reading with a
+   neighbour that disagrees with it and fewer than ``min_support`` of its 8 neighbours on
+   the same surface (within ``max(support_abs_m, support_rel * z)`` of its depth) is
+   dropped. A flying pixel, mixed between a near border and the far surface behind it,
+   agrees with neither; a speckle agrees with nothing around it. Every pixel of a real
+   surface, its border included, has at least 3 such neighbours; a lone reading among
+   holes (a dark surface returning a few pixels) disagrees with nothing and stays.
+2. **Holes inside a surface** (:func:`fill_surface_holes`): a blind patch whose rim fits
+   one plane is filled from that plane, so that a shiny spot does not cut an object's
+   region in two; holes beside depth jumps stay holes.
+3. **Support plane** (:func:`camproj._core.fit_support_plane`, cpp/include/camproj/plane.hpp):
    RANSAC over a strided cloud, the dominant plane below the camera (its normal has an
    image-up component: ``ny <= max_normal_y``), refined by the seed's Sec. 3.2 SVD on its
    inliers. A wall behind the table or a floor seen through gaps is never the support
    while the table is the larger plane below the camera.
-3. **Table frame and workspace**: ``T_w_table`` by the calibration's own rule
+4. **Table frame and workspace**: ``T_w_table`` by the calibration's own rule
    (:func:`camproj.calib.procedure.table_frame`: origin where the optical axis meets π,
    x the camera's x projected on π); the workspace is the support as seen — the
    ``extent_percentile``..(100 - it) range of its inliers' table-frame x and y — grown by
@@ -54,6 +58,8 @@ class SupportParams:
     extent_percentile: float = 1.0
     workspace_margin_m: float = 0.0
     max_workspace_half_m: float = 0.35
+    max_hole_px: int = 2500
+    hole_fit_rms_m: float = 0.006
 
 
 @dataclass
@@ -78,10 +84,54 @@ def remove_flying_pixels(depth_m: np.ndarray, sp: SupportParams | None = None) -
     tol = np.maximum(np.float32(sp.support_abs_m), np.float32(sp.support_rel) * zc)
     H, W = z.shape
     support = np.zeros(z.shape, np.int8)
+    against = np.zeros(z.shape, bool)
     for dv, du in _NEIGHBOURS:
         nb = pad[1 + dv : 1 + dv + H, 1 + du : 1 + du + W]
-        support += (nb > 0) & (np.abs(nb - zc) <= tol)
-    return np.where(valid & (support >= sp.min_support), zc, 0.0).astype(np.float32)
+        agree = np.abs(nb - zc) <= tol
+        support += (nb > 0) & agree
+        against |= (nb > 0) & ~agree
+    return np.where(valid & ((support >= sp.min_support) | ~against), zc, 0.0).astype(np.float32)
+
+
+def fill_surface_holes(depth_m: np.ndarray, sp: SupportParams | None = None) -> np.ndarray:
+    """``depth_m`` with each hole that lies inside one surface filled from that surface.
+
+    A hole (an 8-connected region of no reading, at most ``max_hole_px`` pixels, not
+    touching the image border) is filled when the readings on its rim (the valid pixels
+    within 2 px of it; 90 % of them after dropping those 5 ``hole_fit_rms_m`` off a first
+    fit) fit one plane ``z = a u + b v + c`` to ``hole_fit_rms_m`` RMS: a
+    blind patch in the middle of a table or of an object's face. A hole whose rim spans
+    two surfaces (an IR shadow, an edge dropout beside a depth jump) stays a hole: its
+    depth is unknown, and filling it would invent a surface between them."""
+    import cv2
+
+    sp = sp or SupportParams()
+    z = np.asarray(depth_m, dtype=np.float32).copy()
+    hole = (z <= 0).astype(np.uint8)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(hole, connectivity=8)
+    H, W = z.shape
+    for k in range(1, n):
+        x0, y0, w, h, area = (int(v) for v in stats[k])
+        if area > sp.max_hole_px or x0 == 0 or y0 == 0 or x0 + w == W or y0 + h == H:
+            continue
+        u0, v0, u1, v1 = max(x0 - 2, 0), max(y0 - 2, 0), min(x0 + w + 2, W), min(y0 + h + 2, H)
+        m = (lab[v0:v1, u0:u1] == k).astype(np.uint8)
+        rim = (cv2.dilate(m, np.ones((5, 5), np.uint8)) > 0) & (m == 0) & (z[v0:v1, u0:u1] > 0)
+        vv, uu = np.nonzero(rim)
+        if len(vv) < 6:
+            continue
+        A = np.column_stack([uu, vv, np.ones_like(uu)]).astype(np.float64)
+        zr = z[v0:v1, u0:u1][rim].astype(np.float64)
+        coef, *_ = np.linalg.lstsq(A, zr, rcond=None)
+        keep = np.abs(A @ coef - zr) < 5 * sp.hole_fit_rms_m  # a stray speckle on the rim
+        if keep.sum() < max(6, 0.9 * len(zr)):
+            continue
+        coef, *_ = np.linalg.lstsq(A[keep], zr[keep], rcond=None)
+        if np.sqrt(np.mean((A[keep] @ coef - zr[keep]) ** 2)) > sp.hole_fit_rms_m:
+            continue
+        hv, hu = np.nonzero(m)
+        z[v0 + hv, u0 + hu] = (coef[0] * hu + coef[1] * hv + coef[2]).astype(np.float32)
+    return z
 
 
 def fit_support(
@@ -137,7 +187,7 @@ def detect_depth_only(
 ) -> tuple[Detection, Support]:
     """Detection of one frame with the support plane from its depth (module docstring)."""
     p = params or DetectionParams()
-    depth = remove_flying_pixels(frame.depth_m, sp)
+    depth = fill_surface_holes(remove_flying_pixels(frame.depth_m, sp), sp)
     support = fit_support(depth, frame.intrinsics.K, sp, fit)
     p = replace(p, workspace_x_m=support.workspace_x_m, workspace_y_m=support.workspace_y_m)
     cleaned = RGBDFrame(rgb=frame.rgb, depth_m=depth, intrinsics=frame.intrinsics)

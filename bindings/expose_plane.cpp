@@ -15,7 +15,7 @@ namespace {
 
 py::dict fit_support_plane(const py::object& depth_o, const py::object& K_o, int stride_px,
                            int iterations, double inlier_m, double max_normal_y,
-                           int refine_iterations, std::uint64_t seed) {
+                           int refine_iterations, std::uint64_t seed, double confidence) {
   auto depth = require<float>(depth_o, "depth_m", {-1, -1});
   auto K = require<double>(K_o, "K", {3, 3});
   const ConstFMap dmap(depth.data(), depth.shape(0), depth.shape(1));
@@ -28,6 +28,7 @@ py::dict fit_support_plane(const py::object& depth_o, const py::object& K_o, int
   p.max_normal_y = max_normal_y;
   p.refine_iterations = refine_iterations;
   p.seed = seed;
+  p.confidence = confidence;
   PlaneFit fit;
   {
     py::gil_scoped_release release;
@@ -49,7 +50,8 @@ py::dict fit_support_plane(const py::object& depth_o, const py::object& K_o, int
 void expose_plane(py::module_& m) {
   m.def("fit_support_plane", &fit_support_plane, py::arg("depth_m"), py::arg("K"), py::kw_only(),
         py::arg("stride_px") = 8, py::arg("iterations") = 100, py::arg("inlier_m") = 0.01,
-        py::arg("max_normal_y") = -0.1, py::arg("refine_iterations") = 2, py::arg("seed") = 0,
+        py::arg("max_normal_y") = -0.5, py::arg("refine_iterations") = 2, py::arg("seed") = 0,
+        py::arg("confidence") = 0.999,
         "Support plane [nx, ny, nz, d] (d > 0) of a depth map (float32 metres, 0 = hole) by "
         "RANSAC over a strided sample, then the SVD refinement of seed Sec. 3.2 on the "
         "full-image inliers. Returns a dict: found, plane, hypothesis_inliers, inliers, rms_m.");

@@ -35,9 +35,20 @@ void check(const Eigen::Matrix3d& K, const PlaneFitParams& p) {
     throw std::invalid_argument("inlier_m: must be > 0 and finite");
   }
   if (p.refine_iterations < 0) throw std::invalid_argument("refine_iterations: must be >= 0");
+  if (!(p.confidence > 0 && p.confidence <= 1)) {
+    throw std::invalid_argument("confidence: must be in (0, 1]");
+  }
 }
 
 }  // namespace
+
+int adaptive_iterations(double inlier_fraction, double confidence, int cap) {
+  const double w3 = inlier_fraction * inlier_fraction * inlier_fraction;
+  if (!(confidence < 1.0) || !(w3 > 0.0)) return cap;
+  if (!(w3 < 1.0)) return 1;
+  const double n = std::ceil(std::log(1.0 - confidence) / std::log(1.0 - w3));
+  return n < static_cast<double>(cap) ? std::max(static_cast<int>(n), 1) : cap;
+}
 
 PlaneFit fit_support_plane(const ConstFMap& depth, const Eigen::Matrix3d& K,
                            const PlaneFitParams& p) {
@@ -68,7 +79,8 @@ PlaneFit fit_support_plane(const ConstFMap& depth, const Eigen::Matrix3d& K,
   std::uint64_t state = p.seed;
   Eigen::Vector4d best = Eigen::Vector4d::Zero();
   std::int64_t best_count = -1;
-  for (int it = 0; it < p.iterations; ++it) {
+  int needed = p.iterations;
+  for (int it = 0; it < std::min(p.iterations, needed); ++it) {
     const std::size_t i0 = splitmix64_next(state) % n_s;
     const std::size_t i1 = splitmix64_next(state) % n_s;
     const std::size_t i2 = splitmix64_next(state) % n_s;
@@ -98,6 +110,8 @@ PlaneFit fit_support_plane(const ConstFMap& depth, const Eigen::Matrix3d& K,
     if (count > best_count) {
       best_count = count;
       best << nx, ny, nz, d;
+      needed = adaptive_iterations(static_cast<double>(count) / static_cast<double>(n_s),
+                                   p.confidence, p.iterations);
     }
   }
   if (best_count < 0) return fit;
@@ -106,19 +120,23 @@ PlaneFit fit_support_plane(const ConstFMap& depth, const Eigen::Matrix3d& K,
   fit.hypothesis_inliers = best_count;
 
   // 3. refinement on the full image
+  std::vector<double> na(static_cast<std::size_t>(W));
   for (int r = 0; r < p.refine_iterations; ++r) {
     const Eigen::Vector3d n = fit.plane.head<3>();
     const double d = fit.plane[3];
     const Eigen::Vector3d c0 = -d * n;
     double s[3] = {0, 0, 0}, ss[6] = {0, 0, 0, 0, 0, 0};
     std::int64_t k = 0;
+    for (Eigen::Index u = 0; u < W; ++u) na[u] = n[0] * a[u];
     for (Eigen::Index v = 0; v < H; ++v) {
-      const double bv = b[v];
+      const double bv = b[v], nb = n[1] * bv + n[2];
+      const float* row = depth.data() + v * W;
       for (Eigen::Index u = 0; u < W; ++u) {
-        const float zf = depth(v, u);
+        const float zf = row[u];
         if (!valid_depth(zf)) continue;
-        const double z = zf, x = z * a[u], y = z * bv;
-        if (!(std::abs(n[0] * x + n[1] * y + n[2] * z + d) < p.inlier_m)) continue;
+        const double z = zf;
+        if (!(std::abs(z * (na[u] + nb) + d) < p.inlier_m)) continue;
+        const double x = z * a[u], y = z * bv;
         const double dx = x - c0[0], dy = y - c0[1], dz = z - c0[2];
         s[0] += dx;
         s[1] += dy;

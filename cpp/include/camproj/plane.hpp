@@ -16,15 +16,20 @@
 //    through p0, p1, p2: n = (p1 - p0) × (p2 - p0) (component by component, in that order),
 //    skipped when |n| < 1e-12; n /= |n|; d = -(n·p0); flipped so that d >= 0. "Below the
 //    camera": a hypothesis is skipped unless ny <= max_normal_y (the camera's image-down
-//    axis points into the plane, so a wall faced square-on or a ceiling never wins). Its
+//    axis points into the plane, so a wall faced square-on or a ceiling never wins; the
+//    default -0.5 takes a camera looking down at the support by at most 60°). Its
 //    score: the points of S with |nx x + ny y + nz z + d| < inlier_m; the first hypothesis
-//    with the most wins (the dominant plane below the camera).
+//    with the most wins (the dominant plane below the camera). The loop stops early, after
+//    adaptive_iterations(best score / |S|, confidence, iterations) hypotheses (counted
+//    from the first, skipped ones included), recomputed at each new best.
 // 3. Refinement (seed §3.2: the plane is the null space of the stacked points, by SVD),
 //    refine_iterations times: over every valid pixel of the full image, the inliers of the
 //    current plane (|h| < inlier_m) give their centroid m and covariance C = (1/k) Σ
 //    (X - m)(X - m)ᵀ (accumulated about the shift point -d N of the current plane); the
 //    new N is C's eigenvector of least eigenvalue (Eigen SelfAdjointEigenSolver), which is
 //    the last right singular vector of the centred stacked points; d = -(N·m), signed d > 0.
+//    The inlier test of a pass is evaluated as |z (f(nx a_u) + (ny b_v + nz)) + d| (the
+//    same plane, its products grouped per column and per row).
 //    A pass with fewer than 3 inliers stops the refinement.
 // Result: found (a hypothesis won), plane, hypothesis_inliers (its score over S), inliers
 // (k of the last refinement pass, over the full image) and rms_m (sqrt of the least
@@ -42,9 +47,10 @@ struct PlaneFitParams {
   int stride_px = 8;
   int iterations = 100;
   double inlier_m = 0.01;
-  double max_normal_y = -0.1;
+  double max_normal_y = -0.5;
   int refine_iterations = 2;
   std::uint64_t seed = 0;
+  double confidence = 0.999;
 };
 
 struct PlaneFit {
@@ -57,6 +63,12 @@ struct PlaneFit {
 
 /// splitmix64: the generator of the RANSAC draws (state advanced, next value returned).
 std::uint64_t splitmix64_next(std::uint64_t& state);
+
+/// The adaptive RANSAC stop (Hartley and Zisserman, Multiple View Geometry, 2nd ed.,
+/// Sec. 4.7.1): the hypotheses needed for a sample of 3 inliers with probability
+/// `confidence` when a fraction w of the points are inliers, ceil(log(1 - c) /
+/// log(1 - w³)), at least 1 and at most `cap`.
+int adaptive_iterations(double inlier_fraction, double confidence, int cap);
 
 /// Raises std::invalid_argument for a bad K or a non-positive stride / threshold.
 PlaneFit fit_support_plane(const ConstFMap& depth_m, const Eigen::Matrix3d& K,

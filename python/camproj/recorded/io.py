@@ -60,6 +60,14 @@ def load_intrinsics(path: str | Path) -> Intrinsics:
     )  # fmt: skip
 
 
+def _check_size(width: int, height: int, field: str, src: str) -> None:
+    """The saliency pyramid needs sides that are multiples of 4, at least 64 px."""
+    if width % 4 or height % 4 or width < 64 or height < 64:
+        raise InputError(
+            field, f"size {width}x{height}: width and height must be multiples of 4, >= 64", src
+        )
+
+
 def read_rgb(path: str | Path, field: str = "--rgb") -> np.ndarray:
     """An 8-bit colour PNG (RGB or RGBA; alpha dropped) as (H, W, 3) uint8 RGB."""
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if Path(path).is_file() else None
@@ -92,6 +100,7 @@ def load_png_pair(rgb: str | Path, depth: str | Path, intrinsics: str | Path) ->
     intr = load_intrinsics(intrinsics)
     colour = read_rgb(rgb)
     depth_m = read_depth_mm(depth)
+    _check_size(intr.width, intr.height, "width", str(intrinsics))
     want = (intr.height, intr.width)
     if colour.shape[:2] != want:
         raise InputError(
@@ -210,6 +219,7 @@ def load_pcd(path: str | Path) -> RGBDFrame:
     H, W = int(meta.height), int(meta.width)
     if H < 2 or W < 2 or H * W != len(data):
         raise InputError("--pcd", f"not an organized cloud (width {W}, height {H})", src)
+    _check_size(W, H, "--pcd", src)
     xyz = np.stack([np.asarray(data[f], dtype=np.float64) for f in ("x", "y", "z")], axis=-1)
     xyz = xyz.reshape(H, W, 3)
     packed = np.ascontiguousarray(data[colour])

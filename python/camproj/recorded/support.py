@@ -52,7 +52,7 @@ class SupportParams:
     stride_px: int = 8
     iterations: int = 100
     inlier_m: float = 0.01
-    max_normal_y: float = -0.1
+    max_normal_y: float = -0.5
     refine_iterations: int = 2
     seed: int = 0
     extent_percentile: float = 1.0

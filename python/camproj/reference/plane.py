@@ -11,6 +11,8 @@ score equal the C++ ones exactly; the refined plane agrees to rounding (summatio
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from camproj.reference._checks import require as _require
@@ -26,6 +28,18 @@ def splitmix64(state: int) -> tuple[int, int]:
     z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
     z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
     return state, z ^ (z >> 31)
+
+
+def adaptive_iterations(inlier_fraction: float, confidence: float, cap: int) -> int:
+    """Hypotheses needed for an all-inlier sample of 3 with probability ``confidence``
+    (Hartley and Zisserman, Multiple View Geometry, Sec. 4.7.1), in [1, cap]."""
+    w3 = inlier_fraction * inlier_fraction * inlier_fraction
+    if not confidence < 1.0 or not w3 > 0.0:
+        return cap
+    if not w3 < 1.0:
+        return 1
+    n = math.ceil(math.log(1.0 - confidence) / math.log(1.0 - w3))
+    return max(int(n), 1) if n < cap else cap
 
 
 def _cloud(depth: np.ndarray, K: np.ndarray, stride: int) -> np.ndarray:
@@ -51,9 +65,10 @@ def fit_support_plane(
     stride_px: int = 8,
     iterations: int = 100,
     inlier_m: float = 0.01,
-    max_normal_y: float = -0.1,
+    max_normal_y: float = -0.5,
     refine_iterations: int = 2,
     seed: int = 0,
+    confidence: float = 0.999,
 ) -> dict:
     """See ``camproj._core.fit_support_plane`` and plane.hpp."""
     depth = _require(depth_m, "depth_m", np.float32, (-1, -1))
@@ -67,6 +82,8 @@ def fit_support_plane(
         raise ValueError("inlier_m: must be > 0 and finite")
     if refine_iterations < 0:
         raise ValueError("refine_iterations: must be >= 0")
+    if not (0 < confidence <= 1):
+        raise ValueError("confidence: must be in (0, 1]")
     out = {"found": False, "plane": np.zeros(4), "hypothesis_inliers": 0, "inliers": 0,
            "rms_m": 0.0}  # fmt: skip
     S = _cloud(depth, K, stride_px)
@@ -74,8 +91,9 @@ def fit_support_plane(
     if n_s < 3:
         return out
     state = int(seed) & _MASK64
-    hyps = []
-    for _ in range(iterations):
+    best, best_count, needed, it = None, -1, iterations, 0
+    while it < min(iterations, needed):
+        it += 1
         idx = []
         for _k in range(3):
             state, value = splitmix64(state)
@@ -100,20 +118,14 @@ def fit_support_plane(
             n, d = -n, -d
         if not n[1] <= max_normal_y:
             continue
-        hyps.append(np.append(n, d))
-    if not hyps:
+        count = int((np.abs(_residual(S, n, d)) < inlier_m).sum())
+        if count > best_count:
+            best, best_count = np.append(n, d), count
+            needed = adaptive_iterations(count / n_s, confidence, iterations)
+    if best is None:
         return out
-    Hm = np.array(hyps)  # (k, 4)
-    r = (
-        np.multiply.outer(Hm[:, 0], S[:, 0])
-        + np.multiply.outer(Hm[:, 1], S[:, 1])
-        + np.multiply.outer(Hm[:, 2], S[:, 2])
-        + Hm[:, 3:4]
-    )
-    counts = (np.abs(r) < inlier_m).sum(axis=1)
-    best = int(np.argmax(counts))  # the first of the most
-    plane = Hm[best].copy()
-    out.update(found=True, plane=plane, hypothesis_inliers=int(counts[best]))
+    plane = best.copy()
+    out.update(found=True, plane=plane, hypothesis_inliers=best_count)
     P = _cloud(depth, K, 1)
     for _ in range(refine_iterations):
         n, d = plane[:3], plane[3]

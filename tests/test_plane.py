@@ -1,0 +1,95 @@
+"""The depth-only support plane (cpp/include/camproj/plane.hpp) against its numpy twin,
+its accuracy on a synthetic table, the below-the-camera rule, and bad input."""
+
+import numpy as np
+import pytest
+
+from camproj import _core
+from camproj.reference import cloud as ref_cloud
+from camproj.reference import plane as ref
+
+KERNELS = [_core.fit_support_plane, ref.fit_support_plane]
+
+
+def _angle_deg(a, b):
+    return float(np.degrees(np.arccos(np.clip(abs(np.dot(a, b)), -1, 1))))
+
+
+@pytest.mark.parametrize("seed, elevation", [(0, 35.0), (1, 20.0), (2, 55.0)])
+def test_cpp_equals_the_twin_and_finds_the_table(seed, elevation):
+    sc = ref_cloud.make_table_scene(elevation_deg=elevation, seed=seed)
+    a = _core.fit_support_plane(sc.depth_m, sc.K, seed=seed)
+    b = ref.fit_support_plane(sc.depth_m, sc.K, seed=seed)
+    assert a["found"] and b["found"]
+    assert a["hypothesis_inliers"] == b["hypothesis_inliers"]  # the same draws and scores
+    assert abs(a["inliers"] - b["inliers"]) <= 2  # summation order only
+    assert np.allclose(a["plane"], b["plane"], atol=1e-8)
+    assert a["rms_m"] == pytest.approx(b["rms_m"], abs=1e-8)
+    assert _angle_deg(a["plane"][:3], sc.plane[:3]) < 0.5
+    assert abs(a["plane"][3] - sc.plane[3]) < 0.003
+    assert a["plane"][3] > 0 and a["plane"][1] < 0  # toward the camera, below it
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_refinement_improves_on_the_ransac_hypothesis_in_noisy_depth(seed):
+    sc = ref_cloud.make_table_scene(n_holes=0)
+    noise = np.random.default_rng(seed).normal(0, 0.002, sc.depth_m.shape).astype(np.float32)
+    depth = np.where(sc.depth_m > 0, sc.depth_m + noise, 0).astype(np.float32)
+    raw = _core.fit_support_plane(depth, sc.K, refine_iterations=0)
+    fit = _core.fit_support_plane(depth, sc.K)
+    assert raw["inliers"] == 0 and fit["inliers"] > 100_000
+    assert _angle_deg(fit["plane"][:3], sc.plane[:3]) < 0.1
+    assert _angle_deg(fit["plane"][:3], sc.plane[:3]) < _angle_deg(raw["plane"][:3], sc.plane[:3])
+
+
+def test_the_adaptive_stop_matches_its_formula():
+    from camproj.reference.plane import adaptive_iterations
+
+    assert adaptive_iterations(0.7, 0.999, 100) == 17  # log(0.001) / log(1 - 0.343) = 16.5
+    assert adaptive_iterations(0.1, 0.999, 100) == 100  # capped
+    assert adaptive_iterations(1.0, 0.999, 100) == 1
+    assert adaptive_iterations(0.0, 0.999, 100) == 100
+
+
+def _wall_and_floor():
+    """A camera looking level at a wall 3 m away, the floor 0.5 m below it."""
+    H, W, f = 480, 640, 525.0
+    K = np.array([[f, 0, 319.5], [0, f, 239.5], [0, 0, 1.0]])
+    b = (np.arange(H, dtype=np.float64) - 239.5) / f
+    z_floor = np.where(b > 0, 0.5 / np.maximum(b, 1e-9), np.inf)
+    depth = np.minimum(z_floor, 3.0)[:, None] * np.ones((1, W))
+    return depth.astype(np.float32), K
+
+
+@pytest.mark.parametrize("fit", KERNELS)
+def test_the_support_is_the_plane_below_the_camera_not_a_larger_wall(fit):
+    depth, K = _wall_and_floor()
+    floor = fit(depth, K)
+    assert floor["found"] and np.allclose(floor["plane"], [0, -1, 0, 0.5], atol=1e-3)
+    anything = fit(depth, K, max_normal_y=1.0)  # without the rule the wall is larger
+    assert np.allclose(anything["plane"], [0, 0, -1, 3.0], atol=1e-3)
+
+
+@pytest.mark.parametrize("fit", KERNELS)
+def test_no_plane_in_an_empty_depth_map(fit):
+    res = fit(np.zeros((48, 64), np.float32), np.eye(3))
+    assert not res["found"] and res["inliers"] == 0
+
+
+@pytest.mark.parametrize("fit", KERNELS)
+def test_bad_input_raises(fit):
+    depth, K = _wall_and_floor()
+    with pytest.raises(TypeError, match="depth_m"):
+        fit(depth.astype(np.float64), K)
+    with pytest.raises(TypeError, match="depth_m"):
+        fit(depth.tolist(), K)
+    with pytest.raises(ValueError, match="K"):
+        fit(depth, K[:2])
+    with pytest.raises(ValueError, match="depth_m"):
+        fit(depth[:, ::2], K)  # not C-contiguous
+    with pytest.raises(ValueError, match="stride_px"):
+        fit(depth, K, stride_px=0)
+    with pytest.raises(ValueError, match="inlier_m"):
+        fit(depth, K, inlier_m=float("nan"))
+    with pytest.raises(ValueError, match="K"):
+        fit(depth, np.zeros((3, 3)))

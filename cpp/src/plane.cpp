@@ -128,10 +128,12 @@ PlaneFit fit_support_plane(const ConstFMap& depth, const Eigen::Matrix3d& K,
     double s[3] = {0, 0, 0}, ss[6] = {0, 0, 0, 0, 0, 0};
     std::int64_t k = 0;
     for (Eigen::Index u = 0; u < W; ++u) na[u] = n[0] * a[u];
-    for (Eigen::Index v = 0; v < H; ++v) {
+    // every pass but the last on every 2nd row and column: the last one decides
+    const Eigen::Index step = r + 1 < p.refine_iterations ? 2 : 1;
+    for (Eigen::Index v = 0; v < H; v += step) {
       const double bv = b[v], nb = n[1] * bv + n[2];
       const float* row = depth.data() + v * W;
-      for (Eigen::Index u = 0; u < W; ++u) {
+      for (Eigen::Index u = 0; u < W; u += step) {
         const float zf = row[u];
         if (!valid_depth(zf)) continue;
         const double z = zf;

@@ -23,7 +23,8 @@
 //    adaptive_iterations(best score / |S|, confidence, iterations) hypotheses (counted
 //    from the first, skipped ones included), recomputed at each new best.
 // 3. Refinement (seed §3.2: the plane is the null space of the stacked points, by SVD),
-//    refine_iterations times: over every valid pixel of the full image, the inliers of the
+//    refine_iterations times: over the valid pixels of every 2nd row and column (every
+//    pass but the last) or of the full image (the last pass), the inliers of the
 //    current plane (|h| < inlier_m) give their centroid m and covariance C = (1/k) Σ
 //    (X - m)(X - m)ᵀ (accumulated about the shift point -d N of the current plane); the
 //    new N is C's eigenvector of least eigenvalue (Eigen SelfAdjointEigenSolver), which is

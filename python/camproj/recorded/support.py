@@ -46,8 +46,8 @@ from camproj.rig.interfaces import RGBDFrame
 class SupportParams:
     """Parameters of the depth-only support plane and workspace (units in the names)."""
 
-    support_abs_m: float = 0.01
-    support_rel: float = 0.02
+    support_abs_m: float = 0.006
+    support_rel: float = 0.01
     min_support: int = 2
     stride_px: int = 8
     iterations: int = 100

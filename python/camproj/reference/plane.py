@@ -126,10 +126,11 @@ def fit_support_plane(
         return out
     plane = best.copy()
     out.update(found=True, plane=plane, hypothesis_inliers=best_count)
-    P = _cloud(depth, K, 1)
-    for _ in range(refine_iterations):
+    P_half, P = _cloud(depth, K, 2), _cloud(depth, K, 1)
+    for r in range(refine_iterations):
         n, d = plane[:3], plane[3]
-        inl = P[np.abs(_residual(P, n, d)) < inlier_m]
+        Q = P_half if r + 1 < refine_iterations else P  # the last pass on the full image
+        inl = Q[np.abs(_residual(Q, n, d)) < inlier_m]
         if len(inl) < 3:
             break
         m = inl.mean(axis=0)

@@ -155,3 +155,55 @@ def test_bad_recorded_inputs_exit_2_with_one_line_and_write_nothing(recorded, tm
     assert "one input" in _bad(
         tmp_path, capsys, ["detect", "--pcd", str(junk), "--frames", str(rec)]
     )
+
+
+def test_render_records_the_frame_it_rendered(tmp_path):
+    rec = tmp_path / "rec"
+    args = ["render", "--pattern", "none", "--out", str(tmp_path / "r"), "--record", str(rec)]
+    assert main(args) == 0
+    frame = load_png_pair(rec / "0000_rgb.png", rec / "0000_depth.png", rec / "intrinsics.json")
+    rendered = cv2.imread(str(tmp_path / "r" / "depth.png"), cv2.IMREAD_UNCHANGED)
+    assert np.array_equal(np.round(frame.depth_m * 1000).astype(np.uint16), rendered)
+
+
+def test_far_clutter_beyond_the_range_is_background(recorded):
+    from camproj.recorded.support import SupportParams, detect_depth_only
+
+    _, dets, frame = recorded
+    rgb, depth = frame.rgb.copy(), frame.depth_m.copy()
+    # a saturated magenta cabinet 1.3 m away beyond the table's far right corner, 3-15 cm
+    # above the table's plane, about 0.5 m from the workspace's centre
+    win = (slice(40, 100), slice(440, 600))
+    show = (depth[win] == 0) | (depth[win] > 1.3)
+    assert show.mean() > 0.9
+    rgb[win][show] = (255, 0, 255)
+    depth[win][show] = 1.3
+    cluttered = RGBDFrame(rgb, depth, frame.intrinsics)
+    det, support = detect_depth_only(cluttered)
+    assert len(det.objects) == len(dets["objects"])
+    assert support.workspace_x_m[1] <= 0.35 and support.workspace_y_m[1] <= 0.35
+    # the stated range is what keeps it out: with a 1 m range the cabinet is an object
+    wide, _ = detect_depth_only(cluttered, sp=SupportParams(max_workspace_half_m=1.0))
+    assert any(o.bbox_px[0] >= 430 and o.bbox_px[3] <= 105 for o in wide.objects)
+
+
+def test_flying_pixels_are_dropped_and_surface_holes_filled():
+    from camproj.recorded.support import fill_surface_holes, remove_flying_pixels
+
+    z = np.full((120, 160), 1.0, np.float32)
+    z[40:80, 60:100] = 0.8  # a box face 20 cm in front
+    flying = z.copy()
+    flying[40:80, 59] = np.tile([0.85, 0.95], 20)  # mixed returns along its left border
+    flying[20, 20] = 2.5  # a speckle
+    flying[100:104, 10:14] = 0  # a lone reading in a hole stays
+    flying[101, 11] = 1.0
+    out = remove_flying_pixels(flying)
+    assert np.all(out[40:80, 59] == 0) and out[20, 20] == 0
+    assert np.array_equal(out[40:80, 60:100], z[40:80, 60:100])  # the box, its border too
+    assert out[101, 11] == 1.0
+    holed = z.copy()
+    holed[10:20, 120:130] = 0  # inside the far surface
+    holed[50:70, 95:105] = 0  # across the box's right border
+    filled = fill_surface_holes(holed)
+    assert np.allclose(filled[10:20, 120:130], 1.0, atol=1e-4)
+    assert np.all(filled[50:70, 95:105] == 0)

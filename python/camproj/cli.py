@@ -192,6 +192,10 @@ def _recorded_input(args: argparse.Namespace) -> str | None:
         raise InputError(
             field, "give one input: --scene, --rgb/--depth/--intrinsics, --pcd or --frames"
         )
+    if modes and args.record:
+        raise InputError("--record", "records a simulated scene's frame: only with --scene")
+    if args.depth_only and args.calibration:
+        raise InputError("--depth-only", "finds the plane in the depth: not with --calibration")
     if modes == ["pair"] and not all(pair):
         missing = [n for n, v in zip(("--rgb", "--depth", "--intrinsics"), pair) if not v]
         raise InputError(missing[0], "required with --rgb/--depth/--intrinsics")

@@ -92,7 +92,12 @@ def read_depth_mm(path: str | Path, field: str = "--depth") -> np.ndarray:
             f"expected a 16-bit single-channel depth image (mm), got {img.dtype} {img.shape}",
             str(path),
         )
-    return (img.astype(np.float32) / np.float32(1000.0)).astype(np.float32)
+    return mm_to_m(img)
+
+
+def mm_to_m(mm: np.ndarray) -> np.ndarray:
+    """A 16-bit millimetre depth image as float32 metres (0 stays 0)."""
+    return (mm.astype(np.float32) / np.float32(1000.0)).astype(np.float32)
 
 
 def load_png_pair(rgb: str | Path, depth: str | Path, intrinsics: str | Path) -> RGBDFrame:
@@ -147,8 +152,7 @@ def as_recorded(frame: RGBDFrame) -> RGBDFrame:
     its recording read back see the same depth."""
     from camproj.sim.depth_model import depth_to_png_mm
 
-    mm = depth_to_png_mm(frame.depth_m)
-    depth = (mm.astype(np.float32) / np.float32(1000.0)).astype(np.float32)
+    depth = mm_to_m(depth_to_png_mm(frame.depth_m))
     return RGBDFrame(rgb=frame.rgb, depth_m=depth, intrinsics=frame.intrinsics)
 
 

@@ -204,25 +204,40 @@ def cmd_select(args: argparse.Namespace) -> int:
 
 
 def cmd_trials(args: argparse.Namespace) -> int:
-    from camproj.trials.detection_study import run_study
+    import os
 
-    if args.study == "patterns":
-        from camproj.trials.pattern_study import run_pattern_study
+    from camproj.trials.report import study_markdown
+    from camproj.trials.studies import Options, run_named
 
-        print(run_pattern_study(Path(args.out), n_scenes=args.limit or 60, seed=args.seed,
-                                calibration=args.calibration))  # fmt: skip
-        return 0
-
-    summary = run_study(
-        args.study,
-        Path(args.out),
-        limit=args.limit,
+    if args.workers is not None and args.workers < 1:
+        raise InputError("--workers", f"must be at least 1, got {args.workers}")
+    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
+        raise InputError("--scheduler", f"expected tcp://HOST:PORT, got {args.scheduler!r}")
+    options = Options(
         repeats=args.repeats,
         objects=args.objects.split(",") if args.objects else None,
         seed=args.seed,
-        calibration=args.calibration,
+        limit=args.limit,
     )
-    print(summary)
+    stats = run_named(
+        args.study,
+        Path(args.out),
+        options,
+        calibration=args.calibration,
+        workers=args.workers or os.cpu_count() or 1,
+        scheduler=args.scheduler,
+        command=" ".join(["camproj", *sys.argv[1:]]),
+    )
+    print(study_markdown(Path(args.out), args.study))
+    print(f"{stats.ran} trials run, {stats.skipped} already done, in {stats.elapsed_s:.1f} s "
+          f"-> {Path(args.out) / 'trials.db'}")  # fmt: skip
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from camproj.trials.report import write_report
+
+    print(f"wrote {write_report(Path(args.dir))}")
     return 0
 
 
@@ -311,18 +326,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sel.set_defaults(func=cmd_select)
 
-    tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5")
+    tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5 (resumable)")
     tr.add_argument(
         "study", choices=["single", "multi", "patterns"],
         help="single- or multi-object detection (Sec. 5.2), or the patterns' placement",
     )  # fmt: skip
-    tr.add_argument("--out", required=True, help="output directory")
-    tr.add_argument("--limit", type=int, help="run at most N trials")
+    tr.add_argument("--out", required=True, help="study folder (trials.db; a rerun resumes)")
+    tr.add_argument("--limit", type=int, help="run at most the first N trials of the plan")
     tr.add_argument("--repeats", type=int, default=3, help="repeats per pose or scene [3]")
-    tr.add_argument("--objects", help="single: comma-separated library names")
+    tr.add_argument("--objects", help="single: comma-separated library names [the 20 default]")
     tr.add_argument("--seed", type=int, default=0, help="study seed [0]")
     tr.add_argument("--calibration", help="calibration.json (default: calibrate first)")
+    tr.add_argument("--workers", type=int, help="local worker processes [all cores]")
+    tr.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask distributed scheduler")
     tr.set_defaults(func=cmd_trials)
+
+    rep = sub.add_parser("report", help="write DIR/report.md and plots from a study folder")
+    rep.add_argument("dir", help="study folder (with trials.db)")
+    rep.set_defaults(func=cmd_report)
 
     c = sub.add_parser("check-scene", help="validate a scene file (exit 2 with the field at fault)")
     c.add_argument("scene", help="scene JSON file")

@@ -1,0 +1,303 @@
+"""``camproj report DIR``: the tables and plots of the studies in ``DIR/trials.db``.
+
+Writes ``DIR/report.md`` (per study: our figures beside the seed's — single objects
+93.6 %; Table I: 90.5 % without occlusion, 82.4 % with, 86.5 % in all; 3.1 % of scenes
+with overlapping patterns — the failure reasons, the throughput in trials per second)
+and PNG plots under ``DIR/plots`` drawn with matplotlib (Agg backend): success by object
+and by pose, distributions of the position and facing errors of the matched
+detections. The failures' pictures (``DIR/gallery``, written as the trials ran) are
+linked from the report. Success counts objects, as the seed does (an object is a success
+when :func:`camproj.trials.evaluate.score_scene` says it is detected).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from camproj.trials.store import load_runs, load_trials
+
+SEED_SINGLE = 0.936
+SEED_TABLE_I = {"no_occlusion": 0.905, "with_occlusion": 0.824, "all": 0.865}
+SEED_OVERLAP = 0.031
+TITLES = {"single": "Single objects", "multi": "Multiple objects", "patterns": "Patterns"}
+GALLERY_SHOWN = 8
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.1f} %"
+
+
+def block(rows: list[dict]) -> dict:
+    """Objects tested and detected over ``rows`` of a detection study."""
+    tested = sum(r["result"].get("n_objects", 0) for r in rows)
+    ok = sum(r["result"].get("detected", 0) for r in rows)
+    return {
+        "trials": len(rows),
+        "objects_tested": tested,
+        "objects_detected": ok,
+        "rate": ok / tested if tested else None,
+        "false_positives": sum(r["result"].get("false_positives", 0) for r in rows),
+        "trials_fully_right": sum(r["success"] for r in rows),
+    }
+
+
+def _group(rows: list[dict], key: Callable[[dict], object]) -> dict:
+    out: dict = {}
+    for r in rows:
+        out.setdefault(key(r), []).append(r)
+    return out
+
+
+def throughput(runs: list[dict], study: str) -> dict:
+    """Trials run and wall time over the study's runs (a resumed study has several)."""
+    sel = [r for r in runs if r["study"] == study and r["trials_done"] and r["finished_at"]]
+    n = sum(r["trials_done"] for r in sel)
+    wall = sum(r["finished_at"] - r["started_at"] for r in sel)
+    return {
+        "runs": len(sel),
+        "trials_run": n,
+        "wall_s": round(wall, 1),
+        "trials_per_s": round(n / wall, 3) if wall > 0 else None,
+        "backends": sorted({f"{r['backend']} ×{r['workers']}" for r in sel}),
+    }
+
+
+def failure_reasons(rows: list[dict]) -> dict[str, int]:
+    """Counts of why objects were missed (and of trials that raised)."""
+    reasons: dict[str, int] = {}
+    for r in rows:
+        if (r["failure_reason"] or "").startswith("error:"):
+            key = r["failure_reason"].split(":")[1].strip()
+            reasons[f"error {key}"] = reasons.get(f"error {key}", 0) + 1
+        for o in r["scores"]:
+            if not o.get("detected", True):
+                key = (o.get("reason") or "?").split(" by ")[0]
+                reasons[key] = reasons.get(key, 0) + 1
+    return dict(sorted(reasons.items(), key=lambda kv: -kv[1]))
+
+
+def detection_summary(study: str, rows: list[dict], runs: list[dict]) -> dict:
+    s = {"study": study, "all": block(rows), "throughput": throughput(runs, study)}
+    if study == "multi":
+        s["no_occlusion"] = block([r for r in rows if r["result"].get("occlusion") is False])
+        s["with_occlusion"] = block([r for r in rows if r["result"].get("occlusion") is True])
+        overl = [r["result"].get("overlapping_pairs", 0) for r in rows]
+        s["trials_with_overlap"] = sum(v > 0 for v in overl)
+        s["overlap_rate"] = s["trials_with_overlap"] / len(rows) if rows else None
+        s["overlapping_pairs"] = sum(overl)
+    if study == "single":
+        s["by_object"] = {
+            k: block(v) for k, v in _group(rows, lambda r: r["spec"]["object"]).items()
+        }
+        s["by_pose"] = {
+            k: block(v) for k, v in sorted(_group(rows, lambda r: r["spec"]["pose"]).items())
+        }
+    s["failure_reasons"] = failure_reasons(rows)
+    det_ms = [r["timings"]["total"] for r in rows if "total" in r["timings"]]
+    trial_ms = [r["timings"]["trial_ms"] for r in rows if "trial_ms" in r["timings"]]
+    s["detection_ms_median"] = round(float(np.median(det_ms)), 1) if det_ms else None
+    s["trial_ms_median"] = round(float(np.median(trial_ms)), 1) if trial_ms else None
+    return s
+
+
+def _detection_md(s: dict) -> list[str]:
+    lines = []
+    if s["study"] == "multi":
+        lines += [
+            "| | objects tested | successful | success rate | seed (Table I) |",
+            "|---|---|---|---|---|",
+        ]
+        for key, label in [
+            ("no_occlusion", "No occlusion"),
+            ("with_occlusion", "With occlusion"),
+            ("all", "All cases"),
+        ]:
+            b = s[key]
+            lines.append(
+                f"| {label} | {b['objects_tested']} | {b['objects_detected']} | {_pct(b['rate'])} "
+                f"| {_pct(SEED_TABLE_I[key])} |"
+            )
+        lines += [
+            "",
+            f"Trials with overlapping patterns: {s['trials_with_overlap']} of "
+            f"{s['all']['trials']} ({_pct(s['overlap_rate'])}; seed {_pct(SEED_OVERLAP)}), "
+            f"{s['overlapping_pairs']} overlapping pairs in all. "
+            f"False positives: {s['all']['false_positives']}.",
+        ]
+    else:
+        b = s["all"]
+        lines += [
+            "| trials | objects tested | successful | success rate | seed | false positives |",
+            "|---|---|---|---|---|---|",
+            f"| {b['trials']} | {b['objects_tested']} | {b['objects_detected']} "
+            f"| {_pct(b['rate'])} | {_pct(SEED_SINGLE)} | {b['false_positives']} |",
+            "",
+            "| object | trials | successful | rate |",
+            "|---|---|---|---|",
+        ]
+        for name, ob in s["by_object"].items():
+            lines.append(
+                f"| {name} | {ob['trials']} | {ob['objects_detected']} | {_pct(ob['rate'])} |"
+            )
+        lines += ["", "| pose | trials | successful | rate |", "|---|---|---|---|"]
+        for pose, ob in s["by_pose"].items():
+            lines.append(
+                f"| {pose} | {ob['trials']} | {ob['objects_detected']} | {_pct(ob['rate'])} |"
+            )
+    return lines
+
+
+def _throughput_md(t: dict, s: dict | None = None) -> str:
+    text = (
+        f"Throughput: {t['trials_run']} trials in {t['wall_s']} s of {t['runs']} run(s) "
+        f"({', '.join(t['backends']) or '-'}): **{t['trials_per_s']} trials/s**"
+    )
+    if s and s.get("trial_ms_median") is not None:
+        text += (
+            f"; per trial (median) {s['trial_ms_median']} ms, of which detection "
+            f"{s['detection_ms_median']} ms"
+        )
+    return text + "."
+
+
+def _plots(folder: Path, study: str, rows: list[dict], s: dict) -> list[str]:
+    """Draw the study's plots; returns their paths relative to the report."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    made = []
+
+    def save(fig: object, name: str) -> None:
+        fig.tight_layout()
+        fig.savefig(folder / name, dpi=90)
+        plt.close(fig)
+        made.append(f"plots/{name}")
+
+    def bars(groups: dict, title: str, name: str, seed: float | None) -> None:
+        labels = [str(k) for k in groups]
+        rates = [100 * (b["rate"] or 0.0) for b in groups.values()]
+        fig, ax = plt.subplots(figsize=(max(4.0, 0.35 * len(labels) + 2), 3.2))
+        ax.bar(labels, rates, color="tab:blue")
+        if seed is not None:
+            ax.axhline(100 * seed, color="tab:red", ls="--", label=f"seed {_pct(seed)}")
+            ax.legend(loc="lower right")
+        ax.set_ylim(0, 105)
+        ax.set_ylabel("success rate (%)")
+        ax.set_title(title)
+        ax.tick_params(axis="x", rotation=60 if len(labels) > 6 else 0)
+        save(fig, name)
+
+    if study == "single":
+        bars(
+            s["by_object"], "single objects: success by object", "single_by_object.png", SEED_SINGLE
+        )
+        bars(s["by_pose"], "single objects: success by pose", "single_by_pose.png", SEED_SINGLE)
+    if study == "multi":
+        groups = {k: s[k] for k in ("no_occlusion", "with_occlusion", "all")}
+        bars(groups, "multiple objects (Table I)", "multi_by_case.png", None)
+    scores = [o for r in rows for o in r["scores"]]
+    pos = [1e3 * o["position_error_m"] for o in scores if o.get("position_error_m") is not None]
+    face = [o["facing_error_deg"] for o in scores if o.get("facing_error_deg") is not None]
+    if pos or face:
+        fig, axes = plt.subplots(1, 2, figsize=(8, 3))
+        axes[0].hist(pos, bins=30, color="tab:green")
+        axes[0].set_xlabel("reference point to footprint centre (mm)")
+        axes[1].hist(face, bins=30, color="tab:orange")
+        axes[1].axvline(25.0, color="tab:red", ls="--", label="criterion 25°")
+        axes[1].legend()
+        axes[1].set_xlabel("facing error, elongated objects (deg)")
+        for ax in axes:
+            ax.set_ylabel("objects")
+        fig.suptitle(f"{study}: errors of the single matching detections")
+        save(fig, f"{study}_errors.png")
+    return made
+
+
+def _pattern_md(rows: list[dict]) -> list[str]:
+    from camproj.trials.pattern_study import pattern_summary
+
+    s = pattern_summary(rows)
+    lines = ["| measure | value |", "|---|---|"]
+    lines += [
+        f"| {k} | {v:.2f} |" if isinstance(v, float) else f"| {k} | {v} |" for k, v in s.items()
+    ]
+    n = s["scenes"]
+    lines += [
+        "",
+        f"Scenes with overlapping patterns: {_pct(s['scenes_with_overlap'] / n if n else None)} "
+        f"(seed: {_pct(SEED_OVERLAP)} of its multi-object scenes).",
+    ]
+    return lines
+
+
+def _gallery_md(folder: Path, rows: list[dict]) -> list[str]:
+    failed = [r for r in rows if not r["success"]]
+    pics = [(r, f"gallery/{r['key'].replace('/', '_')}.png") for r in failed]
+    pics = [(r, p) for r, p in pics if (folder / p).is_file()]
+    if not pics:
+        return []
+    lines = [
+        "",
+        f"Failures ({len(failed)}; Kinect view with the patterns lit and the detections "
+        "drawn | thresholded saliency, as the seed's Figs. 15–16):",
+        "",
+    ]
+    for r, p in pics[:GALLERY_SHOWN]:
+        lines.append(f"- `{r['key']}`: {r['failure_reason']}  \n  ![{r['key']}]({p})")
+    for r, p in pics[GALLERY_SHOWN:]:
+        lines.append(f"- [`{r['key']}`]({p}): {r['failure_reason']}")
+    return lines
+
+
+def write_report(folder: Path) -> Path:
+    """Write ``folder/report.md`` and its plots; returns the report's path."""
+    folder = Path(folder)
+    rows = load_trials(folder)
+    runs = load_runs(folder)
+    lines = [f"# Studies in `{folder}`", ""]
+    studies = sorted(
+        {r["study"] for r in rows}, key=lambda k: list(TITLES).index(k) if k in TITLES else 99
+    )
+    if not studies:
+        lines.append("No trials yet.")
+    for study in studies:
+        sel = [r for r in rows if r["study"] == study]
+        lines += [f"## {TITLES.get(study, study)} ({len(sel)} trials)", ""]
+        if study in ("single", "multi"):
+            s = detection_summary(study, sel, runs)
+            lines += _detection_md(s)
+            lines += ["", f"Failure reasons (objects): {s['failure_reasons'] or 'none'}."]
+            lines += ["", _throughput_md(s["throughput"], s), ""]
+            lines += [f"![{p}]({p})" for p in _plots(folder / "plots", study, sel, s)]
+        else:
+            if study == "patterns":
+                lines += _pattern_md(sel)
+            else:  # a study the report has no table for yet: its outcome counts
+                ok = sum(r["success"] for r in sel)
+                lines.append(f"Successful trials: {ok} of {len(sel)} ({_pct(ok / len(sel))}).")
+            lines += ["", _throughput_md(throughput(runs, study))]
+        lines += _gallery_md(folder, sel)
+        lines.append("")
+    path = folder / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def study_markdown(folder: Path, study: str) -> str:
+    """The short summary ``camproj trials`` prints when a study ends."""
+    rows = load_trials(folder, study)
+    runs = load_runs(folder)
+    if study in ("single", "multi"):
+        s = detection_summary(study, rows, runs)
+        lines = _detection_md(s) + ["", _throughput_md(s["throughput"], s)]
+    elif study == "patterns":
+        lines = _pattern_md(rows) + ["", _throughput_md(throughput(runs, study))]
+    else:
+        lines = [_throughput_md(throughput(runs, study))]
+    return "\n".join([f"# {TITLES.get(study, study)}", ""] + lines) + "\n"

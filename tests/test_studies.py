@@ -1,0 +1,208 @@
+"""The study runner, its SQLite store and lock, resume after SIGKILL, Dask, the report."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+
+from camproj.cli import main
+from camproj.errors import InputError
+from camproj.trials.detection_study import SINGLE_OBJECTS, plan
+from camproj.trials.report import write_report
+from camproj.trials.runner import run
+from camproj.trials.store import StudyLock, load_trials
+from camproj.trials.studies import Options, build_study
+
+DETERMINISTIC = "study, key, scene_seed, repeat, spec, success, failure_reason, scores, result"
+
+
+def rows_of(folder):
+    conn = sqlite3.connect(folder / "trials.db")
+    try:
+        return sorted(conn.execute(f"SELECT {DETERMINISTIC} FROM trials").fetchall())
+    finally:
+        conn.close()
+
+
+def small_study(folder, calibration, limit=4, objects=("duck", "soda_can"), repeats=2):
+    """The first ``limit`` trials of a few objects: different scenes on one rig."""
+    folder.mkdir(parents=True, exist_ok=True)
+    opts = Options(repeats=repeats, objects=list(objects), limit=limit)
+    return build_study("single", folder, opts, str(calibration[1]))
+
+
+def test_plan_default_single_is_20_objects_5_poses_3_repeats():
+    specs = plan("single")
+    assert len(SINGLE_OBJECTS) == 20 and len(specs) == 300
+    assert len({s.key for s in specs}) == 300
+    assert {s.spec["object"] for s in specs} == set(SINGLE_OBJECTS)
+    # repeats differ in lighting (and, through the repeat number, sensor noise)
+    gains = {s.spec["scene"]["lighting"]["room_gain"] for s in specs if s.spec["pose"] == 0}
+    assert gains == {1.0, 0.85, 1.15}
+    multi = plan("multi")
+    assert len(multi) == 60
+    assert sum(s.spec["occlusion"] for s in multi) == 30
+    assert all(3 <= len(s.spec["scene"]["objects"]) <= 5 for s in multi)
+
+
+def test_lock_refuses_a_second_writer_and_not_a_dead_one(tmp_path):
+    with StudyLock(tmp_path):
+        with pytest.raises(InputError, match=f"pid {os.getpid()}"):
+            StudyLock(tmp_path).acquire()
+    # a process that took the lock and was killed leaves a stale file, not a lock
+    code = (
+        "import sys, time; from camproj.trials.store import StudyLock; "
+        f"StudyLock({str(tmp_path)!r}).acquire(); print('locked', flush=True); time.sleep(60)"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "locked"
+    with pytest.raises(InputError, match="being written"):
+        StudyLock(tmp_path).acquire()
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert (tmp_path / "trials.lock").read_text().startswith(f"pid {p.pid}")
+    with StudyLock(tmp_path):
+        pass
+
+
+def test_run_writes_one_row_per_trial_and_resumes(tmp_path, calibration):
+    study = small_study(tmp_path / "a", calibration, limit=3)
+    first = run(study, tmp_path / "a", progress=False)
+    assert (first.ran, first.skipped) == (3, 0)
+    study = small_study(tmp_path / "a", calibration, limit=5)
+    second = run(study, tmp_path / "a", progress=False)
+    assert (second.ran, second.skipped) == (2, 3)
+    rows = load_trials(tmp_path / "a")
+    assert [r["key"] for r in rows] == sorted(s.key for s in study.specs)
+    for r in rows:
+        assert r["result"]["n_objects"] == 1 and len(r["scores"]) == 1
+        assert r["scores"][0]["name"] in ("duck", "soda_can")
+        assert (r["failure_reason"] is None) == r["success"]
+        assert r["timings"]["trial_ms"] > 0
+        assert r["spec"]["scene"]["objects"][0]["name"].startswith(r["spec"]["object"])
+    # a resume with another calibration is refused, not mixed in
+    other = dict(study.context, calibration={**study.context["calibration"], "rms_kinect_px": 9})
+    study.context = other
+    with pytest.raises(InputError, match="other settings"):
+        run(study, tmp_path / "a", progress=False)
+
+
+def test_dask_cluster_gives_the_local_rows(tmp_path, calibration):
+    distributed = pytest.importorskip("distributed")
+    local = small_study(tmp_path / "local", calibration)
+    run(local, tmp_path / "local", progress=False)
+    remote = small_study(tmp_path / "dask", calibration)
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        stats = run(remote, tmp_path / "dask", scheduler=client, progress=False)
+    assert stats.ran == 4
+    a, b = rows_of(tmp_path / "local"), rows_of(tmp_path / "dask")
+    assert len(a) == 4 and a == b
+    workers = {r["worker"] for r in load_trials(tmp_path / "dask")}
+    assert len(workers) >= 1 and all(":" in w for w in workers)
+
+
+def _db_count(path):
+    if not path.is_file():
+        return 0
+    conn = sqlite3.connect(path, timeout=5)
+    try:
+        return conn.execute("SELECT COUNT(*) FROM trials").fetchone()[0]
+    except sqlite3.OperationalError:  # the table is not there yet
+        return 0
+    finally:
+        conn.close()
+
+
+def test_sigkill_mid_study_then_resume_loses_and_repeats_nothing(tmp_path, calibration):
+    out = tmp_path / "study"
+    cmd = [
+        sys.executable, "-m", "camproj.cli", "trials", "single", "--out", str(out),
+        "--objects", "duck,soda_can,mug", "--repeats", "2", "--workers", "2",
+        "--calibration", str(calibration[1]),
+    ]  # fmt: skip
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 240
+        while _db_count(out / "trials.db") < 3 and time.monotonic() < deadline:
+            assert p.poll() is None, "the study ended before it could be killed"
+            time.sleep(0.1)
+        # a second run on the folder while the first writes is refused
+        second = subprocess.run(cmd, capture_output=True, text=True)
+        assert second.returncode == 2
+        assert "being written by a running study" in second.stderr
+    finally:
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+    done = _db_count(out / "trials.db")
+    assert 3 <= done < 30
+    resumed = subprocess.run(cmd, capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{30 - done} trials run, {done} already done" in resumed.stdout
+    rows = load_trials(out)
+    assert len(rows) == 30 and len({r["key"] for r in rows}) == 30
+    runs = sqlite3.connect(out / "trials.db").execute("SELECT trials_done FROM runs").fetchall()
+    assert sum(n for (n,) in runs) == 30  # each trial counted once, over both runs
+    # the resumed rows are the rows an uninterrupted run gives
+    ref = small_study(tmp_path / "ref", calibration, None, ("duck", "soda_can", "mug"), 2)
+    run(ref, tmp_path / "ref", progress=False)
+    assert rows_of(out) == rows_of(tmp_path / "ref")
+
+
+def test_report_tables_plots_and_gallery(tmp_path, calibration):
+    study = small_study(tmp_path, calibration, limit=4)
+    run(study, tmp_path, progress=False)
+    rows = load_trials(tmp_path)
+    path = write_report(tmp_path)
+    text = path.read_text()
+    ok = sum(r["result"]["detected"] for r in rows)
+    assert f"| 4 | 4 | {ok} | {100 * ok / 4:.1f} % | 93.6 % |" in text
+    assert "trials/s" in text
+    for name in ("single_by_object.png", "single_by_pose.png"):
+        assert (tmp_path / "plots" / name).stat().st_size > 1000
+        assert f"plots/{name}" in text
+    for r in rows:
+        pic = tmp_path / "gallery" / (r["key"].replace("/", "_") + ".png")
+        assert pic.is_file() == (not r["success"])
+
+
+def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "x"
+    for argv, field in [
+        (["trials", "single", "--out", str(out), "--objects", "duck,unicorn"], "--objects"),
+        (["trials", "single", "--out", str(out), "--limit", "-1"], "--limit"),
+        (["trials", "multi", "--out", str(out), "--workers", "0"], "--workers"),
+        (["trials", "multi", "--out", str(out), "--scheduler", "localhost:8786"], "--scheduler"),
+        (["trials", "multi", "--out", str(out), "--calibration", str(tmp_path / "no.json")],
+         "--calibration"),
+        (["report", str(out)], "DIR"),
+    ]:  # fmt: skip
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert field in err and len(err.strip().splitlines()) == 1
+        assert not out.exists()
+
+
+def test_cli_trials_and_report(tmp_path, calibration, capsys):
+    out = tmp_path / "multi"
+    argv = ["trials", "multi", "--out", str(out), "--limit", "2", "--workers", "1",
+            "--calibration", str(calibration[1])]  # fmt: skip
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "| No occlusion |" in printed and "Trials with overlapping patterns" in printed
+    rows = load_trials(out)
+    assert len(rows) == 2
+    assert all(r["result"]["n_objects"] == len(r["scores"]) for r in rows)
+    assert main(["report", str(out)]) == 0
+    assert "90.5 %" in (out / "report.md").read_text()
+    saved = json.loads((out / "calibration.json").read_text())
+    assert saved == json.loads(calibration[1].read_text())

@@ -22,7 +22,8 @@ $(STAMP_SYS): packages-debian.txt scripts/install-system-deps.sh
 $(STAMP_PY): $(STAMP_SYS) pyproject.toml
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q "scikit-build-core>=0.8" "pybind11>=2.10" \
-	  "numpy>=1.22" "opencv-python-headless>=4.6" "pybullet>=3.2.5" "pillow>=9" "pytest>=7" "ruff>=0.4"
+	  "numpy>=1.22" "opencv-python-headless>=4.6" "pybullet>=3.2.5" "pillow>=9" "pytest>=7" "ruff>=0.4" \
+	  "matplotlib>=3.5" "dask[distributed]>=2023.1"
 	touch $@
 
 # Editable install: Python sources are live; the C++ extension rebuilds when cpp/ or

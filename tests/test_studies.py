@@ -93,7 +93,8 @@ def test_run_writes_one_row_per_trial_and_resumes(tmp_path, calibration):
 
 
 def test_dask_cluster_gives_the_local_rows(tmp_path, calibration):
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     local = small_study(tmp_path / "local", calibration)
     run(local, tmp_path / "local", progress=False)
     remote = small_study(tmp_path / "dask", calibration)
@@ -202,7 +203,41 @@ def test_cli_trials_and_report(tmp_path, calibration, capsys):
     rows = load_trials(out)
     assert len(rows) == 2
     assert all(r["result"]["n_objects"] == len(r["scores"]) for r in rows)
+    # another study in the same folder: its own rows, the folder's calibration
+    argv[1], argv[5] = "patterns", "1"
+    assert main(argv) == 0
+    assert "| scenes | 1 |" in capsys.readouterr().out
+    assert [r["study"] for r in load_trials(out)] == ["multi", "multi", "patterns"]
     assert main(["report", str(out)]) == 0
-    assert "90.5 %" in (out / "report.md").read_text()
+    text = (out / "report.md").read_text()
+    assert "90.5 %" in text and "## Patterns (1 trials)" in text
     saved = json.loads((out / "calibration.json").read_text())
     assert saved == json.loads(calibration[1].read_text())
+
+
+def test_progress_bar_counts_what_the_trials_tally():
+    import io
+
+    from camproj.trials.runner import Progress
+
+    buf = io.StringIO()
+    bar = Progress("multi", total=4, done=1, stream=buf)
+    bar.update(2, 3)
+    bar.update(3, 3)
+    bar.close()
+    last = buf.getvalue().strip().split("\r")[-1]
+    assert "3/4" in last and "success  83.3 %" in last
+
+
+def test_convergence_bands_plot_from_rows_with_error_curves(tmp_path):
+    from camproj.trials.report import convergence_bands
+
+    rows = [
+        {"spec": {"controller": c}, "result": {"error_curve": [1.0 / (k + 1) ** (i + 1)
+                                                               for k in range(n)]}}
+        for c in ("sipvs", "ibvs") for i, n in enumerate((20, 30))
+    ] + [{"spec": {}, "result": {}}]  # fmt: skip
+    made = convergence_bands(tmp_path / "plots", "grasp", rows)
+    assert made == ["plots/grasp_convergence.png"]
+    assert (tmp_path / made[0]).stat().st_size > 1000
+    assert convergence_bands(tmp_path / "p2", "grasp", [{"spec": {}, "result": {}}]) == []

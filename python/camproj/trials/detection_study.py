@@ -131,6 +131,7 @@ def detection_trial(state: WorkerState, spec: TrialSpec) -> dict:
             "overlapping_pairs": overlapping_pairs(hulls),
         },
         "timings": dict(det.timing_ms),
+        "tally": (score.detected, len(scene.objects)),  # the progress bar counts objects
     }
     if not score.success:
         name = spec.key.replace("/", "_") + ".png"

@@ -219,6 +219,42 @@ def _plots(folder: Path, study: str, rows: list[dict], s: dict) -> list[str]:
     return made
 
 
+def convergence_bands(folder: Path, study: str, rows: list[dict]) -> list[str]:
+    """Per controller (``spec["controller"]``), the median and the 10–90 % band of the
+    trials' ``result["error_curve"]`` (the servo error by iteration) — the plot a grasp
+    study gets once its rows carry that curve; a curve shorter than the longest (a trial
+    that stopped early) holds its last value. Returns the plot's path, or nothing."""
+    curves: dict[str, list[list[float]]] = {}
+    for r in rows:
+        c = r["result"].get("error_curve")
+        if c:
+            curves.setdefault(str(r["spec"].get("controller", study)), []).append(c)
+    if not curves:
+        return []
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for name, cs in sorted(curves.items()):
+        n = max(len(c) for c in cs)
+        a = np.array([list(c) + [c[-1]] * (n - len(c)) for c in cs], dtype=float)
+        lo, med, hi = np.percentile(a, [10, 50, 90], axis=0)
+        line = ax.plot(np.arange(n), med, label=f"{name} ({len(cs)} trials)")[0]
+        ax.fill_between(np.arange(n), lo, hi, color=line.get_color(), alpha=0.25)
+    ax.set_yscale("log")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("error (median, 10–90 % band)")
+    ax.set_title(f"{study}: convergence")
+    ax.legend()
+    fig.tight_layout()
+    folder.mkdir(parents=True, exist_ok=True)
+    fig.savefig(folder / f"{study}_convergence.png", dpi=90)
+    plt.close(fig)
+    return [f"plots/{study}_convergence.png"]
+
+
 def _pattern_md(rows: list[dict]) -> list[str]:
     from camproj.trials.pattern_study import pattern_summary
 
@@ -281,7 +317,8 @@ def write_report(folder: Path) -> Path:
             else:  # a study the report has no table for yet: its outcome counts
                 ok = sum(r["success"] for r in sel)
                 lines.append(f"Successful trials: {ok} of {len(sel)} ({_pct(ok / len(sel))}).")
-            lines += ["", _throughput_md(throughput(runs, study))]
+            lines += ["", _throughput_md(throughput(runs, study)), ""]
+            lines += [f"![{p}]({p})" for p in convergence_bands(folder / "plots", study, sel)]
         lines += _gallery_md(folder, sel)
         lines.append("")
     path = folder / "report.md"

@@ -6,7 +6,9 @@ detection parameters) and one simulated rig kept between trials, each trial swap
 objects in (:meth:`camproj.sim.rig.SimRig.replace_scene`) instead of reconnecting to
 PyBullet. The outcome is a dict with ``success``, ``failure_reason``, ``scores``,
 ``result`` and ``timings`` (the columns of :mod:`camproj.trials.store`), and optionally
-``artifacts`` ({file name: PNG bytes}) that the writer puts under ``DIR/gallery``.
+``artifacts`` ({file name: PNG bytes}) that the writer puts under ``DIR/gallery`` and
+``tally`` ((successes, tested): what the progress bar's running success rate counts; by
+default the trial itself).
 
 Trials run in-process (``workers=1``), on local processes (``workers>1``, spawned, so no
 PyBullet or EGL state is forked) or on a Dask distributed cluster (``scheduler``). Only
@@ -174,7 +176,14 @@ def _local(study: Study, pending: list[TrialSpec], workers: int) -> Iterator[tup
 
 def _dask(study: Study, pending: list[TrialSpec], scheduler: object) -> Iterator[tuple]:
     """On a Dask distributed cluster (``scheduler``: an address or a Client)."""
-    from distributed import Client, as_completed
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        from camproj.errors import InputError
+
+        raise InputError(
+            "--scheduler", "needs dask[distributed] (pip install 'camproj[cluster]')"
+        ) from None
 
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
     try:
@@ -194,21 +203,22 @@ class Progress:
 
     def __init__(self, study: str, total: int, done: int, stream: object = None) -> None:
         self.study, self.total, self.done = study, total, done
-        self.ok = self.ran = 0
+        self.ok = self.ran = self.tested = 0
         self.t0 = time.perf_counter()
         self.stream = stream or sys.stderr
 
-    def update(self, success: bool) -> None:
+    def update(self, ok: int, tested: int = 1) -> None:
         self.done += 1
         self.ran += 1
-        self.ok += bool(success)
+        self.ok += ok
+        self.tested += tested
         elapsed = time.perf_counter() - self.t0
         rate = self.ran / elapsed if elapsed > 0 else 0.0
         eta = (self.total - self.done) / rate if rate > 0 else 0.0
         bar = "#" * int(30 * self.done / max(self.total, 1))
         self.stream.write(
             f"\r{self.study} [{bar:<30}] {self.done}/{self.total}  "
-            f"success {100 * self.ok / self.ran:5.1f} %  {rate:4.2f} trials/s  "
+            f"success {100 * self.ok / max(self.tested, 1):5.1f} %  {rate:4.2f} trials/s  "
             f"ETA {time.strftime('%H:%M:%S', time.gmtime(eta))}"
         )
         self.stream.flush()
@@ -264,9 +274,10 @@ def run(
         try:
             for key, outcome, worker in results:
                 _write_artifacts(out / "gallery", outcome.pop("artifacts", {}))
+                tally = outcome.pop("tally", (int(bool(outcome["success"])), 1))
                 store.add_trial(study.name, by_key[key], outcome, worker, run_id)
                 if progress:
-                    bar.update(outcome["success"])
+                    bar.update(*tally)
         finally:
             if progress:
                 bar.close()

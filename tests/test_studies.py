@@ -182,6 +182,7 @@ def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
         (["trials", "single", "--out", str(out), "--objects", "duck,unicorn"], "--objects"),
         (["trials", "single", "--out", str(out), "--limit", "-1"], "--limit"),
         (["trials", "multi", "--out", str(out), "--workers", "0"], "--workers"),
+        (["trials", "multi", "--out", str(out), "--objects", "duck"], "--objects"),
         (["trials", "multi", "--out", str(out), "--scheduler", "localhost:8786"], "--scheduler"),
         (["trials", "multi", "--out", str(out), "--calibration", str(tmp_path / "no.json")],
          "--calibration"),
@@ -241,3 +242,24 @@ def test_convergence_bands_plot_from_rows_with_error_curves(tmp_path):
     assert made == ["plots/grasp_convergence.png"]
     assert (tmp_path / made[0]).stat().st_size > 1000
     assert convergence_bands(tmp_path / "p2", "grasp", [{"spec": {}, "result": {}}]) == []
+
+
+def _flaky_trial(state, spec):
+    if spec.repeat == 1:
+        raise RuntimeError("scene fell over")
+    return {"success": True, "scores": [], "result": {"seen": spec.key}}
+
+
+def test_a_trial_that_raises_is_a_failed_row_and_the_study_goes_on(tmp_path):
+    from camproj.trials.report import failure_reasons
+    from camproj.trials.runner import Study, TrialSpec
+
+    specs = [TrialSpec(f"t{r}", 7, r, {"n": r}) for r in range(3)]
+    stats = run(Study("toy", specs, _flaky_trial), tmp_path, progress=False)
+    assert stats.ran == 3
+    rows = {r["key"]: r for r in load_trials(tmp_path)}
+    assert rows["t1"]["failure_reason"] == "error: RuntimeError: scene fell over"
+    assert not rows["t1"]["success"] and rows["t0"]["success"] and rows["t2"]["success"]
+    assert rows["t2"]["result"] == {"seen": "t2"} and rows["t2"]["spec"] == {"n": 2}
+    assert failure_reasons(list(rows.values())) == {"error RuntimeError": 1}
+    assert "Successful trials: 2 of 3" in write_report(tmp_path).read_text()

@@ -107,15 +107,24 @@ class WorkerState:
 
 
 _STATE: dict[str, WorkerState] = {}
+# one trial at a time per process: a Dask worker with several threads shares one rig
+_RUN_LOCK = threading.Lock()
+
+
+def _drop_state() -> None:
+    for state in _STATE.values():
+        try:
+            state.close()
+        except Exception:  # noqa: BLE001 - a broken rig may not close cleanly
+            pass
+    _STATE.clear()
 
 
 def _state_for(context: dict) -> WorkerState:
     """This process's WorkerState for ``context`` (one kept: a new context closes the old)."""
     digest = hashlib.sha1(json.dumps(context, sort_keys=True).encode()).hexdigest()
     if digest not in _STATE:
-        for old in _STATE.values():
-            old.close()
-        _STATE.clear()
+        _drop_state()
         _STATE[digest] = WorkerState(context)
     return _STATE[digest]
 
@@ -125,12 +134,13 @@ def execute(trial: Callable, context: dict, spec: TrialSpec) -> tuple[str, dict,
 
     An exception in the trial makes a failed outcome whose reason starts with ``error:``
     (the report counts them), so one broken scene does not stop a study of hundreds."""
-    t0 = time.perf_counter()
-    try:
-        outcome = trial(_state_for(context), spec)
-    except Exception as e:  # a broken trial is a failed row, not a stopped study
-        outcome = {"success": False, "failure_reason": f"error: {type(e).__name__}: {e}"}
-        _STATE.clear()  # its rig may be in any state: the next trial builds a new one
+    with _RUN_LOCK:
+        t0 = time.perf_counter()
+        try:
+            outcome = trial(_state_for(context), spec)
+        except Exception as e:  # a broken trial is a failed row, not a stopped study
+            outcome = {"success": False, "failure_reason": f"error: {type(e).__name__}: {e}"}
+            _drop_state()  # its rig may be in any state: the next trial builds a new one
     outcome.setdefault("timings", {})["trial_ms"] = round(1000 * (time.perf_counter() - t0), 1)
     return spec.key, outcome, f"{socket.gethostname()}:{os.getpid()}"
 

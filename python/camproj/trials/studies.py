@@ -57,13 +57,16 @@ def study_calibration(out: Path, first_scene: object, given: str | None = None) 
     cal = cal or calibrate_rig_for(first_scene)
     Path(out).mkdir(parents=True, exist_ok=True)
     cal.save(kept)
-    return cal
+    # the file's copy, which a resume will read: the first run and the resume must agree
+    return Calibration.load(kept)
 
 
 def plan_study(name: str, options: Options) -> Study:
     """The study's trials, checked, without a calibration yet (planning is cheap)."""
     if name not in STUDIES:
         raise InputError("study", f"unknown study {name!r} (known: {', '.join(STUDIES)})")
+    if options.objects and name != "single":
+        raise InputError("--objects", f"only the single study takes it, not {name}")
     if options.limit is not None and options.limit < 0:
         raise InputError("--limit", f"must be 0 or more, got {options.limit}")
     probe = STUDIES[name](_NoCalibration(), options)

@@ -97,19 +97,21 @@ def test_dask_cluster_gives_the_local_rows(tmp_path, calibration):
 
     local = small_study(tmp_path / "local", calibration)
     run(local, tmp_path / "local", progress=False)
-    remote = small_study(tmp_path / "dask", calibration)
-    with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-        ) as cluster,
-        distributed.Client(cluster) as client,
-    ):
-        stats = run(remote, tmp_path / "dask", scheduler=client, progress=False)
-    assert stats.ran == 4
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        argv = ["trials", "single", "--out", str(tmp_path / "dask"), "--objects", "duck,soda_can",
+                "--repeats", "2", "--limit", "4", "--calibration", str(calibration[1]),
+                "--scheduler", cluster.scheduler_address]  # fmt: skip
+        assert main(argv) == 0
     a, b = rows_of(tmp_path / "local"), rows_of(tmp_path / "dask")
     assert len(a) == 4 and a == b
     workers = {r["worker"] for r in load_trials(tmp_path / "dask")}
-    assert len(workers) >= 1 and all(":" in w for w in workers)
+    assert all(":" in w for w in workers)
+    runs = sqlite3.connect(tmp_path / "dask" / "trials.db").execute("SELECT backend FROM runs")
+    assert runs.fetchall() == [(f"dask {cluster.scheduler_address}",)]
+    command = sqlite3.connect(tmp_path / "dask" / "trials.db").execute("SELECT command FROM runs")
+    assert command.fetchone()[0].startswith("camproj trials single --calibration ")
 
 
 def _db_count(path):

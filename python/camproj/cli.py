@@ -226,12 +226,22 @@ def cmd_trials(args: argparse.Namespace) -> int:
         calibration=args.calibration,
         workers=args.workers or os.cpu_count() or 1,
         scheduler=args.scheduler,
-        command=" ".join(["camproj", *sys.argv[1:]]),
+        command=_trials_command(args),
     )
     print(study_markdown(Path(args.out), args.study))
     print(f"{stats.ran} trials run, {stats.skipped} already done, in {stats.elapsed_s:.1f} s "
           f"-> {Path(args.out) / 'trials.db'}")  # fmt: skip
     return 0
+
+
+def _trials_command(args: argparse.Namespace) -> str:
+    """The ``camproj trials`` command line that ``args`` stands for (kept in ``runs``)."""
+    opts = [
+        f"--{k.replace('_', '-')} {v}"
+        for k, v in sorted(vars(args).items())
+        if k not in ("func", "command", "verbose", "study") and v is not None
+    ]
+    return " ".join(["camproj trials", args.study, *opts])
 
 
 def cmd_report(args: argparse.Namespace) -> int:

@@ -444,6 +444,38 @@ def approach_start(T_w_cgoal: np.ndarray, start: int) -> np.ndarray:
     return T @ make_T(cv2.Rodrigues(rot)[0], shift)
 
 
+def _plan_goal(
+    arm: object, cal: Calibration, he: HandEye, obj: object, goal: GraspGoal,
+    T_e_t: np.ndarray, limits: DesignLimits | None, start: int,
+) -> dict | str:  # fmt: skip
+    """For one of the goals: its arrow fitted to the goal view, and the joints at the
+    goal, at the grasp below it and at the start (inverse kinematics through the arm's
+    frame from the hand–eye calibration); or why it cannot be used."""
+    K, W, H = he.wrist.K, he.wrist.width, he.wrist.height
+    T_w_cgoal = pregrasp_camera(goal)
+    arrow, why = fitted_arrow(obj, goal, T_w_cgoal, cal, K, (W, H), limits)
+    if arrow is None:
+        return why
+    T_a_w = inv_T(he.T_w_a)
+    # the goal (and the grasp below it) first, from the taught poses and a spread of
+    # others; then the start from the goal's branch, so the servo has not far to go
+    seeds = [arm.joint_positions(), *arm.start_pose_candidates(), *arm.ik_seeds()]
+    q_goal = arm.inverse_kinematics(T_a_w @ T_w_cgoal @ inv_T(he.T_e_c), seeds, roomiest=True)
+    q_grasp = None if q_goal is None else arm.inverse_kinematics(
+        T_a_w @ goal.T_w_t @ inv_T(T_e_t), [q_goal]
+    )  # fmt: skip
+    if q_grasp is None:
+        return "unreachable: the goal pose"
+    T_w_cstart = approach_start(T_w_cgoal, start)
+    q_start = arm.inverse_kinematics(T_a_w @ T_w_cstart @ inv_T(he.T_e_c), [q_goal, *seeds])
+    if q_start is None:
+        return "unreachable: the start pose"
+    margin = min(arm.limit_margin(q) for q in (q_goal, q_grasp, q_start))
+    bitmap, _ = render_bitmap([arrow], cal)
+    return {"goal": goal, "T_w_cgoal": T_w_cgoal, "points_w": arrow_vertices(arrow),
+            "bitmap": bitmap, "q_start": q_start, "margin": margin}  # fmt: skip
+
+
 def servo_to_goal(
     rig: object, cal: Calibration, he: HandEye, obj: object, controller: str = "sipvs",
     gain: float = GAIN, max_steps: int = MAX_STEPS, record: bool = True,
@@ -467,33 +499,23 @@ def servo_to_goal(
     goals = [grasp_goal(obj, cal.plane_w, T_e_t, he.T_e_c, toward_w=cal.T_w_table[:3, 3])]
     goals += [g for g in grasp_goals(obj, cal.plane_w, T_e_t, he.T_e_c)
               if not np.allclose(g.T_w_t, goals[0].T_w_t)]  # fmt: skip
-    run, tried = None, []
+    tried, plans = [], []
     for goal in goals:
-        T_w_cgoal = pregrasp_camera(goal)
-        arrow, why = fitted_arrow(obj, goal, T_w_cgoal, cal, K, (W, H), limits)
-        if arrow is None:
-            tried.append(why)
-            continue
-        pts_w = arrow_vertices(arrow)
-        run = GraspRun(goal, pts_w, goal_image(pts_w, T_w_cgoal, K), T_w_cgoal, controller)
-        bitmap, _ = render_bitmap([arrow], cal)
-        T_w_cstart = approach_start(T_w_cgoal, start)
-        T_a_w = inv_T(he.T_w_a)
-        seeds = [arm.joint_positions(), *arm.start_pose_candidates()]
-        q_start = arm.inverse_kinematics(T_a_w @ T_w_cstart @ inv_T(he.T_e_c), seeds)
-        if q_start is None:
-            tried.append("unreachable: the start pose")
-            continue
-        # the goal and the grasp reachable from there (the servo would find out late)
-        q_goal = arm.inverse_kinematics(T_a_w @ T_w_cgoal @ inv_T(he.T_e_c), [q_start])
-        if q_goal is None or arm.inverse_kinematics(
-            T_a_w @ goal.T_w_t @ inv_T(T_e_t), [q_goal]
-        ) is None:  # fmt: skip
-            tried.append("unreachable: the goal pose")
-            continue
-        arm.move_to(q_start)
+        plan = _plan_goal(arm, cal, he, obj, goal, T_e_t, limits, start)
+        if isinstance(plan, str):
+            tried.append(plan)
+        else:
+            plans.append(plan)
+    # of the goals that can be reached and seen, the one leaving the joints the most room
+    # (the flange joint has no redundancy to spare near its limit)
+    plans.sort(key=lambda p: -p["margin"])
+    run = None
+    for plan in plans:
+        pts_w, T_w_cgoal = plan["points_w"], plan["T_w_cgoal"]
+        run = GraspRun(plan["goal"], pts_w, goal_image(pts_w, T_w_cgoal, K), T_w_cgoal, controller)
+        arm.move_to(plan["q_start"])
         try:
-            px = locate_arrow(rig, bitmap, pts_w, K, dist)
+            px = locate_arrow(rig, plan["bitmap"], pts_w, K, dist)
         except GraspFailure as e:
             tried.append(str(e))
             continue

@@ -110,6 +110,7 @@ def grasp_selected(rig: object, cal: Calibration, he: HandEye, shown: object, se
         "peak_tool_speed_m_s": round(run.peak_speed_m_s, 4),
         "servo_wall_s": round(servo_s, 2),
         "goals": {"image_px": GOAL_PX, "translation_m": GOAL_M, "rotation_deg": GOAL_DEG},
+        "error_curve": [round(r["image_px"], 3) for r in truth.rows],  # per step, truth
     }
     if out is not None:
         write_grasp_outputs(out, run, truth.rows, result, frames if opts.record else None)

@@ -183,9 +183,7 @@ class SimArm:
                 q = self._solve_ik(T_hand, maxNumIterations=300)
                 if q is None:
                     continue
-                span = self.upper_rad - self.lower_rad
-                margin = float(np.min(np.minimum(q - self.lower_rad, self.upper_rad - q) / span))
-                scored.append((margin, q))
+                scored.append((self.limit_margin(q), q))
             scored.sort(key=lambda m_q: -m_q[0])
             self._starts = [q for _, q in scored] or [np.zeros(7)]
             self._set_joints(q_before)
@@ -214,15 +212,16 @@ class SimArm:
         return q if close and rotation_angle_deg(got[:3, :3].T @ T_hand[:3, :3]) <= 1.0 else None
 
     def inverse_kinematics(
-        self, T_hand: np.ndarray, seeds: list[np.ndarray] | None = None
+        self, T_hand: np.ndarray, seeds: list[np.ndarray] | None = None, roomiest: bool = False
     ) -> np.ndarray | None:
         """Joint angles reaching hand pose ``T_hand`` (frame of :meth:`hand_pose`) within
         5 mm and 1° and inside the joint limits, or None; the arm's own model, iterated
-        from each of ``seeds`` (default: the present configuration and a mid-range one).
-        The arm does not move."""
+        from each of ``seeds`` (default: the present configuration and a mid-range one):
+        the first solution found, or with ``roomiest`` the one whose joints are farthest
+        from their limits (relative to their ranges). The arm does not move."""
         q_before = self.joint_positions()
         mid = 0.5 * (self.lower_rad + self.upper_rad)
-        found = None
+        best, best_margin = None, -np.inf
         for seed in seeds if seeds is not None else [q_before, mid]:
             self._set_joints(seed)
             found = self._solve_ik(
@@ -230,10 +229,27 @@ class SimArm:
                 jointRanges=(self.upper_rad - self.lower_rad).tolist(), restPoses=list(mid),
                 maxNumIterations=400,
             )  # fmt: skip
-            if found is not None:
+            if found is None:
+                continue
+            margin = self.limit_margin(found)
+            if margin > best_margin:
+                best, best_margin = found, margin
+            if not roomiest:
                 break
         self._set_joints(q_before)
-        return found
+        return best
+
+    def limit_margin(self, q: np.ndarray) -> float:
+        """The smallest distance of a joint of ``q`` to its limits, as a fraction of its
+        range."""
+        span = self.upper_rad - self.lower_rad
+        return float(np.min(np.minimum(q - self.lower_rad, self.upper_rad - q) / span))
+
+    def ik_seeds(self, n: int = 24) -> list[np.ndarray]:
+        """``n`` configurations spread over the joint ranges (a fixed draw): starting
+        points for :meth:`inverse_kinematics` where the present pose's branch fails."""
+        rng = np.random.default_rng(7)
+        return [rng.uniform(self.lower_rad, self.upper_rad) for _ in range(n)]
 
     def start_pose_q(self) -> np.ndarray:
         """The first of :meth:`start_pose_candidates`."""

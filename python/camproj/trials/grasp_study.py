@@ -1,51 +1,30 @@
 """``camproj trials grasp``: the grasping experiment of the seed's Sec. 5.3 as a study.
 
-Scenes from the generator (multi-object, objects kept apart: ``--scenes`` of them, seeds
-``seed`` to ``seed + scenes - 1``); in each, the object the user would pick for a grasp:
-the lowest-numbered detection the gripper can hold (narrower across the fingers than
-``GRASPABLE_M``, from the detection, not the truth). Each scene is tried from
-``--starts`` start poses (``approach_start``: 1 … starts, perturbations of the goal
-backed off) with each controller. One trial is a deterministic function of (scene
-seed, start, controller): a fresh rig, the same calibrations (made once per study).
-
-Writes ``results.jsonl`` (one row per trial, appended as each finishes), ``summary.md``
-(per controller: success, convergence, final errors median / 90th percentile, steps,
-failure reasons) and ``calibration.json``.
+Scenes from the generator (multi-object, objects kept apart; ``--scenes`` of them); in
+each, the object a user would pick for a grasp: the lowest-numbered detection the
+gripper can hold (narrower across the fingers than ``GRASPABLE_M``, from the detection,
+not the truth). Each scene is tried from ``--starts`` start poses
+(:func:`camproj.servo.grasp.approach_start` 1 … starts: perturbations of the goal backed
+off) with each controller of ``--controllers``. A trial is a deterministic function of
+(scene, start, controller) and the study's calibrations: the system calibration of the
+folder, and the hand–eye calibration, made on each worker from the same views (so the
+same on every worker). The runner (:mod:`camproj.trials.runner`) stores one row per
+trial; the row's ``result`` is ``grasp.json``'s dict plus the per-step image error.
 """
 
 from __future__ import annotations
 
-import json
-import time
 from collections import Counter
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from camproj.sim.generator import generate_scene
+from camproj.sim.scene import parse_scene, scene_to_dict
+from camproj.trials.runner import Study, TrialSpec, WorkerState, study_context
+
 GRASPABLE_M = 0.07  # across the fingers; the gripper opens 0.08 m
 CONTROLLERS = ("sipvs", "ibvs", "pbvs")
-
-
-@dataclass(frozen=True)
-class GraspTrial:
-    scene_seed: int
-    start: int
-    controller: str
-
-    @property
-    def key(self) -> str:
-        return f"grasp-s{self.scene_seed}-p{self.start}-{self.controller}"
-
-    def scene(self) -> object:
-        from camproj.sim.generator import generate_scene
-
-        return generate_scene(self.scene_seed, kind="multi", occlusion=False)
-
-
-def grasp_trials(scenes: int, starts: int, controllers: tuple, seed: int = 0) -> list[GraspTrial]:
-    return [GraspTrial(seed + s, p, c) for s in range(scenes) for p in range(1, starts + 1)
-            for c in controllers]  # fmt: skip
+SCENE_SEED0 = 7000  # the grasp study's scenes: generator seeds 7000 + 1000 * seed + i
 
 
 def pick_target(objects: list) -> int | None:
@@ -56,107 +35,110 @@ def pick_target(objects: list) -> int | None:
     return None
 
 
-def run_grasp_trial(trial: GraspTrial, cal: object, he: object) -> dict:
-    """One trial: a row of inputs, outcome and timings (the errors from the truth)."""
+def grasp_plan(scenes: int = 10, starts: int = 3, controllers: tuple = CONTROLLERS,
+               seed: int = 0) -> list[TrialSpec]:  # fmt: skip
+    specs = []
+    for i in range(scenes):
+        scene = generate_scene(SCENE_SEED0 + 1000 * seed + i, kind="multi", occlusion=False)
+        for p in range(1, starts + 1):
+            for c in controllers:
+                spec = {"scene": scene_to_dict(scene), "start": p, "controller": c}
+                specs.append(TrialSpec(f"{scene.name}-p{p}-{c}", int(scene.seed), p, spec))
+    return specs
+
+
+_HAND_EYE: dict[str, object] = {}
+
+
+def _hand_eye(state: WorkerState, scene: object) -> object:
+    """The hand–eye calibration for this worker's study context (made once per worker,
+    on an empty table, from the same arm poses: every worker gets the same one)."""
+    import hashlib
+    import json
+
+    from camproj.servo.session import hand_eye_for
+
+    key = hashlib.sha1(json.dumps(state.context, sort_keys=True).encode()).hexdigest()
+    if key not in _HAND_EYE:
+        _HAND_EYE[key] = hand_eye_for(scene, state.calibration)
+    return _HAND_EYE[key]
+
+
+def grasp_trial(state: WorkerState, spec: TrialSpec) -> dict:
+    """One grasp: detect, number, pick the target, servo from the start, grasp, deliver."""
     from camproj.feedback.session import feedback_round
     from camproj.feedback.tracking import NumberKeeper
     from camproj.servo.session import GraspOptions, grasp_selected
-    from camproj.sim.rig import SimRig
 
-    t0 = time.perf_counter()
-    scene = trial.scene()
-    row = {"key": trial.key, "study": "grasp", "scene_seed": trial.scene_seed,
-           "start": trial.start, "controller": trial.controller, "scene": scene.name}  # fmt: skip
-    with SimRig(scene) as rig:
-        shown = feedback_round(rig, cal, NumberKeeper())
-        target = pick_target(shown.detection.objects)
-        row["detected"] = len(shown.detection.objects)
-        if target is None:
-            row.update(success=False, failure="no graspable object detected", selected=None)
-        else:
-            res = grasp_selected(rig, cal, he, shown, target,
-                                 GraspOptions(trial.controller, trial.start, record=False), None)  # fmt: skip
-            row.update(res)
-    row["wall_s"] = round(time.perf_counter() - t0, 2)
-    return row
-
-
-def _pct(values: list[float], q: float) -> float | None:
-    return None if not values else float(np.percentile(values, q))
+    scene = parse_scene(spec.spec["scene"])
+    he = _hand_eye(state, scene)
+    rig = state.rig_for(scene, int(scene.seed))
+    cal = state.calibration
+    shown = feedback_round(rig, cal, NumberKeeper())
+    target = pick_target(shown.detection.objects)
+    if target is None:
+        return {"success": False, "failure_reason": "no graspable object detected",
+                "result": {"detected": len(shown.detection.objects)}}  # fmt: skip
+    opts = GraspOptions(spec.spec["controller"], int(spec.spec["start"]), record=False)
+    res = grasp_selected(rig, cal, he, shown, target, opts, None)
+    failure = res["failure"] or (None if res["success"] else _why_not(res))
+    return {
+        "success": res["success"],
+        "failure_reason": failure,
+        "result": {**res, "detected": len(shown.detection.objects)},
+        "timings": {"servo_s": res["servo_wall_s"]},
+    }
 
 
-def summarise(rows: list[dict]) -> str:
-    """The per-controller table of ``summary.md``."""
+def _why_not(res: dict) -> str:
+    if not res["converged"]:
+        return "not within the goal bounds"
+    return "not grasped" if not res["grasped"] else "not delivered"
+
+
+def grasp_study(calibration: object, scenes: int = 10, starts: int = 3,
+                controllers: tuple = CONTROLLERS, seed: int = 0) -> Study:  # fmt: skip
+    return Study("grasp", grasp_plan(scenes, starts, controllers, seed), grasp_trial,
+                 study_context(calibration))  # fmt: skip
+
+
+def _mp(v: list) -> str:
+    return "–" if not v else f"{np.percentile(v, 50):.2f} / {np.percentile(v, 90):.2f}"
+
+
+def grasp_md(rows: list[dict]) -> list[str]:
+    """The report's table: per controller, success and its parts, final errors (median /
+    90th percentile, over the trials that servoed), steps, failure reasons."""
     lines = [
-        "| controller | trials | success | converged | grasped | delivered | image px (median / p90) "
-        "| translation mm (median / p90) | rotation deg (median / p90) | steps (median) |",
+        "| controller | trials | success | within bounds | grasped | delivered "
+        "| image px (median / p90) | translation mm | rotation deg | steps (median) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    reasons = {}
+    reasons = []
     for c in CONTROLLERS:
-        rs = [r for r in rows if r["controller"] == c]
+        rs = [r for r in rows if r["spec"].get("controller") == c]
         if not rs:
             continue
-        n = len(rs)
+        res = [r["result"] for r in rs]
+        ran = [x for x in res if x.get("final_image_error_px") is not None]
 
-        def rate(k: str, rs: list = rs, n: int = n) -> str:
-            m = sum(bool(r.get(k)) for r in rs)
-            return f"{m}/{n} ({100 * m / n:.0f} %)"
-
-        ran = [r for r in rs if r.get("final_image_error_px") is not None]
-        img = [r["final_image_error_px"] for r in ran]
-        tr = [1e3 * r["final_translation_error_m"] for r in ran]
-        rot = [r["final_rotation_error_deg"] for r in ran]
-        steps = [r["steps"] for r in ran]
-
-        def mp(v: list) -> str:
-            return "–" if not v else f"{_pct(v, 50):.2f} / {_pct(v, 90):.2f}"
+        def rate(k: str, res: list = res) -> str:
+            m = sum(bool(x.get(k)) for x in res)
+            return f"{m}/{len(res)} ({100 * m / len(res):.0f} %)"
 
         lines.append(
-            f"| {c} | {n} | {rate('success')} | {rate('converged')} | {rate('grasped')} "
-            f"| {rate('delivered')} | {mp(img)} | {mp(tr)} | {mp(rot)} "
-            f"| {'–' if not steps else int(np.median(steps))} |"
+            f"| {c} | {len(rs)} | {rate('success')} | {rate('converged')} | {rate('grasped')} "
+            f"| {rate('delivered')} | {_mp([x['final_image_error_px'] for x in ran])} "
+            f"| {_mp([1e3 * x['final_translation_error_m'] for x in ran])} "
+            f"| {_mp([x['final_rotation_error_deg'] for x in ran])} "
+            f"| {int(np.median([x['steps'] for x in ran])) if ran else '–'} |"
         )
-        reasons[c] = Counter(
-            (r["failure"] or "").split(":")[0] for r in rs if r.get("failure")
-        ).most_common()
-    lines.append("")
-    lines.append("Failure reasons: " + "; ".join(
-        f"{c}: " + (", ".join(f"{k} ×{v}" for k, v in rs) or "none") for c, rs in reasons.items()
-    ))  # fmt: skip
-    return "\n".join(lines) + "\n"
-
-
-def run_grasp_study(out: Path, scenes: int = 10, starts: int = 3,
-                    controllers: tuple = CONTROLLERS, seed: int = 0, limit: int | None = None,
-                    calibration: str | None = None) -> str:  # fmt: skip
-    """Run the study sequentially, appending to ``results.jsonl``; trials whose key is
-    already there are skipped (a rerun finishes what is left)."""
-    from camproj.calib.calibration import Calibration
-    from camproj.perception.pipeline import calibrate_rig_for
-    from camproj.servo.session import hand_eye_for
-
-    out.mkdir(parents=True, exist_ok=True)
-    trials = grasp_trials(scenes, starts, tuple(controllers), seed)[:limit]
-    first = trials[0].scene()
-    cal = Calibration.load(calibration) if calibration else calibrate_rig_for(first)
-    cal.save(out / "calibration.json")
-    he = hand_eye_for(first, cal)
-    path = out / "results.jsonl"
-    rows = [json.loads(x) for x in path.read_text().splitlines()] if path.exists() else []
-    done = {r["key"] for r in rows}
-    t0 = time.perf_counter()
-    for k, trial in enumerate(trials):
-        if trial.key in done:
-            continue
-        row = run_grasp_trial(trial, cal, he)
-        rows.append(row)
-        with open(path, "a") as f:
-            f.write(json.dumps(row) + "\n")
-        ok = sum(bool(r.get("success")) for r in rows)
-        print(f"[{k + 1}/{len(trials)}] {trial.key}: "
-              f"{'ok' if row.get('success') else row.get('failure') or 'not converged'} "
-              f"(running success {ok}/{len(rows)}, {time.perf_counter() - t0:.0f} s)", flush=True)  # fmt: skip
-    summary = f"# Grasp study\n\n{len(rows)} trials.\n\n" + summarise(rows)
-    (out / "summary.md").write_text(summary)
-    return summary
+        why = Counter((r["failure_reason"] or "").split(":")[0] for r in rs if not r["success"])
+        reasons.append(f"{c}: " + (", ".join(f"{k} ×{n}" for k, n in why.most_common()) or "none"))
+    peak = [r["result"].get("peak_tool_speed_near_person_m_s") for r in rows]
+    peak = [p for p in peak if p is not None]
+    lines += ["", "Failure reasons: " + "; ".join(reasons) + "."]
+    if peak:
+        lines.append(f"Peak tool speed within 0.5 m of the person: {max(peak):.3f} m/s "
+                     "(ISO 10218-1 reduced speed 0.25 m/s).")  # fmt: skip
+    return lines

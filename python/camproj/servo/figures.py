@@ -1,7 +1,7 @@
 """The grasping stage's pictures: the seed's Fig. 17 (c, d) wrist views with the current
 and goal points, Fig. 19 (a, b) convergence curves, and an animated wrist + Kinect view.
 
-Drawn with OpenCV (no plotting dependency): a line chart is axes, ticks and polylines.
+The curves with matplotlib (as ``camproj report``), the marks with OpenCV.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-RED, GREEN, BLUE, GREY = (220, 40, 40), (30, 170, 60), (40, 90, 220), (120, 120, 120)
+RED, GREEN = (220, 40, 40), (30, 170, 60)
 
 
 def mark_points(rgb: np.ndarray, current_px: np.ndarray, goal_px: np.ndarray) -> np.ndarray:
@@ -26,51 +26,29 @@ def mark_points(rgb: np.ndarray, current_px: np.ndarray, goal_px: np.ndarray) ->
     return img
 
 
-def line_chart(
-    t: np.ndarray, series: list[tuple[str, np.ndarray, tuple]], title: str, ylabel: str,
-    size: tuple = (560, 320),
-) -> np.ndarray:  # fmt: skip
-    """An RGB line chart of ``series`` (label, values, colour) against ``t``."""
-    W, H = size
-    img = np.full((H, W, 3), 255, np.uint8)
-    left, right, top, bottom = 62, 14, 30, 40
-    x0, x1, y0, y1 = left, W - right, H - bottom, top
-    t = np.asarray(t, dtype=float)
-    ymax = max([float(np.nanmax(v)) for _, v, _ in series if len(v)] + [1e-9]) * 1.05
-    tmax = float(t.max()) if len(t) and t.max() > 0 else 1.0
-
-    def to_px(tt: np.ndarray, vv: np.ndarray) -> np.ndarray:
-        return np.column_stack([x0 + (x1 - x0) * tt / tmax, y0 - (y0 - y1) * vv / ymax])
-
-    font = cv2.FONT_HERSHEY_SIMPLEX
-    cv2.rectangle(img, (x0, y1), (x1, y0), GREY, 1)
-    for k in range(6):
-        v = ymax * k / 5
-        y = int(round(y0 - (y0 - y1) * k / 5))
-        cv2.line(img, (x0 - 4, y), (x0, y), GREY, 1)
-        cv2.putText(img, f"{v:.3g}", (4, y + 4), font, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
-        tt = tmax * k / 5
-        x = int(round(x0 + (x1 - x0) * k / 5))
-        cv2.line(img, (x, y0), (x, y0 + 4), GREY, 1)
-        cv2.putText(img, f"{tt:.3g}", (x - 10, y0 + 18), font, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
-    cv2.putText(img, "time (s)", (x1 - 60, H - 6), font, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
-    cv2.putText(img, f"{title}  [{ylabel}]", (x0, 20), font, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
-    for k, (label, v, colour) in enumerate(series):
-        if len(v):
-            pts = to_px(t[: len(v)], np.asarray(v, dtype=float)).round().astype(np.int32)
-            cv2.polylines(img, [pts], False, colour, 2, cv2.LINE_AA)
-        cv2.putText(img, label, (x1 - 150, y1 + 18 + 16 * k), font, 0.42, colour, 1, cv2.LINE_AA)
-    return img
-
-
 def convergence_figure(t: np.ndarray, t_err_mm: np.ndarray, r_err_deg: np.ndarray,
-                       img_err_px: np.ndarray) -> np.ndarray:  # fmt: skip
+                       img_err_px: np.ndarray, path: Path) -> None:  # fmt: skip
     """The seed's Fig. 19: (a) translation (mm) and angular (deg) error, (b) mean image
-    error (px), against time, side by side."""
-    a = line_chart(t, [("translation (mm)", t_err_mm, BLUE), ("rotation (deg)", r_err_deg, RED)],
-                   "(a) pose error", "mm, deg")  # fmt: skip
-    b = line_chart(t, [("mean image error", img_err_px, GREEN)], "(b) image error", "px")
-    return np.hstack([a, b])
+    error (px), against time, written to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.4))
+    a.plot(t, t_err_mm, label="translation (mm)")
+    a.plot(t, r_err_deg, label="rotation (deg)")
+    a.set_title("(a) pose error")
+    b.plot(t, img_err_px, color="tab:green", label="mean image error (px)")
+    b.set_title("(b) image error")
+    for ax in (a, b):
+        ax.set_xlabel("time (s)")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 def write_png(path: Path, rgb: np.ndarray) -> None:

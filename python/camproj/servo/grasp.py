@@ -61,6 +61,9 @@ LIFT_M = 0.15
 LIFT_M_S = 0.15
 HELD_MIN_M = 0.004  # a closed gripper narrower than this holds nothing
 HOUGH_THRESHOLD = 40
+KINECT_DOT_WINDOW_PX = 5
+DOT_RADIUS_M = 0.004  # the tracked dots' radius on the table
+DOT_SEARCH_PX = 40.0
 GAIN = 1.0
 BACKOFF_M = 0.12  # the start: the goal backed off along the optical axis
 START_SHIFT_M = 0.03
@@ -98,10 +101,11 @@ class Step:
 @dataclass
 class GraspRun:
     goal: GraspGoal
-    arrow_w: np.ndarray  # a, b, c, d in the Kinect frame
+    arrow_w: np.ndarray  # a, b, c, d in the Kinect frame, where the dots land
     goal_px: np.ndarray  # a', b', c', d'
     T_w_cgoal: np.ndarray = field(default_factory=lambda: np.eye(4))  # the servo's goal
     controller: str = "sipvs"
+    design_w: np.ndarray | None = None  # a, b, c, d as designed (the bitmap's dots)
     steps: list[Step] = field(default_factory=list)
     frames: list[np.ndarray] = field(default_factory=list)
     kinect_frames: list[np.ndarray] = field(default_factory=list)
@@ -168,11 +172,24 @@ def fitted_arrow(
     return None, why
 
 
-def dots_bitmap(points_w: np.ndarray, cal: Calibration, radius_px: float = 7.0) -> np.ndarray:
-    px = _core.project_to_projector(np.ascontiguousarray(points_w), cal.T_p_w, cal.projector.K)
+def dots_bitmap(
+    points_w: np.ndarray, cal: Calibration, radius_m: float = DOT_RADIUS_M
+) -> np.ndarray:
+    """The projector bitmap of the four vertices as dots (Sec. 5.3): each the projector
+    image of a circle of ``radius_m`` on the table, so the dots are round where they
+    land — a disc in the projector lands as an ellipse stretched along the rays at
+    grazing incidence, whose bright part sits off its centre."""
+    n = cal.plane_w[:3] / np.linalg.norm(cal.plane_w[:3])
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    a = np.linspace(0.0, 2 * np.pi, 32, endpoint=False)
+    ring = radius_m * (np.cos(a)[:, None] * e1 + np.sin(a)[:, None] * e2)
     bitmap = np.zeros((cal.projector.height, cal.projector.width), np.uint8)
-    segs = np.stack([px, px], axis=1)
-    _core.draw_segments(bitmap, np.ascontiguousarray(segs), np.full(len(px), 2 * radius_px))
+    for X in np.asarray(points_w, dtype=float):
+        px = cal.project_to_projector(X + ring)
+        poly = np.round(px * 16).astype(np.int32)  # 4 fractional bits
+        cv2.fillPoly(bitmap, [poly], 255, lineType=cv2.LINE_AA, shift=4)
     return bitmap
 
 
@@ -226,6 +243,59 @@ def snap_to_dots(lit: np.ndarray, dark: np.ndarray, px: np.ndarray, radius_px: i
             ys, xs = np.mgrid[y0:y1, x0:x1]
             out[i] = [(xs * win).sum() / m, (ys * win).sum() / m]
     return out
+
+
+def dots_on_table(rig: object, cal: Calibration, points_w: np.ndarray) -> np.ndarray:
+    """Where the four dots really land, measured by the Kinect (Kinect frame, (4, 3)).
+
+    The seed traces its 5 px residual to the goal image: the dots do not land exactly
+    where the design put them (the calibration's small errors, grown at grazing
+    incidence). Here the Kinect sees the dots (lit minus blanked, the centroid near each
+    designed point's image, :func:`snap_to_dots`) and their pixels are intersected with
+    the table plane; the goal image and the pose are then made from where the dots are.
+    A dot the Kinect cannot see (hidden by the arm or an object) keeps its design; a dot
+    partly shadowed is where both cameras see its centroid, which is what the servo
+    tracks."""
+    kinect = rig.kinect
+    rig.projector.blank()
+    dark = _grey(kinect.capture().rgb)
+    rig.projector.show(dots_bitmap(points_w, cal))
+    lit = _grey(kinect.capture().rgb)
+    rvec, _ = cv2.Rodrigues(np.eye(3))
+    uv0, _ = cv2.projectPoints(points_w, rvec, np.zeros(3), cal.kinect.K, cal.kinect_dist)
+    uv0 = uv0.reshape(-1, 2)
+    uv = snap_to_dots(lit, dark, uv0, radius_px=KINECT_DOT_WINDOW_PX)
+    seen = np.linalg.norm(uv - uv0, axis=1) < KINECT_DOT_WINDOW_PX
+    X = cal.intersect_table(uv)
+    ok = seen & np.all(np.isfinite(X), axis=1)
+    return np.where(ok[:, None], X, points_w)
+
+
+def find_dots(lit: np.ndarray, dark: np.ndarray, px_guess: np.ndarray,
+              max_px: float = DOT_SEARCH_PX) -> np.ndarray:  # fmt: skip
+    """The four projected dots near the Hough estimates of a, b, c, d: the blobs of the
+    lit-minus-blanked view (connected components), each estimate moved to the nearest
+    unclaimed blob within ``max_px``, then refined to its intensity centroid
+    (:func:`snap_to_dots`). A vertex Hough placed off its dot (an end of a stroke fading
+    with the projector's fall-off) gets its own dot back."""
+    diff = cv2.subtract(lit, dark)
+    thr = max(HOUGH_THRESHOLD // 2, int(0.3 * diff.max()))
+    n, _, stats, cents = cv2.connectedComponentsWithStats((diff >= thr).astype(np.uint8))
+    blobs = [cents[i] for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= 3]
+    out = np.array(px_guess, dtype=float)
+    if blobs:
+        B = np.array(blobs)
+        d = np.linalg.norm(out[:, None, :] - B[None], axis=2)
+        taken: set[int] = set()
+        for i in np.argsort(d.min(axis=1)):  # the surest first
+            for j in np.argsort(d[i]):
+                if d[i, j] > max_px:
+                    break
+                if j not in taken:
+                    taken.add(int(j))
+                    out[i] = B[j]
+                    break
+    return snap_to_dots(lit, dark, out)
 
 
 class PoseEstimator:
@@ -511,11 +581,13 @@ def servo_to_goal(
     plans.sort(key=lambda p: -p["margin"])
     run = None
     for plan in plans:
-        pts_w, T_w_cgoal = plan["points_w"], plan["T_w_cgoal"]
+        design_w, T_w_cgoal = plan["points_w"], plan["T_w_cgoal"]
+        pts_w = dots_on_table(rig, cal, design_w)
         run = GraspRun(plan["goal"], pts_w, goal_image(pts_w, T_w_cgoal, K), T_w_cgoal, controller)
+        run.design_w = design_w
         arm.move_to(plan["q_start"])
         try:
-            px = locate_arrow(rig, plan["bitmap"], pts_w, K, dist)
+            px = locate_arrow(rig, plan["bitmap"], design_w, K, dist)
         except GraspFailure as e:
             tried.append(str(e))
             continue
@@ -528,10 +600,10 @@ def servo_to_goal(
     s_star = _normalised(goal_px, K)
     rig.projector.blank()
     dark = _grey(wrist.capture())
-    rig.projector.show(dots_bitmap(pts_w, cal))  # Sec. 5.3: only the four vertices
+    rig.projector.show(dots_bitmap(design_w, cal))  # Sec. 5.3: only the four vertices
     img = wrist.capture()
     prev = _grey(img)
-    px = snap_to_dots(prev, dark, px)
+    px = find_dots(prev, dark, px)
     run.first_wrist, run.first_px = img, px.copy()
     estimator = PoseEstimator(pts_w, K, dist)
     law = _controller(controller, gain)

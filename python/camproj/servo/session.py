@@ -57,7 +57,7 @@ def grasp_selected(rig: object, cal: Calibration, he: HandEye, shown: object, se
     if not objs:
         raise InputError("--select", f"no object numbered {selected} (shown: {shown.numbers})")
     obj = objs[0]
-    truth = GraspTruth.for_detection(rig, obj.p_pi_w)
+    truth = GraspTruth.for_detection(rig, cal, obj.p_pi_w)
     frames: list[np.ndarray] = []
 
     def grab(wrist_rgb: np.ndarray | None = None) -> None:
@@ -135,12 +135,11 @@ def write_grasp_outputs(out: Path, run: object, truth_rows: list[dict], result: 
                         f"{st.image_error_px:.3f}", *[f"{v:.6f}" for v in st.twist]])  # fmt: skip
     if truth_rows:
         t = np.arange(len(truth_rows)) * DT_S
-        fig = convergence_figure(
+        convergence_figure(
             t, np.array([r["translation_m"] for r in truth_rows]) * 1e3,
             np.array([r["rotation_deg"] for r in truth_rows]),
-            np.array([r["image_px"] for r in truth_rows]),
+            np.array([r["image_px"] for r in truth_rows]), out / "convergence.png",
         )  # fmt: skip
-        write_png(out / "convergence.png", fig)
     for name, img, px in (("wrist_initial.png", run.first_wrist, run.first_px),
                           ("wrist_final.png", run.last_wrist, run.last_px)):  # fmt: skip
         if img is not None:

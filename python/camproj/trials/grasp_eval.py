@@ -3,9 +3,10 @@ here and only to score, never fed back to the servo.
 
 - Camera errors: the wrist camera's true pose against the goal camera pose (Eq. 5, the
   servo's goal, expressed in the table frame through the Kinect's true mounting) —
-  translation norm and rotation angle; image error: the arrow's designed vertices
-  projected from the true camera pose with the true wrist intrinsics, against the goal
-  image a′…d′, mean over the four points.
+  translation norm and rotation angle; image error: where the four dots truly land (the
+  true projector's rays through the dots' bitmap pixels, met with the table) projected
+  from the true camera pose with the true wrist intrinsics, against the goal image
+  a′…d′, mean over the four points.
 - Grasped: after the lift, the selected object (the scene object nearest the detection's
   reference point) is off the table by at least half the lift and touches the fingers.
 - Delivered: on arrival at the hand-over point, still held and within
@@ -28,12 +29,14 @@ class GraspTruth:
     rig: object
     target_uid: int
     rest_z_m: float
+    cal: object = None
     rows: list[dict] = field(default_factory=list)
+    _dots: np.ndarray | None = None
     grasped: bool = False
     delivered: bool = False
 
     @classmethod
-    def for_detection(cls, rig: object, p_pi_w: np.ndarray) -> GraspTruth:
+    def for_detection(cls, rig: object, cal: object, p_pi_w: np.ndarray) -> GraspTruth:
         T = rig.truth.T_table_kinect()
         p = transform_points(T, np.asarray(p_pi_w, dtype=float).reshape(1, 3))[0]
         objs = rig.truth.objects()
@@ -42,24 +45,37 @@ class GraspTruth:
             return float(np.linalg.norm(np.array(o["position_table"][:2]) - p[:2]))
 
         near = min(objs, key=dist)
-        return cls(rig, int(near["uid"]), float(near["position_table"][2]))
+        return cls(rig, int(near["uid"]), float(near["position_table"][2]), cal)
 
-    def camera_errors(
-        self, T_w_cgoal: np.ndarray, arrow_w: np.ndarray, goal_px: np.ndarray
-    ) -> tuple:
+    def dots_table(self, cal: object, design_w: np.ndarray) -> np.ndarray:
+        """Table-frame points where the dots drawn for ``design_w`` truly land."""
+        truth = self.rig.truth
+        px = cal.project_to_projector(design_w)
+        Kp = self.rig.projector.intrinsics
+        rays = np.column_stack([(px[:, 0] - Kp.cx) / Kp.fx, (px[:, 1] - Kp.cy) / Kp.fy,
+                                np.ones(len(px))])  # fmt: skip
+        T = truth.T_table_projector()
+        d = rays @ T[:3, :3].T
+        o = T[:3, 3]
+        return o + d * (-o[2] / d[:, 2])[:, None]
+
+    def camera_errors(self, T_w_cgoal: np.ndarray, dots_table: np.ndarray,
+                      goal_px: np.ndarray) -> tuple:  # fmt: skip
         """(translation m, rotation deg, mean image error px) of the camera now."""
         truth = self.rig.truth
         T_table_w = truth.T_table_kinect()
         T_true = truth.T_table_wrist()
         d = inv_T(T_table_w @ T_w_cgoal) @ T_true
-        X_c = transform_points(inv_T(T_true) @ T_table_w, arrow_w)
+        X_c = transform_points(inv_T(T_true), dots_table)
         K = self.rig.wrist.intrinsics.K
         px = (K @ (X_c / X_c[:, 2:3]).T).T[:, :2]
         return (float(np.linalg.norm(d[:3, 3])), float(rotation_angle_deg(d[:3, :3])),
                 float(np.linalg.norm(px - goal_px, axis=1).mean()))  # fmt: skip
 
     def on_step(self, run: object) -> None:
-        t, r, i = self.camera_errors(run.T_w_cgoal, run.arrow_w, run.goal_px)
+        if self._dots is None:
+            self._dots = self.dots_table(self.cal, run.design_w)
+        t, r, i = self.camera_errors(run.T_w_cgoal, self._dots, run.goal_px)
         self.rows.append({"translation_m": t, "rotation_deg": r, "image_px": i})
 
     def _held(self) -> tuple[bool, np.ndarray]:

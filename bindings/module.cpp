@@ -13,6 +13,7 @@ void expose_cloud(py::module_& m);
 void expose_raster(py::module_& m);
 void expose_track(py::module_& m);
 void expose_servo(py::module_& m);
+void expose_separate(py::module_& m);
 }  // namespace camproj::bindings
 
 PYBIND11_MODULE(_core, m) {
@@ -34,4 +35,5 @@ PYBIND11_MODULE(_core, m) {
   camproj::bindings::expose_raster(m);
   camproj::bindings::expose_track(m);
   camproj::bindings::expose_servo(m);
+  camproj::bindings::expose_separate(m);
 }

@@ -34,11 +34,9 @@ constexpr float kFloatInf = std::numeric_limits<float>::infinity();
 
 [[noreturn]] void fail(const std::string& msg) { throw std::invalid_argument(msg); }
 
-inline bool valid_depth(float z) { return z > 0.f && z <= kFloatMax; }
+}  // namespace
 
-struct Pinhole {
-  double fx, fy, cx, cy;
-};
+namespace detail {
 
 Pinhole check_pinhole(const Eigen::Matrix3d& K) {
   if (!K.allFinite()) fail("K: must be finite");
@@ -59,6 +57,26 @@ void check_plane(const Eigen::Vector4d& plane) {
     fail("plane: d must be > 0 (the normal points toward the camera side; flip the plane)");
   }
 }
+
+std::vector<float> ray_coefficients(Eigen::Index count, double c, double f, double scale,
+                                    double offset) {
+  std::vector<float> out(static_cast<std::size_t>(count));
+  for (Eigen::Index i = 0; i < count; ++i) {
+    const double a = (static_cast<double>(i) - c) / f;
+    out[static_cast<std::size_t>(i)] = static_cast<float>(scale * a + offset);
+  }
+  return out;
+}
+
+}  // namespace detail
+
+namespace {
+
+using detail::check_pinhole;
+using detail::check_plane;
+using detail::Pinhole;
+using detail::ray_coefficients;
+using detail::valid_depth;
 
 void check_table_frame(const Eigen::Matrix4d& T, const Eigen::Vector4d& plane) {
   if (!T.allFinite()) fail("T_w_table: must be finite");
@@ -97,17 +115,6 @@ void check_params(const PreprocessParams& p) {
   if (p.histogram_bins < 1 || p.histogram_bins > kMaxHistogramBins) {
     fail("histogram_bins: must be in [1, " + std::to_string(kMaxHistogramBins) + "]");
   }
-}
-
-/// Per-column (u) and per-row (v) constants of the back-projection, rounded to float once.
-std::vector<float> ray_coefficients(Eigen::Index count, double c, double f, double scale,
-                                    double offset) {
-  std::vector<float> out(static_cast<std::size_t>(count));
-  for (Eigen::Index i = 0; i < count; ++i) {
-    const double a = (static_cast<double>(i) - c) / f;
-    out[static_cast<std::size_t>(i)] = static_cast<float>(scale * a + offset);
-  }
-  return out;
 }
 
 /// Per-call constants of the per-pixel rules of step 1, as floats.

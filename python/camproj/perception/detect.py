@@ -26,6 +26,7 @@ import numpy as np
 
 from camproj import _core
 from camproj.calib.calibration import Calibration
+from camproj.perception.separate import SeparationParams, separate_regions
 from camproj.rig.interfaces import RGBDFrame
 
 
@@ -48,6 +49,9 @@ class DetectionParams:
     # rule) instead of from the PCA of the visible surface, which tilts on tall or
     # obliquely seen boxes (the seed's Fig. 15 b failure). False: the seed's method.
     footprint_facing: bool = True
+    # Beyond the seed: each region split into the objects it holds by its points'
+    # clusters on the table plane (perception/separate.py); None: the seed's regions.
+    separation: SeparationParams | None = field(default_factory=SeparationParams)
 
 
 @dataclass
@@ -95,12 +99,13 @@ def reference_kernels() -> object:
     """The numpy twins of the detection kernels, in the shape of ``camproj._core``."""
     from types import SimpleNamespace
 
-    from camproj.reference import cloud, saliency
+    from camproj.reference import cloud, saliency, separate
 
     return SimpleNamespace(
         preprocess_disparity=cloud.preprocess_disparity,
         saliency=saliency.saliency,
         segment_regions=cloud.segment_regions,
+        separate_regions=separate.separate_regions,
         region_points=cloud.region_points,
         object_frames=cloud.object_frames,
     )
@@ -135,6 +140,10 @@ def detect(
     labels, n = _core.segment_regions(
         thresholded.astype(np.uint8), objects_disp, min_area_px=p.min_area_px
     )
+    t3a = time.perf_counter()
+    labels, n = separate_regions(
+        labels, n, depth, K, plane, p.separation, p.min_area_px, _core
+    )  # fmt: skip
     t3 = time.perf_counter()
     points, offsets = _core.region_points(depth, K, labels, n)
     frames = _core.object_frames(
@@ -150,7 +159,8 @@ def detect(
     timing = {
         "preprocess": 1e3 * (t1 - t0),
         "saliency": 1e3 * (t2 - t1),
-        "segmentation": 1e3 * (t1 - t0 + t3 - t2),
+        "segmentation": 1e3 * (t1 - t0 + t3a - t2),
+        "separation": 1e3 * (t3 - t3a),
         "frames": 1e3 * (t4 - t3),
         "total": 1e3 * (t5 - t0),
     }

@@ -1,0 +1,62 @@
+// Separation of touching objects: splits each salient region of segment_regions into the
+// objects it holds, by where its points stand on the table (an extension of seed §3.3-3.4,
+// between the regions of Fig. 3 f and the object frames of §3.4).
+//
+// The seed takes each thresholded-saliency region as one object; two objects that touch or
+// hide one another in the image then come out as one region (its open problem: 82.4 % with
+// occlusion against 90.5 % without, Table I). Objects standing on a table are apart on the
+// table even where they overlap in the image: dropped onto the table plane, the points of
+// each fall on that object's footprint, and footprints do not overlap. The kernel clusters
+// each region's points on a top-down occupancy grid of the table plane — the 2-D form of
+// Euclidean cluster extraction on a voxel grid (Rusu, "Semantic 3D Object Maps for
+// Everyday Manipulation in Human Living Environments", PhD thesis, TU München 2009,
+// Sec. 4.2; PCL's EuclideanClusterExtraction), with the table plane as the seed's π
+// (§3.2) and the grid's 8-connected components as the clusters.
+//
+// separate_regions, per labelled pixel (u, v) with label l in 1..n and a valid depth z
+// (raster order):
+//   X = z * (f(a_u), f(b_v), 1) (float, as region_points), a_u = (u - cx) / fx,
+//   b_v = (v - cy) / fy, each rounded to float once;
+//   the in-plane basis e1 = N_π × r / |N_π × r|, r = (1, 0, 0) if |nx| < 0.9 else
+//   (0, 1, 0), e2 = N_π × e1 (double);
+//   s = X0 e1_0 + X1 e1_1 + X2 e1_2, t likewise with e2 (double, that order);
+//   cell (i, j) = (floor(s / cell_m), floor(t / cell_m)).
+// Per region, a cell is occupied when it holds at least min_cell_points of the region's
+// points; the occupied cells' 8-connected components (cv::connectedComponents on the
+// region's bounding grid) are its clusters. A pixel takes its cell's cluster (none when
+// its cell is not occupied). Clusters with fewer than min_points pixels are dropped (too
+// small to be an object: noise, flying pixels, slivers); the others, over all regions, are
+// numbered 1..m in the raster order of their first pixel (segment_regions' rule). Pixels
+// of no kept cluster, and labelled pixels without a valid depth, get 0.
+// The numpy twin is camproj.reference.separate (same arithmetic, equal labels).
+#pragma once
+
+#include <Eigen/Core>
+
+#include "camproj/image.hpp"
+
+namespace camproj::separate {
+
+using camproj::ConstFMap;
+using camproj::ConstI32Map;
+using camproj::I32Map;
+
+/// Keyword arguments of separate_regions.
+struct SeparateParams {
+  double cell_m = 0.004;    ///< grid cell side on the table plane, metres, finite, > 0
+  int min_cell_points = 1;  ///< points that make a cell occupied, >= 1
+  int min_points = 150;     ///< smallest kept cluster, pixels, >= 0
+};
+
+/// Largest bounding grid (cells) of one region.
+inline constexpr long long kMaxGridCells = 1LL << 24;
+
+/// depth_m, labels, out: H x W (out must not overlap labels); labels in [0, n]; plane as in
+/// camproj/cloud.hpp. Returns m, the number of labels of out. Throws std::invalid_argument
+/// on mismatched shapes, n < 0, a label outside [0, n], a bad K or plane, bad parameters,
+/// or a region spanning more than kMaxGridCells cells.
+int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
+                     const Eigen::Vector4d& plane, const ConstI32Map& labels, int n,
+                     const SeparateParams& params, I32Map out);
+
+}  // namespace camproj::separate

@@ -1,0 +1,107 @@
+"""Numpy twin of ``camproj._core.separate_regions`` (cpp/include/camproj/separate.hpp).
+
+Each region's points are dropped onto the table plane π (seed Sec. 3.2) and clustered on
+a top-down occupancy grid: the 8-connected components of the occupied cells (the table-
+plane form of Euclidean cluster extraction on a voxel grid, Rusu 2009, Sec. 4.2). Same
+steps and the same float / double arithmetic as the C++ kernel, so the labels are equal.
+"""
+
+from __future__ import annotations
+
+from typing import Tuple
+
+import numpy as np
+
+from camproj.reference._checks import require as _require
+from camproj.reference.cloud import _check_plane, _pinhole, _ray, _valid, label8
+
+MAX_GRID_CELLS = 1 << 24
+
+
+def _int_arg(x: object, name: str) -> int:
+    if not isinstance(x, (int, np.integer)) or isinstance(x, bool):
+        raise TypeError(f"{name}: expected an int")
+    return int(x)
+
+
+def table_basis(plane: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """The in-plane unit vectors e1 = N_π × r / |N_π × r|, e2 = N_π × e1 of separate.hpp."""
+    n = np.asarray(plane[:3], dtype=np.float64)
+    r = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    c = np.cross(n, r)
+    e1 = c / np.linalg.norm(c)
+    return e1, np.cross(n, e1)
+
+
+def separate_regions(
+    depth_m: np.ndarray,
+    K: np.ndarray,
+    plane: np.ndarray,
+    labels: np.ndarray,
+    n: int,
+    *,
+    cell_m: float = 0.004,
+    min_cell_points: int = 1,
+    min_points: int = 150,
+) -> Tuple[np.ndarray, int]:
+    """Twin of ``_core.separate_regions``: (labels (H, W) int32, m)."""
+    depth_m = _require(depth_m, "depth_m", np.float32, (-1, -1))
+    K = _require(K, "K", np.float64, (3, 3))
+    plane = _require(plane, "plane", np.float64, (4,))
+    H, W = depth_m.shape
+    labels = _require(labels, "labels", np.int32, (H, W))
+    n = _int_arg(n, "n")
+    min_cell_points = _int_arg(min_cell_points, "min_cell_points")
+    min_points = _int_arg(min_points, "min_points")
+    cell_m = float(cell_m)
+    if n < 0:
+        raise ValueError("n: must be >= 0")
+    if not (np.isfinite(cell_m) and cell_m > 0):
+        raise ValueError("cell_m: must be finite and > 0")
+    if min_cell_points < 1:
+        raise ValueError("min_cell_points: must be >= 1")
+    if min_points < 0:
+        raise ValueError("min_points: must be >= 0")
+    fx, fy, cx, cy = _pinhole(K)
+    _check_plane(plane)
+    lab = labels.ravel()
+    if lab.size and (lab.min() < 0 or lab.max() > n):
+        raise ValueError(f"labels: must lie in [0, n] (n = {n})")
+    z = depth_m.ravel()
+    idx = np.flatnonzero((lab != 0) & _valid(z))  # raster order
+    a, b = _ray(W, cx, fx, 1.0, 0.0), _ray(H, cy, fy, 1.0, 0.0)
+    v, u = np.divmod(idx, W)
+    zi = z[idx]
+    x0 = (zi * a[u]).astype(np.float64)
+    x1 = (zi * b[v]).astype(np.float64)
+    x2 = zi.astype(np.float64)
+    e1, e2 = table_basis(plane)
+    ci = np.floor((x0 * e1[0] + x1 * e1[1] + x2 * e1[2]) / cell_m).astype(np.int64)
+    cj = np.floor((x0 * e2[0] + x1 * e2[1] + x2 * e2[2]) / cell_m).astype(np.int64)
+    li = lab[idx]
+    # a cluster's key: its label and the grid raster index of its first cell (< 2**24)
+    cluster = np.full(idx.size, -1, np.int64)
+    for label in np.unique(li):
+        sel = np.flatnonzero(li == label)
+        i, j = ci[sel] - ci[sel].min(), cj[sel] - cj[sel].min()
+        gi, gj = int(i.max()) + 1, int(j.max()) + 1
+        if gi > MAX_GRID_CELLS // gj:
+            raise ValueError(
+                f"labels: region {label} spans more than {MAX_GRID_CELLS} grid cells "
+                "(cell_m too small?)"
+            )
+        cell = i * gj + j
+        counts = np.bincount(cell, minlength=gi * gj)
+        comp = label8((counts >= min_cell_points).reshape(gi, gj)).ravel()[cell]
+        cluster[sel] = np.where(comp >= 0, int(label) * MAX_GRID_CELLS * 2 + comp, -1)
+    on = np.flatnonzero(cluster >= 0)
+    keys, first, inverse, size = np.unique(
+        cluster[on], return_index=True, return_inverse=True, return_counts=True
+    )
+    kept = np.flatnonzero(size >= max(min_points, 1))
+    kept = kept[np.argsort(idx[on][first[kept]], kind="stable")]  # by first pixel
+    lut = np.zeros(keys.size, np.int32)
+    lut[kept] = np.arange(1, kept.size + 1, dtype=np.int32)
+    out = np.zeros(H * W, np.int32)
+    out[idx[on]] = lut[inverse.ravel()]
+    return out.reshape(H, W), int(kept.size)

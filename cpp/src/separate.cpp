@@ -27,7 +27,18 @@ struct Sample {
   std::int64_t index;
   std::int32_t label;
   std::int64_t i, j;
+  double h;  // height above the table
 };
+
+/// Union-find root with path halving.
+std::int64_t root(std::vector<std::int64_t>& parent, std::int64_t a) {
+  while (parent[static_cast<std::size_t>(a)] != a) {
+    parent[static_cast<std::size_t>(a)] =
+        parent[static_cast<std::size_t>(parent[static_cast<std::size_t>(a)])];
+    a = parent[static_cast<std::size_t>(a)];
+  }
+  return a;
+}
 
 struct Box {
   std::int64_t i0 = std::numeric_limits<std::int64_t>::max(), i1 = 0;
@@ -49,6 +60,10 @@ int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
   }
   if (params.min_cell_points < 1) fail("min_cell_points: must be >= 1");
   if (params.min_points < 0) fail("min_points: must be >= 0");
+  if (!std::isfinite(params.merge_height_m)) fail("merge_height_m: must be finite");
+  if (!(std::isfinite(params.depth_margin_m) && params.depth_margin_m >= 0.0)) {
+    fail("depth_margin_m: must be finite and >= 0");
+  }
   const cloud::detail::Pinhole k = cloud::detail::check_pinhole(K);
   cloud::detail::check_plane(plane);
   const std::vector<float> a = cloud::detail::ray_coefficients(W, k.cx, k.fx, 1.0, 0.0);
@@ -80,7 +95,8 @@ int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
       const double t = x0 * e2(0) + x1 * e2(1) + x2 * e2(2);
       const auto i = static_cast<std::int64_t>(std::floor(s / cell));
       const auto j = static_cast<std::int64_t>(std::floor(t / cell));
-      samples.push_back({v * W + u, l, i, j});
+      const double h = x0 * nrm(0) + x1 * nrm(1) + x2 * nrm(2) + plane(3);
+      samples.push_back({v * W + u, l, i, j, h});
       Box& bx = box[static_cast<std::size_t>(l)];
       bx.i0 = std::min(bx.i0, i);
       bx.i1 = std::max(bx.i1, i);
@@ -143,7 +159,7 @@ int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
     }
   }
 
-  // Kept clusters numbered by first pixel; write the output.
+  // Kept clusters, in the raster order of their first pixel.
   std::vector<std::pair<std::int64_t, std::int64_t>> kept;  // (first pixel, cluster)
   for (std::size_t g = 0; g < size.size(); ++g) {
     if (size[g] > 0 && size[g] >= params.min_points) {
@@ -151,15 +167,116 @@ int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
     }
   }
   std::sort(kept.begin(), kept.end());
-  std::vector<std::int32_t> lut(size.size(), 0);
-  for (std::size_t q = 0; q < kept.size(); ++q) {
-    lut[static_cast<std::size_t>(kept[q].second)] = static_cast<std::int32_t>(q + 1);
-  }
+  const std::size_t m = kept.size();
+  std::vector<std::int64_t> rank(size.size(), -1);  // cluster -> index in kept
+  for (std::size_t q = 0; q < m; ++q) rank[static_cast<std::size_t>(kept[q].second)] = q;
   std::fill(out.data(), out.data() + H * W, 0);
   for (std::size_t s = 0; s < samples.size(); ++s) {
-    if (cluster[s] >= 0) out.data()[samples[s].index] = lut[static_cast<std::size_t>(cluster[s])];
+    if (cluster[s] < 0) continue;
+    const std::int64_t q = rank[static_cast<std::size_t>(cluster[s])];
+    if (q >= 0) out.data()[samples[s].index] = static_cast<std::int32_t>(q + 1);
   }
-  return static_cast<int>(kept.size());
+
+  // Merging the pieces of one object that a nearer object cuts in two (see the header).
+  std::vector<std::int64_t> parent(m);
+  for (std::size_t q = 0; q < m; ++q) parent[q] = static_cast<std::int64_t>(q);
+  if (params.merge_height_m >= 0.0 && m > 1) {
+    std::vector<double> top(m, -std::numeric_limits<double>::infinity());
+    std::vector<std::vector<std::pair<std::int64_t, std::int64_t>>> cells(m);
+    for (std::size_t s = 0; s < samples.size(); ++s) {
+      if (cluster[s] < 0) continue;
+      const std::int64_t q = rank[static_cast<std::size_t>(cluster[s])];
+      if (q < 0) continue;
+      top[static_cast<std::size_t>(q)] = std::max(top[static_cast<std::size_t>(q)], samples[s].h);
+      cells[static_cast<std::size_t>(q)].emplace_back(samples[s].i, samples[s].j);
+    }
+    for (auto& c : cells) {
+      std::sort(c.begin(), c.end());
+      c.erase(std::unique(c.begin(), c.end()), c.end());
+    }
+    const float* depth = depth_m.data();
+    const std::int32_t* lab = out.data();
+    for (std::size_t qa = 0; qa < m; ++qa) {
+      for (std::size_t qb = qa + 1; qb < m; ++qb) {
+        if (!(std::fabs(top[qa] - top[qb]) <= params.merge_height_m)) continue;
+        // the closest pair of cells (first in (a, b) order on ties)
+        std::int64_t best = std::numeric_limits<std::int64_t>::max();
+        std::pair<std::int64_t, std::int64_t> ca{0, 0}, cb{0, 0};
+        for (const auto& x : cells[qa]) {
+          for (const auto& y : cells[qb]) {
+            const std::int64_t di = x.first - y.first, dj = x.second - y.second;
+            const std::int64_t d2 = di * di + dj * dj;
+            if (d2 < best) {
+              best = d2;
+              ca = x;
+              cb = y;
+            }
+          }
+        }
+        const double dc = std::sqrt(static_cast<double>(best));
+        const int K = static_cast<int>(std::ceil(dc)) - 1;
+        const double htop = std::min(top[qa], top[qb]);
+        int total = 0, hidden = 0, free = 0;
+        for (int kk = 1; kk <= K; ++kk) {
+          const double f = static_cast<double>(kk) / static_cast<double>(K + 1);
+          const double si =
+              (static_cast<double>(ca.first) + 0.5) + f * static_cast<double>(cb.first - ca.first);
+          const double sj = (static_cast<double>(ca.second) + 0.5) +
+                            f * static_cast<double>(cb.second - ca.second);
+          for (int lv = 1; lv <= 3; ++lv) {
+            const double hh = htop * static_cast<double>(lv) / 4.0;
+            const double ps = si * cell, pt = sj * cell, pn = hh - plane(3);
+            const double X0 = ps * e1(0) + pt * e2(0) + pn * nrm(0);
+            const double X1 = ps * e1(1) + pt * e2(1) + pn * nrm(1);
+            const double X2 = ps * e1(2) + pt * e2(2) + pn * nrm(2);
+            ++total;
+            if (!(X2 > 0.0)) continue;
+            const double uf = std::floor(k.fx * X0 / X2 + k.cx + 0.5);
+            const double vf = std::floor(k.fy * X1 / X2 + k.cy + 0.5);
+            if (!(uf >= 0.0 && uf < static_cast<double>(W) && vf >= 0.0 &&
+                  vf < static_cast<double>(H))) {
+              continue;
+            }
+            const std::int64_t px =
+                static_cast<std::int64_t>(vf) * W + static_cast<std::int64_t>(uf);
+            const float zm = depth[px];
+            if (!cloud::detail::valid_depth(zm)) continue;
+            const double zd = static_cast<double>(zm);
+            if (zd > X2 + params.depth_margin_m) {
+              ++free;  // the camera sees past this point: the space is empty
+            } else if (zd < X2 - params.depth_margin_m) {
+              const std::int32_t lo = lab[px];
+              if (lo > 0 && static_cast<std::size_t>(lo - 1) != qa &&
+                  static_cast<std::size_t>(lo - 1) != qb) {
+                ++hidden;  // hidden by a third, nearer object
+              }
+            }
+          }
+        }
+        if (total > 0 && 2 * hidden >= total && 8 * free <= total) {
+          const std::int64_t ra = root(parent, static_cast<std::int64_t>(qa));
+          const std::int64_t rb = root(parent, static_cast<std::int64_t>(qb));
+          parent[static_cast<std::size_t>(std::max(ra, rb))] = std::min(ra, rb);
+        }
+      }
+    }
+  }
+  // Final numbering: merged groups in the order of their first pixel (= smallest member).
+  std::vector<std::int32_t> lut(m + 1, 0);
+  std::int32_t next = 0;
+  for (std::size_t q = 0; q < m; ++q) {
+    const std::int64_t r = root(parent, static_cast<std::int64_t>(q));
+    if (r == static_cast<std::int64_t>(q)) lut[q + 1] = ++next;
+  }
+  for (std::size_t q = 0; q < m; ++q) {
+    lut[q + 1] = lut[static_cast<std::size_t>(root(parent, static_cast<std::int64_t>(q))) + 1];
+  }
+  std::int32_t* o = out.data();
+  for (std::size_t s = 0; s < samples.size(); ++s) {
+    const std::int64_t px = samples[s].index;
+    o[px] = lut[static_cast<std::size_t>(o[px])];
+  }
+  return next;
 }
 
 }  // namespace camproj::separate

@@ -28,6 +28,27 @@
 // small to be an object: noise, flying pixels, slivers); the others, over all regions, are
 // numbered 1..m in the raster order of their first pixel (segment_regions' rule). Pixels
 // of no kept cluster, and labelled pixels without a valid depth, get 0.
+//
+// Merging (merge_height_m >= 0): a nearer object can cut the visible part of a farther
+// one in two (a box seen on both sides of a cup in front of it); its pieces are apart on
+// the table only because the space between them is hidden. Two kept clusters A, B (of
+// any input regions: the nearer object may cut the region too), with top heights (the largest h of
+// their points) within merge_height_m of each other, are tested along the segment joining the
+// centres of their closest pair of cells (ca, cb, squared cell distance D², the first pair in the
+// (A cells sorted by (i, j), B cells likewise) order on ties): K = ceil(D) - 1 samples at
+// ca + 0.5 + (cb - ca) k / (K + 1), k = 1..K (cell units, times cell_m), each at the
+// heights htop * {1, 2, 3} / 4, htop = the smaller top. Each sample X (camera frame:
+// s e1 + t e2 + (h - d) N_π) is projected to the pixel (floor(fx X0 / X2 + cx + 0.5),
+// floor(fy X1 / X2 + cy + 0.5)); it is *free* when that pixel's depth exceeds X2 +
+// depth_margin_m (the camera sees past it: empty space), *hidden* when the depth is below
+// X2 - depth_margin_m and the pixel belongs to a kept cluster other than A and B (a
+// third, nearer object covers it). A and B merge when at least half of all 3K samples
+// are hidden and at most an eighth free (a few samples at the pieces' own edges see past
+// them) (free-space reasoning as in occupancy mapping: a
+// gap the camera cannot see into does not separate two pieces of one object; a gap it
+// sees through does). Merges are transitive (union-find); the merged labels are
+// numbered again by first pixel. The two pieces of an occluding pair are not merged: the
+// gap between them is hidden by one of them, not by a third object.
 // The numpy twin is camproj.reference.separate (same arithmetic, equal labels).
 #pragma once
 
@@ -43,9 +64,11 @@ using camproj::I32Map;
 
 /// Keyword arguments of separate_regions.
 struct SeparateParams {
-  double cell_m = 0.004;    ///< grid cell side on the table plane, metres, finite, > 0
-  int min_cell_points = 1;  ///< points that make a cell occupied, >= 1
-  int min_points = 150;     ///< smallest kept cluster, pixels, >= 0
+  double cell_m = 0.004;          ///< grid cell side on the table plane, metres, finite, > 0
+  int min_cell_points = 1;        ///< points that make a cell occupied, >= 1
+  int min_points = 150;           ///< smallest kept cluster, pixels, >= 0
+  double merge_height_m = 0.015;  ///< merge: largest top-height difference; < 0: no merging
+  double depth_margin_m = 0.015;  ///< merge: depth tolerance of the free / hidden tests, >= 0
 };
 
 /// Largest bounding grid (cells) of one region.

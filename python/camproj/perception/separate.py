@@ -26,6 +26,10 @@ class SeparationParams:
 
     cell_m: float = 0.004  # top-down grid cell side on the table plane
     min_cell_points: int = 1  # points that make a cell occupied
+    # pieces of one object cut apart by a nearer one: merged when their tops are within
+    # this height of each other and the gap between them is hidden (< 0: no merging)
+    merge_height_m: float = 0.015
+    depth_margin_m: float = 0.015  # depth tolerance of the seen-free / hidden tests
 
 
 def separate_regions(
@@ -48,4 +52,5 @@ def separate_regions(
     return kernels.separate_regions(
         depth, K, plane, labels, n,
         cell_m=params.cell_m, min_cell_points=params.min_cell_points, min_points=min_points,
+        merge_height_m=params.merge_height_m, depth_margin_m=params.depth_margin_m,
     )  # fmt: skip

@@ -43,6 +43,8 @@ def separate_regions(
     cell_m: float = 0.004,
     min_cell_points: int = 1,
     min_points: int = 150,
+    merge_height_m: float = 0.015,
+    depth_margin_m: float = 0.015,
 ) -> Tuple[np.ndarray, int]:
     """Twin of ``_core.separate_regions``: (labels (H, W) int32, m)."""
     depth_m = _require(depth_m, "depth_m", np.float32, (-1, -1))
@@ -62,6 +64,11 @@ def separate_regions(
         raise ValueError("min_cell_points: must be >= 1")
     if min_points < 0:
         raise ValueError("min_points: must be >= 0")
+    merge_height_m, depth_margin_m = float(merge_height_m), float(depth_margin_m)
+    if not np.isfinite(merge_height_m):
+        raise ValueError("merge_height_m: must be finite")
+    if not (np.isfinite(depth_margin_m) and depth_margin_m >= 0):
+        raise ValueError("depth_margin_m: must be finite and >= 0")
     fx, fy, cx, cy = _pinhole(K)
     _check_plane(plane)
     lab = labels.ravel()
@@ -79,6 +86,8 @@ def separate_regions(
     ci = np.floor((x0 * e1[0] + x1 * e1[1] + x2 * e1[2]) / cell_m).astype(np.int64)
     cj = np.floor((x0 * e2[0] + x1 * e2[1] + x2 * e2[2]) / cell_m).astype(np.int64)
     li = lab[idx]
+    nrm = plane[:3]
+    h = x0 * nrm[0] + x1 * nrm[1] + x2 * nrm[2] + plane[3]
     # a cluster's key: its label and the grid raster index of its first cell (< 2**24)
     cluster = np.full(idx.size, -1, np.int64)
     for label in np.unique(li):
@@ -104,4 +113,91 @@ def separate_regions(
     lut[kept] = np.arange(1, kept.size + 1, dtype=np.int32)
     out = np.zeros(H * W, np.int32)
     out[idx[on]] = lut[inverse.ravel()]
-    return out.reshape(H, W), int(kept.size)
+    m = int(kept.size)
+    if merge_height_m < 0 or m < 2:
+        return out.reshape(H, W), m
+    # merging the pieces of one object that a nearer object cuts in two (separate.hpp)
+    sel = out[idx] > 0
+    q_of = out[idx][sel] - 1
+    top = np.full(m, -np.inf)
+    np.maximum.at(top, q_of, h[sel])
+    cells = []
+    for q in range(m):
+        c = np.unique(np.stack([ci[sel][q_of == q], cj[sel][q_of == q]], axis=1), axis=0)
+        cells.append(c)  # sorted by (i, j)
+    parent = list(range(m))
+
+    def root(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    e = (e1, e2, nrm)
+    for qa in range(m):
+        for qb in range(qa + 1, m):
+            if not abs(top[qa] - top[qb]) <= merge_height_m:
+                continue
+            if _hidden_gap(cells[qa], cells[qb], min(top[qa], top[qb]), qa, qb, out, depth_m,
+                           (fx, fy, cx, cy), plane, e, cell_m, depth_margin_m):  # fmt: skip
+                ra, rb = root(qa), root(qb)
+                parent[max(ra, rb)] = min(ra, rb)
+    roots = np.array([root(q) for q in range(m)])
+    new = np.zeros(m + 1, np.int32)
+    uniq = np.flatnonzero(roots == np.arange(m))
+    rank = np.zeros(m, np.int32)
+    rank[uniq] = np.arange(1, uniq.size + 1)
+    new[1:] = rank[roots]
+    out[idx] = new[out[idx]]
+    return out.reshape(H, W), int(uniq.size)
+
+
+def _hidden_gap(
+    ca_cells: np.ndarray,
+    cb_cells: np.ndarray,
+    htop: float,
+    qa: int,
+    qb: int,
+    out: np.ndarray,
+    depth_m: np.ndarray,
+    pinhole: Tuple[float, float, float, float],
+    plane: np.ndarray,
+    e: Tuple[np.ndarray, np.ndarray, np.ndarray],
+    cell_m: float,
+    margin: float,
+) -> bool:
+    """Whether the gap between two clusters is hidden by a third one and nowhere seen free
+    (the merge test of separate.hpp)."""
+    fx, fy, cx, cy = pinhole
+    e1, e2, nrm = e
+    H, W = depth_m.shape
+    d2 = ((ca_cells[:, None, :] - cb_cells[None, :, :]) ** 2).sum(axis=2)
+    a, b = np.unravel_index(int(np.argmin(d2)), d2.shape)  # first minimum, (a, b) order
+    ca, cb = ca_cells[a], cb_cells[b]
+    K = int(np.ceil(np.sqrt(float(d2[a, b])))) - 1
+    total = hidden = free = 0
+    for kk in range(1, K + 1):
+        f = kk / (K + 1)
+        si = (ca[0] + 0.5) + f * float(cb[0] - ca[0])
+        sj = (ca[1] + 0.5) + f * float(cb[1] - ca[1])
+        for lv in (1, 2, 3):
+            hh = htop * lv / 4.0
+            ps, pt, pn = si * cell_m, sj * cell_m, hh - plane[3]
+            X = [ps * e1[r] + pt * e2[r] + pn * nrm[r] for r in range(3)]
+            total += 1
+            if not X[2] > 0:
+                continue
+            uf = np.floor(fx * X[0] / X[2] + cx + 0.5)
+            vf = np.floor(fy * X[1] / X[2] + cy + 0.5)
+            if not (0 <= uf < W and 0 <= vf < H):
+                continue
+            zm = depth_m[int(vf), int(uf)]
+            if not _valid(zm):
+                continue
+            if float(zm) > X[2] + margin:
+                free += 1
+            elif float(zm) < X[2] - margin:
+                lo = int(out[int(vf) * W + int(uf)])
+                if lo > 0 and lo - 1 not in (qa, qb):
+                    hidden += 1
+    return total > 0 and 2 * hidden >= total and 8 * free <= total

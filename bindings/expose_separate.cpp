@@ -18,7 +18,7 @@ using I32Array = py::array_t<std::int32_t, py::array::c_style>;
 
 py::tuple separate_regions(const py::object& depth_o, const py::object& K_o,
                            const py::object& plane_o, const py::object& labels_o, int n,
-                           double cell_m, int min_cell_points, int min_points,
+                           double cell_m, int min_cell_points, int min_core_cells, int min_points,
                            double merge_height_m, double depth_margin_m) {
   auto depth = require<float>(depth_o, "depth_m", {-1, -1});
   auto K = require<double>(K_o, "K", {3, 3});
@@ -35,6 +35,7 @@ py::tuple separate_regions(const py::object& depth_o, const py::object& K_o,
   separate::SeparateParams p;
   p.cell_m = cell_m;
   p.min_cell_points = min_cell_points;
+  p.min_core_cells = min_core_cells;
   p.min_points = min_points;
   p.merge_height_m = merge_height_m;
   p.depth_margin_m = depth_margin_m;
@@ -50,8 +51,8 @@ py::tuple separate_regions(const py::object& depth_o, const py::object& K_o,
 
 void expose_separate(py::module_& m) {
   m.def("separate_regions", &separate_regions, py::arg("depth_m"), py::arg("K"), py::arg("plane"),
-        py::arg("labels"), py::arg("n"), py::kw_only(), py::arg("cell_m") = 0.004,
-        py::arg("min_cell_points") = 1, py::arg("min_points") = 150,
+        py::arg("labels"), py::arg("n"), py::kw_only(), py::arg("cell_m") = 0.008,
+        py::arg("min_cell_points") = 1, py::arg("min_core_cells") = 6, py::arg("min_points") = 150,
         py::arg("merge_height_m") = 0.015, py::arg("depth_margin_m") = 0.015,
         R"doc(Split each region of ``labels`` (1..n) into the objects it holds: its points'
 8-connected clusters on a top-down occupancy grid of the table plane (cells of

@@ -107,3 +107,24 @@ def test_bad_calibration_file_exits_2(tmp_path):
     bad.write_text('{"kinect": {}}')
     assert main(["detect", "--out", str(tmp_path / "x"), "--calibration", str(bad)]) == 2
     assert not (tmp_path / "x").exists()
+
+
+def test_objects_touching_in_the_image_are_separated(cal):
+    """A tennis ball in front of a soda can, 3 cm apart on the table but one region in
+    the image (scene 1002 of the multi study): the separation (perception/separate.py)
+    gives each its own detection; the seed's regions alone merge them."""
+    from camproj.perception.detect import DetectionParams
+    from camproj.sim.generator import generate_scene
+
+    scene = generate_scene(1002, kind="multi", occlusion=False)
+    rig = SimRig(scene)
+    try:
+        frame = capture_blanked(rig)
+        merged = detect(frame, cal[0], DetectionParams(separation=None))
+        det = detect(frame, cal[0])
+        assert len(det.objects) == len(scene.objects) > len(merged.objects)
+        s = _score(rig, det)
+        assert s.success, s.to_dict()
+        assert not _score(rig, merged).success
+    finally:
+        rig.close()

@@ -50,6 +50,11 @@ CUT = [
     SceneBox(0.0, 0.06, 0.0, (0.26, 0.04, 0.04)),
     SceneCylinder(0.0, -0.04, 0.03, 0.16),
 ]
+# two boxes whose footprints come within 3 mm of each other at one corner
+CORNER = [
+    SceneBox(-0.05, 0.0, np.radians(45.0), (0.07, 0.07, 0.05)),
+    SceneBox(0.0503, 0.0, np.radians(45.0), (0.07, 0.07, 0.05)),
+]
 # two boxes of one height side by side, the table seen between them
 SIDE_BY_SIDE = [
     SceneBox(-0.06, 0.0, 0.0, (0.06, 0.06, 0.05)),
@@ -86,6 +91,27 @@ def test_pieces_cut_apart_by_a_nearer_object_are_merged(impl):
     assert all(p > 0.99 for _, p in pure)
     # the merge keeps every pixel of both pieces
     assert np.array_equal(out > 0, off > 0)
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+def test_a_bridge_at_a_corner_is_split(impl):
+    sc = _scene(CORNER)
+    labels = _one_region(sc, [0, 1])
+    whole, m_whole = IMPLS[impl](sc.depth_m, sc.K, sc.plane, labels, 1, min_core_cells=0)
+    assert m_whole == 1  # one 8-connected cluster through the corner cells
+    out, m = IMPLS[impl](sc.depth_m, sc.K, sc.plane, labels, 1)
+    assert m == 2
+    pure = _purity(sc, out, m)
+    assert sorted(i for i, _ in pure) == [3, 4]
+    assert all(p > 0.97 for _, p in pure)
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+def test_thin_objects_are_not_split(impl):
+    """A lying pen-like box two cells wide erodes away whole: it stays one object."""
+    sc = _scene([SceneBox(0.0, 0.0, np.radians(30.0), (0.14, 0.016, 0.016))])
+    out, m = IMPLS[impl](sc.depth_m, sc.K, sc.plane, _one_region(sc, [0]), 1)
+    assert m == 1
 
 
 @pytest.mark.parametrize("impl", IMPLS)
@@ -127,6 +153,7 @@ SCENES = {
     "near_far": NEAR_FAR,
     "cut": CUT,
     "side_by_side": SIDE_BY_SIDE,
+    "corner": CORNER,
     "default": ref.default_objects(),
 }
 
@@ -139,6 +166,8 @@ SCENES = {
         {"cell_m": 0.002},
         {"cell_m": 0.01, "min_points": 20},
         {"min_cell_points": 3, "min_points": 0},
+        {"min_core_cells": 0},
+        {"min_core_cells": 1, "cell_m": 0.004},
         {"merge_height_m": -1.0},
         {"merge_height_m": 0.2, "depth_margin_m": 0.0},
     ],
@@ -199,6 +228,7 @@ def test_bad_input_raises(impl, pos, value, exc):
         {"cell_m": 0.0},
         {"cell_m": float("nan")},
         {"min_cell_points": 0},
+        {"min_core_cells": -1},
         {"min_points": -1},
         {"merge_height_m": float("inf")},
         {"depth_margin_m": -0.01},

@@ -46,6 +46,75 @@ struct Box {
   std::size_t first = 0, count = 0;  // its samples: samples[first .. first + count)
 };
 
+/// Splits the components of `comp` (labels 1..nc-1 over the occupied cells of `grid`)
+/// that hold two or more cores: the 8-connected components, of at least min_core cells,
+/// of the grid eroded by a 3 x 3 square (cells outside the grid count as empty). Each cell
+/// of such a component takes the core of its nearest core cell (squared cell distance;
+/// ties: the first core cell in raster order). Returns the new label count (labels stay
+/// 1..count-1, numbered in the raster order of their first cell, 0 = empty).
+int split_bridges(const cv::Mat& grid, cv::Mat& comp, int nc, int min_core) {
+  cv::Mat eroded, core;
+  cv::erode(grid, eroded, cv::Mat::ones(3, 3, CV_8U), cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
+            cv::Scalar(0));
+  const int ne = cv::connectedComponents(eroded, core, 8, CV_32S);
+  const int rows = grid.rows, cols = grid.cols;
+  const std::size_t cells = static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols);
+  const std::int32_t* cp = comp.ptr<std::int32_t>(0);
+  const std::int32_t* ep = core.ptr<std::int32_t>(0);
+  std::vector<std::int32_t> core_size(static_cast<std::size_t>(std::max(ne, 1)), 0);
+  for (std::size_t c = 0; c < cells; ++c) ++core_size[static_cast<std::size_t>(ep[c])];
+  // the big cores of each component, and their cells in raster order
+  std::vector<int> cores_in(static_cast<std::size_t>(std::max(nc, 1)), 0);
+  std::vector<std::uint8_t> counted(static_cast<std::size_t>(std::max(ne, 1)), 0);
+  std::vector<std::size_t> core_cells;
+  for (std::size_t c = 0; c < cells; ++c) {
+    const std::int32_t e = ep[c];
+    if (e == 0 || core_size[static_cast<std::size_t>(e)] < min_core) continue;
+    core_cells.push_back(c);
+    if (!counted[static_cast<std::size_t>(e)]) {
+      counted[static_cast<std::size_t>(e)] = 1;
+      ++cores_in[static_cast<std::size_t>(cp[c])];
+    }
+  }
+  // new labels: (component, core) pairs, or the component whole, by first cell
+  std::vector<std::int64_t> key(cells, -1);
+  for (std::size_t c = 0; c < cells; ++c) {
+    const std::int32_t l = cp[c];
+    if (l == 0) continue;
+    if (cores_in[static_cast<std::size_t>(l)] < 2) {
+      key[c] = -2 - l;  // whole
+      continue;
+    }
+    const int r = static_cast<int>(c / static_cast<std::size_t>(cols));
+    const int q = static_cast<int>(c % static_cast<std::size_t>(cols));
+    std::int64_t best = std::numeric_limits<std::int64_t>::max();
+    std::int32_t pick = 0;
+    for (const std::size_t k : core_cells) {
+      if (cp[k] != l) continue;
+      const std::int64_t dr = static_cast<std::int64_t>(k / static_cast<std::size_t>(cols)) - r;
+      const std::int64_t dq = static_cast<std::int64_t>(k % static_cast<std::size_t>(cols)) - q;
+      const std::int64_t d2 = dr * dr + dq * dq;
+      if (d2 < best) {
+        best = d2;
+        pick = ep[k];
+      }
+    }
+    key[c] = pick;
+  }
+  std::vector<std::int32_t> whole(static_cast<std::size_t>(std::max(nc, 1)), 0);
+  std::vector<std::int32_t> split(static_cast<std::size_t>(std::max(ne, 1)), 0);
+  std::int32_t next = 0;
+  std::int32_t* out = comp.ptr<std::int32_t>(0);
+  for (std::size_t c = 0; c < cells; ++c) {
+    if (key[c] == -1) continue;
+    std::int32_t& slot = key[c] < 0 ? whole[static_cast<std::size_t>(-2 - key[c])]
+                                    : split[static_cast<std::size_t>(key[c])];
+    if (slot == 0) slot = ++next;
+    out[c] = slot;
+  }
+  return next + 1;
+}
+
 }  // namespace
 
 int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
@@ -59,6 +128,7 @@ int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
     fail("cell_m: must be finite and > 0");
   }
   if (params.min_cell_points < 1) fail("min_cell_points: must be >= 1");
+  if (params.min_core_cells < 0) fail("min_core_cells: must be >= 0");
   if (params.min_points < 0) fail("min_points: must be >= 0");
   if (!std::isfinite(params.merge_height_m)) fail("merge_height_m: must be finite");
   if (!(std::isfinite(params.depth_margin_m) && params.depth_margin_m >= 0.0)) {
@@ -143,7 +213,8 @@ int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
     for (std::int64_t c = 0; c < gi * gj; ++c) {
       grid.data[c] = counts[static_cast<std::size_t>(c)] >= params.min_cell_points ? 1 : 0;
     }
-    const int nc = cv::connectedComponents(grid, comp, 8, CV_32S);
+    int nc = cv::connectedComponents(grid, comp, 8, CV_32S);
+    if (params.min_core_cells > 0) nc = split_bridges(grid, comp, nc, params.min_core_cells);
     const std::int64_t base = static_cast<std::int64_t>(size.size()) - 1;  // comp 1 -> base + 1
     size.resize(size.size() + static_cast<std::size_t>(std::max(nc - 1, 0)), 0);
     first.resize(size.size(), -1);

@@ -23,7 +23,16 @@
 //   cell (i, j) = (floor(s / cell_m), floor(t / cell_m)).
 // Per region, a cell is occupied when it holds at least min_cell_points of the region's
 // points; the occupied cells' 8-connected components (cv::connectedComponents on the
-// region's bounding grid) are its clusters. A pixel takes its cell's cluster (none when
+// region's bounding grid) are its clusters. Bridge splitting (min_core_cells > 0): two
+// objects whose footprints come within a cell of each other at one corner join through a
+// thin bridge of cells; the grid eroded by a 3 x 3 square (outside = empty) loses the
+// bridge, and each of its 8-connected components of at least min_core_cells cells is a
+// core. A cluster holding two or more cores is split: each of its cells goes to the core
+// of its nearest core cell (squared cell distance, ties: the first core cell in raster
+// order of the grid) — one erosion step of marker-based watershed splitting of touching
+// blobs (Vincent and Soille, IEEE PAMI 13(6), 1991), with a Voronoi assignment to the
+// markers in place of the flooding. A cluster with fewer cores (thin objects that erode
+// away whole) stays as it is. A pixel takes its cell's cluster (none when
 // its cell is not occupied). Clusters with fewer than min_points pixels are dropped (too
 // small to be an object: noise, flying pixels, slivers); the others, over all regions, are
 // numbered 1..m in the raster order of their first pixel (segment_regions' rule). Pixels
@@ -64,8 +73,9 @@ using camproj::I32Map;
 
 /// Keyword arguments of separate_regions.
 struct SeparateParams {
-  double cell_m = 0.004;          ///< grid cell side on the table plane, metres, finite, > 0
+  double cell_m = 0.008;          ///< grid cell side on the table plane, metres, finite, > 0
   int min_cell_points = 1;        ///< points that make a cell occupied, >= 1
+  int min_core_cells = 6;         ///< bridge splitting: smallest core, cells; 0: no splitting
   int min_points = 150;           ///< smallest kept cluster, pixels, >= 0
   double merge_height_m = 0.015;  ///< merge: largest top-height difference; < 0: no merging
   double depth_margin_m = 0.015;  ///< merge: depth tolerance of the free / hidden tests, >= 0

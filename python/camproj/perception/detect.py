@@ -223,7 +223,9 @@ def _facing_from_footprint(o: DetectedObject, plane: np.ndarray) -> None:
     w = max(axes, key=lambda ax: float(ax @ to_cam))
     o.p_pi_w = p
     if max(rw, rh) < SQUARE_FOOTPRINT * max(min(rw, rh), 1e-6):
-        return  # a near-square footprint has no telling side: keep the PCA's w (Eq. 2)
+        # a near-square footprint has no telling side: the side close to the camera's
+        # direction (Eq. 2's intent) is the one facing it, w = that direction itself
+        w = to_cam if np.linalg.norm(to_cam) > 0.5 else o.w_w
     o.w_w = w / np.linalg.norm(w)
     o.w_prime_w = np.cross(n, o.w_w)
 

@@ -24,8 +24,9 @@ import numpy as np
 class SeparationParams:
     """The separation's thresholds (units in the names)."""
 
-    cell_m: float = 0.004  # top-down grid cell side on the table plane
+    cell_m: float = 0.008  # top-down grid cell side on the table plane
     min_cell_points: int = 1  # points that make a cell occupied
+    min_core_cells: int = 6  # bridge splitting: smallest core after one erosion (0: off)
     # pieces of one object cut apart by a nearer one: merged when their tops are within
     # this height of each other and the gap between them is hidden (< 0: no merging)
     merge_height_m: float = 0.015
@@ -51,6 +52,7 @@ def separate_regions(
         return labels, n
     return kernels.separate_regions(
         depth, K, plane, labels, n,
-        cell_m=params.cell_m, min_cell_points=params.min_cell_points, min_points=min_points,
+        cell_m=params.cell_m, min_cell_points=params.min_cell_points,
+        min_core_cells=params.min_core_cells, min_points=min_points,
         merge_height_m=params.merge_height_m, depth_margin_m=params.depth_margin_m,
     )  # fmt: skip

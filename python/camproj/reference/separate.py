@@ -33,6 +33,36 @@ def table_basis(plane: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(n, e1)
 
 
+def split_bridges(occupied: np.ndarray, comp: np.ndarray, min_core: int) -> np.ndarray:
+    """Twin of separate.cpp's bridge splitting: ``comp`` (label8's labels, -1 empty) with
+    each component of two or more cores (3x3-eroded components of >= ``min_core`` cells)
+    cut into one part per core, every cell to its nearest core cell (ties: the first in
+    raster order). Returns labels that are equal per part, -1 empty."""
+    pad = np.pad(occupied, 1)
+    gi, gj = occupied.shape
+    eroded = np.ones_like(occupied)
+    for dv in range(3):
+        for du in range(3):
+            eroded &= pad[dv : dv + gi, du : du + gj]
+    core = label8(eroded).ravel()
+    flat = comp.ravel()
+    ids, size = np.unique(core[core >= 0], return_counts=True)
+    big = np.isin(core, ids[size >= min_core])
+    core_cells = np.flatnonzero(big)  # raster order
+    out = flat.copy()
+    for c in np.unique(flat[flat >= 0]):
+        mine = core_cells[flat[core_cells] == c]
+        if np.unique(core[mine]).size < 2:
+            continue
+        cells = np.flatnonzero(flat == c)
+        r, q = np.divmod(cells, gj)
+        kr, kq = np.divmod(mine, gj)
+        d2 = (r[:, None] - kr[None, :]) ** 2 + (q[:, None] - kq[None, :]) ** 2
+        # a part's label: its core's label shifted past every component label
+        out[cells] = gi * gj + core[mine[np.argmin(d2, axis=1)]]
+    return out.reshape(gi, gj)
+
+
 def separate_regions(
     depth_m: np.ndarray,
     K: np.ndarray,
@@ -40,8 +70,9 @@ def separate_regions(
     labels: np.ndarray,
     n: int,
     *,
-    cell_m: float = 0.004,
+    cell_m: float = 0.008,
     min_cell_points: int = 1,
+    min_core_cells: int = 6,
     min_points: int = 150,
     merge_height_m: float = 0.015,
     depth_margin_m: float = 0.015,
@@ -54,6 +85,7 @@ def separate_regions(
     labels = _require(labels, "labels", np.int32, (H, W))
     n = _int_arg(n, "n")
     min_cell_points = _int_arg(min_cell_points, "min_cell_points")
+    min_core_cells = _int_arg(min_core_cells, "min_core_cells")
     min_points = _int_arg(min_points, "min_points")
     cell_m = float(cell_m)
     if n < 0:
@@ -62,6 +94,8 @@ def separate_regions(
         raise ValueError("cell_m: must be finite and > 0")
     if min_cell_points < 1:
         raise ValueError("min_cell_points: must be >= 1")
+    if min_core_cells < 0:
+        raise ValueError("min_core_cells: must be >= 0")
     if min_points < 0:
         raise ValueError("min_points: must be >= 0")
     merge_height_m, depth_margin_m = float(merge_height_m), float(depth_margin_m)
@@ -101,7 +135,11 @@ def separate_regions(
             )
         cell = i * gj + j
         counts = np.bincount(cell, minlength=gi * gj)
-        comp = label8((counts >= min_cell_points).reshape(gi, gj)).ravel()[cell]
+        occupied = (counts >= min_cell_points).reshape(gi, gj)
+        comp = label8(occupied)
+        if min_core_cells > 0:
+            comp = split_bridges(occupied, comp, min_core_cells)
+        comp = comp.ravel()[cell]
         cluster[sel] = np.where(comp >= 0, int(label) * MAX_GRID_CELLS * 2 + comp, -1)
     on = np.flatnonzero(cluster >= 0)
     keys, first, inverse, size = np.unique(

@@ -40,6 +40,16 @@ def _purity(sc, labels, m):
     return out
 
 
+def _assert_two_objects(impl, sc, min_purity, **kw):
+    """Separating the one region over objects 0 and 1 gives one label for each."""
+    out, m = IMPLS[impl](sc.depth_m, sc.K, sc.plane, _one_region(sc, [0, 1]), 1, **kw)
+    assert m == 2
+    pure = _purity(sc, out, m)
+    assert sorted(i for i, _ in pure) == [3, 4]
+    assert all(p > min_purity for _, p in pure)
+    return out
+
+
 # a tall box in front, a box 3 cm behind it that it partly hides from the camera
 NEAR_FAR = [
     SceneBox(0.0, -0.06, 0.0, (0.08, 0.06, 0.14)),
@@ -65,16 +75,11 @@ SIDE_BY_SIDE = [
 @pytest.mark.parametrize("impl", IMPLS)
 def test_objects_apart_on_the_table_are_split(impl):
     sc = _scene(NEAR_FAR)
-    labels = _one_region(sc, [0, 1])
     # they touch in the image: one 8-connected region
     mask = ref.coarse_saliency(sc.ids, [3, 4], k=4)
     _, _, bg = _core.preprocess_disparity(sc.depth_m, sc.K, sc.plane, sc.T_w_table)
     assert _core.segment_regions(mask, bg)[1] == 1
-    out, m = IMPLS[impl](sc.depth_m, sc.K, sc.plane, labels, 1)
-    assert m == 2
-    pure = _purity(sc, out, m)
-    assert sorted(i for i, _ in pure) == [3, 4]
-    assert all(p > 0.99 for _, p in pure)
+    _assert_two_objects(impl, sc, 0.99)
 
 
 @pytest.mark.parametrize("impl", IMPLS)
@@ -84,11 +89,7 @@ def test_pieces_cut_apart_by_a_nearer_object_are_merged(impl):
     off, m_off = IMPLS[impl](sc.depth_m, sc.K, sc.plane, labels, 1, merge_height_m=-1.0)
     assert m_off == 3  # the box's two visible pieces and the cylinder
     assert sorted(i for i, _ in _purity(sc, off, m_off)) == [3, 3, 4]
-    out, m = IMPLS[impl](sc.depth_m, sc.K, sc.plane, labels, 1)
-    assert m == 2
-    pure = _purity(sc, out, m)
-    assert sorted(i for i, _ in pure) == [3, 4]
-    assert all(p > 0.99 for _, p in pure)
+    out = _assert_two_objects(impl, sc, 0.99)
     # the merge keeps every pixel of both pieces
     assert np.array_equal(out > 0, off > 0)
 
@@ -97,13 +98,9 @@ def test_pieces_cut_apart_by_a_nearer_object_are_merged(impl):
 def test_a_bridge_at_a_corner_is_split(impl):
     sc = _scene(CORNER)
     labels = _one_region(sc, [0, 1])
-    whole, m_whole = IMPLS[impl](sc.depth_m, sc.K, sc.plane, labels, 1, min_core_cells=0)
+    _, m_whole = IMPLS[impl](sc.depth_m, sc.K, sc.plane, labels, 1, min_core_cells=0)
     assert m_whole == 1  # one 8-connected cluster through the corner cells
-    out, m = IMPLS[impl](sc.depth_m, sc.K, sc.plane, labels, 1)
-    assert m == 2
-    pure = _purity(sc, out, m)
-    assert sorted(i for i, _ in pure) == [3, 4]
-    assert all(p > 0.97 for _, p in pure)
+    _assert_two_objects(impl, sc, 0.97)
 
 
 @pytest.mark.parametrize("impl", IMPLS)

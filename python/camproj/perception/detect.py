@@ -26,6 +26,7 @@ import numpy as np
 
 from camproj import _core
 from camproj.calib.calibration import Calibration
+from camproj.perception.footprint import footprint_rectangle
 from camproj.perception.separate import SeparationParams, separate_regions
 from camproj.rig.interfaces import RGBDFrame
 
@@ -203,16 +204,15 @@ SQUARE_FOOTPRINT = 1.2  # footprint rectangles less elongated than this keep the
 def _facing_from_footprint(o: DetectedObject, plane: np.ndarray) -> None:
     """p_π := the footprint rectangle's centre; w := the rectangle side normal chosen as
     Eq. (2) chooses between x_π1 and x_π2 (each signed toward the camera, then the one
-    nearer the camera's direction), unless the rectangle is nearly square; w' = N_π × w."""
-    import cv2
-
+    nearer the camera's direction), unless the rectangle is nearly square; w' = N_π × w.
+    The rectangle: perception/footprint.py (robust minimum width, not minimum area)."""
     if len(o.footprint_w) < 3:
         return
     n = plane[:3]
     e1 = o.w_prime_w / np.linalg.norm(o.w_prime_w)
     e2 = np.cross(n, e1)
     uv = np.column_stack([o.footprint_w @ e1, o.footprint_w @ e2]).astype(np.float32)
-    (cu, cv), (rw, rh), angle = cv2.minAreaRect(uv)
+    (cu, cv), (rw, rh), angle = footprint_rectangle(uv)
     base = o.footprint_w[0] - (o.footprint_w[0] @ e1) * e1 - (o.footprint_w[0] @ e2) * e2
     p = base + cu * e1 + cv * e2
     a = np.radians(angle)

@@ -9,9 +9,9 @@
 // each fall on that object's footprint, and footprints do not overlap. The kernel clusters
 // each region's points on a top-down occupancy grid of the table plane — the 2-D form of
 // Euclidean cluster extraction on a voxel grid (Rusu, "Semantic 3D Object Maps for
-// Everyday Manipulation in Human Living Environments", PhD thesis, TU München 2009,
-// Sec. 4.2; PCL's EuclideanClusterExtraction), with the table plane as the seed's π
-// (§3.2) and the grid's 8-connected components as the clusters.
+// Everyday Manipulation in Human Living Environments", PhD thesis, TU München 2009, its
+// Euclidean clustering; PCL's EuclideanClusterExtraction), with the table plane as the
+// seed's π (§3.2) and the grid's 8-connected components as the clusters.
 //
 // separate_regions, per labelled pixel (u, v) with label l in 1..n and a valid depth z
 // (raster order):

@@ -2,7 +2,7 @@
 
 Each region's points are dropped onto the table plane π (seed Sec. 3.2) and clustered on
 a top-down occupancy grid: the 8-connected components of the occupied cells (the table-
-plane form of Euclidean cluster extraction on a voxel grid, Rusu 2009, Sec. 4.2). Same
+plane form of Euclidean cluster extraction on a voxel grid, Rusu 2009, PhD thesis). Same
 steps and the same float / double arithmetic as the C++ kernel, so the labels are equal.
 """
 

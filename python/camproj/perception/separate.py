@@ -7,8 +7,8 @@ table are apart on the table even where they overlap in the image. This step dro
 region's points onto the table plane π (Sec. 3.2) and clusters them on a top-down
 occupancy grid — the 2-D, table-plane form of Euclidean cluster extraction on a voxel
 grid (Rusu 2009, PhD thesis, TU München; PCL's ``EuclideanClusterExtraction``) — so
-that each object gets its own region, frame (Sec. 3.4) and pattern. Clusters too small to be an object
-are dropped. The kernel is ``_core.separate_regions`` (``cpp/include/camproj/
+that each object gets its own region, frame (Sec. 3.4) and pattern. Clusters too small
+to be an object are dropped. The kernel is ``_core.separate_regions`` (``cpp/include/camproj/
 separate.hpp``), its numpy twin ``camproj.reference.separate``; docs/perception.md,
 "Separation of touching objects", gives the choices and the measurements.
 """

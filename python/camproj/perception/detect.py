@@ -26,6 +26,8 @@ import numpy as np
 
 from camproj import _core
 from camproj.calib.calibration import Calibration
+from camproj.perception.footprint import footprint_rectangle
+from camproj.perception.separate import SeparationParams, separate_regions
 from camproj.rig.interfaces import RGBDFrame
 
 
@@ -48,6 +50,9 @@ class DetectionParams:
     # rule) instead of from the PCA of the visible surface, which tilts on tall or
     # obliquely seen boxes (the seed's Fig. 15 b failure). False: the seed's method.
     footprint_facing: bool = True
+    # Beyond the seed: each region split into the objects it holds by its points'
+    # clusters on the table plane (perception/separate.py); None: the seed's regions.
+    separation: SeparationParams | None = field(default_factory=SeparationParams)
 
 
 @dataclass
@@ -115,12 +120,13 @@ def reference_kernels() -> object:
     """The numpy twins of the detection kernels, in the shape of ``camproj._core``."""
     from types import SimpleNamespace
 
-    from camproj.reference import cloud, saliency
+    from camproj.reference import cloud, saliency, separate
 
     return SimpleNamespace(
         preprocess_disparity=cloud.preprocess_disparity,
         saliency=saliency.saliency,
         segment_regions=cloud.segment_regions,
+        separate_regions=separate.separate_regions,
         region_points=cloud.region_points,
         object_frames=cloud.object_frames,
     )
@@ -158,6 +164,10 @@ def detect(
     labels, n = _core.segment_regions(
         thresholded.astype(np.uint8), objects_disp, min_area_px=p.min_area_px
     )
+    t3a = time.perf_counter()
+    labels, n = separate_regions(
+        labels, n, depth, K, plane, p.separation, p.min_area_px, _core
+    )  # fmt: skip
     t3 = time.perf_counter()
     points, offsets = _core.region_points(depth, K, labels, n)
     frames = _core.object_frames(
@@ -173,7 +183,8 @@ def detect(
     timing = {
         "preprocess": 1e3 * (t1 - t0),
         "saliency": 1e3 * (t2 - t1),
-        "segmentation": 1e3 * (t1 - t0 + t3 - t2),
+        "segmentation": 1e3 * (t1 - t0 + t3a - t2),
+        "separation": 1e3 * (t3 - t3a),
         "frames": 1e3 * (t4 - t3),
         "total": 1e3 * (t5 - t0),
     }
@@ -216,16 +227,15 @@ SQUARE_FOOTPRINT = 1.2  # footprint rectangles less elongated than this keep the
 def _facing_from_footprint(o: DetectedObject, plane: np.ndarray) -> None:
     """p_π := the footprint rectangle's centre; w := the rectangle side normal chosen as
     Eq. (2) chooses between x_π1 and x_π2 (each signed toward the camera, then the one
-    nearer the camera's direction), unless the rectangle is nearly square; w' = N_π × w."""
-    import cv2
-
+    nearer the camera's direction), unless the rectangle is nearly square; w' = N_π × w.
+    The rectangle: perception/footprint.py (robust minimum width, not minimum area)."""
     if len(o.footprint_w) < 3:
         return
     n = plane[:3]
     e1 = o.w_prime_w / np.linalg.norm(o.w_prime_w)
     e2 = np.cross(n, e1)
     uv = np.column_stack([o.footprint_w @ e1, o.footprint_w @ e2]).astype(np.float32)
-    (cu, cv), (rw, rh), angle = cv2.minAreaRect(uv)
+    (cu, cv), (rw, rh), angle = footprint_rectangle(uv)
     base = o.footprint_w[0] - (o.footprint_w[0] @ e1) * e1 - (o.footprint_w[0] @ e2) * e2
     p = base + cu * e1 + cv * e2
     a = np.radians(angle)
@@ -236,7 +246,9 @@ def _facing_from_footprint(o: DetectedObject, plane: np.ndarray) -> None:
     w = max(axes, key=lambda ax: float(ax @ to_cam))
     o.p_pi_w = p
     if max(rw, rh) < SQUARE_FOOTPRINT * max(min(rw, rh), 1e-6):
-        return  # a near-square footprint has no telling side: keep the PCA's w (Eq. 2)
+        # a near-square footprint has no telling side: the side close to the camera's
+        # direction (Eq. 2's intent) is the one facing it, w = that direction itself
+        w = to_cam if np.linalg.norm(to_cam) > 0.5 else o.w_w
     o.w_w = w / np.linalg.norm(w)
     o.w_prime_w = np.cross(n, o.w_w)
 

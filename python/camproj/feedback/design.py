@@ -80,12 +80,13 @@ class PatternSpec:
         return self.segments_w.reshape(-1, 3)
 
 
-def arrow_segments(L_m: float, d_m: float) -> np.ndarray:
-    """Arrow in F_π: tip a at d along w, shaft a→b of length L, head a→c, a→d."""
+def arrow_segments(L_m: float, d_m: float, head_deg: float = ARROW_HEAD_DEG) -> np.ndarray:
+    """Arrow in F_π: tip a at d along w, shaft a→b of length L, head a→c, a→d, each arm
+    ``head_deg`` off the shaft."""
     a = np.array([d_m, 0.0])
     b = np.array([d_m + L_m, 0.0])
     h = 0.5 * L_m
-    t = np.radians(ARROW_HEAD_DEG)
+    t = np.radians(head_deg)
     c = a + h * np.array([np.cos(t), np.sin(t)])
     dd = a + h * np.array([np.cos(t), -np.sin(t)])
     return np.array([[a, b], [a, c], [a, dd]])
@@ -203,8 +204,9 @@ class DesignLimits:
 
 
 def design(
-    objects: list, plane: TablePlane, limits: DesignLimits, force_kind: str | None = None
-) -> list[PatternSpec]:
+    objects: list, plane: TablePlane, limits: DesignLimits, force_kind: str | None = None,
+    head_deg: float = ARROW_HEAD_DEG,
+) -> list[PatternSpec]:  # fmt: skip
     """Patterns for detected objects (an arrow for one, numbers for several), resolved.
 
     ``objects``: :class:`camproj.perception.detect.DetectedObject` (their ``number``,
@@ -220,7 +222,7 @@ def design(
     placed: list[tuple[int, np.ndarray]] = []
     out = []
     for o in sorted(objects, key=lambda o: o.number):
-        nominal = nominal_pattern(o, kind, plane)
+        nominal = nominal_pattern(o, kind, plane, head_deg)
         spec = _resolve(nominal, o, plane, limits, feet, placed)
         if spec.shown:
             placed.append((o.number, pattern_hull(spec, plane)))
@@ -243,7 +245,9 @@ def keep_out(o: object, plane: TablePlane) -> np.ndarray:
     return obstacle(plane.to_2d(o.footprint_w), plane.to_2d(o.p_pi_w)[0], plane.dir_2d(o.w_w))
 
 
-def nominal_pattern(o: object, kind: str, plane: TablePlane) -> PatternSpec:
+def nominal_pattern(
+    o: object, kind: str, plane: TablePlane, head_deg: float = ARROW_HEAD_DEG
+) -> PatternSpec:
     """The seed's pattern for one object, before any conflict resolution."""
     p2 = plane.to_2d(o.p_pi_w)[0]
     w2 = plane.dir_2d(o.w_w)
@@ -254,7 +258,7 @@ def nominal_pattern(o: object, kind: str, plane: TablePlane) -> PatternSpec:
     if kind == "arrow":
         L = float(np.clip(o.extent_m[0], 0.04, 0.15))
         d = max(L / 2, reach + CLEARANCE_M)
-        segs = arrow_segments(L, d)
+        segs = arrow_segments(L, d, head_deg)
         stroke = 0.006
     else:
         h = float(np.clip(0.5 * size, 0.03, 0.06))

@@ -5,7 +5,7 @@
    workspace-middle side first, the other if the first cannot be reached or seen.
 2. The arrow (Sec. 3.4) drawn on the side the wrist camera looks at, through the
    patterns' conflict resolution, the longest that the goal image holds with margin
-   (:func:`fitted_arrow`); the goal image a′…d′ its vertices seen from the goal pose.
+   (:func:`fitted_arrows`); the goal image a′…d′ its vertices seen from the goal pose.
 3. The start: the goal backed off along the optical axis, perturbed for the study's
    several start poses (:func:`approach_start`). The wrist view blanked and with the
    arrow; a, b, c, d by Hough on the difference (``_core.arrow_features``), matched by
@@ -54,6 +54,7 @@ ARROW_CLEARANCE_M = 0.05  # tip to the object's reach: clear of what the object 
 ARROW_MIN_M = 0.09
 ARROW_LENGTHS_M = (0.16, 0.14, 0.12, 0.10, 0.08)  # longest first: a wide target for PnP
 GOAL_MARGIN_PX = 30
+GRASP_HEAD_DEG = 45.0  # a wider head than the numbers' arrows: c, d farther apart
 DT_S = 0.05  # control period
 MAX_STEPS = 400
 DESCENT_M_S = 0.05
@@ -62,6 +63,7 @@ LIFT_M_S = 0.15
 HELD_MIN_M = 0.004  # a closed gripper narrower than this holds nothing
 HOUGH_THRESHOLD = 40
 KINECT_DOT_WINDOW_PX = 5
+DOT_LIT_FRACTION = 0.3
 DOT_RADIUS_M = 0.004  # the tracked dots' radius on the table
 DOT_SEARCH_PX = 40.0
 GAIN = 1.0
@@ -136,10 +138,11 @@ def arrow_for_grasp(
     ext[0] = length_m
     aimed = replace(obj, w_w=u, w_prime_w=np.cross(n, u), extent_m=ext)
     if limits is not None:
-        (spec,) = design([aimed], TablePlane(inv_T(cal.T_w_table)), limits, force_kind="arrow")
+        plane = TablePlane(inv_T(cal.T_w_table))
+        (spec,) = design([aimed], plane, limits, force_kind="arrow", head_deg=GRASP_HEAD_DEG)
         return replace(spec, stroke_m=ARROW_STROKE_M)
     reach = 0.5 * float(max(obj.extent_m[0], obj.extent_m[1]))
-    segs = arrow_segments(length_m, reach + ARROW_CLEARANCE_M)
+    segs = arrow_segments(length_m, reach + ARROW_CLEARANCE_M, GRASP_HEAD_DEG)
     return finalise(PatternSpec(1, "arrow", segs, ARROW_STROKE_M, obj.p_pi_w, u, np.cross(n, u)))
 
 
@@ -149,16 +152,16 @@ def arrow_vertices(spec: PatternSpec) -> np.ndarray:
     return np.array([segs[0][0], segs[0][1], segs[1][1], segs[2][1]])
 
 
-def fitted_arrow(
+def fitted_arrows(
     obj: object, goal: GraspGoal, T_w_cgoal: np.ndarray, cal: Calibration, K: np.ndarray,
     size_px: tuple, limits: DesignLimits | None = None,
-) -> tuple[PatternSpec | None, str]:  # fmt: skip
-    """The longest grasp arrow (``ARROW_LENGTHS_M``) that is shown and whose four vertices
-    lie inside the goal image with ``GOAL_MARGIN_PX`` to spare (Sec. 4.1: the pattern is
-    made so the wrist camera sees it at the goal; a wide target makes the pose from four
-    points well conditioned). (spec, "") or (None, why not)."""
+) -> tuple[list[PatternSpec], str]:  # fmt: skip
+    """The grasp arrows (``ARROW_LENGTHS_M``, longest first) that are shown and whose four
+    vertices lie inside the goal image with ``GOAL_MARGIN_PX`` to spare (Sec. 4.1: the
+    pattern is made so the wrist camera sees it at the goal; a wide target makes the pose
+    from four points well conditioned); and why none, if none."""
     W, H = size_px
-    why = "no arrow length fits"
+    why, out = "no arrow length fits", []
     for L in ARROW_LENGTHS_M:
         spec = arrow_for_grasp(obj, goal, cal, limits, length_m=L)
         if not spec.shown:
@@ -167,9 +170,10 @@ def fitted_arrow(
         px = goal_image(arrow_vertices(spec), T_w_cgoal, K)
         m = GOAL_MARGIN_PX
         if np.all(px >= m) and np.all(px[:, 0] <= W - m) and np.all(px[:, 1] <= H - m):
-            return spec, ""
-        why = "arrow out of the goal view"
-    return None, why
+            out.append(spec)
+        else:
+            why = "arrow out of the goal view"
+    return out, ("" if out else why)
 
 
 def dots_bitmap(
@@ -245,17 +249,18 @@ def snap_to_dots(lit: np.ndarray, dark: np.ndarray, px: np.ndarray, radius_px: i
     return out
 
 
-def dots_on_table(rig: object, cal: Calibration, points_w: np.ndarray) -> np.ndarray:
-    """Where the four dots really land, measured by the Kinect (Kinect frame, (4, 3)).
+def dots_on_table(rig: object, cal: Calibration, points_w: np.ndarray) -> tuple:
+    """Where the four dots really land, measured by the Kinect: (Kinect-frame points
+    (4, 3), whether every dot is fully lit).
 
     The seed traces its 5 px residual to the goal image: the dots do not land exactly
     where the design put them (the calibration's small errors, grown at grazing
     incidence). Here the Kinect sees the dots (lit minus blanked, the centroid near each
     designed point's image, :func:`snap_to_dots`) and their pixels are intersected with
     the table plane; the goal image and the pose are then made from where the dots are.
-    A dot the Kinect cannot see (hidden by the arm or an object) keeps its design; a dot
-    partly shadowed is where both cameras see its centroid, which is what the servo
-    tracks."""
+    A dot the Kinect cannot see keeps its design. A dot with less than
+    ``DOT_LIT_FRACTION`` of the brightest dot's light is mostly in an object's shadow
+    (from the projector) or hidden: the arrow is not used (a shorter one is tried)."""
     kinect = rig.kinect
     rig.projector.blank()
     dark = _grey(kinect.capture().rgb)
@@ -264,11 +269,44 @@ def dots_on_table(rig: object, cal: Calibration, points_w: np.ndarray) -> np.nda
     rvec, _ = cv2.Rodrigues(np.eye(3))
     uv0, _ = cv2.projectPoints(points_w, rvec, np.zeros(3), cal.kinect.K, cal.kinect_dist)
     uv0 = uv0.reshape(-1, 2)
-    uv = snap_to_dots(lit, dark, uv0, radius_px=KINECT_DOT_WINDOW_PX)
-    seen = np.linalg.norm(uv - uv0, axis=1) < KINECT_DOT_WINDOW_PX
+    r = KINECT_DOT_WINDOW_PX
+    uv = snap_to_dots(lit, dark, uv0, radius_px=r)
+    diff = cv2.subtract(lit, dark).astype(np.float64)
+    H, W = diff.shape
+    ij = np.round(uv).astype(int)
+    mass = np.array(
+        [diff[max(0, v - r) : v + r + 1, max(0, u - r) : u + r + 1].sum() for u, v in ij]
+    )
+    seen = np.linalg.norm(uv - uv0, axis=1) < r
     X = cal.intersect_table(uv)
     ok = seen & np.all(np.isfinite(X), axis=1)
-    return np.where(ok[:, None], X, points_w)
+    fully_lit = bool(np.all(ok) and mass.min() >= DOT_LIT_FRACTION * mass.max())
+    return np.where(ok[:, None], X, points_w), fully_lit
+
+
+def recentre_on_dots(img: np.ndarray, px: np.ndarray, radius_px: np.ndarray) -> np.ndarray:
+    """Each tracked point moved to the intensity centroid of its dot in ``img`` alone: the
+    window's background is the median of its border (the table around a dot), the dot
+    what stands above half of its peak. KLT runs frame to frame, so its small errors add
+    up over a servo run (about 1 px in 100 steps while the dots grow); this keeps the
+    points on the dots. A window without a clear dot leaves its point as KLT put it."""
+    out = np.array(px, dtype=float)
+    H, W = img.shape
+    for i, ((x, y), r) in enumerate(zip(out, np.asarray(radius_px, dtype=int))):
+        x0, y0 = int(round(x)) - r, int(round(y)) - r
+        if x0 < 0 or y0 < 0 or x0 + 2 * r + 1 > W or y0 + 2 * r + 1 > H:
+            continue
+        win = img[y0 : y0 + 2 * r + 1, x0 : x0 + 2 * r + 1].astype(np.float64)
+        border = np.concatenate([win[0], win[-1], win[1:-1, 0], win[1:-1, -1]])
+        bg = float(np.median(border))
+        peak = float(win.max()) - bg
+        if peak < HOUGH_THRESHOLD / 2:
+            continue
+        w = np.clip(win - bg - 0.5 * peak, 0.0, None)
+        m = float(w.sum())
+        ys, xs = np.mgrid[y0 : y0 + 2 * r + 1, x0 : x0 + 2 * r + 1]
+        out[i] = [(xs * w).sum() / m, (ys * w).sum() / m]
+    return out
 
 
 def find_dots(lit: np.ndarray, dark: np.ndarray, px_guess: np.ndarray,
@@ -523,8 +561,8 @@ def _plan_goal(
     frame from the hand–eye calibration); or why it cannot be used."""
     K, W, H = he.wrist.K, he.wrist.width, he.wrist.height
     T_w_cgoal = pregrasp_camera(goal)
-    arrow, why = fitted_arrow(obj, goal, T_w_cgoal, cal, K, (W, H), limits)
-    if arrow is None:
+    arrows, why = fitted_arrows(obj, goal, T_w_cgoal, cal, K, (W, H), limits)
+    if not arrows:
         return why
     T_a_w = inv_T(he.T_w_a)
     # the goal (and the grasp below it) first, from the taught poses and a spread of
@@ -541,9 +579,8 @@ def _plan_goal(
     if q_start is None:
         return "unreachable: the start pose"
     margin = min(arm.limit_margin(q) for q in (q_goal, q_grasp, q_start))
-    bitmap, _ = render_bitmap([arrow], cal)
-    return {"goal": goal, "T_w_cgoal": T_w_cgoal, "points_w": arrow_vertices(arrow),
-            "bitmap": bitmap, "q_start": q_start, "margin": margin}  # fmt: skip
+    return {"goal": goal, "T_w_cgoal": T_w_cgoal, "arrows": arrows, "q_start": q_start,
+            "margin": margin}  # fmt: skip
 
 
 def servo_to_goal(
@@ -581,13 +618,20 @@ def servo_to_goal(
     plans.sort(key=lambda p: -p["margin"])
     run = None
     for plan in plans:
-        design_w, T_w_cgoal = plan["points_w"], plan["T_w_cgoal"]
-        pts_w = dots_on_table(rig, cal, design_w)
+        T_w_cgoal = plan["T_w_cgoal"]
+        for arrow in plan["arrows"]:  # the longest whose dots are all fully lit
+            design_w = arrow_vertices(arrow)
+            pts_w, fully_lit = dots_on_table(rig, cal, design_w)
+            if fully_lit:
+                break
+        else:
+            tried.append("a dot of every arrow in an object's shadow")
+            continue
         run = GraspRun(plan["goal"], pts_w, goal_image(pts_w, T_w_cgoal, K), T_w_cgoal, controller)
         run.design_w = design_w
         arm.move_to(plan["q_start"])
         try:
-            px = locate_arrow(rig, plan["bitmap"], design_w, K, dist)
+            px = locate_arrow(rig, render_bitmap([arrow], cal)[0], design_w, K, dist)
         except GraspFailure as e:
             tried.append(str(e))
             continue
@@ -652,7 +696,10 @@ def servo_to_goal(
                     raise GraspFailure("features lost", f"for {lost} frames")
             else:
                 lost = 0
-                s_prev, px, prev = s, new, nxt
+                # the dots' radius in the image from the estimated distance to them
+                dist_m = np.linalg.norm(pts_w - T_w_c[:3, 3], axis=1)
+                r_px = np.clip(2.0 * K[0, 0] * DOT_RADIUS_M / dist_m, 6, 30)
+                s_prev, px, prev = s, recentre_on_dots(nxt, new, r_px), nxt
             v_prev = twist
             if record and k % 2 == 0:
                 run.frames.append(img)

@@ -103,11 +103,10 @@ class Step:
 @dataclass
 class GraspRun:
     goal: GraspGoal
-    arrow_w: np.ndarray  # a, b, c, d in the Kinect frame, where the dots land
+    arrow_w: np.ndarray  # a, b, c, d in the Kinect frame (the dots' centres)
     goal_px: np.ndarray  # a', b', c', d'
     T_w_cgoal: np.ndarray = field(default_factory=lambda: np.eye(4))  # the servo's goal
     controller: str = "sipvs"
-    design_w: np.ndarray | None = None  # a, b, c, d as designed (the bitmap's dots)
     steps: list[Step] = field(default_factory=list)
     frames: list[np.ndarray] = field(default_factory=list)
     kinect_frames: list[np.ndarray] = field(default_factory=list)
@@ -249,18 +248,14 @@ def snap_to_dots(lit: np.ndarray, dark: np.ndarray, px: np.ndarray, radius_px: i
     return out
 
 
-def dots_on_table(rig: object, cal: Calibration, points_w: np.ndarray) -> tuple:
-    """Where the four dots really land, measured by the Kinect: (Kinect-frame points
-    (4, 3), whether every dot is fully lit).
-
-    The seed traces its 5 px residual to the goal image: the dots do not land exactly
-    where the design put them (the calibration's small errors, grown at grazing
-    incidence). Here the Kinect sees the dots (lit minus blanked, the centroid near each
-    designed point's image, :func:`snap_to_dots`) and their pixels are intersected with
-    the table plane; the goal image and the pose are then made from where the dots are.
-    A dot the Kinect cannot see keeps its design. A dot with less than
-    ``DOT_LIT_FRACTION`` of the brightest dot's light is mostly in an object's shadow
-    (from the projector) or hidden: the arrow is not used (a shorter one is tried)."""
+def dots_fully_lit(rig: object, cal: Calibration, points_w: np.ndarray) -> bool:
+    """Whether the Kinect sees each of the four dots fully lit: the light of each (lit
+    minus blanked, in a window about its centroid near the designed point's image,
+    :func:`snap_to_dots`) at least ``DOT_LIT_FRACTION`` of the brightest one's. A dot
+    mostly in an object's shadow (from the projector) or hidden shows less: its centroid
+    is not the vertex. (The Kinect's own estimate of where a dot lands, its pixels met
+    with the table, is less accurate than the design: 0.55 mm mean, outliers of 3 mm,
+    against 0.35 mm over scenes 7000–7009; the design is used.)"""
     kinect = rig.kinect
     rig.projector.blank()
     dark = _grey(kinect.capture().rgb)
@@ -272,16 +267,12 @@ def dots_on_table(rig: object, cal: Calibration, points_w: np.ndarray) -> tuple:
     r = KINECT_DOT_WINDOW_PX
     uv = snap_to_dots(lit, dark, uv0, radius_px=r)
     diff = cv2.subtract(lit, dark).astype(np.float64)
-    H, W = diff.shape
     ij = np.round(uv).astype(int)
     mass = np.array(
         [diff[max(0, v - r) : v + r + 1, max(0, u - r) : u + r + 1].sum() for u, v in ij]
     )
     seen = np.linalg.norm(uv - uv0, axis=1) < r
-    X = cal.intersect_table(uv)
-    ok = seen & np.all(np.isfinite(X), axis=1)
-    fully_lit = bool(np.all(ok) and mass.min() >= DOT_LIT_FRACTION * mass.max())
-    return np.where(ok[:, None], X, points_w), fully_lit
+    return bool(np.all(seen) and mass.min() >= DOT_LIT_FRACTION * mass.max())
 
 
 def recentre_on_dots(img: np.ndarray, px: np.ndarray, radius_px: np.ndarray) -> np.ndarray:
@@ -620,18 +611,16 @@ def servo_to_goal(
     for plan in plans:
         T_w_cgoal = plan["T_w_cgoal"]
         for arrow in plan["arrows"]:  # the longest whose dots are all fully lit
-            design_w = arrow_vertices(arrow)
-            pts_w, fully_lit = dots_on_table(rig, cal, design_w)
-            if fully_lit:
+            pts_w = arrow_vertices(arrow)
+            if dots_fully_lit(rig, cal, pts_w):
                 break
         else:
             tried.append("a dot of every arrow in an object's shadow")
             continue
         run = GraspRun(plan["goal"], pts_w, goal_image(pts_w, T_w_cgoal, K), T_w_cgoal, controller)
-        run.design_w = design_w
         arm.move_to(plan["q_start"])
         try:
-            px = locate_arrow(rig, render_bitmap([arrow], cal)[0], design_w, K, dist)
+            px = locate_arrow(rig, render_bitmap([arrow], cal)[0], pts_w, K, dist)
         except GraspFailure as e:
             tried.append(str(e))
             continue
@@ -644,7 +633,7 @@ def servo_to_goal(
     s_star = _normalised(goal_px, K)
     rig.projector.blank()
     dark = _grey(wrist.capture())
-    rig.projector.show(dots_bitmap(design_w, cal))  # Sec. 5.3: only the four vertices
+    rig.projector.show(dots_bitmap(pts_w, cal))  # Sec. 5.3: only the four vertices
     img = wrist.capture()
     prev = _grey(img)
     px = find_dots(prev, dark, px)

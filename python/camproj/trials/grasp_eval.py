@@ -74,7 +74,7 @@ class GraspTruth:
 
     def on_step(self, run: object) -> None:
         if self._dots is None:
-            self._dots = self.dots_table(self.cal, run.design_w)
+            self._dots = self.dots_table(self.cal, run.arrow_w)
         t, r, i = self.camera_errors(run.T_w_cgoal, self._dots, run.goal_px)
         self.rows.append({"translation_m": t, "rotation_deg": r, "image_px": i})
 

@@ -24,6 +24,7 @@ from camproj.trials.runner import Study, TrialSpec, WorkerState, study_context
 
 GRASPABLE_M = 0.07  # across the fingers; the gripper opens 0.08 m
 CONTROLLERS = ("sipvs", "ibvs", "pbvs")
+GOAL_SUCCESS = 0.90  # the grasping issue's goal for SIPVS
 SCENE_SEED0 = 7000  # the grasp study's scenes: generator seeds 7000 + 1000 * seed + i
 
 
@@ -135,6 +136,14 @@ def grasp_md(rows: list[dict]) -> list[str]:
         )
         why = Counter((r["failure_reason"] or "").split(":")[0] for r in rs if not r["success"])
         reasons.append(f"{c}: " + (", ".join(f"{k} ×{n}" for k, n in why.most_common()) or "none"))
+    sip = [r for r in rows if r["spec"].get("controller") == "sipvs"]
+    if sip:
+        rate = sum(r["success"] for r in sip) / len(sip)
+        verdict = "met" if rate >= GOAL_SUCCESS else (
+            f"**missed by {100 * (GOAL_SUCCESS - rate):.1f} points**")  # fmt: skip
+        lines += ["", f"Goal: SIPVS within 2 px, 5 mm and 1° and the object grasped and "
+                  f"delivered in {100 * GOAL_SUCCESS:.0f} % of trials: {100 * rate:.1f} %, "
+                  f"{verdict}."]  # fmt: skip
     peak = [r["result"].get("peak_tool_speed_near_person_m_s") for r in rows]
     peak = [p for p in peak if p is not None]
     lines += ["", "Failure reasons: " + "; ".join(reasons) + "."]

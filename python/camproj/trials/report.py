@@ -104,6 +104,19 @@ def detection_summary(study: str, rows: list[dict], runs: list[dict]) -> dict:
     return s
 
 
+# the studies issue's goals (beyond the seed's figures)
+GOALS = {"single": 0.97, "no_occlusion": 0.95, "with_occlusion": 0.90}
+
+
+def _goal_line(label: str, rate: float | None, goal: float) -> str:
+    if rate is None:
+        return f"{label}: no objects tested (goal {_pct(goal)})"
+    if rate >= goal:
+        return f"{label}: {_pct(rate)}, goal {_pct(goal)} met"
+    return (f"{label}: {_pct(rate)}, goal {_pct(goal)} **missed by "
+            f"{100 * (goal - rate):.1f} points** (why: the failure gallery below)")  # fmt: skip
+
+
 def _detection_md(s: dict) -> list[str]:
     lines = []
     if s["study"] == "multi":
@@ -127,6 +140,16 @@ def _detection_md(s: dict) -> list[str]:
             f"{s['all']['trials']} ({_pct(s['overlap_rate'])}; seed {_pct(SEED_OVERLAP)}), "
             f"{s['overlapping_pairs']} overlapping pairs in all. "
             f"False positives: {s['all']['false_positives']}.",
+            "",
+            "Goals: "
+            + "; ".join(
+                _goal_line(label, s[key]["rate"], GOALS[key])
+                for key, label in (
+                    ("no_occlusion", "no occlusion"),
+                    ("with_occlusion", "with occlusion"),
+                )  # fmt: skip
+            )
+            + ".",
         ]
     else:
         b = s["all"]
@@ -135,6 +158,8 @@ def _detection_md(s: dict) -> list[str]:
             "|---|---|---|---|---|---|",
             f"| {b['trials']} | {b['objects_tested']} | {b['objects_detected']} "
             f"| {_pct(b['rate'])} | {_pct(SEED_SINGLE)} | {b['false_positives']} |",
+            "",
+            "Goal: " + _goal_line("single object", b["rate"], GOALS["single"]) + ".",
             "",
             "| object | trials | successful | rate |",
             "|---|---|---|---|",

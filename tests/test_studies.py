@@ -265,3 +265,37 @@ def test_a_trial_that_raises_is_a_failed_row_and_the_study_goes_on(tmp_path):
     assert rows["t2"]["result"] == {"seen": "t2"} and rows["t2"]["spec"] == {"n": 2}
     assert failure_reasons(list(rows.values())) == {"error RuntimeError": 1}
     assert "Successful trials: 2 of 3" in write_report(tmp_path).read_text()
+
+
+def test_grasp_study_plan_and_bad_controllers():
+    from camproj.trials.studies import plan_study
+
+    study = plan_study("grasp", Options(scenes=2, starts=3, controllers=("sipvs", "pbvs")))
+    keys = [s.key for s in study.specs]
+    assert len(keys) == 12 and len(set(keys)) == 12
+    assert {s.spec["controller"] for s in study.specs} == {"sipvs", "pbvs"}
+    assert {s.spec["start"] for s in study.specs} == {1, 2, 3}
+    with pytest.raises(InputError, match="--controllers"):
+        plan_study("grasp", Options(controllers=("sipvs", "lqr")))
+    with pytest.raises(InputError, match="--starts"):
+        plan_study("grasp", Options(starts=0))
+
+
+def test_grasp_study_one_trial_through_the_cli_and_its_report(tmp_path, calibration, capsys):
+    """One real grasp trial on the runner: its row carries grasp.json's fields and the
+    per-step error curve, and the report gets the per-controller table."""
+    out = tmp_path / "g"
+    argv = ["trials", "grasp", "--out", str(out), "--scenes", "1", "--starts", "1",
+            "--controllers", "sipvs", "--workers", "1"]  # fmt: skip
+    argv += ["--calibration", str(calibration[1])]
+    assert main(argv) == 0
+    (row,) = load_trials(out, "grasp")
+    res = row["result"]
+    for k in ("final_image_error_px", "final_translation_error_m", "final_rotation_error_deg",
+              "grasped", "delivered", "steps", "error_curve"):  # fmt: skip
+        assert k in res, k
+    assert res["failure"] is None, res["failure"]
+    assert len(res["error_curve"]) == res["steps"] and res["steps"] > 10
+    assert row["success"] == (res["converged"] and res["grasped"] and res["delivered"])
+    text = write_report(out).read_text()
+    assert "| sipvs | 1 |" in text and "Goal: SIPVS" in text

@@ -5,7 +5,8 @@ arrow_features_640x480: one synthetic arrow difference image of tests/test_track
 HoughLinesP, the three longest segments, their least-squares vertex; no subpixel ends).
 klt_4_points_640x480: four points on a smooth random texture moved by (7.3, -4.2) px; the
 pyramids are built inside every call (C++, twin and cv2.calcOpticalFlowPyrLK alike).
-C++ uses cv::pyrDown of the system OpenCV, set to one thread as in entries_cloud.
+C++ builds its pyramid levels itself, lazily by row bands (cpp/src/track.cpp); the OpenCV
+thread count is set to one as in entries_cloud (for the peer and the other kernels).
 """
 
 from __future__ import annotations

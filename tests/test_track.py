@@ -238,6 +238,27 @@ def test_pyramid_twin_matches_opencv():
         np.testing.assert_array_equal(ref.pyr_down(img), cv2.pyrDown(img))
 
 
+@pytest.mark.parametrize("shape", [(37, 51), (123, 97), (480, 640)])
+def test_klt_lazy_pyramid_matches_twin_on_odd_sizes_and_borders(shape):
+    """The C++ builds pyramid levels only in the row bands it samples; the twin builds whole
+    levels. Odd sizes (reflected borders), points near the edges and a lone point (few bands
+    computed) must agree with the twin."""
+    h, w = shape
+    rng = np.random.default_rng(h)
+    f = texture(rng)
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+    prev = np.rint(f(xx, yy)).astype(np.uint8)
+    nxt = np.rint(f(xx - 1.7, yy + 2.3)).astype(np.uint8)
+    pts = np.array([[w / 2, h / 2], [3.0, 4.0], [w - 6.0, h - 3.0], [w / 3, 2.0]])
+    for levels in (0, 1, 3):
+        for sel in (slice(0, 1), slice(0, 4)):
+            got = _core.klt_track(prev, nxt, pts[sel], levels=levels)
+            tw = ref.klt_track(prev, nxt, pts[sel], levels=levels)
+            np.testing.assert_array_equal(got[1], tw[1])
+            assert np.abs(got[0] - tw[0]).max() < 1e-6, (levels, sel)
+            np.testing.assert_allclose(got[2], tw[2], atol=1e-6)
+
+
 def test_klt_bad_inputs():
     img = np.zeros((H, W), np.uint8)
     pts = np.zeros((2, 2))

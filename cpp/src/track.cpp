@@ -7,11 +7,13 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 // One rounding per operation, as the numpy twin does (no fused multiply-adds).
 #if defined(__clang__)
@@ -344,15 +346,178 @@ struct Img {
   std::ptrdiff_t step;
 };
 
+/// BORDER_REFLECT_101 index (cv::borderInterpolate for the offsets pyrDown uses, |i| < 2n).
+int reflect101(int i, int n) {
+  if (n == 1) return 0;
+  i = std::abs(i);
+  return i >= n ? 2 * (n - 1) - i : i;
+}
+
+/// An image pyramid whose levels >= 1 are computed lazily, in bands of kBand full rows, only
+/// where the tracker samples them (and where those bands' sources lie on the level below).
+/// Full rows keep the vector loops long; narrower tiles cost more in their ends than their
+/// smaller area saves when the points spread over the image (measured: 16 x 16 tiles made
+/// the bench entry slower than whole levels).
+/// Each computed pixel is the full-image cv::pyrDown's value: the 5x5 sum is exact in
+/// integers (at most 16 * 16 * 255 + 128 < 2^16), so its order (vertical first here,
+/// horizontal first in OpenCV) does not matter, and the borders reflect on the whole level.
+/// The sums run in 16-bit lanes, 8 at a time (cv::pyrDown 4.6 uses 32-bit lanes).
+class LazyPyramid {
+ public:
+  static constexpr int kBand = 8;
+
+  void reset(const std::uint8_t* img, int H, int W, int levels) {
+    lv_.resize(levels + 1);
+    lv_[0].w = W;
+    lv_[0].h = H;
+    lv_[0].base = img;
+    for (int l = 1; l <= levels; ++l) {
+      Level& L = lv_[l];
+      L.w = (lv_[l - 1].w + 1) / 2;
+      L.h = (lv_[l - 1].h + 1) / 2;
+      L.px.resize(static_cast<std::size_t>(L.w) * L.h);
+      L.base = L.px.data();
+      L.done.assign((L.h + kBand - 1) / kBand, 0);
+    }
+  }
+
+  Img image(int l) const { return Img{lv_[l].base, lv_[l].w, lv_[l].h, lv_[l].w}; }
+
+  /// Makes the rows [y0, y1] (clamped to the level) of level l valid.
+  void ensure(int l, int y0, int y1) {
+    if (l == 0) return;
+    Level& L = lv_[l];
+    // clamped reads of rows outside the level land on its border
+    y0 = std::clamp(y0, 0, L.h - 1), y1 = std::clamp(y1, 0, L.h - 1);
+    for (int b = y0 / kBand; b <= y1 / kBand; ++b) {
+      if (!L.done[b]) {
+        band(l, b);
+        L.done[b] = 1;
+      }
+    }
+  }
+
+ private:
+  struct Level {
+    std::vector<std::uint8_t> px;  // w x h, row step w (unused at level 0)
+    const std::uint8_t* base = nullptr;
+    int w = 0, h = 0;
+    std::vector<char> done;  // per band
+  };
+  std::vector<Level> lv_;
+  std::vector<std::uint16_t> ve_, vo_;  // vertical sums at the even / odd source columns
+
+  /// The source index range [lo, hi] that outputs [o0, o1] of a level of size n read.
+  static void span(int o0, int o1, int n, int& lo, int& hi) {
+    lo = std::max(2 * o0 - 2, 0);
+    hi = std::min(2 * o1 + 2, n - 1);
+    for (int i : {2 * o0 - 2, 2 * o0 - 1, 2 * o1 + 1, 2 * o1 + 2}) {
+      lo = std::min(lo, reflect101(i, n));
+      hi = std::max(hi, reflect101(i, n));
+    }
+  }
+
+  void band(int l, int b) {
+    const Level& S = lv_[l - 1];
+    Level& L = lv_[l];
+    const int ox0 = 0, ox1 = L.w - 1;
+    const int oy0 = b * kBand, oy1 = std::min(oy0 + kBand, L.h) - 1;
+    int ylo, yhi;
+    span(oy0, oy1, S.h, ylo, yhi);
+    ensure(l - 1, ylo, yhi);
+    // outputs j = 0..n-1 read source columns base + 2 j + t, t = 0..4: the even ones are
+    // ve[j], ve[j + 1], ve[j + 2], the odd ones vo[j], vo[j + 1]
+    const int n = ox1 - ox0 + 1, base = 2 * ox0 - 2;
+    ve_.resize(n + 2);
+    vo_.resize(n + 1);
+    // pairs k whose both columns base + 2k, base + 2k + 1 lie inside: read without reflection
+    const int k0 = base < 0 ? 1 : 0;
+    const int k1 = std::min(n + 1, (S.w - 2 - base) / 2 + 1);  // exclusive
+    const std::ptrdiff_t sstep = S.w;
+    for (int y = oy0; y <= oy1; ++y) {
+      const std::uint8_t* r[5];
+      for (int t = 0; t < 5; ++t) r[t] = S.base + reflect101(2 * y - 2 + t, S.h) * sstep;
+      auto col = [&](int i) {
+        const int c = reflect101(i, S.w);
+        return static_cast<std::uint16_t>(r[0][c] + 4 * r[1][c] + 6 * r[2][c] + 4 * r[3][c] +
+                                          r[4][c]);
+      };
+      for (int k = 0; k < k0; ++k) {
+        ve_[k] = col(base + 2 * k);
+        vo_[k] = col(base + 2 * k + 1);
+      }
+      int k = k0;
+#if defined(__SSE2__)
+      // 8 column pairs at a time: the even bytes of a 16-byte load are its 16-bit words'
+      // low bytes, the odd ones their high bytes
+      const __m128i lo = _mm_set1_epi16(0x00ff);
+      for (; k + 8 <= k1 && base + 2 * k + 16 <= S.w; k += 8) {
+        __m128i se = _mm_setzero_si128(), so = _mm_setzero_si128();
+        for (int t = 0; t < 5; ++t) {
+          const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(r[t] + base + 2 * k));
+          __m128i e = _mm_and_si128(v, lo), o = _mm_srli_epi16(v, 8);
+          if (t == 1 || t == 3) {
+            e = _mm_slli_epi16(e, 2);
+            o = _mm_slli_epi16(o, 2);
+          } else if (t == 2) {
+            e = _mm_add_epi16(_mm_slli_epi16(e, 2), _mm_slli_epi16(e, 1));
+            o = _mm_add_epi16(_mm_slli_epi16(o, 2), _mm_slli_epi16(o, 1));
+          }
+          se = _mm_add_epi16(se, e);
+          so = _mm_add_epi16(so, o);
+        }
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(ve_.data() + k), se);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(vo_.data() + k), so);
+      }
+#endif
+      for (; k < k1; ++k) {
+        const int i = base + 2 * k;
+        ve_[k] =
+            static_cast<std::uint16_t>(r[0][i] + 4 * r[1][i] + 6 * r[2][i] + 4 * r[3][i] + r[4][i]);
+        vo_[k] = static_cast<std::uint16_t>(r[0][i + 1] + 4 * r[1][i + 1] + 6 * r[2][i + 1] +
+                                            4 * r[3][i + 1] + r[4][i + 1]);
+      }
+      for (k = std::max(k1, k0); k < n + 2; ++k) {
+        ve_[k] = col(base + 2 * k);
+        if (k <= n) vo_[k] = col(base + 2 * k + 1);
+      }
+      std::uint8_t* o = L.px.data() + static_cast<std::ptrdiff_t>(y) * L.w + ox0;
+      const std::uint16_t* ve = ve_.data();
+      const std::uint16_t* vo = vo_.data();
+      int j = 0;
+#if defined(__SSE2__)
+      const __m128i half = _mm_set1_epi16(128);
+      for (; j + 8 <= n; j += 8) {
+        auto at = [](const std::uint16_t* v) {
+          return _mm_loadu_si128(reinterpret_cast<const __m128i*>(v));
+        };
+        const __m128i e0 = at(ve + j), e1 = at(ve + j + 1), e2 = at(ve + j + 2);
+        const __m128i o01 = _mm_add_epi16(at(vo + j), at(vo + j + 1));
+        __m128i sum = _mm_add_epi16(_mm_add_epi16(e0, e2), _mm_slli_epi16(o01, 2));
+        sum = _mm_add_epi16(sum, _mm_add_epi16(_mm_slli_epi16(e1, 2), _mm_slli_epi16(e1, 1)));
+        sum = _mm_srli_epi16(_mm_add_epi16(sum, half), 8);  // <= 65408: no wrap
+        _mm_storel_epi64(reinterpret_cast<__m128i*>(o + j), _mm_packus_epi16(sum, sum));
+      }
+#endif
+      for (; j < n; ++j) {
+        o[j] = static_cast<std::uint8_t>(
+            (ve[j] + 4 * vo[j] + 6 * ve[j + 1] + 4 * vo[j + 1] + ve[j + 2] + 128) >> 8);
+      }
+    }
+  }
+};
+
 /// Bilinear samples at (x + j, y + i), i, j in [-half, half], clamped to the image;
-/// out is (2 half + 1)^2 row-major.
-void sample(const Img& im, double x, double y, int half, double* out) {
+/// out is (2 half + 1)^2 row-major. The pixels read are made valid in pyr's level l first.
+void sample(LazyPyramid& pyr, int l, double x, double y, int half, double* out) {
+  const Img im = pyr.image(l);
   const double fx0 = std::floor(x), fy0 = std::floor(y);
   const double ax = x - fx0, ay = y - fy0;
   const double w00 = (1.0 - ax) * (1.0 - ay), w01 = ax * (1.0 - ay);
   const double w10 = (1.0 - ax) * ay, w11 = ax * ay;
   const int x0 = static_cast<int>(fx0), y0 = static_cast<int>(fy0);
   const int n = 2 * half + 1;
+  pyr.ensure(l, y0 - half, y0 + half + 1);
   if (x0 - half >= 0 && y0 - half >= 0 && x0 + half + 1 < im.w && y0 + half + 1 < im.h) {
     for (int i = 0; i < n; ++i) {
       const std::uint8_t* r0 = im.data + (y0 - half + i) * im.step + (x0 - half);
@@ -379,6 +544,27 @@ void sample(const Img& im, double x, double y, int half, double* out) {
   }
 }
 
+/// Sums over k < m in four interleaved partial sums (k mod 4), added pairwise at the end:
+/// one running sum would bind the loop to the latency of an addition. term(k, s) adds
+/// element k's terms to the partial sums s (one array per quantity).
+template <int Q, class Term>
+void sum4(int m, double (&total)[Q], Term term) {
+  double s[Q][4] = {};
+  int k = 0;
+  for (; k + 4 <= m; k += 4) {
+    for (int u = 0; u < 4; ++u) term(k + u, s, u);
+  }
+  for (; k < m; ++k) term(k, s, 0);
+  for (int q = 0; q < Q; ++q) total[q] = (s[q][0] + s[q][1]) + (s[q][2] + s[q][3]);
+}
+
+/// The per-thread buffers of klt_track, kept between calls (no allocation per call once
+/// they have grown to the image and window sizes).
+struct KltWork {
+  LazyPyramid prev, next;
+  std::vector<double> E, A, Ix, Iy, B;
+};
+
 }  // namespace
 
 void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
@@ -394,20 +580,18 @@ void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
   if (!(p.min_eigen >= 0.0)) fail("min_eigen must be >= 0");
   if (n == 0) return;
 
-  std::vector<cv::Mat> pyr_prev(p.levels + 1), pyr_next(p.levels + 1);
-  pyr_prev[0] = cv::Mat(H, W, CV_8U, const_cast<std::uint8_t*>(prev));
-  pyr_next[0] = cv::Mat(H, W, CV_8U, const_cast<std::uint8_t*>(next));
-  for (int l = 1; l <= p.levels; ++l) {
-    cv::pyrDown(pyr_prev[l - 1], pyr_prev[l]);
-    cv::pyrDown(pyr_next[l - 1], pyr_next[l]);
-  }
-  auto img = [](const cv::Mat& m) {
-    return Img{m.ptr<std::uint8_t>(0), m.cols, m.rows, static_cast<std::ptrdiff_t>(m.step[0])};
-  };
+  thread_local KltWork w;
+  w.prev.reset(prev, H, W, p.levels);
+  w.next.reset(next, H, W, p.levels);
 
-  const int h = p.window / 2, nw = p.window, ne = nw + 2;
+  const int h = p.window / 2, nw = p.window, ne = nw + 2, m = nw * nw;
   const double area = static_cast<double>(nw) * nw;
-  std::vector<double> E(ne * ne), A(nw * nw), Ix(nw * nw), Iy(nw * nw), B(nw * nw);
+  w.E.resize(ne * ne);
+  w.A.resize(m);
+  w.Ix.resize(m);
+  w.Iy.resize(m);
+  w.B.resize(m);
+  double *E = w.E.data(), *A = w.A.data(), *Ix = w.Ix.data(), *Iy = w.Iy.data(), *B = w.B.data();
   const double eps2 = p.epsilon * p.epsilon;
 
   for (int q = 0; q < n; ++q) {
@@ -420,23 +604,26 @@ void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
     double gx = 0.0, gy = 0.0;
     bool lost = false;
     for (int l = p.levels; l >= 0 && !lost; --l) {
-      const Img ip = img(pyr_prev[l]), in = img(pyr_next[l]);
+      const Img ip = w.prev.image(l);
       const double s = std::ldexp(1.0, -l);
       const double Px = px * s, Py = py * s;
-      sample(ip, Px, Py, h + 1, E.data());
-      double gxx = 0.0, gxy = 0.0, gyy = 0.0;
+      sample(w.prev, l, Px, Py, h + 1, E);
       for (int i = 0; i < nw; ++i) {
         for (int j = 0; j < nw; ++j) {
           const int k = i * nw + j;
-          const double* e = E.data() + (i + 1) * ne + (j + 1);
+          const double* e = E + (i + 1) * ne + (j + 1);
           A[k] = e[0];
           Ix[k] = 0.5 * (e[1] - e[-1]);
           Iy[k] = 0.5 * (e[ne] - e[-ne]);
-          gxx += Ix[k] * Ix[k];
-          gxy += Ix[k] * Iy[k];
-          gyy += Iy[k] * Iy[k];
         }
       }
+      double G[3];
+      sum4(m, G, [&](int k, double(&a)[3][4], int u) {
+        a[0][u] += Ix[k] * Ix[k];
+        a[1][u] += Ix[k] * Iy[k];
+        a[2][u] += Iy[k] * Iy[k];
+      });
+      const double gxx = G[0], gxy = G[1], gyy = G[2];
       const double tr = gxx + gyy, det = gxx * gyy - gxy * gxy;
       const double lmin = 0.5 * (tr - std::sqrt(std::max(tr * tr - 4.0 * det, 0.0)));
       double vx = 0.0, vy = 0.0;
@@ -452,14 +639,15 @@ void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
             lost = true;
             break;
           }
-          sample(in, qx, qy, h, B.data());
-          double bx = 0.0, by = 0.0;
-          for (int k = 0; k < nw * nw; ++k) {
+          sample(w.next, l, qx, qy, h, B);
+          double b[2];
+          sum4(m, b, [&](int k, double(&a)[2][4], int u) {
             const double dk = A[k] - B[k];
-            bx += dk * Ix[k];
-            by += dk * Iy[k];
-          }
-          const double ex = (gyy * bx - gxy * by) / det, ey = (gxx * by - gxy * bx) / det;
+            a[0][u] += dk * Ix[k];
+            a[1][u] += dk * Iy[k];
+          });
+          const double ex = (gyy * b[0] - gxy * b[1]) / det;
+          const double ey = (gxx * b[1] - gxy * b[0]) / det;
           vx += ex;
           vy += ey;
           if (ex * ex + ey * ey < eps2) break;
@@ -470,10 +658,10 @@ void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
         out[2 * q] = (Px + gx + vx) / s;
         out[2 * q + 1] = (Py + gy + vy) / s;
         if (!lost) {
-          sample(in, Px + gx + vx, Py + gy + vy, h, B.data());
-          double sad = 0.0;
-          for (int k = 0; k < nw * nw; ++k) sad += std::abs(A[k] - B[k]);
-          error[q] = sad / area;
+          sample(w.next, l, Px + gx + vx, Py + gy + vy, h, B);
+          double sad[1];
+          sum4(m, sad, [&](int k, double(&a)[1][4], int u) { a[0][u] += std::abs(A[k] - B[k]); });
+          error[q] = sad[0] / area;
           status[q] = true;
         }
       } else {

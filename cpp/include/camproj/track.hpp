@@ -45,8 +45,11 @@
 // 2. klt_track(prev, next, points): pyramidal Lucas-Kanade after Bouguet.
 //    - pyramids: level 0 = the image; level l+1 = pyrDown(level l): 5x5 binomial
 //      [1 4 6 4 1]^T [1 4 6 4 1] / 256, BORDER_REFLECT_101, rounded (sum + 128) >> 8 to uint8,
-//      size ((W + 1) / 2, (H + 1) / 2) (OpenCV's cv::pyrDown, which computes it). `levels`
-//      is the top level (OpenCV's maxLevel): levels + 1 images.
+//      size ((W + 1) / 2, (H + 1) / 2) (OpenCV's cv::pyrDown's values). `levels` is the top
+//      level (OpenCV's maxLevel): levels + 1 images. Levels >= 1 are computed lazily, in
+//      bands of 8 full rows, only where the samples (and the bands above them) read; each
+//      pixel is the whole-image pyrDown's value (the integer 5x5 sum is exact, the borders
+//      reflect on the whole level). Buffers are kept per thread between calls.
 //    - sampling: bilinear, coordinates clamped to the level's pixel range (replicated
 //      border). Gradients: central differences of the bilinearly sampled prev patch.
 //    - per point, from the top level down with guess g (0 at the top): P = p / 2^l; A, Ix,

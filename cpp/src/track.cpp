@@ -6,14 +6,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
-
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
 
 // One rounding per operation, as the numpy twin does (no fused multiply-adds).
 #if defined(__clang__)
@@ -353,6 +350,43 @@ int reflect101(int i, int n) {
   return i >= n ? 2 * (n - 1) - i : i;
 }
 
+// The row kernel below is compiled twice, for AVX2 and for the x86-64 baseline (SSE2), and
+// the loader picks one by the CPU (GCC / Clang function multiversioning); elsewhere once.
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define CAMPROJ_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define CAMPROJ_CLONES
+#endif
+
+/// One output row of pyrDown from its five source rows r: the vertical sums at the column
+/// pairs k in [k0, k1) (columns base + 2k, base + 2k + 1, both inside the row; the others are
+/// in ve, vo already), then the n outputs o[j] from ve[j..j+2], vo[j..j+1]. Plain loops that
+/// the compiler vectorizes: a pair is read as one 16-bit word (the even column in its
+/// low byte on a little-endian machine), so the even and odd columns split without shuffles.
+CAMPROJ_CLONES void pyr_row(const std::uint8_t* const* r, int base, int k0, int k1, int n,
+                            std::uint16_t* __restrict ve, std::uint16_t* __restrict vo,
+                            std::uint8_t* __restrict o) {
+  const std::uint8_t* __restrict r0 = r[0] + base, * __restrict r1 = r[1] + base, * __restrict r2 = r[2] + base, * __restrict r3 = r[3] + base, * __restrict r4 = r[4] + base;
+  constexpr bool kLittle = __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__;
+  auto even = [](std::uint16_t w) { return kLittle ? w & 255 : w >> 8; };
+  auto odd = [](std::uint16_t w) { return kLittle ? w >> 8 : w & 255; };
+  for (int k = k0; k < k1; ++k) {
+    std::uint16_t w0, w1, w2, w3, w4;
+    std::memcpy(&w0, r0 + 2 * k, 2);
+    std::memcpy(&w1, r1 + 2 * k, 2);
+    std::memcpy(&w2, r2 + 2 * k, 2);
+    std::memcpy(&w3, r3 + 2 * k, 2);
+    std::memcpy(&w4, r4 + 2 * k, 2);
+    ve[k] =
+        static_cast<std::uint16_t>(even(w0) + even(w4) + 4 * (even(w1) + even(w3)) + 6 * even(w2));
+    vo[k] = static_cast<std::uint16_t>(odd(w0) + odd(w4) + 4 * (odd(w1) + odd(w3)) + 6 * odd(w2));
+  }
+  for (int j = 0; j < n; ++j) {  // the sum <= 16 * 16 * 255 + 128 < 2^16
+    o[j] = static_cast<std::uint8_t>(
+        (ve[j] + ve[j + 2] + 4 * (vo[j] + vo[j + 1]) + 6 * ve[j + 1] + 128) >> 8);
+  }
+}
+
 /// An image pyramid whose levels >= 1 are computed lazily, in bands of kBand full rows, only
 /// where the tracker samples them (and where those bands' sources lie on the level below).
 /// Full rows keep the vector loops long; narrower tiles cost more in their ends than their
@@ -361,7 +395,7 @@ int reflect101(int i, int n) {
 /// Each computed pixel is the full-image cv::pyrDown's value: the 5x5 sum is exact in
 /// integers (at most 16 * 16 * 255 + 128 < 2^16), so its order (vertical first here,
 /// horizontal first in OpenCV) does not matter, and the borders reflect on the whole level.
-/// The sums run in 16-bit lanes, 8 at a time (cv::pyrDown 4.6 uses 32-bit lanes).
+/// The sums run in 16-bit lanes (cv::pyrDown 4.6 uses 32-bit lanes).
 class LazyPyramid {
  public:
   static constexpr int kBand = 8;
@@ -446,70 +480,20 @@ class LazyPyramid {
         ve_[k] = col(base + 2 * k);
         vo_[k] = col(base + 2 * k + 1);
       }
-      int k = k0;
-#if defined(__SSE2__)
-      // 8 column pairs at a time: the even bytes of a 16-byte load are its 16-bit words'
-      // low bytes, the odd ones their high bytes
-      const __m128i lo = _mm_set1_epi16(0x00ff);
-      for (; k + 8 <= k1 && base + 2 * k + 16 <= S.w; k += 8) {
-        __m128i se = _mm_setzero_si128(), so = _mm_setzero_si128();
-        for (int t = 0; t < 5; ++t) {
-          const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(r[t] + base + 2 * k));
-          __m128i e = _mm_and_si128(v, lo), o = _mm_srli_epi16(v, 8);
-          if (t == 1 || t == 3) {
-            e = _mm_slli_epi16(e, 2);
-            o = _mm_slli_epi16(o, 2);
-          } else if (t == 2) {
-            e = _mm_add_epi16(_mm_slli_epi16(e, 2), _mm_slli_epi16(e, 1));
-            o = _mm_add_epi16(_mm_slli_epi16(o, 2), _mm_slli_epi16(o, 1));
-          }
-          se = _mm_add_epi16(se, e);
-          so = _mm_add_epi16(so, o);
-        }
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(ve_.data() + k), se);
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(vo_.data() + k), so);
-      }
-#endif
-      for (; k < k1; ++k) {
-        const int i = base + 2 * k;
-        ve_[k] =
-            static_cast<std::uint16_t>(r[0][i] + 4 * r[1][i] + 6 * r[2][i] + 4 * r[3][i] + r[4][i]);
-        vo_[k] = static_cast<std::uint16_t>(r[0][i + 1] + 4 * r[1][i + 1] + 6 * r[2][i + 1] +
-                                            4 * r[3][i + 1] + r[4][i + 1]);
-      }
-      for (k = std::max(k1, k0); k < n + 2; ++k) {
+      for (int k = std::max(k1, k0); k < n + 2; ++k) {
         ve_[k] = col(base + 2 * k);
         if (k <= n) vo_[k] = col(base + 2 * k + 1);
       }
-      std::uint8_t* o = L.px.data() + static_cast<std::ptrdiff_t>(y) * L.w + ox0;
-      const std::uint16_t* ve = ve_.data();
-      const std::uint16_t* vo = vo_.data();
-      int j = 0;
-#if defined(__SSE2__)
-      const __m128i half = _mm_set1_epi16(128);
-      for (; j + 8 <= n; j += 8) {
-        auto at = [](const std::uint16_t* v) {
-          return _mm_loadu_si128(reinterpret_cast<const __m128i*>(v));
-        };
-        const __m128i e0 = at(ve + j), e1 = at(ve + j + 1), e2 = at(ve + j + 2);
-        const __m128i o01 = _mm_add_epi16(at(vo + j), at(vo + j + 1));
-        __m128i sum = _mm_add_epi16(_mm_add_epi16(e0, e2), _mm_slli_epi16(o01, 2));
-        sum = _mm_add_epi16(sum, _mm_add_epi16(_mm_slli_epi16(e1, 2), _mm_slli_epi16(e1, 1)));
-        sum = _mm_srli_epi16(_mm_add_epi16(sum, half), 8);  // <= 65408: no wrap
-        _mm_storel_epi64(reinterpret_cast<__m128i*>(o + j), _mm_packus_epi16(sum, sum));
-      }
-#endif
-      for (; j < n; ++j) {
-        o[j] = static_cast<std::uint8_t>(
-            (ve[j] + 4 * vo[j] + 6 * ve[j + 1] + 4 * vo[j + 1] + ve[j + 2] + 128) >> 8);
-      }
+      pyr_row(r, base, k0, k1, n, ve_.data(), vo_.data(),
+              L.px.data() + static_cast<std::ptrdiff_t>(y) * L.w + ox0);
     }
   }
 };
 
 /// Bilinear samples at (x + j, y + i), i, j in [-half, half], clamped to the image;
-/// out is (2 half + 1)^2 row-major. The pixels read are made valid in pyr's level l first.
-void sample(LazyPyramid& pyr, int l, double x, double y, int half, double* out) {
+/// out is (2 half + 1)^2 row-major. The pixels read are made valid in pyr's level l first;
+/// scratch holds (2 half + 2)^2 doubles.
+void sample(LazyPyramid& pyr, int l, double x, double y, int half, double* out, double* scratch) {
   const Img im = pyr.image(l);
   const double fx0 = std::floor(x), fy0 = std::floor(y);
   const double ax = x - fx0, ay = y - fy0;
@@ -519,9 +503,16 @@ void sample(LazyPyramid& pyr, int l, double x, double y, int half, double* out) 
   const int n = 2 * half + 1;
   pyr.ensure(l, y0 - half, y0 + half + 1);
   if (x0 - half >= 0 && y0 - half >= 0 && x0 + half + 1 < im.w && y0 + half + 1 < im.h) {
+    // the (n + 1)^2 pixels read, converted to double once (each is read four times)
+    const int nd = n + 1;
+    for (int i = 0; i < nd; ++i) {
+      const std::uint8_t* r = im.data + (y0 - half + i) * im.step + (x0 - half);
+      double* d = scratch + i * nd;
+      for (int j = 0; j < nd; ++j) d[j] = r[j];
+    }
     for (int i = 0; i < n; ++i) {
-      const std::uint8_t* r0 = im.data + (y0 - half + i) * im.step + (x0 - half);
-      const std::uint8_t* r1 = r0 + im.step;
+      const double* r0 = scratch + i * nd;
+      const double* r1 = r0 + nd;
       double* o = out + i * n;
       for (int j = 0; j < n; ++j) {
         o[j] = w00 * r0[j] + w01 * r0[j + 1] + w10 * r1[j] + w11 * r1[j + 1];
@@ -562,28 +553,12 @@ void sum4(int m, double (&total)[Q], Term term) {
 /// they have grown to the image and window sizes).
 struct KltWork {
   LazyPyramid prev, next;
-  std::vector<double> E, A, Ix, Iy, B;
+  std::vector<double> E, A, Ix, Iy, B, S;
 };
 
-}  // namespace
-
-void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
-               const double* points, int n, const KltParams& p, double* out, bool* status,
-               double* error) {
-  if (H < 1 || W < 1) fail("prev: empty image");
-  if (p.window < 3 || p.window % 2 == 0 || p.window > 127) {
-    fail("window must be odd, in [3, 127]");
-  }
-  if (p.levels < 0 || p.levels > 10) fail("levels must be in [0, 10]");
-  if (p.iterations < 1) fail("iterations must be >= 1");
-  if (!(p.epsilon > 0.0)) fail("epsilon must be > 0");
-  if (!(p.min_eigen >= 0.0)) fail("min_eigen must be >= 0");
-  if (n == 0) return;
-
-  thread_local KltWork w;
-  w.prev.reset(prev, H, W, p.levels);
-  w.next.reset(next, H, W, p.levels);
-
+/// The tracking of klt_track, point by point (see the header), on the pyramids in w.
+void track_points(KltWork& w, const double* points, int n, const KltParams& p, double* out,
+                  bool* status, double* error) {
   const int h = p.window / 2, nw = p.window, ne = nw + 2, m = nw * nw;
   const double area = static_cast<double>(nw) * nw;
   w.E.resize(ne * ne);
@@ -591,7 +566,9 @@ void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
   w.Ix.resize(m);
   w.Iy.resize(m);
   w.B.resize(m);
-  double *E = w.E.data(), *A = w.A.data(), *Ix = w.Ix.data(), *Iy = w.Iy.data(), *B = w.B.data();
+  w.S.resize((ne + 1) * (ne + 1));
+  double *E = w.E.data(), *A = w.A.data(), *Ix = w.Ix.data(), *Iy = w.Iy.data(), *B = w.B.data(),
+         *S = w.S.data();
   const double eps2 = p.epsilon * p.epsilon;
 
   for (int q = 0; q < n; ++q) {
@@ -607,7 +584,7 @@ void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
       const Img ip = w.prev.image(l);
       const double s = std::ldexp(1.0, -l);
       const double Px = px * s, Py = py * s;
-      sample(w.prev, l, Px, Py, h + 1, E);
+      sample(w.prev, l, Px, Py, h + 1, E, S);
       for (int i = 0; i < nw; ++i) {
         for (int j = 0; j < nw; ++j) {
           const int k = i * nw + j;
@@ -639,7 +616,7 @@ void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
             lost = true;
             break;
           }
-          sample(w.next, l, qx, qy, h, B);
+          sample(w.next, l, qx, qy, h, B, S);
           double b[2];
           sum4(m, b, [&](int k, double(&a)[2][4], int u) {
             const double dk = A[k] - B[k];
@@ -658,7 +635,7 @@ void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
         out[2 * q] = (Px + gx + vx) / s;
         out[2 * q + 1] = (Py + gy + vy) / s;
         if (!lost) {
-          sample(w.next, l, Px + gx + vx, Py + gy + vy, h, B);
+          sample(w.next, l, Px + gx + vx, Py + gy + vy, h, B, S);
           double sad[1];
           sum4(m, sad, [&](int k, double(&a)[1][4], int u) { a[0][u] += std::abs(A[k] - B[k]); });
           error[q] = sad[0] / area;
@@ -670,6 +647,28 @@ void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
       }
     }
   }
+}
+
+}  // namespace
+
+void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
+               const double* points, int n, const KltParams& p, double* out, bool* status,
+               double* error) {
+  if (H < 1 || W < 1) fail("prev: empty image");
+  if (p.window < 3 || p.window % 2 == 0 || p.window > 127) {
+    fail("window must be odd, in [3, 127]");
+  }
+  if (p.levels < 0 || p.levels > 10) fail("levels must be in [0, 10]");
+  if (p.iterations < 1) fail("iterations must be >= 1");
+  if (!(p.epsilon > 0.0)) fail("epsilon must be > 0");
+  if (!(p.min_eigen >= 0.0)) fail("min_eigen must be >= 0");
+  if (n == 0) return;
+
+  thread_local KltWork w;
+  w.prev.reset(prev, H, W, p.levels);
+  w.next.reset(next, H, W, p.levels);
+
+  track_points(w, points, n, p, out, status, error);
 }
 
 }  // namespace camproj::track

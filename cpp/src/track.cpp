@@ -366,7 +366,11 @@ int reflect101(int i, int n) {
 CAMPROJ_CLONES void pyr_row(const std::uint8_t* const* r, int base, int k0, int k1, int n,
                             std::uint16_t* __restrict ve, std::uint16_t* __restrict vo,
                             std::uint8_t* __restrict o) {
-  const std::uint8_t* __restrict r0 = r[0] + base, * __restrict r1 = r[1] + base, * __restrict r2 = r[2] + base, * __restrict r3 = r[3] + base, * __restrict r4 = r[4] + base;
+  const std::uint8_t* __restrict r0 = r[0] + base;
+  const std::uint8_t* __restrict r1 = r[1] + base;
+  const std::uint8_t* __restrict r2 = r[2] + base;
+  const std::uint8_t* __restrict r3 = r[3] + base;
+  const std::uint8_t* __restrict r4 = r[4] + base;
   constexpr bool kLittle = __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__;
   auto even = [](std::uint16_t w) { return kLittle ? w & 255 : w >> 8; };
   auto odd = [](std::uint16_t w) { return kLittle ? w >> 8 : w & 255; };
@@ -390,8 +394,8 @@ CAMPROJ_CLONES void pyr_row(const std::uint8_t* const* r, int base, int k0, int 
 /// An image pyramid whose levels >= 1 are computed lazily, in bands of kBand full rows, only
 /// where the tracker samples them (and where those bands' sources lie on the level below).
 /// Full rows keep the vector loops long; narrower tiles cost more in their ends than their
-/// smaller area saves when the points spread over the image (measured: 16 x 16 tiles made
-/// the bench entry slower than whole levels).
+/// smaller area saves when the points spread over the image (measured on the bench entry:
+/// 16 x 16 tiles, and rows grown by 16-column chunks, were both slower than full bands).
 /// Each computed pixel is the full-image cv::pyrDown's value: the 5x5 sum is exact in
 /// integers (at most 16 * 16 * 255 + 128 < 2^16), so its order (vertical first here,
 /// horizontal first in OpenCV) does not matter, and the borders reflect on the whole level.

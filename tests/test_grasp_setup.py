@@ -4,7 +4,7 @@ import numpy as np
 
 from camproj.frames import inv_T, make_T, rot_z, rotation_angle_deg, transform_points
 from camproj.perception.detect import DetectedObject
-from camproj.servo.goal import R_O_T, goal_image, grasp_goal
+from camproj.servo.goal import R_O_T, goal_image, grasp_goals
 from camproj.servo.handeye import calibrate_hand_eye, hand_eye_errors
 from camproj.sim.rig import SimRig
 from camproj.sim.scene import parse_scene
@@ -41,19 +41,21 @@ def test_goal_pose_follows_eqs_3_to_5():
     plane = np.array([0.0, 0.0, 1.0, 0.9])
     T_e_t = make_T(np.eye(3), [0, 0, 0.1034])
     T_e_c = wrist_camera_mount()
-    g = grasp_goal(_object(), plane, T_e_t, T_e_c)
-    # the gripper approaches straight down, fingers (tool y) across the narrow side x2
-    assert np.allclose(g.T_w_t[:3, 2], [0, 0, -1], atol=1e-9)
-    x2 = g.T_w_o[:3, 1]
-    assert abs(abs(g.T_w_t[:3, 1] @ x2) - 1) < 1e-9
-    assert np.allclose(g.T_w_t[:3, :3], g.T_w_o[:3, :3] @ R_O_T)  # Eq. (3)
-    assert np.allclose(g.T_t_c, inv_T(T_e_t) @ T_e_c)  # Eq. (4)
-    assert np.allclose(g.T_w_c, g.T_w_t @ g.T_t_c)  # Eq. (5)
-    # the grasp point: the footprint centre lifted by half the height
-    assert np.allclose(g.T_w_t[:3, 3], [0.05, 0.1, -0.9 + 0.02])
-    # of the two frames closing across x2, the one whose camera is on the origin's side
-    off = g.T_w_c[:3, 3] - g.T_w_t[:3, 3]
-    assert off @ (-g.T_w_t[:3, 3]) > 0
+    goals = grasp_goals(_object(), plane, T_e_t, T_e_c)
+    assert len(goals) == 2
+    for g in goals:
+        # the gripper approaches straight down, fingers (tool y) across the narrow side x2
+        assert np.allclose(g.T_w_t[:3, 2], [0, 0, -1], atol=1e-9)
+        x2 = g.T_w_o[:3, 1]
+        assert abs(abs(g.T_w_t[:3, 1] @ x2) - 1) < 1e-9
+        assert np.allclose(g.T_w_t[:3, :3], g.T_w_o[:3, :3] @ R_O_T)  # Eq. (3)
+        assert np.allclose(g.T_t_c, inv_T(T_e_t) @ T_e_c)  # Eq. (4)
+        assert np.allclose(g.T_w_c, g.T_w_t @ g.T_t_c)  # Eq. (5)
+        # the grasp point: the footprint centre lifted by half the height
+        assert np.allclose(g.T_w_t[:3, 3], [0.05, 0.1, -0.9 + 0.02])
+    # the two frames close across x2 with the camera on opposite sides
+    offs = [g.T_w_c[:3, 3] - g.T_w_t[:3, 3] for g in goals]
+    assert offs[0][:2] @ offs[1][:2] < 0
 
 
 def test_goal_image_is_the_pinhole_projection_from_the_goal_pose():

@@ -72,6 +72,13 @@ def rotation_angle_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
+def nearest_rotation(M: np.ndarray) -> np.ndarray:
+    """The rotation matrix nearest ``M`` in the Frobenius norm (SVD projection onto
+    SO(3)): the rotation of a chordal mean of rotations."""
+    U, _, Vt = np.linalg.svd(M)
+    return U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+
+
 def quat_from_R(R: np.ndarray) -> tuple[float, float, float, float]:
     """Unit quaternion (x, y, z, w), PyBullet's order, of a rotation matrix (Shepperd's
     method), w >= 0."""

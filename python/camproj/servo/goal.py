@@ -12,10 +12,9 @@
 Choices where the seed is silent (docs/grasping.md): F_o's origin for the grasp is the
 footprint centre lifted by half the object's height, or to ``GRASP_BELOW_TOP_M`` below
 its top if that is higher (the points' mean lies on the visible surface, nearer the
-camera); of the two tool frames that close across x₂
-(x₁ or −x₁ forward), the one whose wrist camera sits on the side of a given point (for
-the grasp: the workspace's middle) is taken, so the arrow drawn on that side stays in
-the wrist camera's view.
+camera); both tool frames that close across x₂ (x₁ or −x₁ forward) are offered, and
+the grasp takes the one it can reach and see with the most joint room
+(:mod:`camproj.servo.grasp`).
 """
 
 from __future__ import annotations
@@ -68,32 +67,6 @@ def grasp_goals(
         T_w_t = T_w_o @ make_T(R_O_T, np.zeros(3))  # Eq. (3)
         out.append(GraspGoal(T_w_o, T_w_t, T_w_t @ T_t_c, T_t_c, float(obj.extent_m[1])))
     return out
-
-
-def grasp_goal(
-    obj: object, plane_w: np.ndarray, T_e_t: np.ndarray, T_e_c: np.ndarray,
-    toward_w: np.ndarray | None = None,
-) -> GraspGoal:  # fmt: skip
-    """Eqs. (3)–(5), choosing the tool frame whose wrist camera sits on the side of the
-    object facing ``toward_w`` (default: the Kinect, the world origin); the grasp uses
-    the workspace's middle, so that the arrow, drawn on the camera's side, is in the
-    wrist camera's view both from the start pose and at the goal."""
-    T_t_c = inv_T(T_e_t) @ T_e_c  # Eq. (4)
-    best = None
-    for flip in (False, True):
-        T_w_o = object_frame_for_grasp(obj, plane_w)
-        if flip:  # the other frame with the same closing direction: turn 180° about x3
-            T_w_o = T_w_o @ make_T(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
-        T_w_t = T_w_o @ make_T(R_O_T, np.zeros(3))  # Eq. (3)
-        T_w_c = T_w_t @ T_t_c  # Eq. (5)
-        # the camera's offset from the tool, in the table plane, against the way to the
-        # Kinect (the world origin): larger is better
-        off = T_w_c[:3, 3] - T_w_t[:3, 3]
-        target = np.zeros(3) if toward_w is None else np.asarray(toward_w, dtype=float)
-        score = float(off @ (target - T_w_t[:3, 3]))
-        if best is None or score > best[0]:
-            best = (score, GraspGoal(T_w_o, T_w_t, T_w_c, T_t_c, float(obj.extent_m[1])))
-    return best[1]
 
 
 def camera_side_direction(goal: GraspGoal, plane_w: np.ndarray) -> np.ndarray:

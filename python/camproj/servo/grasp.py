@@ -1,8 +1,8 @@
 """Grasping by visual servoing on the projected arrow (seed Sec. 4, 5.3).
 
 1. The goal: ``T_w_t`` (Eq. 3) and the servo's goal camera pose, the grasp pose raised
-   ``PREGRASP_M`` along the approach (Eqs. 4, 5); of the two tool frames, the one on the
-   workspace-middle side first, the other if the first cannot be reached or seen.
+   ``PREGRASP_M`` along the approach (Eqs. 4, 5); of the two tool frames, among those
+   that can be reached and seen, the one leaving the joints the most room.
 2. The arrow (Sec. 3.4) drawn on the side the wrist camera looks at, through the
    patterns' conflict resolution, the longest that the goal image holds with margin
    (:func:`fitted_arrows`); the goal image a′…d′ its vertices seen from the goal pose.
@@ -38,12 +38,11 @@ from camproj.calib.calibration import Calibration
 from camproj.errors import CamprojError
 from camproj.feedback.bitmap import render_bitmap
 from camproj.feedback.design import DesignLimits, PatternSpec, arrow_segments
-from camproj.frames import inv_T, make_T
+from camproj.frames import inv_T, make_T, nearest_rotation
 from camproj.servo.goal import (
     GraspGoal,
     camera_side_direction,
     goal_image,
-    grasp_goal,
     grasp_goals,
 )
 from camproj.servo.handeye import HandEye
@@ -108,8 +107,6 @@ class GraspRun:
     T_w_cgoal: np.ndarray = field(default_factory=lambda: np.eye(4))  # the servo's goal
     controller: str = "sipvs"
     steps: list[Step] = field(default_factory=list)
-    frames: list[np.ndarray] = field(default_factory=list)
-    kinect_frames: list[np.ndarray] = field(default_factory=list)
     first_wrist: np.ndarray | None = None
     first_px: np.ndarray | None = None
     last_wrist: np.ndarray | None = None
@@ -223,29 +220,51 @@ def pnp_above_table(
     return best
 
 
+def _dot_centroid(
+    img: np.ndarray, x: float, y: float, r: int, background: float | None = 0.0,
+    min_peak: float = 0.0,
+) -> np.ndarray | None:  # fmt: skip
+    """The intensity centroid of the dot in the (2r+1)² window of ``img`` about (x, y):
+    the part standing above half way from the background to the peak (the dot, not its
+    halo). ``background``: a level (0 for a difference image), or None for the median of
+    the window's border (the table around a dot). None where the window leaves the image,
+    holds no light, or its peak is less than ``min_peak`` above the background."""
+    x0, y0 = int(round(x)) - r, int(round(y)) - r
+    x1, y1 = x0 + 2 * r + 1, y0 + 2 * r + 1
+    H, W = img.shape
+    if x0 < 0 or y0 < 0 or x1 > W or y1 > H:
+        return None
+    win = img[y0:y1, x0:x1]
+    if background is None:
+        border = np.concatenate([win[0], win[-1], win[1:-1, 0], win[1:-1, -1]])
+        background = float(np.median(border))
+    if float(win.max()) - background < min_peak:
+        return None
+    w = np.clip(win - 0.5 * (win.max() + background), 0.0, None)
+    m = float(w.sum())
+    if m <= 0:
+        return None
+    ys, xs = np.mgrid[y0:y1, x0:x1]
+    return np.array([(xs * w).sum() / m, (ys * w).sum() / m])
+
+
+def _snap(diff: np.ndarray, px: np.ndarray, radius_px: int, iterations: int) -> np.ndarray:
+    out = np.array(px, dtype=float)
+    for _ in range(iterations):
+        for i, (x, y) in enumerate(out):
+            c = _dot_centroid(diff, x, y, radius_px)
+            if c is not None:
+                out[i] = c
+    return out
+
+
 def snap_to_dots(lit: np.ndarray, dark: np.ndarray, px: np.ndarray, radius_px: int = 9,
                  iterations: int = 3) -> np.ndarray:  # fmt: skip
     """Each point moved to the intensity centroid of the projected dot around it (the
     difference of the view with the dots and the blanked view, Sec. 4.3's differencing):
     Hough's vertices sit up to half a stroke off the dot centres, and KLT keeps an offset
     it starts with."""
-    diff = cv2.subtract(lit, dark).astype(np.float32)
-    out = np.array(px, dtype=float)
-    H, W = diff.shape
-    for _ in range(iterations):
-        for i, (x, y) in enumerate(out):
-            x0, y0 = int(round(x)) - radius_px, int(round(y)) - radius_px
-            x1, y1 = x0 + 2 * radius_px + 1, y0 + 2 * radius_px + 1
-            if x0 < 0 or y0 < 0 or x1 > W or y1 > H:
-                continue
-            win = diff[y0:y1, x0:x1]
-            win = np.clip(win - 0.5 * win.max(), 0.0, None)  # the dot, not its halo
-            m = float(win.sum())
-            if m <= 0:
-                continue
-            ys, xs = np.mgrid[y0:y1, x0:x1]
-            out[i] = [(xs * win).sum() / m, (ys * win).sum() / m]
-    return out
+    return _snap(cv2.subtract(lit, dark).astype(np.float32), px, radius_px, iterations)
 
 
 def dots_fully_lit(rig: object, cal: Calibration, points_w: np.ndarray) -> bool:
@@ -265,8 +284,8 @@ def dots_fully_lit(rig: object, cal: Calibration, points_w: np.ndarray) -> bool:
     uv0, _ = cv2.projectPoints(points_w, rvec, np.zeros(3), cal.kinect.K, cal.kinect_dist)
     uv0 = uv0.reshape(-1, 2)
     r = KINECT_DOT_WINDOW_PX
-    uv = snap_to_dots(lit, dark, uv0, radius_px=r)
-    diff = cv2.subtract(lit, dark).astype(np.float64)
+    diff = cv2.subtract(lit, dark).astype(np.float32)
+    uv = _snap(diff, uv0, r, 3)
     ij = np.round(uv).astype(int)
     mass = np.array(
         [diff[max(0, v - r) : v + r + 1, max(0, u - r) : u + r + 1].sum() for u, v in ij]
@@ -276,27 +295,18 @@ def dots_fully_lit(rig: object, cal: Calibration, points_w: np.ndarray) -> bool:
 
 
 def recentre_on_dots(img: np.ndarray, px: np.ndarray, radius_px: np.ndarray) -> np.ndarray:
-    """Each tracked point moved to the intensity centroid of its dot in ``img`` alone: the
-    window's background is the median of its border (the table around a dot), the dot
-    what stands above half of its peak. KLT runs frame to frame, so its small errors add
-    up over a servo run (about 1 px in 100 steps while the dots grow); this keeps the
-    points on the dots. A window without a clear dot leaves its point as KLT put it."""
+    """Each tracked point moved to the intensity centroid of its dot in ``img`` alone (the
+    window's background the median of its border, :func:`_dot_centroid`). KLT runs frame
+    to frame, so its small errors add up over a servo run (about 1 px in 100 steps while
+    the dots grow); this keeps the points on the dots. A window without a clear dot (its
+    peak less than ``HOUGH_THRESHOLD / 2`` above the background) leaves its point as KLT
+    put it."""
     out = np.array(px, dtype=float)
-    H, W = img.shape
+    grey = img.astype(np.float64)
     for i, ((x, y), r) in enumerate(zip(out, np.asarray(radius_px, dtype=int))):
-        x0, y0 = int(round(x)) - r, int(round(y)) - r
-        if x0 < 0 or y0 < 0 or x0 + 2 * r + 1 > W or y0 + 2 * r + 1 > H:
-            continue
-        win = img[y0 : y0 + 2 * r + 1, x0 : x0 + 2 * r + 1].astype(np.float64)
-        border = np.concatenate([win[0], win[-1], win[1:-1, 0], win[1:-1, -1]])
-        bg = float(np.median(border))
-        peak = float(win.max()) - bg
-        if peak < HOUGH_THRESHOLD / 2:
-            continue
-        w = np.clip(win - bg - 0.5 * peak, 0.0, None)
-        m = float(w.sum())
-        ys, xs = np.mgrid[y0 : y0 + 2 * r + 1, x0 : x0 + 2 * r + 1]
-        out[i] = [(xs * w).sum() / m, (ys * w).sum() / m]
+        c = _dot_centroid(grey, x, y, int(r), background=None, min_peak=HOUGH_THRESHOLD / 2)
+        if c is not None:
+            out[i] = c
     return out
 
 
@@ -375,9 +385,7 @@ class PoseEstimator:
         self._W = self.forget * self._W + w
         self._R = self.forget * self._R + w * A[:3, :3]
         self._t = self.forget * self._t + w * A[:3, 3]
-        U, _, Vt = np.linalg.svd(self._R)
-        R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
-        self.T_w_a = make_T(R, self._t / self._W)
+        self.T_w_a = make_T(nearest_rotation(self._R), self._t / self._W)
         return self.T_w_a @ T_a_c
 
 
@@ -420,12 +428,12 @@ class ArmMotion:
         mid = 0.5 * (self.arm.lower_rad + self.arm.upper_rad)
         span = self.arm.upper_rad - self.arm.lower_rad
         qdot = J_pinv @ x + (np.eye(7) - J_pinv @ J) @ (NULL_GAIN * (mid - q) / (span / 2) ** 2)
-        if np.any(q + qdot * dt_s < self.arm.lower_rad + 1e-3) or np.any(
-            q + qdot * dt_s > self.arm.upper_rad - 1e-3
-        ):
+        q_next = q + qdot * dt_s
+        bad = np.nonzero(
+            (q_next < self.arm.lower_rad + 1e-3) | (q_next > self.arm.upper_rad - 1e-3)
+        )[0]
+        if len(bad):
             self.arm.stop()
-            bad = np.nonzero((q + qdot * dt_s < self.arm.lower_rad + 1e-3)
-                             | (q + qdot * dt_s > self.arm.upper_rad - 1e-3))[0]  # fmt: skip
             raise GraspFailure("joint limit", f"joint {int(bad[0]) + 1} at {q[bad[0]]:.2f} rad")
         self.arm.command_joint_velocities(qdot, dt_s)
         if self.on_tick is not None:
@@ -576,7 +584,7 @@ def _plan_goal(
 
 def servo_to_goal(
     rig: object, cal: Calibration, he: HandEye, obj: object, controller: str = "sipvs",
-    gain: float = GAIN, max_steps: int = MAX_STEPS, record: bool = True,
+    gain: float = GAIN, max_steps: int = MAX_STEPS,
     limits: DesignLimits | None = None, start: int = 0, on_step: object = None,
 ) -> GraspRun:  # fmt: skip
     """Steps 1–3 of the module doc: returns the run (``failure`` set if it stopped).
@@ -594,9 +602,7 @@ def servo_to_goal(
     W, H = he.wrist.width, he.wrist.height
     T_e_t = arm.tool_in_hand()
     arm.set_gripper(0.08)
-    goals = [grasp_goal(obj, cal.plane_w, T_e_t, he.T_e_c, toward_w=cal.T_w_table[:3, 3])]
-    goals += [g for g in grasp_goals(obj, cal.plane_w, T_e_t, he.T_e_c)
-              if not np.allclose(g.T_w_t, goals[0].T_w_t)]  # fmt: skip
+    goals = grasp_goals(obj, cal.plane_w, T_e_t, he.T_e_c)
     tried, plans = [], []
     for goal in goals:
         plan = _plan_goal(arm, cal, he, obj, goal, T_e_t, limits, start)
@@ -690,9 +696,6 @@ def servo_to_goal(
                 r_px = np.clip(2.0 * K[0, 0] * DOT_RADIUS_M / dist_m, 6, 30)
                 s_prev, px, prev = s, recentre_on_dots(nxt, new, r_px), nxt
             v_prev = twist
-            if record and k % 2 == 0:
-                run.frames.append(img)
-                run.kinect_frames.append(rig.kinect.capture().rgb)
         else:
             raise GraspFailure("too many steps", f"not converged in {max_steps}")
     except GraspFailure as e:

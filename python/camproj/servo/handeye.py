@@ -21,7 +21,7 @@ from camproj.calib import patterns
 from camproj.calib.calibration import Calibration
 from camproj.calib.procedure import find_chessboard
 from camproj.errors import CamprojError
-from camproj.frames import inv_T, make_T, rotation_angle_deg, transform_points
+from camproj.frames import inv_T, make_T, nearest_rotation, rotation_angle_deg, transform_points
 from camproj.rig.interfaces import Intrinsics
 
 INNER = (9, 6)
@@ -158,9 +158,7 @@ def calibrate_hand_eye(
 def mean_pose(poses: list[np.ndarray]) -> np.ndarray:
     """Chordal mean of rigid poses: the mean translation, and the rotation nearest the
     mean rotation matrix (SVD projection onto SO(3))."""
-    R = np.mean([T[:3, :3] for T in poses], axis=0)
-    U, _, Vt = np.linalg.svd(R)
-    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    R = nearest_rotation(np.mean([T[:3, :3] for T in poses], axis=0))
     return make_T(R, np.mean([T[:3, 3] for T in poses], axis=0))
 
 

@@ -72,7 +72,7 @@ def grasp_selected(rig: object, cal: Calibration, he: HandEye, shown: object, se
             grab(run.last_wrist)
 
     t0 = time.perf_counter()
-    run = servo_to_goal(rig, cal, he, obj, opts.controller, record=False,
+    run = servo_to_goal(rig, cal, he, obj, opts.controller,
                         limits=design_limits(cal, shown.frame.depth_m), start=opts.start,
                         on_step=on_step)  # fmt: skip
     servo_s = time.perf_counter() - t0

@@ -19,9 +19,12 @@ $(STAMP_SYS): packages-debian.txt scripts/install-system-deps.sh
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	touch $@
 
-$(STAMP_PY): $(STAMP_SYS) pyproject.toml
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "scikit-build-core>=0.8" "pybind11>=2.10" \
+# constraints.txt pins every version CI passed on, so a fresh clone installs exactly those.
+PIP_INSTALL := $(PY) -m pip install -q -c constraints.txt
+
+$(STAMP_PY): $(STAMP_SYS) pyproject.toml constraints.txt
+	$(PIP_INSTALL) --upgrade pip
+	$(PIP_INSTALL) "scikit-build-core>=0.8" "pybind11>=2.10" \
 	  "numpy>=1.22" "opencv-python-headless>=4.6" "pybullet>=3.2.5" "pillow>=9" "pypcd4>=1.1" "pytest>=7" "ruff>=0.4" \
 	  "matplotlib>=3.5" "dask[distributed]>=2023.1"
 	touch $@
@@ -29,7 +32,7 @@ $(STAMP_PY): $(STAMP_SYS) pyproject.toml
 # Editable install: Python sources are live; the C++ extension rebuilds when cpp/ or
 # bindings/ change (this rule's prerequisites).
 $(STAMP_PKG): $(STAMP_PY) $(CORE_SOURCES)
-	$(PY) -m pip install -q --no-build-isolation -e ".[test]"
+	$(PIP_INSTALL) --no-build-isolation -e ".[test]"
 	touch $@
 
 install: $(STAMP_PKG)

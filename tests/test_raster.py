@@ -175,7 +175,18 @@ def test_project_equals_twin(seed):
     assert got.shape == (5000, 2) and got.dtype == np.float64
     assert np.array_equal(np.isnan(got), np.isnan(want))
     assert 1000 < np.isnan(want[:, 0]).sum() < 4000  # points on both sides of the projector
-    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9)
+    # Both sides round R p + t (error about eps * (|p| + |t|) per coordinate) and then
+    # divide by Z, so a pixel can differ by eps * f * (|p| + |t|) * (1 + |X/Z| + |Y/Z|) / Z:
+    # the tolerance follows each point's conditioning (a point 1e-6 m in front of the
+    # projector lands at 1e7 px and legitimately differs in the tenth digit).
+    Pp = points @ T[:3, :3].T + T[:3, 3]
+    ok = ~np.isnan(want[:, 0])
+    z = Pp[ok, 2]
+    size = np.linalg.norm(points[ok], axis=1) + np.linalg.norm(T[:3, 3])
+    ratio = 1.0 + (np.abs(Pp[ok, 0]) + np.abs(Pp[ok, 1])) / z
+    tol = 64 * np.finfo(float).eps * np.abs(K).max() * size * ratio / z
+    err = np.abs(got[ok] - want[ok]).max(axis=1)
+    assert np.all(err <= tol + 1e-9), (err / tol).max()
 
 
 def test_project_behind_projector_is_nan():

@@ -6,7 +6,7 @@ one (``camproj.sim``) implement the same interfaces; simulator ground truth live
 ``camproj.sim.truth`` and is read by evaluators alone.
 """
 
-from camproj.rig.interfaces import (
+from camproj.rig.protocols import (
     Arm,
     ColorCamera,
     Intrinsics,

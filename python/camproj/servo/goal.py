@@ -14,7 +14,7 @@ footprint centre lifted by half the object's height, or to ``GRASP_BELOW_TOP_M``
 its top if that is higher (the points' mean lies on the visible surface, nearer the
 camera); both tool frames that close across x₂ (x₁ or −x₁ forward) are offered, and
 the grasp takes the one it can reach and see with the most joint room
-(:mod:`camproj.servo.grasp`).
+(:mod:`camproj.servo.loop`).
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from camproj.frames import inv_T, make_T, transform_points
+from camproj.perception.detect import DetectedObject
 
 R_O_T = np.diag([1.0, -1.0, -1.0])  # seed Sec. 4.1, the 180° turn about x
 # the hand's palm sits 4.5 cm above the point between the fingertips: a tall object is
@@ -40,7 +41,7 @@ class GraspGoal:
     width_m: float  # the object's extent across the fingers
 
 
-def object_frame_for_grasp(obj: object, plane_w: np.ndarray) -> np.ndarray:
+def object_frame_for_grasp(obj: DetectedObject, plane_w: np.ndarray) -> np.ndarray:
     """``T_w_o``: the PCA axes of Sec. 3.4 made orthonormal about the table normal (x₃ = N_π,
     x₁ in the plane), origin at the footprint centre lifted by half the height."""
     n = plane_w[:3] / np.linalg.norm(plane_w[:3])
@@ -54,7 +55,7 @@ def object_frame_for_grasp(obj: object, plane_w: np.ndarray) -> np.ndarray:
 
 
 def grasp_goals(
-    obj: object, plane_w: np.ndarray, T_e_t: np.ndarray, T_e_c: np.ndarray
+    obj: DetectedObject, plane_w: np.ndarray, T_e_t: np.ndarray, T_e_c: np.ndarray
 ) -> list[GraspGoal]:
     """Both tool frames of Eqs. (3)–(5) that close the fingers across x₂ (x₁ or −x₁
     forward)."""

@@ -19,10 +19,10 @@ import numpy as np
 
 from camproj.calib import patterns
 from camproj.calib.calibration import Calibration
-from camproj.calib.procedure import find_chessboard
+from camproj.calib.corners import find_chessboard
 from camproj.errors import CamprojError
-from camproj.frames import inv_T, make_T, nearest_rotation, rotation_angle_deg, transform_points
-from camproj.rig.interfaces import Intrinsics
+from camproj.frames import inv_T, make_T, nearest_rotation, transform_points
+from camproj.rig.protocols import Intrinsics, Rig
 
 INNER = (9, 6)
 SQUARE_PX = 48  # the projected board, about 27 x 19 cm on the table
@@ -85,7 +85,7 @@ def order_corners(corners: np.ndarray, obj: np.ndarray, K: np.ndarray) -> np.nda
 
 
 def calibrate_hand_eye(
-    rig: object,
+    rig: Rig,
     cal: Calibration,
     joint_poses: list[np.ndarray],
     views: int = 10,
@@ -160,11 +160,3 @@ def mean_pose(poses: list[np.ndarray]) -> np.ndarray:
     mean rotation matrix (SVD projection onto SO(3))."""
     R = nearest_rotation(np.mean([T[:3, :3] for T in poses], axis=0))
     return make_T(R, np.mean([T[:3, 3] for T in poses], axis=0))
-
-
-def hand_eye_errors(he: HandEye, T_e_c_true: np.ndarray) -> dict:
-    """Translation (mm) and rotation (deg) of the estimate against the simulator's mount."""
-    dT = inv_T(T_e_c_true) @ he.T_e_c
-    ang = rotation_angle_deg(dT[:3, :3])
-    return {"translation_mm": float(1e3 * np.linalg.norm(dT[:3, 3])), "rotation_deg": float(ang),
-            "rms_px": he.rms_px, "views": he.views}  # fmt: skip

@@ -1,0 +1,13 @@
+"""A named failure of the grasping stage that stopped the arm (seed Sec. 4)."""
+
+from __future__ import annotations
+
+from camproj.errors import CamprojError
+
+
+class GraspFailure(CamprojError):
+    """A named failure that stopped the arm."""
+
+    def __init__(self, reason: str, detail: str = "") -> None:
+        self.reason = reason
+        super().__init__(f"{reason}{': ' + detail if detail else ''}")

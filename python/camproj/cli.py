@@ -10,147 +10,26 @@ import argparse
 import json
 import logging
 import sys
-import time
 from pathlib import Path
-
-import cv2
-import numpy as np
 
 from camproj.errors import CamprojError, InputError
 
 EXIT_INPUT = 2
 
 
-def _write_png(path: Path, image: np.ndarray) -> None:
-    img = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    if not cv2.imwrite(str(path), img):
-        raise OSError(f"could not write {path}")
-
-
-def _load_pattern(spec: str, intr: object) -> np.ndarray:
-    from camproj.calib import patterns
-
-    if spec == "checkerboard":
-        return patterns.checkerboard(intr)[0]
-    if spec == "white":
-        return patterns.white(intr)
-    if spec == "none":
-        return patterns.black(intr)
-    path = Path(spec)
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR) if path.is_file() else None
-    if img is None:
-        raise InputError(
-            "--pattern", f"not checkerboard|white|none and not a readable image: {spec}"
-        )
-    img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
-    if img.shape[:2] != (intr.height, intr.width):
-        img = cv2.resize(img, (intr.width, intr.height), interpolation=cv2.INTER_AREA)
-    return np.ascontiguousarray(img)
-
-
-def render_scene(
-    scene_path: str | None,
-    out: Path,
-    pattern: str,
-    renderer: str | None = None,
-    record: str | None = None,
-) -> dict:
-    """Render the Kinect and wrist views of a scene with ``pattern`` projected.
-
-    Writes ``rgb.png``, ``depth.png`` (16-bit mm, 0 = no reading), ``projector.png``,
-    ``wrist_rgb.png`` and ``render.json`` into ``out``; returns the metadata written.
-    ``record``: also write the Kinect frame as frame 0000 of a recorded-frame directory
-    (``0000_rgb.png``, ``0000_depth.png``, ``intrinsics.json``; docs/recorded.md).
-    """
-    from camproj.scenes import default_scene_path
-    from camproj.sim.depth_model import depth_to_png_mm
-    from camproj.sim.rig import SimRig
-    from camproj.sim.scene import load_scene
-
-    scene = load_scene(scene_path or default_scene_path())
-    t0 = time.perf_counter()
-    with SimRig(scene) as rig:
-        bitmap = _load_pattern(pattern, rig.projector.intrinsics)
-        t_build = time.perf_counter() - t0
-        rig.projector.show(bitmap)
-        t1 = time.perf_counter()
-        frame = rig.kinect.capture()
-        t2 = time.perf_counter()
-        wrist = rig.wrist.capture()
-        t3 = time.perf_counter()
-        out.mkdir(parents=True, exist_ok=True)
-        _write_png(out / "rgb.png", frame.rgb)
-        _write_png(out / "depth.png", depth_to_png_mm(frame.depth_m))
-        _write_png(out / "projector.png", rig.projector.bitmap)
-        _write_png(out / "wrist_rgb.png", wrist)
-        meta = {
-            "scene": scene.name,
-            "pattern": pattern,
-            "renderer": rig.renderer_name,
-            "kinect_intrinsics": frame.intrinsics.to_dict(),
-            "wrist_intrinsics": rig.wrist.intrinsics.to_dict(),
-            "projector_intrinsics": rig.projector.intrinsics.to_dict(),
-            "timing_ms": {
-                "build_and_settle": round(1000 * t_build, 1),
-                "kinect_frame": round(1000 * (t2 - t1), 1),
-                "wrist_frame": round(1000 * (t3 - t2), 1),
-            },
-        }
-    (out / "render.json").write_text(json.dumps(meta, indent=2) + "\n")
-    if record:
-        from camproj.recorded.io import write_frame
-
-        write_frame(record, 0, frame)
-    return meta
-
-
 def cmd_render(args: argparse.Namespace) -> int:
+    from camproj.app.render import render_scene
+
     meta = render_scene(args.scene, Path(args.out), args.pattern, record=args.record)
     print(f"rendered {meta['scene']} with {meta['renderer']} renderer into {args.out}")
     return 0
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The main job on the built-in default scene: the rig rendered with patterns,
-    calibration (system and hand-eye), detection, numbers projected, object 1 (or
-    ``--select``) chosen, grasped by SIPVS and handed over, with all the pictures."""
-    from camproj.perception.pipeline import calibrate_rig_for, detect_on_rig, save_detection
-    from camproj.servo.handeye import hand_eye_errors
-    from camproj.servo.session import GraspOptions, hand_eye_for, run_grasp
-    from camproj.sim.rig import SimRig
-    from camproj.sim.world import wrist_camera_mount
+    """The main job on the built-in default scene (:func:`camproj.app.demo.run_demo`)."""
+    from camproj.app.demo import run_demo
 
-    out = Path(args.out)
-    views = {}
-    for pattern in ("none", "checkerboard", "white"):
-        meta = render_scene(args.scene, out / pattern, pattern)
-        views[pattern] = cv2.cvtColor(cv2.imread(str(out / pattern / "rgb.png")), cv2.COLOR_BGR2RGB)
-        print(f"demo: rendered with {pattern:12s} ({meta['renderer']} renderer)")
-    montage = np.concatenate([views["none"], views["checkerboard"], views["white"]], axis=1)
-    _write_png(out / "demo.png", montage)
-    scene = _load_scene_arg(args.scene)
-    cal = calibrate_rig_for(scene)
-    cal.save(out / "calibration.json")
-    print(f"demo: calibrated (reprojection {cal.rms_kinect_px:.2f} px Kinect, "
-          f"{cal.rms_projector_px:.2f} px projector)")  # fmt: skip
-    with SimRig(scene) as rig:
-        frame, det = detect_on_rig(rig, cal)
-        save_detection(out / "detect", scene, rig, frame, det)
-    print(f"demo: detected {len(det.objects)} objects in {det.timing_ms['total']:.1f} ms "
-          f"-> {out / 'detect'}")  # fmt: skip
-    he = hand_eye_for(scene, cal)
-    err = hand_eye_errors(he, wrist_camera_mount())  # reported against the simulator's mount
-    print(f"demo: hand-eye calibrated from {he.views} views ({err['translation_mm']:.1f} mm, "
-          f"{err['rotation_deg']:.2f} deg from the true mount)")  # fmt: skip
-    res = run_grasp(scene, cal, he, out / "grasp", args.select, GraspOptions("sipvs"))
-    print(f"demo: numbers projected, object {args.select} selected -> {out / 'grasp' / 'select'}")
-    if res is None:
-        return 1
-    print(f"demo: SIPVS {res['steps']} steps, final {res['final_image_error_px']} px, "
-          f"{1e3 * (res['final_translation_error_m'] or 0):.1f} mm, "
-          f"{res['final_rotation_error_deg']} deg; grasped {res['grasped']}, delivered "
-          f"{res['delivered']}, failure {res['failure']} -> {out / 'grasp'}")  # fmt: skip
-    return 0 if res["success"] else 1
+    return run_demo(Path(args.out), args.scene, args.select)
 
 
 def _load_scene_arg(path: str | None) -> object:
@@ -162,8 +41,8 @@ def _load_scene_arg(path: str | None) -> object:
 
 def _calibration(args: argparse.Namespace, scene: object) -> object:
     """``--calibration FILE``, or calibrate the scene's rig first."""
+    from camproj.app.setup import calibrate_rig_for
     from camproj.calib.calibration import Calibration
-    from camproj.perception.pipeline import calibrate_rig_for
 
     if args.calibration:
         return Calibration.load(args.calibration)
@@ -171,23 +50,13 @@ def _calibration(args: argparse.Namespace, scene: object) -> object:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from camproj.calib.evaluate import calibration_errors
-    from camproj.calib.procedure import calibrate
-    from camproj.perception.pipeline import empty_like
-    from camproj.sim.rig import SimRig
+    from camproj.app.setup import calibrate_command
 
-    scene = (
-        empty_like(_load_scene_arg(args.scene))
-        if not args.keep_objects
-        else _load_scene_arg(args.scene)
-    )
-    with SimRig(scene) as rig:
-        cal = calibrate(rig, views=args.views, seed=args.seed)
-        errors = calibration_errors(cal, rig.truth)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    cal.save(out / "calibration.json")
-    (out / "calibration_errors.json").write_text(json.dumps(errors, indent=2) + "\n")
+    errors = calibrate_command(
+        _load_scene_arg(args.scene), out, views=args.views, seed=args.seed,
+        keep_objects=args.keep_objects,
+    )  # fmt: skip
     print(f"wrote {out / 'calibration.json'}")
     for k, v in errors.items():
         print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
@@ -215,7 +84,7 @@ def _recorded_input(args: argparse.Namespace) -> str | None:
 
 
 def _support_params(args: argparse.Namespace) -> object:
-    from camproj.recorded.support import SupportParams
+    from camproj.perception.support import SupportParams
 
     if not args.range_m > 0:
         raise InputError("--range-m", f"must be > 0, got {args.range_m}")
@@ -238,39 +107,24 @@ def _print_objects(name: str, det: object, dets: dict) -> None:
 def cmd_detect(args: argparse.Namespace) -> int:
     mode = _recorded_input(args)
     if mode is not None:
-        from camproj.recorded.run import detect_recorded
+        from camproj.app.recorded import detect_recorded
 
         for name, det, dets in detect_recorded(mode, args, Path(args.out), _support_params(args)):
             _print_objects(name, det, dets)
         return 0
-    from camproj.perception.pipeline import detect_on_rig, save_detection
-    from camproj.sim.rig import SimRig
+    from camproj.app.detect import detect_scene
 
     scene = _load_scene_arg(args.scene)
     sp = _support_params(args) if args.depth_only else None
     cal = None if args.depth_only else _calibration(args, scene)
-    with SimRig(scene) as rig:
-        if sp is not None:
-            from camproj.perception.pipeline import capture_blanked
-            from camproj.recorded.io import as_recorded
-            from camproj.recorded.support import detect_depth_only
-
-            frame = as_recorded(capture_blanked(rig))
-            det, _ = detect_depth_only(frame, sp=sp)
-        else:
-            frame, det = detect_on_rig(rig, cal)
-        dets, _ = save_detection(Path(args.out), scene, rig, frame, det)
-    if args.record:
-        from camproj.recorded.io import write_frame
-
-        write_frame(args.record, 0, frame)
+    det, dets = detect_scene(scene, cal, Path(args.out), sp, record=args.record)
     _print_objects(scene.name, det, dets)
     return 0
 
 
 def cmd_select(args: argparse.Namespace) -> int:
+    from camproj.app.select import run_select
     from camproj.feedback.choice import FixedChoice, TerminalChoice
-    from camproj.feedback.session import run_select
 
     scene = _load_scene_arg(args.scene)
     cal = _calibration(args, scene)
@@ -284,7 +138,8 @@ def cmd_select(args: argparse.Namespace) -> int:
 
 
 def cmd_grasp(args: argparse.Namespace) -> int:
-    from camproj.servo.session import GraspOptions, hand_eye_for, run_grasp
+    from camproj.app.grasp import GraspOptions, run_grasp
+    from camproj.app.setup import hand_eye_for
 
     scene = _load_scene_arg(args.scene)
     cal = _calibration(args, scene)
@@ -352,7 +207,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_defects(args: argparse.Namespace) -> int:
-    from camproj.recorded.defect_study import run_defect_study
+    from camproj.trials.defect_study import run_defect_study
 
     if args.scenes < 1:
         raise InputError("--scenes", f"must be >= 1, got {args.scenes}")

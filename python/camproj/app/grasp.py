@@ -5,7 +5,7 @@ Writes into ``--out``: the selection's outputs (``select/``), ``grasp.json``,
 what the servo itself estimated, and the commanded twist), ``convergence.png`` (the
 seed's Fig. 19 a, b), ``wrist_initial.png`` / ``wrist_final.png`` (Fig. 17 c, d: the
 tracked points and the goal image's) and ``grasp.gif`` (wrist view, Kinect view).
-The truth is read by :mod:`camproj.trials.grasp_eval` only, to score.
+The truth is read by :mod:`camproj.eval.grasp` only, to score.
 """
 
 from __future__ import annotations
@@ -19,9 +19,23 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from camproj.app.select import ask, write_outputs
 from camproj.calib.calibration import Calibration
 from camproj.errors import InputError
+from camproj.eval.grasp import GraspTruth
+from camproj.feedback.bitmap import design_limits
+from camproj.feedback.choice import ChoiceSource, FixedChoice
+from camproj.feedback.round import Shown
+from camproj.rig.protocols import Rig
+from camproj.rig.truth import Truth
+from camproj.servo.deliver import grasp_and_deliver
+from camproj.servo.figures import convergence_figure, mark_points, write_gif, write_png
 from camproj.servo.handeye import HandEye
+from camproj.servo.loop import GraspRun, servo_to_goal
+from camproj.servo.motion import ArmMotion
+from camproj.servo.params import DEFAULT, GraspParams
+from camproj.sim.rig import SimRig
+from camproj.sim.scene import Scene
 
 GOAL_PX, GOAL_M, GOAL_DEG = 2.0, 0.005, 1.0  # the grasping issue's bounds
 GIF_EVERY = 4  # control steps (or motion ticks) per GIF frame
@@ -34,30 +48,18 @@ class GraspOptions:
     record: bool = True  # pictures and GIF (off in studies)
 
 
-def hand_eye_for(scene: object, cal: Calibration, views: int = 16) -> HandEye:
-    """The hand–eye calibration of the scene's rig on an empty table (a setup step)."""
-    from camproj.perception.pipeline import empty_like
-    from camproj.servo.handeye import calibrate_hand_eye
-    from camproj.sim.rig import SimRig
-    from camproj.sim.targets import hand_eye_candidate_poses
-
-    with SimRig(empty_like(scene)) as rig:
-        return calibrate_hand_eye(rig, cal, hand_eye_candidate_poses(rig, 80), views=views)
-
-
-def grasp_selected(rig: object, cal: Calibration, he: HandEye, shown: object, selected: int,
-                   opts: GraspOptions, out: Path | None) -> dict:  # fmt: skip
-    """Servo to the selected object's arrow, grasp and deliver; score against the truth;
-    write the outputs into ``out`` (if given). Returns the ``grasp.json`` dict."""
-    from camproj.feedback.bitmap import design_limits
-    from camproj.servo.grasp import grasp_and_deliver, servo_to_goal
-    from camproj.trials.grasp_eval import GraspTruth
-
+def grasp_selected(
+    rig: Rig, truth: Truth, cal: Calibration, he: HandEye, shown: Shown, selected: int,
+    opts: GraspOptions, out: Path | None, params: GraspParams = DEFAULT,
+) -> dict:  # fmt: skip
+    """Servo to the selected object's arrow, grasp and deliver; score against the truth
+    (:mod:`camproj.eval.grasp`); write the outputs into ``out`` (if given). Returns the
+    ``grasp.json`` dict."""
     objs = [o for o in shown.detection.objects if o.number == selected]
     if not objs:
         raise InputError("--select", f"no object numbered {selected} (shown: {shown.numbers})")
     obj = objs[0]
-    truth = GraspTruth.for_detection(rig, cal, obj.p_pi_w)
+    grade = GraspTruth.for_detection(truth, rig, cal, obj.p_pi_w, params.motion.lift_m)
     frames: list[np.ndarray] = []
 
     def grab(wrist_rgb: np.ndarray | None = None) -> None:
@@ -66,35 +68,35 @@ def grasp_selected(rig: object, cal: Calibration, he: HandEye, shown: object, se
         kin = cv2.resize(kin, (kin.shape[1] * wrist.shape[0] // kin.shape[0], wrist.shape[0]))
         frames.append(np.hstack([wrist, kin]))
 
-    def on_step(run: object) -> None:
-        truth.on_step(run)
+    def on_step(run: GraspRun) -> None:
+        grade.on_step(run)
         if opts.record and (len(run.steps) - 1) % GIF_EVERY == 0:
             grab(run.last_wrist)
 
+    ticks = [0]
+
+    def on_tick() -> None:
+        ticks[0] += 1
+        if opts.record and ticks[0] % GIF_EVERY == 0:
+            grab()
+
+    motion = ArmMotion(rig, he, params)
+    limits = design_limits(cal, shown.frame.depth_m)
     t0 = time.perf_counter()
-    run = servo_to_goal(rig, cal, he, obj, opts.controller,
-                        limits=design_limits(cal, shown.frame.depth_m), start=opts.start,
-                        on_step=on_step)  # fmt: skip
+    run = servo_to_goal(rig, cal, he, obj, motion, opts.controller, limits=limits,
+                        start=opts.start, on_step=on_step, params=params)  # fmt: skip
     servo_s = time.perf_counter() - t0
-    final = truth.rows[-1] if truth.rows else None
+    final = grade.rows[-1] if grade.rows else None
     converged = bool(
         run.failure is None and final is not None and final["image_px"] <= GOAL_PX
         and final["translation_m"] <= GOAL_M and final["rotation_deg"] <= GOAL_DEG
     )  # fmt: skip
     failure = run.failure
     if failure is None:
-        motion = run.motion  # type: ignore[attr-defined]
-        ticks = [0]
-
-        def tick() -> None:
-            ticks[0] += 1
-            if opts.record and ticks[0] % GIF_EVERY == 0:
-                grab()
-
-        motion.on_tick = tick
-        failure = grasp_and_deliver(rig, run, on_phase=truth.on_phase)
+        motion.on_tick = on_tick
+        failure = grasp_and_deliver(rig, run, motion, on_phase=grade.on_phase, params=params)
     result = {
-        "success": bool(failure is None and converged and truth.grasped and truth.delivered),
+        "success": bool(failure is None and converged and grade.grasped and grade.delivered),
         "controller": opts.controller,
         "selected": int(selected),
         "start": int(opts.start),
@@ -103,25 +105,23 @@ def grasp_selected(rig: object, cal: Calibration, he: HandEye, shown: object, se
         "final_rotation_error_deg": None if final is None else round(final["rotation_deg"], 3),
         "final_image_error_px": None if final is None else round(final["image_px"], 3),
         "converged": converged,
-        "grasped": bool(truth.grasped),
-        "delivered": bool(truth.delivered),
+        "grasped": bool(grade.grasped),
+        "delivered": bool(grade.delivered),
         "failure": failure,
         "peak_tool_speed_near_person_m_s": round(run.peak_speed_near_person_m_s, 4),
         "peak_tool_speed_m_s": round(run.peak_speed_m_s, 4),
         "servo_wall_s": round(servo_s, 2),
         "goals": {"image_px": GOAL_PX, "translation_m": GOAL_M, "rotation_deg": GOAL_DEG},
-        "error_curve": [round(r["image_px"], 3) for r in truth.rows],  # per step, truth
+        "error_curve": [round(r["image_px"], 3) for r in grade.rows],  # per step, truth
     }
     if out is not None:
-        write_grasp_outputs(out, run, truth.rows, result, frames if opts.record else None)
+        write_grasp_outputs(out, run, grade.rows, result, frames if opts.record else None,
+                            params.servo.dt_s)  # fmt: skip
     return result
 
 
-def write_grasp_outputs(out: Path, run: object, truth_rows: list[dict], result: dict,
-                        frames: list[np.ndarray] | None) -> None:  # fmt: skip
-    from camproj.servo.figures import convergence_figure, mark_points, write_gif, write_png
-    from camproj.servo.grasp import DT_S
-
+def write_grasp_outputs(out: Path, run: GraspRun, truth_rows: list[dict], result: dict,
+                        frames: list[np.ndarray] | None, dt_s: float) -> None:  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     (out / "grasp.json").write_text(json.dumps(result, indent=1) + "\n")
     with open(out / "servo.csv", "w", newline="") as f:
@@ -134,7 +134,7 @@ def write_grasp_outputs(out: Path, run: object, truth_rows: list[dict], result: 
                         f"{tr['image_px']:.3f}", f"{st.pose_t_m:.6f}", f"{st.pose_deg:.4f}",
                         f"{st.image_error_px:.3f}", *[f"{v:.6f}" for v in st.twist]])  # fmt: skip
     if truth_rows:
-        t = np.arange(len(truth_rows)) * DT_S
+        t = np.arange(len(truth_rows)) * dt_s
         convergence_figure(
             t, np.array([r["translation_m"] for r in truth_rows]) * 1e3,
             np.array([r["rotation_deg"] for r in truth_rows]),
@@ -148,18 +148,17 @@ def write_grasp_outputs(out: Path, run: object, truth_rows: list[dict], result: 
         write_gif(out / "grasp.gif", frames)
 
 
-def run_grasp(scene: object, cal: Calibration, he: HandEye, out: Path, select: int | None,
-              opts: GraspOptions, source: object = None) -> dict | None:  # fmt: skip
-    """Select (``select`` or ask through ``source``), then :func:`grasp_selected`."""
-    from camproj.feedback.choice import FixedChoice
-    from camproj.feedback.session import run_select
-
-    result: dict = {}
-
-    def then(rig: object, shown: object, answer: int | None) -> None:
-        if answer is not None:
-            result.update(grasp_selected(rig, cal, he, shown, answer, opts, out))
-
-    src = source if source is not None else FixedChoice(select)
-    run_select(scene, cal, out / "select", src, then=then)
-    return result or None
+def run_grasp(
+    scene: Scene, cal: Calibration, he: HandEye, out: Path, select: int | None,
+    opts: GraspOptions, source: ChoiceSource | None = None,
+) -> dict | None:  # fmt: skip
+    """The grasp session, start to end: open the scene's rig, show the numbers and take
+    the choice (``select``, or ask through ``source``), then servo, grasp and deliver
+    (:func:`grasp_selected`). None when nothing was selected."""
+    with SimRig(scene) as rig:
+        src = source if source is not None else FixedChoice(select)
+        shown, answer = ask(rig, cal, src)
+        write_outputs(out / "select", scene.name, rig, rig.truth, shown, answer)
+        if answer is None:
+            return None
+        return grasp_selected(rig, rig.truth, cal, he, shown, answer, opts, out)

@@ -19,9 +19,9 @@ from typing import Iterator
 from camproj.feedback.tracking import NumberKeeper
 from camproj.perception.detect import Detection
 from camproj.perception.figures import detections_dict, write_figures
+from camproj.perception.support import SupportParams, detect_depth_only
 from camproj.recorded import io
-from camproj.recorded.support import SupportParams, detect_depth_only
-from camproj.rig.interfaces import RGBDFrame
+from camproj.rig.protocols import RGBDFrame
 
 
 def load_input(mode: str, args: argparse.Namespace) -> list[tuple[str, RGBDFrame]]:

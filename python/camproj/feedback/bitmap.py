@@ -13,14 +13,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from camproj._core import draw_segments, project_to_projector
 from camproj.calib.calibration import Calibration
-from camproj.feedback.design import DesignLimits, PatternSpec, TablePlane
+from camproj.feedback.design import DesignLimits, PatternSpec, TableCoords
 from camproj.frames import inv_T
-
-try:  # the C++ kernels; the twins stand in while they are being written
-    from camproj._core import draw_segments, project_to_projector
-except ImportError:  # pragma: no cover
-    from camproj.reference.raster import draw_segments, project_to_projector
 
 
 def segments_px(spec: PatternSpec, cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
@@ -63,7 +59,7 @@ def design_limits(cal: Calibration, depth_m: np.ndarray, margin_px: int = 12) ->
     inside the projector's frustum less ``margin_px`` (a convex polygon in the
     calibration's table frame), and where they may not: every depth point standing on the
     table, whether or not it was detected as an object."""
-    plane = TablePlane(inv_T(cal.T_w_table))
+    plane = TableCoords(inv_T(cal.T_w_table))
     K = cal.kinect.K
     z = depth_m[::4, ::4]
     v, u = np.mgrid[0 : depth_m.shape[0] : 4, 0 : depth_m.shape[1] : 4]

@@ -33,7 +33,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from camproj.sim.scene import convex_polygons_overlap
+from camproj.geometry import convex_polygons_overlap
+from camproj.perception.detect import DetectedObject
 
 # seven-segment layout in a unit digit box (0..1 wide, 0..2 high, up = +y)
 SEVEN_SEGMENTS = {
@@ -142,7 +143,7 @@ def _any_inside_convex(poly: np.ndarray, pts: np.ndarray) -> bool:
 
 
 @dataclass(frozen=True)
-class TablePlane:
+class TableCoords:
     """2-D coordinates on the table (the calibration's table frame) for conflict checks."""
 
     T_table_w: np.ndarray  # estimated table frame from the calibration, inverted
@@ -204,7 +205,7 @@ class DesignLimits:
 
 
 def design(
-    objects: list, plane: TablePlane, limits: DesignLimits, force_kind: str | None = None,
+    objects: list, plane: TableCoords, limits: DesignLimits, force_kind: str | None = None,
     head_deg: float = ARROW_HEAD_DEG,
 ) -> list[PatternSpec]:  # fmt: skip
     """Patterns for detected objects (an arrow for one, numbers for several), resolved.
@@ -240,13 +241,13 @@ def obstacle(footprint_2d: np.ndarray, p_2d: np.ndarray, w_2d: np.ndarray) -> np
     return widened_hull(swept, FOOTPRINT_MARGIN_M)
 
 
-def keep_out(o: object, plane: TablePlane) -> np.ndarray:
+def keep_out(o: DetectedObject, plane: TableCoords) -> np.ndarray:
     """The keep-out polygon of a detected object, table 2-D (see :func:`obstacle`)."""
     return obstacle(plane.to_2d(o.footprint_w), plane.to_2d(o.p_pi_w)[0], plane.dir_2d(o.w_w))
 
 
 def nominal_pattern(
-    o: object, kind: str, plane: TablePlane, head_deg: float = ARROW_HEAD_DEG
+    o: DetectedObject, kind: str, plane: TableCoords, head_deg: float = ARROW_HEAD_DEG
 ) -> PatternSpec:
     """The seed's pattern for one object, before any conflict resolution."""
     p2 = plane.to_2d(o.p_pi_w)[0]
@@ -268,12 +269,12 @@ def nominal_pattern(
     return PatternSpec(o.number, kind, segs, stroke, o.p_pi_w, o.w_w, o.w_prime_w)
 
 
-def pattern_hull(spec: PatternSpec, plane: TablePlane) -> np.ndarray:
+def pattern_hull(spec: PatternSpec, plane: TableCoords) -> np.ndarray:
     return widened_hull(plane.to_2d(lift(spec).reshape(-1, 3)), spec.stroke_m / 2)
 
 
 def _conflict(
-    spec: PatternSpec, plane: TablePlane, limits: DesignLimits, feet: dict, placed: list
+    spec: PatternSpec, plane: TableCoords, limits: DesignLimits, feet: dict, placed: list
 ) -> str | None:
     hull = pattern_hull(spec, plane)
     if not _inside_convex(limits.allowed_2d, hull):
@@ -297,8 +298,8 @@ def _conflict(
 
 def _resolve(
     nominal: PatternSpec,
-    o: object,
-    plane: TablePlane,
+    o: DetectedObject,
+    plane: TableCoords,
     limits: DesignLimits,
     feet: dict,
     placed: list,
@@ -333,7 +334,7 @@ def _resolve(
 
 
 def _toward_free_space(
-    angles: tuple, spec: PatternSpec, plane: TablePlane, feet: dict, placed: list
+    angles: tuple, spec: PatternSpec, plane: TableCoords, feet: dict, placed: list
 ) -> tuple:
     """Rotation angles ordered so that turning away from the nearest obstacle comes first."""
     p2 = plane.to_2d(spec.p_pi_w)[0]

@@ -12,6 +12,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from camproj.perception.detect import DetectedObject
+
 STAYED_M = 0.03  # reference points this close: the same object, not moved
 MOVED_MAX_M = 0.40  # farther than this is never the same object
 APPEARANCE_MAX = 0.35  # normalised size + colour distance for a moved object
@@ -25,7 +27,7 @@ class Track:
     colour: np.ndarray  # mean RGB of the region, 0..1
 
 
-def appearance(o: object, rgb: np.ndarray, labels: np.ndarray) -> np.ndarray:
+def appearance(o: DetectedObject, rgb: np.ndarray, labels: np.ndarray) -> np.ndarray:
     m = labels == o.label
     return rgb[m].mean(axis=0) / 255.0 if m.any() else np.zeros(3)
 

@@ -28,7 +28,7 @@ from camproj import _core
 from camproj.calib.calibration import Calibration
 from camproj.perception.footprint import footprint_rectangle
 from camproj.perception.separate import SeparationParams, separate_regions
-from camproj.rig.interfaces import RGBDFrame
+from camproj.rig.protocols import RGBDFrame
 
 
 @dataclass(frozen=True)
@@ -105,7 +105,7 @@ class TablePlane:
     support plane ``plane_w = [n, d]`` (unit ``n`` up, ``n·X + d`` = height, m) and a
     table frame ``T_w_table`` (z = n, origin on the plane) in which the workspace ranges
     of :class:`DetectionParams` are taken. From a calibration
-    (:meth:`from_calibration`), or from depth alone (camproj.recorded.support)."""
+    (:meth:`from_calibration`), or from depth alone (camproj.perception.support)."""
 
     K: np.ndarray
     plane_w: np.ndarray

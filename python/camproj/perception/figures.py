@@ -9,7 +9,7 @@ import numpy as np
 
 from camproj.frames import transform_points
 from camproj.perception.detect import Detection
-from camproj.rig.interfaces import Intrinsics
+from camproj.rig.protocols import Intrinsics
 
 
 def detections_dict(det: Detection, scene: str, T_table_w: np.ndarray | None = None) -> dict:

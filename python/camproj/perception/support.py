@@ -39,7 +39,7 @@ import numpy as np
 from camproj import _core
 from camproj.errors import InputError
 from camproj.perception.detect import Detection, DetectionParams, TablePlane, detect
-from camproj.rig.interfaces import RGBDFrame
+from camproj.rig.protocols import RGBDFrame
 
 
 @dataclass(frozen=True)
@@ -141,8 +141,8 @@ def fit_support(
 
     ``fit``: ``camproj._core.fit_support_plane`` (default) or its numpy twin. Raises
     :class:`InputError` when no plane below the camera is found."""
-    from camproj.calib.calibration import CalibrationError
-    from camproj.calib.procedure import table_frame
+    from camproj.calib.plane import table_frame
+    from camproj.errors import CalibrationError
 
     sp = sp or SupportParams()
     fit = fit or _core.fit_support_plane

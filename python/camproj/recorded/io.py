@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from camproj.errors import InputError
-from camproj.rig.interfaces import Intrinsics, RGBDFrame
+from camproj.rig.protocols import Intrinsics, RGBDFrame
 
 INTRINSICS_KEYS = ("width", "height", "fx", "fy", "cx", "cy")
 INTRINSICS_FIT_MAX_RMS_PX = 0.5  # an organized cloud farther than this from a pinhole is refused
@@ -95,6 +95,12 @@ def read_depth_mm(path: str | Path, field: str = "--depth") -> np.ndarray:
     return mm_to_m(img)
 
 
+def depth_to_png_mm(depth_m: np.ndarray) -> np.ndarray:
+    """Depth in metres to the 16-bit millimetre image format (0 = no reading)."""
+    mm = np.round(np.nan_to_num(depth_m, nan=0.0) * 1000.0)
+    return np.clip(mm, 0, 65535).astype(np.uint16)
+
+
 def mm_to_m(mm: np.ndarray) -> np.ndarray:
     """A 16-bit millimetre depth image as float32 metres (0 stays 0)."""
     return (mm.astype(np.float32) / np.float32(1000.0)).astype(np.float32)
@@ -150,16 +156,12 @@ def as_recorded(frame: RGBDFrame) -> RGBDFrame:
     """``frame`` as a recording holds it: depth in whole millimetres (the 16-bit PNG), read
     back as :func:`read_depth_mm` reads it, so a simulated frame detected directly and
     its recording read back see the same depth."""
-    from camproj.sim.depth_model import depth_to_png_mm
-
     depth = mm_to_m(depth_to_png_mm(frame.depth_m))
     return RGBDFrame(rgb=frame.rgb, depth_m=depth, intrinsics=frame.intrinsics)
 
 
 def write_frame(folder: str | Path, number: int, frame: RGBDFrame) -> None:
     """Record ``frame`` as ``NNNN_rgb.png`` / ``NNNN_depth.png`` (+ ``intrinsics.json``)."""
-    from camproj.sim.depth_model import depth_to_png_mm
-
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "intrinsics.json").write_text(json.dumps(frame.intrinsics.to_dict(), indent=1) + "\n")

@@ -9,15 +9,15 @@ from harness import Case, entry
 def _detection() -> Case:
     """The default scene's Kinect frame (projector blanked) and a calibration of the rig:
     detect() on the C++ kernels against detect() on their numpy twins."""
-    from camproj.calib.procedure import calibrate
+    from camproj.app.setup import calibrate_sim
     from camproj.perception.detect import detect, reference_kernels
-    from camproj.perception.pipeline import capture_blanked
+    from camproj.perception.live import capture_blanked
     from camproj.scenes import default_scene_path
     from camproj.sim.rig import SimRig
     from camproj.sim.scene import load_scene, parse_scene
 
     with SimRig(parse_scene({"name": "empty", "objects": []})) as rig:
-        cal = calibrate(rig, views=8)
+        cal = calibrate_sim(rig, views=8)
     with SimRig(load_scene(default_scene_path())) as rig:
         frame = capture_blanked(rig)
     ref = reference_kernels()

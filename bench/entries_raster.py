@@ -24,10 +24,10 @@ K_P = np.array([[1500.0, 0.0, 639.5], [0.0, 1500.0, 399.5], [0.0, 0.0, 1.0]])
 
 def _rig() -> tuple[np.ndarray, np.ndarray]:
     """(T_p_w, T_w_table): projector and Kinect poses around the table frame."""
-    T_table_kinect = look_at((0.0, -0.8, 0.7), (0.0, 0.05, 0.0))
-    T_table_projector = look_at((0.05, -0.30, 0.75), (0.0, 0.03, 0.0))
-    T_w_table = inv_T(T_table_kinect)
-    T_p_w = inv_T(T_table_projector) @ T_table_kinect
+    T_table_w = look_at((0.0, -0.8, 0.7), (0.0, 0.05, 0.0))
+    T_table_p = look_at((0.05, -0.30, 0.75), (0.0, 0.03, 0.0))
+    T_w_table = inv_T(T_table_w)
+    T_p_w = inv_T(T_table_p) @ T_table_w
     return T_p_w, T_w_table
 
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from camproj.calib.procedure import calibrate
+from camproj.app.setup import calibrate_sim
 from camproj.sim.rig import SimRig
 from camproj.sim.scene import parse_scene
 
@@ -11,7 +11,7 @@ from camproj.sim.scene import parse_scene
 def calibration(tmp_path_factory):
     """(Calibration, path to its calibration.json) of the default rig, 8 board views."""
     with SimRig(parse_scene({"name": "empty", "objects": []})) as rig:
-        cal = calibrate(rig, views=8)
+        cal = calibrate_sim(rig, views=8)
     path = tmp_path_factory.mktemp("cal") / "calibration.json"
     cal.save(path)
     return cal, path

@@ -5,17 +5,14 @@ import json
 import numpy as np
 import pytest
 
+from camproj.app.setup import calibrate_sim
 from camproj.calib.calibration import Calibration, CalibrationError
-from camproj.calib.evaluate import GOALS, calibration_errors
-from camproj.calib.procedure import (
-    BoardModel,
-    BoardPresenter,
-    calibrate,
-    plane_from_points,
-    table_frame,
-)
+from camproj.calib.plane import plane_from_points, table_frame
+from camproj.calib.procedure import calibrate
 from camproj.errors import InputError
+from camproj.eval.calibration import GOALS, calibration_errors
 from camproj.frames import inv_T, transform_points
+from camproj.rig.board import BoardModel, BoardPresenter
 from camproj.sim.rig import SimRig
 from camproj.sim.scene import parse_scene
 from camproj.sim.targets import CheckerboardTarget
@@ -27,7 +24,7 @@ EMPTY = {"name": "empty", "objects": []}
 def calibrated():
     rig = SimRig(parse_scene(EMPTY))
     n_bodies = _n_bodies(rig)
-    cal = calibrate(rig, views=12, seed=0)
+    cal = calibrate_sim(rig, views=12, seed=0)
     yield rig, cal, n_bodies
     rig.close()
 
@@ -70,15 +67,15 @@ def test_calibration_is_consistent(calibrated):
     X = cal.table_to_w(np.array([[0.05, 0.02, 0.10]]))
     assert abs(cal.height_above_table(X)[0] - 0.10) < 1e-9
     # a table point, projected with the calibration, lands where the truth says
-    T_w_table = inv_T(rig.truth.T_table_kinect())
+    T_w_table = inv_T(rig.truth.T_table_w())
     P_table = np.array([[0.1, 0.05, 0.0], [-0.2, -0.1, 0.0], [0.0, 0.12, 0.0]])
     X_w = transform_points(T_w_table, P_table)
-    q_true = _project(rig, inv_T(rig.truth.T_table_projector()) @ rig.truth.T_table_kinect(), X_w)
+    q_true = _project(rig, inv_T(rig.truth.T_table_p()) @ rig.truth.T_table_w(), X_w)
     assert np.abs(cal.project_to_projector(X_w) - q_true).max() < 3.0  # projector px
     # the ray of a Kinect pixel meets the table where the truth's does
     uv = np.array([[320.0, 300.0], [100.0, 400.0]])
     hits = cal.intersect_table(uv)
-    assert np.abs(transform_points(rig.truth.T_table_kinect(), hits)[:, 2]).max() < 0.003
+    assert np.abs(transform_points(rig.truth.T_table_w(), hits)[:, 2]).max() < 0.003
 
 
 def _project(rig, T_p_w, X_w):
@@ -161,11 +158,11 @@ def test_board_target_geometry():
         assert np.allclose(board.size_m, (0.33, 0.27))
         # held 0.7 m in front of the Kinect, the printed face toward it: black and
         # white squares where the model says
-        T_tk = rig.truth.T_table_kinect()
+        T_table_w = rig.truth.T_table_w()
         T_kb = np.eye(4)
         T_kb[:3, :3] = np.diag([1.0, -1.0, -1.0])  # board z toward the camera
         T_kb[:3, 3] = [0.0, 0.0, 0.7]
-        board.set_pose(T_tk @ T_kb)
+        board.set_pose(T_table_w @ T_kb)
         rig.projector.blank()
         frame = rig.kinect.capture()
         K = rig.kinect.intrinsics
@@ -190,7 +187,7 @@ def test_projector_blocked():
     scene = dict(EMPTY, lighting={"projector_irradiance": 1e-4})
     with SimRig(parse_scene(scene)) as rig:
         with pytest.raises(CalibrationError) as e:
-            calibrate(rig, views=6, seed=0)
+            calibrate_sim(rig, views=6, seed=0)
         assert e.value.reason == "projector blocked"
         assert not rig.projector.bitmap.any()
 
@@ -199,19 +196,19 @@ def test_scene_too_dark():
     scene = dict(EMPTY, lighting={"room_gain": 1e-4})
     with SimRig(parse_scene(scene)) as rig:
         with pytest.raises(CalibrationError) as e:
-            calibrate(rig, views=6, seed=0)
+            calibrate_sim(rig, views=6, seed=0)
         assert e.value.reason == "scene too dark"
 
 
 def test_projector_blocked_by_a_board_in_front_of_its_lens():
     with SimRig(parse_scene(EMPTY)) as rig:
         blocker = CheckerboardTarget(rig)
-        T_tp = rig.truth.T_table_projector()
+        T_tp = rig.truth.T_table_p()
         T_pb = np.eye(4)
         T_pb[:3, 3] = [0.0, 0.0, 0.08]  # 8 cm in front of the lens, facing it
         blocker.set_pose(T_tp @ T_pb)
         with pytest.raises(CalibrationError) as e:
-            calibrate(rig, views=6, seed=0)
+            calibrate_sim(rig, views=6, seed=0)
         assert e.value.reason == "projector blocked"
 
 
@@ -219,7 +216,7 @@ def test_something_on_the_table_is_reported():
     box = {"shape": "box", "size": [0.04, 0.04, 0.04], "xy": [0.05, 0.0]}
     with SimRig(parse_scene({"name": "one-box", "objects": [box]})) as rig:
         with pytest.raises(CalibrationError) as e:
-            calibrate(rig, views=4, seed=0)
+            calibrate_sim(rig, views=4, seed=0)
         assert e.value.reason == "board off the table"
 
 
@@ -242,5 +239,5 @@ def test_no_board_shown():
     with SimRig(parse_scene(EMPTY)) as rig:
         assert isinstance(_AbsentPerson(), BoardPresenter)
         with pytest.raises(CalibrationError) as e:
-            calibrate(rig, views=3, presenter=_AbsentPerson())
+            calibrate(rig, _AbsentPerson(), views=3)
         assert e.value.reason == "board not found"

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from camproj.sim.depth_model import KinectDepthModel, depth_to_png_mm
+from camproj.recorded.io import depth_to_png_mm
+from camproj.sim.depth_model import KinectDepthModel
 
 
 @pytest.mark.parametrize("z_m", [0.7, 1.0, 1.5, 2.5])

@@ -6,15 +6,14 @@ import numpy as np
 import pytest
 
 from camproj.cli import main
+from camproj.eval.detection import score_scene, truth_dict
 from camproj.perception.detect import detect
 from camproj.perception.figures import detections_dict
-from camproj.perception.pipeline import capture_blanked, detect_on_rig
-from camproj.rig.interfaces import RGBDFrame
+from camproj.perception.live import capture_blanked, detect_live
+from camproj.rig.protocols import RGBDFrame
 from camproj.scenes import default_scene_path
 from camproj.sim.rig import SimRig
 from camproj.sim.scene import load_scene, parse_scene
-from camproj.sim.truth import truth_dict
-from camproj.trials.evaluate import score_scene
 
 
 @pytest.fixture(scope="module")
@@ -30,12 +29,12 @@ def default_rig():
 
 
 def _score(rig, det):
-    dets = detections_dict(det, "x", T_table_w=rig.world.rig.kinect.T_table_view)
+    dets = detections_dict(det, "x", T_table_w=rig.truth.T_table_w())
     return score_scene(dets, truth_dict(rig.truth))
 
 
 def test_default_scene_every_object_found_and_facing_the_camera(cal, default_rig):
-    _, det = detect_on_rig(default_rig, cal[0])
+    _, det = detect_live(default_rig, cal[0])
     s = _score(default_rig, det)
     assert s.success, s.to_dict()
     assert [o.number for o in det.objects] == [1, 2, 3, 4]
@@ -50,8 +49,8 @@ def test_default_scene_every_object_found_and_facing_the_camera(cal, default_rig
 
 
 def test_numbers_are_stable_on_repeated_detection(cal, default_rig):
-    a = detect_on_rig(default_rig, cal[0])[1]
-    b = detect_on_rig(default_rig, cal[0])[1]
+    a = detect_live(default_rig, cal[0])[1]
+    b = detect_live(default_rig, cal[0])[1]
     pa = {o.number: o.p_pi_w for o in a.objects}
     pb = {o.number: o.p_pi_w for o in b.objects}
     assert pa.keys() == pb.keys()
@@ -79,7 +78,7 @@ def test_depth_holes_make_no_objects_and_no_crash(cal, default_rig):
 
 def test_empty_table_gives_no_detection(cal):
     with SimRig(parse_scene({"name": "empty", "objects": []})) as rig:
-        _, det = detect_on_rig(rig, cal[0])
+        _, det = detect_live(rig, cal[0])
     assert det.objects == []
 
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from camproj.trials.evaluate import score_scene
+from camproj.eval.detection import score_scene
 
 CAM = [0.0, -0.72, 0.52]
 

@@ -8,20 +8,20 @@ import pytest
 from camproj.feedback.choice import PENDING, FixedChoice, TerminalChoice
 from camproj.feedback.design import (
     DesignLimits,
-    TablePlane,
+    TableCoords,
     arrow_segments,
     design,
     number_segments,
     pattern_hull,
 )
 from camproj.feedback.tracking import NumberKeeper
+from camproj.geometry import convex_polygons_overlap
 from camproj.perception.detect import DetectedObject
-from camproj.sim.scene import convex_polygons_overlap
 
 # a table frame that is the camera frame itself, for simple numbers: the "camera" sits
 # at (0, -0.7, 0.5) above the table; w of each object points at it in the plane
 CAM = np.array([0.0, -0.7, 0.5])
-PLANE = TablePlane(np.eye(4))
+PLANE = TableCoords(np.eye(4))
 LIMITS = DesignLimits(np.array([[-0.45, -0.45], [0.45, -0.45], [0.45, 0.45], [-0.45, 0.45]]))
 
 

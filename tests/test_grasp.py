@@ -11,15 +11,11 @@ import pytest
 
 from camproj.frames import inv_T, look_at, make_T, rotation_angle_deg
 from camproj.scenes import default_scene_path
-from camproj.servo.grasp import (
-    BACKOFF_M,
-    START_ROLL_DEG,
-    START_SHIFT_M,
-    PoseEstimator,
-    approach_start,
-    servo_to_goal,
-    snap_to_dots,
-)
+from camproj.servo.dots import snap_to_dots
+from camproj.servo.loop import approach_start, servo_to_goal
+from camproj.servo.motion import ArmMotion
+from camproj.servo.params import DEFAULT
+from camproj.servo.pose import PoseEstimator
 from camproj.sim.scene import load_scene
 
 Z_TABLE = -0.8
@@ -80,18 +76,20 @@ def test_start_poses_back_off_and_perturb_reproducibly():
     T_goal = look_at([0.1, 0.0, 0.3], [0.1, 0.1, 0.0], up=(0, 1, 0))
     T0 = approach_start(T_goal, 0)
     d = inv_T(T_goal) @ T0
-    assert np.allclose(d[:3, 3], [0, 0, -BACKOFF_M]) and np.allclose(d[:3, :3], np.eye(3))
+    assert np.allclose(d[:3, 3], [0, 0, -DEFAULT.start.backoff_m]) and np.allclose(
+        d[:3, :3], np.eye(3)
+    )
     T3 = approach_start(T_goal, 3)
     assert np.allclose(T3, approach_start(T_goal, 3))
     off = inv_T(T0) @ T3
-    assert np.abs(off[:3, 3]).max() <= START_SHIFT_M + 1e-12
-    assert 0 < rotation_angle_deg(off[:3, :3]) <= START_ROLL_DEG + 10.0
+    assert np.abs(off[:3, 3]).max() <= DEFAULT.start.shift_m + 1e-12
+    assert 0 < rotation_angle_deg(off[:3, :3]) <= DEFAULT.start.roll_deg + 10.0
     assert not np.allclose(T3, approach_start(T_goal, 4))
 
 
 @pytest.fixture(scope="module")
 def hand_eye(calibration):
-    from camproj.servo.session import hand_eye_for
+    from camproj.app.setup import hand_eye_for
 
     return hand_eye_for(load_scene(default_scene_path()), calibration[0])
 
@@ -101,7 +99,7 @@ def test_grasp_command_converges_grasps_and_delivers(calibration, tmp_path, hand
     reaches its goal pose and goal image within the issue's bounds (measured against the
     simulator's truth), the object is lifted and handed over, at most 0.25 m/s near the
     person, and every output is written."""
-    from camproj.servo.session import GraspOptions, run_grasp
+    from camproj.app.grasp import GraspOptions, run_grasp
 
     out = tmp_path / "g"
     res = run_grasp(load_scene(default_scene_path()), calibration[0], hand_eye, out, 4,
@@ -123,12 +121,12 @@ def test_features_lost_stops_the_arm_with_a_named_failure(calibration, hand_eye)
     """The projector goes dark mid-servo: KLT loses the dots, the run ends with
     "features lost" and the arm is held still."""
     from camproj.feedback.bitmap import design_limits
-    from camproj.perception.pipeline import detect_on_rig
+    from camproj.perception.live import detect_live
     from camproj.sim.rig import SimRig
 
     cal = calibration[0]
     with SimRig(load_scene(default_scene_path())) as rig:
-        frame, det = detect_on_rig(rig, cal)
+        frame, det = detect_live(rig, cal)
         obj = next(o for o in det.objects if o.number == 4)
 
         def dark_after_5(run):
@@ -136,8 +134,9 @@ def test_features_lost_stops_the_arm_with_a_named_failure(calibration, hand_eye)
                 rig.projector.show = lambda bitmap: None  # nothing lights any more
                 rig.projector.blank()
 
-        run = servo_to_goal(rig, cal, hand_eye, obj, limits=design_limits(cal, frame.depth_m),
-                            on_step=dark_after_5)  # fmt: skip
+        motion = ArmMotion(rig, hand_eye)
+        limits = design_limits(cal, frame.depth_m)
+        run = servo_to_goal(rig, cal, hand_eye, obj, motion, limits=limits, on_step=dark_after_5)
         assert run.failure is not None and run.failure.startswith("features lost"), run.failure
-        rig.world.step(60)
+        rig.wait(0.25)
         assert np.abs(rig.arm.joint_velocities()).max() < 0.02

@@ -2,10 +2,11 @@
 
 import numpy as np
 
+from camproj.eval.calibration import hand_eye_errors
 from camproj.frames import inv_T, make_T, rot_z, rotation_angle_deg, transform_points
 from camproj.perception.detect import DetectedObject
 from camproj.servo.goal import R_O_T, goal_image, grasp_goals
-from camproj.servo.handeye import calibrate_hand_eye, hand_eye_errors
+from camproj.servo.handeye import calibrate_hand_eye
 from camproj.sim.rig import SimRig
 from camproj.sim.scene import parse_scene
 from camproj.sim.targets import hand_eye_candidate_poses
@@ -17,11 +18,11 @@ def test_hand_eye_calibration_recovers_the_wrist_camera_mount(calibration):
         q0 = rig.arm.joint_positions()
         he = calibrate_hand_eye(rig, calibration[0], hand_eye_candidate_poses(rig, 60), views=16)
         assert np.allclose(rig.arm.joint_positions(), q0, atol=1e-2)  # the arm went back
-    err = hand_eye_errors(he, wrist_camera_mount())
+        err = hand_eye_errors(he, rig.truth)
     assert he.views == 16 and err["rms_px"] < 1.0
     assert err["translation_mm"] < 3.0 and err["rotation_deg"] < 0.2
     # the arm's frame in the Kinect frame from the same views (places the start poses)
-    dT = rig.truth.T_table_kinect() @ he.T_w_a
+    dT = rig.truth.T_table_w() @ he.T_w_a
     assert np.linalg.norm(dT[:3, 3]) < 0.003 and rotation_angle_deg(dT[:3, :3]) < 0.2
     assert abs(he.wrist.fx - rig.wrist.intrinsics.fx) < 0.02 * rig.wrist.intrinsics.fx
 

@@ -13,7 +13,7 @@ import pytest
 from camproj import _core
 from camproj.reference import light as ref
 from camproj.reference import synthetic as syn
-from camproj.rig.interfaces import Intrinsics
+from camproj.rig.protocols import Intrinsics
 
 IMPLS = {"cpp": _core.composite_projector, "ref": ref.composite_projector}
 impl_params = pytest.mark.parametrize("impl", list(IMPLS), ids=list(IMPLS))

@@ -17,7 +17,7 @@ from camproj.trials.pattern_study import pattern_scene_result
 def test_patterns_land_where_designed_and_never_conflict(calibration, seed, occlusion):
     scene = generate_scene(seed, kind="multi", occlusion=occlusion)
     with SimRig(scene) as rig:
-        result = pattern_scene_result(rig, calibration[0])
+        result = pattern_scene_result(rig, rig.truth, calibration[0])
     assert result["overlapping_pairs"] == 0
     shown = [p for p in result["patterns"] if p["shown"]]
     assert shown

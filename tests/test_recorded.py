@@ -11,7 +11,7 @@ import pytest
 
 from camproj.cli import main
 from camproj.recorded.io import frame_to_pcd, load_png_pair, write_frame
-from camproj.rig.interfaces import Intrinsics, RGBDFrame
+from camproj.rig.protocols import Intrinsics, RGBDFrame
 
 
 @pytest.fixture(scope="module")
@@ -167,7 +167,7 @@ def test_render_records_the_frame_it_rendered(tmp_path):
 
 
 def test_far_clutter_beyond_the_range_is_background(recorded):
-    from camproj.recorded.support import SupportParams, detect_depth_only
+    from camproj.perception.support import SupportParams, detect_depth_only
 
     _, dets, frame = recorded
     rgb, depth = frame.rgb.copy(), frame.depth_m.copy()
@@ -188,7 +188,7 @@ def test_far_clutter_beyond_the_range_is_background(recorded):
 
 
 def test_flying_pixels_are_dropped_and_surface_holes_filled():
-    from camproj.recorded.support import fill_surface_holes, remove_flying_pixels
+    from camproj.perception.support import fill_surface_holes, remove_flying_pixels
 
     z = np.full((120, 160), 1.0, np.float32)
     z[40:80, 60:100] = 0.8  # a box face 20 cm in front

@@ -5,7 +5,7 @@ import pybullet as pb
 import pytest
 
 from camproj.frames import inv_T, look_at, transform_points
-from camproj.rig.interfaces import Intrinsics
+from camproj.rig.protocols import Intrinsics
 from camproj.sim.render import Renderer
 
 

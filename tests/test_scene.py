@@ -12,24 +12,25 @@ import pybullet
 import pytest
 
 from camproj.errors import SceneError
+from camproj.geometry import convex_polygons_distance, convex_polygons_overlap
 from camproj.sim.generator import generate_scene, single_object_scene
 from camproj.sim.library import LIBRARY, library_names, library_object
 from camproj.sim.rig_config import RigConfig
 from camproj.sim.scene import (
     ObjectSpec,
     Scene,
-    box_table,
-    convex_polygons_distance,
-    convex_polygons_overlap,
-    footprint_table,
     load_scene,
-    object_height_m,
     parse_object,
     parse_scene,
-    resolve_urdf,
-    resting_height_m,
     save_scene,
     scene_to_dict,
+)
+from camproj.sim.shapes import (
+    box_table,
+    footprint_table,
+    object_height_m,
+    resolve_urdf,
+    resting_height_m,
     spawn_orientation_quat,
     spawn_rotation,
     urdf_aabb,

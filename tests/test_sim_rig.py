@@ -60,14 +60,14 @@ def test_white_square_lights_its_frustum_on_the_table_except_the_shadow(box_rig)
     lit = (lit_img - dark).sum(axis=2) > 12
 
     # geometry from the simulator's truth, independent of the light kernel
-    T_table_k = rig.truth.T_table_kinect()
+    T_table_k = rig.truth.T_table_w()
     view = rig.world.renderer.render(T_table_k, rig.kinect.intrinsics)
     K = rig.kinect.intrinsics
     v, u = np.mgrid[0 : K.height, 0 : K.width]
     z = view.depth_m
     P_k = np.stack([(u - K.cx) / K.fx * z, (v - K.cy) / K.fy * z, z], axis=-1).reshape(-1, 3)
     P = transform_points(T_table_k, P_k)
-    T_p_table = inv_T(rig.truth.T_table_projector())
+    T_p_table = inv_T(rig.truth.T_table_p())
     Pp = transform_points(T_p_table, P)
     up = proj.fx * Pp[:, 0] / Pp[:, 2] + proj.cx
     vp = proj.fy * Pp[:, 1] / Pp[:, 2] + proj.cy
@@ -75,9 +75,7 @@ def test_white_square_lights_its_frustum_on_the_table_except_the_shadow(box_rig)
     (obj,) = rig.truth.objects()
     c = np.array(obj["position_table"])
     half = np.array(BOX["size"]) / 2
-    shadow = _rays_hit_box(
-        P, rig.truth.T_table_projector()[:3, 3], c - half - 1e-4, c + half + 1e-4
-    )
+    shadow = _rays_hit_box(P, rig.truth.T_table_p()[:3, 3], c - half - 1e-4, c + half + 1e-4)
     on_table = (np.abs(P[:, 2]) < 0.002) & (z.reshape(-1) > 0)
     expected = (in_square & ~shadow & on_table).reshape(K.height, K.width)
     table = on_table.reshape(K.height, K.width)

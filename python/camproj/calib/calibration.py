@@ -32,32 +32,12 @@ from typing import Any
 import cv2
 import numpy as np
 
-from camproj.errors import CamprojError, InputError
+from camproj.errors import REASONS, CalibrationError, CamprojError, InputError  # noqa: F401
 from camproj.frames import inv_T, transform_points
-from camproj.rig.interfaces import Intrinsics
+from camproj.rig.protocols import Intrinsics
 
 FORMAT = "camproj-calibration"
 VERSION = 1
-
-REASONS = ("projector blocked", "scene too dark", "board off the table", "board not found")
-
-
-class CalibrationError(CamprojError):
-    """The calibration could not be completed; nothing was returned or written.
-
-    ``reason`` is one of :data:`REASONS`: ``"projector blocked"`` (the projector's
-    light makes no difference in the camera image), ``"scene too dark"`` (the camera
-    image is too dark to find a board), ``"board off the table"`` (the projected board
-    falls partly outside the table or where the depth has no reading), ``"board not
-    found"`` (any other failure to find a checkerboard).
-    """
-
-    def __init__(self, reason: str, message: str) -> None:
-        if reason not in REASONS:
-            raise ValueError(f"CalibrationError: unknown reason {reason!r} (one of {REASONS})")
-        self.reason = reason
-        self.message = message
-        super().__init__(f"calibration failed ({reason}): {message}")
 
 
 @dataclass(frozen=True, eq=False)

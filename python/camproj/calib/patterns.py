@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from camproj.rig.interfaces import Intrinsics
+from camproj.rig.protocols import Intrinsics
 
 
 def checkerboard(

@@ -1,9 +1,9 @@
 """How far a calibration is from the simulator's truth (an evaluator: it reads truth).
 
 Perception never imports this module. The true table plane in the Kinect frame comes
-from ``truth.T_table_kinect()`` (the table top is z = 0 of the table frame), the true
-projector pose from ``T_p_w = inv(T_table_projector) @ T_table_kinect``, and the true
-intrinsics from the rig's configuration.
+from ``truth.T_table_w()`` (the table top is z = 0 of the table frame), the true
+projector pose from ``T_p_w = inv(T_table_p) @ T_table_w``, and the true
+intrinsics from the simulator.
 """
 
 from __future__ import annotations
@@ -12,6 +12,8 @@ import numpy as np
 
 from camproj.calib.calibration import Calibration
 from camproj.frames import inv_T, rotation_angle_deg
+from camproj.rig.truth import Truth
+from camproj.servo.handeye import HandEye
 
 # the goals of the calibration (seed Sec. 3.1, 3.2 on the simulated rig)
 GOALS = {
@@ -22,13 +24,13 @@ GOALS = {
 }
 
 
-def true_T_p_w(truth: object) -> np.ndarray:
+def true_T_p_w(truth: Truth) -> np.ndarray:
     """The simulator's ``T_p_w`` (Kinect-frame points into the projector frame)."""
-    return inv_T(truth.T_table_projector()) @ truth.T_table_kinect()  # type: ignore[attr-defined]
+    return inv_T(truth.T_table_p()) @ truth.T_table_w()
 
 
-def calibration_errors(cal: Calibration, truth: object) -> dict:
-    """Errors of ``cal`` against ``truth`` (a :class:`camproj.sim.truth.SimTruth`).
+def calibration_errors(cal: Calibration, truth: Truth) -> dict:
+    """Errors of ``cal`` against ``truth`` (:class:`camproj.rig.truth.Truth`).
 
     Keys: ``normal_deg`` (angle between the estimated and true table normals),
     ``plane_offset_mm`` (the estimated plane's height at the true table-frame origin,
@@ -39,7 +41,7 @@ def calibration_errors(cal: Calibration, truth: object) -> dict:
     ``projector_cy_px`` (estimate minus truth), ``rms_kinect_px``, ``rms_projector_px``,
     and ``within_goals`` (all of :data:`GOALS` met, in absolute value).
     """
-    T_w_table = inv_T(truth.T_table_kinect())  # type: ignore[attr-defined]
+    T_w_table = inv_T(truth.T_table_w())
     n_true = T_w_table[:3, 2]
     origin_true = T_w_table[:3, 3]
     d_true = -float(n_true @ origin_true)
@@ -54,9 +56,8 @@ def calibration_errors(cal: Calibration, truth: object) -> dict:
     position_mm = float(np.linalg.norm(T_w_p[:3, 3] - T_w_p_true[:3, 3])) * 1000.0
     rotation_deg = rotation_angle_deg(T_w_p[:3, :3].T @ T_w_p_true[:3, :3])
 
-    world = truth.world  # type: ignore[attr-defined]
-    k_true = world.rig.kinect.intrinsics
-    p_true = world.rig.projector.intrinsics
+    k_true = truth.kinect_intrinsics()
+    p_true = truth.projector_intrinsics()
     out = {
         "normal_deg": normal_deg,
         "plane_offset_mm": offset_mm,
@@ -71,3 +72,12 @@ def calibration_errors(cal: Calibration, truth: object) -> dict:
     out["rms_projector_px"] = float(cal.rms_projector_px)
     out["within_goals"] = bool(all(abs(out[k]) <= v for k, v in GOALS.items()))
     return out
+
+
+def hand_eye_errors(he: HandEye, truth: Truth) -> dict:
+    """Translation (mm) and rotation (deg) of the hand–eye estimate against the true
+    wrist-camera mount."""
+    dT = inv_T(truth.T_e_c()) @ he.T_e_c
+    ang = rotation_angle_deg(dT[:3, :3])
+    return {"translation_mm": float(1e3 * np.linalg.norm(dT[:3, 3])), "rotation_deg": float(ang),
+            "rms_px": he.rms_px, "views": he.views}  # fmt: skip

@@ -28,6 +28,8 @@ from dataclasses import asdict, dataclass
 import cv2
 import numpy as np
 
+from camproj.rig.truth import Truth
+
 CENTRE_RADIUS_M = 0.03
 ELONGATION = 1.3
 FACING_TOL_DEG = 25.0
@@ -149,3 +151,25 @@ def score_scene(detections: dict, truth: dict) -> SceneScore:
         scores.append(score)
     fps = [num for num, _, _ in dets if num not in matched_any]
     return SceneScore(scores, fps)
+
+
+def truth_dict(truth: Truth) -> dict:
+    """``truth.json``: per object its scene index, settled pose, table footprint (the
+    convex hull of its shape seen from above) and bounding rectangle (whose sides the
+    facing criterion uses), and the Kinect's optical centre, all in the table frame
+    (for evaluators)."""
+    objects = []
+    for o in truth.objects():
+        objects.append(
+            {
+                "index": o["index"],
+                "name": o["name"],
+                "position_table": [round(v, 5) for v in o["position_table"]],
+                "yaw_deg": round(o["yaw_deg"], 3),
+                "lying": o["lying"],
+                "footprint_table": [[round(x, 5), round(y, 5)] for x, y in o["footprint_table"]],
+                "box_table": [[round(x, 5), round(y, 5)] for x, y in o["box_table"]],
+            }
+        )
+    cam = truth.T_table_w()[:3, 3]
+    return {"camera_position_table": [round(float(v), 5) for v in cam], "objects": objects}

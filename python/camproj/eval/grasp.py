@@ -19,42 +19,60 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from camproj.calib.calibration import Calibration
 from camproj.frames import inv_T, rotation_angle_deg, transform_points
+from camproj.rig.protocols import Intrinsics, Rig
+from camproj.rig.truth import Truth
+from camproj.servo.loop import GraspRun
 
 DELIVERED_M = 0.10
 
 
 @dataclass
 class GraspTruth:
-    rig: object
+    """The grasp's evaluator for one trial. ``truth``: the simulator's; ``wrist_K`` and
+    ``projector``: the true intrinsics of the wrist camera and of the projector;
+    ``handover_table``: the hand-over point (table frame, m); ``lift_m``: how high the
+    grasp lifts the object."""
+
+    truth: Truth
+    wrist_K: np.ndarray
+    projector: Intrinsics
     target_uid: int
     rest_z_m: float
-    cal: object = None
+    handover_table: np.ndarray
+    lift_m: float
+    cal: Calibration | None = None
     rows: list[dict] = field(default_factory=list)
     _dots: np.ndarray | None = None
     grasped: bool = False
     delivered: bool = False
 
     @classmethod
-    def for_detection(cls, rig: object, cal: object, p_pi_w: np.ndarray) -> GraspTruth:
-        T = rig.truth.T_table_kinect()
+    def for_detection(
+        cls, truth: Truth, rig: Rig, cal: Calibration, p_pi_w: np.ndarray, lift_m: float
+    ) -> GraspTruth:
+        """The evaluator of a grasp of the detection at ``p_pi_w`` (Kinect frame): the
+        target is the scene object nearest it on the table."""
+        T = truth.T_table_w()
         p = transform_points(T, np.asarray(p_pi_w, dtype=float).reshape(1, 3))[0]
-        objs = rig.truth.objects()
+        objs = truth.objects()
 
         def dist(o: dict) -> float:
             return float(np.linalg.norm(np.array(o["position_table"][:2]) - p[:2]))
 
         near = min(objs, key=dist)
-        return cls(rig, int(near["uid"]), float(near["position_table"][2]), cal)
+        handover = transform_points(truth.T_table_arm(), np.asarray(rig.installation.handover_a_m))
+        return cls(truth, rig.wrist.intrinsics.K, rig.projector.intrinsics, int(near["uid"]),
+                   float(near["position_table"][2]), handover, lift_m, cal)  # fmt: skip
 
-    def dots_table(self, cal: object, design_w: np.ndarray) -> np.ndarray:
+    def dots_table(self, cal: Calibration, design_w: np.ndarray) -> np.ndarray:
         """Table-frame points where the dots drawn for ``design_w`` truly land."""
-        truth = self.rig.truth
         px = cal.project_to_projector(design_w)
-        Kp = self.rig.projector.intrinsics
+        Kp = self.projector
         rays = np.column_stack([(px[:, 0] - Kp.cx) / Kp.fx, (px[:, 1] - Kp.cy) / Kp.fy,
                                 np.ones(len(px))])  # fmt: skip
-        T = truth.T_table_projector()
+        T = self.truth.T_table_p()
         d = rays @ T[:3, :3].T
         o = T[:3, 3]
         return o + d * (-o[2] / d[:, 2])[:, None]
@@ -62,38 +80,34 @@ class GraspTruth:
     def camera_errors(self, T_w_cgoal: np.ndarray, dots_table: np.ndarray,
                       goal_px: np.ndarray) -> tuple:  # fmt: skip
         """(translation m, rotation deg, mean image error px) of the camera now."""
-        truth = self.rig.truth
-        T_table_w = truth.T_table_kinect()
-        T_true = truth.T_table_wrist()
+        truth = self.truth
+        T_table_w = truth.T_table_w()
+        T_true = truth.T_table_c()
         d = inv_T(T_table_w @ T_w_cgoal) @ T_true
         X_c = transform_points(inv_T(T_true), dots_table)
-        K = self.rig.wrist.intrinsics.K
-        px = (K @ (X_c / X_c[:, 2:3]).T).T[:, :2]
+        px = (self.wrist_K @ (X_c / X_c[:, 2:3]).T).T[:, :2]
         return (float(np.linalg.norm(d[:3, 3])), float(rotation_angle_deg(d[:3, :3])),
                 float(np.linalg.norm(px - goal_px, axis=1).mean()))  # fmt: skip
 
-    def on_step(self, run: object) -> None:
+    def on_step(self, run: GraspRun) -> None:
+        """After each control step: the camera's true errors (one row of servo.csv)."""
         if self._dots is None:
             self._dots = self.dots_table(self.cal, run.arrow_w)
         t, r, i = self.camera_errors(run.T_w_cgoal, self._dots, run.goal_px)
         self.rows.append({"translation_m": t, "rotation_deg": r, "image_px": i})
 
     def _held(self) -> tuple[bool, np.ndarray]:
-        import pybullet as pb
-
-        c = self.rig.world.client
-        pos = np.array(pb.getBasePositionAndOrientation(self.target_uid, physicsClientId=c)[0])
-        touching = self.target_uid in self.rig.truth.arm_contacts()
+        pos = self.truth.object_position(self.target_uid)
+        touching = self.target_uid in self.truth.arm_contacts()
         return touching, pos
 
     def on_phase(self, name: str) -> None:
-        from camproj.servo.grasp import LIFT_M
-
+        """At "lifted" and "at hand-over": whether the object is held and delivered."""
         touching, pos = self._held()
         if name == "lifted":
-            self.grasped = touching and pos[2] - self.rest_z_m >= 0.5 * LIFT_M
+            self.grasped = touching and pos[2] - self.rest_z_m >= 0.5 * self.lift_m
         elif name == "at hand-over":
-            handover = np.asarray(self.rig.world.rig.handover_table)
             self.delivered = (
-                self.grasped and touching and (np.linalg.norm(pos - handover) <= DELIVERED_M)
-            )
+                self.grasped and touching
+                and (np.linalg.norm(pos - self.handover_table) <= DELIVERED_M)
+            )  # fmt: skip

@@ -15,12 +15,14 @@ from __future__ import annotations
 import numpy as np
 
 from camproj.frames import transform_points
+from camproj.rig.protocols import Rig
+from camproj.rig.truth import Truth
 
 LIT_THRESHOLD = 40  # summed RGB difference of a lit pixel
 BAND_M = 0.012  # lit points this close to a designed pattern belong to it
 
 
-def lit_table_points(rig: object, bitmap: np.ndarray) -> np.ndarray:
+def lit_table_points(rig: Rig, truth: Truth, bitmap: np.ndarray) -> np.ndarray:
     """Table-frame (x, y) of the Kinect pixels that the bitmap lights on the table."""
     proj = rig.projector
     proj.blank()
@@ -28,11 +30,11 @@ def lit_table_points(rig: object, bitmap: np.ndarray) -> np.ndarray:
     proj.show(bitmap)
     lit = rig.kinect.capture().rgb.astype(np.int32)
     mask = (lit - dark).sum(axis=2) > LIT_THRESHOLD
-    T = rig.truth.T_table_kinect()
+    T = truth.T_table_w()
     K = rig.kinect.intrinsics
-    view = rig.world.renderer.render(T, K)
-    v, u = np.nonzero(mask & (view.depth_m > 0))
-    z = view.depth_m[v, u].astype(np.float64)
+    depth = truth.exact_depth_m(T, K)
+    v, u = np.nonzero(mask & (depth > 0))
+    z = depth[v, u].astype(np.float64)
     P = np.column_stack([(u - K.cx) / K.fx * z, (v - K.cy) / K.fy * z, z])
     Pt = transform_points(T, P)
     return Pt[np.abs(Pt[:, 2]) < 0.003, :2]

@@ -15,7 +15,7 @@ from typing import Tuple
 import numpy as np
 
 from camproj.frames import inv_T, look_at
-from camproj.rig.interfaces import Intrinsics
+from camproj.rig.protocols import Intrinsics
 
 HIT_NONE, HIT_PLANE, HIT_BOX = 0, 1, 2
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from camproj.rig.interfaces import RGBDFrame
+from camproj.rig.protocols import RGBDFrame
 
 
 @dataclass(frozen=True)

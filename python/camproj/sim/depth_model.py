@@ -100,9 +100,3 @@ class KinectDepthModel:
                 edge[:, :-1] |= jump
                 edge[:, 1:] |= jump
         return edge & valid & (rng.random(z.shape) < self.edge_dropout)
-
-
-def depth_to_png_mm(depth_m: np.ndarray) -> np.ndarray:
-    """Depth in metres to the 16-bit millimetre image format (0 = no reading)."""
-    mm = np.round(np.nan_to_num(depth_m, nan=0.0) * 1000.0)
-    return np.clip(mm, 0, 65535).astype(np.uint16)

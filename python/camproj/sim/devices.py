@@ -11,7 +11,7 @@ import numpy as np
 import pybullet as pb
 
 from camproj.frames import inv_T, look_at, quat_from_R, rotation_angle_deg
-from camproj.rig.interfaces import Intrinsics, RGBDFrame
+from camproj.rig.protocols import Intrinsics, RGBDFrame
 from camproj.sim.depth_model import KinectDepthModel
 from camproj.sim.light import ProjectorLight
 from camproj.sim.world import (
@@ -99,7 +99,7 @@ class SimWristCamera:
         self.intrinsics = Intrinsics.from_hfov(w, h, world.rig.wrist_camera_hfov_deg)
 
     def capture(self) -> np.ndarray:
-        T = self.world.T_table_wrist()
+        T = self.world.T_table_c()
         view = self.world.renderer.render(T, self.intrinsics)
         rgb, _ = self.projector.light.composite(view, T, self.intrinsics, self.projector.bitmap)
         return rgb
@@ -178,9 +178,9 @@ class SimArm:
             scored = []
             for a in np.radians(np.arange(0, 360, 30)):
                 up = (np.sin(a), np.cos(a), 0.0)
-                T_cam = look_at(centre + np.asarray(eye_offset_m), centre, up=up)
-                T_hand = T_cam @ inv_T(wrist_camera_mount())
-                q = self._solve_ik(T_hand, maxNumIterations=300)
+                T_a_c = look_at(centre + np.asarray(eye_offset_m), centre, up=up)
+                T_a_e = T_a_c @ inv_T(wrist_camera_mount())
+                q = self._solve_ik(T_a_e, maxNumIterations=300)
                 if q is None:
                     continue
                 scored.append((self.limit_margin(q), q))
@@ -193,14 +193,14 @@ class SimArm:
         for j, qj in zip(ARM_JOINTS, q):
             pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
 
-    def _solve_ik(self, T_hand: np.ndarray, **options: object) -> np.ndarray | None:
+    def _solve_ik(self, T_a_e: np.ndarray, **options: object) -> np.ndarray | None:
         """One inverse-kinematics solve from the present joints (PyBullet's, with
         ``options``); the solution if it lies within the joint limits and its forward
-        kinematics reaches ``T_hand`` within 5 mm and 1° (the joints are left there),
+        kinematics reaches ``T_a_e`` within 5 mm and 1° (the joints are left there),
         else None (the joints untouched when out of limits)."""
         q = np.array(
             pb.calculateInverseKinematics(
-                self.uid, HAND_LINK, T_hand[:3, 3].tolist(), list(quat_from_R(T_hand[:3, :3])),
+                self.uid, HAND_LINK, T_a_e[:3, 3].tolist(), list(quat_from_R(T_a_e[:3, :3])),
                 physicsClientId=self.world.client, **options,
             )[:7]
         )  # fmt: skip
@@ -208,13 +208,13 @@ class SimArm:
             return None
         self._set_joints(q)
         got = self.hand_pose()
-        close = np.linalg.norm(got[:3, 3] - T_hand[:3, 3]) <= 0.005
-        return q if close and rotation_angle_deg(got[:3, :3].T @ T_hand[:3, :3]) <= 1.0 else None
+        close = np.linalg.norm(got[:3, 3] - T_a_e[:3, 3]) <= 0.005
+        return q if close and rotation_angle_deg(got[:3, :3].T @ T_a_e[:3, :3]) <= 1.0 else None
 
     def inverse_kinematics(
-        self, T_hand: np.ndarray, seeds: list[np.ndarray] | None = None, roomiest: bool = False
+        self, T_a_e: np.ndarray, seeds: list[np.ndarray] | None = None, roomiest: bool = False
     ) -> np.ndarray | None:
-        """Joint angles reaching hand pose ``T_hand`` (frame of :meth:`hand_pose`) within
+        """Joint angles reaching hand pose ``T_a_e`` (frame of :meth:`hand_pose`) within
         5 mm and 1° and inside the joint limits, or None; the arm's own model, iterated
         from each of ``seeds`` (default: the present configuration and a mid-range one):
         the first solution found, or with ``roomiest`` the one whose joints are farthest
@@ -225,7 +225,7 @@ class SimArm:
         for seed in seeds if seeds is not None else [q_before, mid]:
             self._set_joints(seed)
             found = self._solve_ik(
-                T_hand, lowerLimits=self.lower_rad.tolist(), upperLimits=self.upper_rad.tolist(),
+                T_a_e, lowerLimits=self.lower_rad.tolist(), upperLimits=self.upper_rad.tolist(),
                 jointRanges=(self.upper_rad - self.lower_rad).tolist(), restPoses=list(mid),
                 maxNumIterations=400,
             )  # fmt: skip
@@ -250,15 +250,6 @@ class SimArm:
         points for :meth:`inverse_kinematics` where the present pose's branch fails."""
         rng = np.random.default_rng(7)
         return [rng.uniform(self.lower_rad, self.upper_rad) for _ in range(n)]
-
-    def start_pose_q(self) -> np.ndarray:
-        """The first of :meth:`start_pose_candidates`."""
-        return self.start_pose_candidates()[0]
-
-    def tool_in_hand(self) -> np.ndarray:
-        """``T_e_t``: the tool frame (between the fingertips) in the hand frame, from the
-        gripper's model (the URDF's fixed joints; seed Sec. 4.2, "via a CAD model")."""
-        return inv_T(self.hand_pose()) @ self.world.link_pose(self.uid, TCP_LINK)
 
     def jacobian(self) -> np.ndarray:
         """(6, 7) geometric Jacobian of the hand frame's origin (linear; angular) in the
@@ -286,14 +277,32 @@ class SimArm:
         pts = pb.getContactPoints(bodyA=self.uid, physicsClientId=self.world.client)
         return {int(p[3]) for p in pts if p[2] != self.uid}
 
+
+class SimGripper:
+    """The Panda's two-finger gripper on :class:`SimArm`'s hand (the fingers are joints
+    of the arm's model, held by the same controllers)."""
+
+    max_opening_m = 2 * FINGER_MAX_M
+
+    def __init__(self, arm: SimArm) -> None:
+        self.arm = arm
+
+    def tool_in_hand(self) -> np.ndarray:
+        """``T_e_t``: the tool frame (between the fingertips) in the hand frame, from the
+        gripper's model (the URDF's fixed joints; seed Sec. 4.2, "via a CAD model")."""
+        arm = self.arm
+        return inv_T(arm.hand_pose()) @ arm.world.link_pose(arm.uid, TCP_LINK)
+
+    def set_opening(self, opening_m: float) -> None:
+        arm = self.arm
+        arm._finger_m = float(np.clip(opening_m / 2.0, 0.0, FINGER_MAX_M))
+        arm.world.hold_arm(arm.uid, arm.joint_positions(), arm._finger_m)
+
+    def opening_m(self) -> float:
+        arm = self.arm
+        s = pb.getJointStates(arm.uid, list(FINGER_JOINTS), physicsClientId=arm.world.client)
+        return float(s[0][0] + s[1][0])
+
     def finger_links(self) -> set[int]:
         """The gripper's finger links (a grasp touches only these)."""
         return set(FINGER_JOINTS)
-
-    def set_gripper(self, opening_m: float) -> None:
-        self._finger_m = float(np.clip(opening_m / 2.0, 0.0, FINGER_MAX_M))
-        self.world.hold_arm(self.uid, self.joint_positions(), self._finger_m)
-
-    def gripper_opening_m(self) -> float:
-        s = pb.getJointStates(self.uid, list(FINGER_JOINTS), physicsClientId=self.world.client)
-        return float(s[0][0] + s[1][0])

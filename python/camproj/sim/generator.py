@@ -15,17 +15,11 @@ from dataclasses import replace
 import numpy as np
 
 from camproj.errors import SceneError
+from camproj.geometry import convex_polygons_distance, convex_polygons_penetration
 from camproj.sim.library import library_names, library_object
 from camproj.sim.rig_config import RigConfig
-from camproj.sim.scene import (
-    ObjectSpec,
-    Scene,
-    convex_polygons_distance,
-    convex_polygons_penetration,
-    footprint_table,
-    object_height_m,
-    validate_scene,
-)
+from camproj.sim.scene import ObjectSpec, Scene, validate_scene
+from camproj.sim.shapes import footprint_table, object_height_m
 
 KINDS = ("single", "multi")
 SEPARATED_GAP_M = 0.03  # min gap between footprints with occlusion=False (patterns fit)

@@ -15,7 +15,7 @@ import pybullet as pb
 
 from camproj import _core
 from camproj.frames import inv_T
-from camproj.rig.interfaces import Intrinsics
+from camproj.rig.protocols import Intrinsics
 from camproj.sim.render import RenderedView
 from camproj.sim.world import SimWorld
 

@@ -21,7 +21,7 @@ import numpy as np
 import pybullet as pb
 
 from camproj.frames import inv_T
-from camproj.rig.interfaces import Intrinsics
+from camproj.rig.protocols import Intrinsics
 from camproj.sim._quiet import quiet_fds
 
 log = logging.getLogger("camproj.render")
@@ -73,9 +73,9 @@ def projection_matrix(
     return P
 
 
-def view_matrix(T_world_cam: np.ndarray) -> np.ndarray:
-    """OpenGL view matrix of an optical frame whose pose in the world is ``T_world_cam``."""
-    return _CV_TO_GL @ inv_T(T_world_cam)
+def view_matrix(T_table_view: np.ndarray) -> np.ndarray:
+    """OpenGL view matrix of an optical frame whose pose in the world is ``T_table_view``."""
+    return _CV_TO_GL @ inv_T(T_table_view)
 
 
 def _gl(M: np.ndarray) -> list[float]:
@@ -112,12 +112,12 @@ class Renderer:
         except Exception:  # noqa: BLE001 - any failure means: fall back to TinyRenderer
             return -1
 
-    def render(self, T_world_cam: np.ndarray, intr: Intrinsics) -> RenderedView:
+    def render(self, T_table_view: np.ndarray, intr: Intrinsics) -> RenderedView:
         egl = self.name == "egl"
         renderer = pb.ER_BULLET_HARDWARE_OPENGL if egl else pb.ER_TINY_RENDERER
         offset = (0.0, 0.0) if egl else TINY_PIXEL_OFFSET
         with quiet_fds():  # the EGL plugin reports its GL vendor on some calls
-            _, _, rgba, zbuf, seg = self._get_image(T_world_cam, intr, renderer, offset)
+            _, _, rgba, zbuf, seg = self._get_image(T_table_view, intr, renderer, offset)
         H, W = intr.height, intr.width
         rgb = np.ascontiguousarray(np.reshape(rgba, (H, W, 4))[:, :, :3], dtype=np.uint8)
         z = np.reshape(np.asarray(zbuf, dtype=np.float64), (H, W))
@@ -127,12 +127,12 @@ class Renderer:
         return RenderedView(rgb, depth.astype(np.float32), seg)
 
     def _get_image(
-        self, T_world_cam: np.ndarray, intr: Intrinsics, renderer: int, offset: tuple[float, float]
+        self, T_table_view: np.ndarray, intr: Intrinsics, renderer: int, offset: tuple[float, float]
     ) -> tuple:
         return pb.getCameraImage(
             intr.width,
             intr.height,
-            viewMatrix=_gl(view_matrix(T_world_cam)),
+            viewMatrix=_gl(view_matrix(T_table_view)),
             projectionMatrix=_gl(projection_matrix(intr, pixel_offset=offset)),
             renderer=renderer,
             shadow=0,

@@ -7,15 +7,18 @@
 
 from __future__ import annotations
 
-from camproj.sim.devices import SimArm, SimKinect, SimProjector, SimWristCamera
+from camproj.rig.protocols import Installation
+from camproj.sim.devices import SimArm, SimGripper, SimKinect, SimProjector, SimWristCamera
 from camproj.sim.rig_config import RigConfig
 from camproj.sim.scene import Scene
 from camproj.sim.truth import SimTruth
-from camproj.sim.world import SimWorld
+from camproj.sim.world import PHYSICS_HZ, SimWorld
 
 
 class SimRig:
-    """Kinect, projector, wrist camera and arm on one simulated table.
+    """Kinect, projector, wrist camera, arm and gripper on one simulated table: an
+    implementation of :class:`camproj.rig.protocols.Rig` (``truth`` is extra, for
+    :mod:`camproj.eval`; domain code never reads it).
 
     ``sensor_seed`` seeds the sensors' noise (defaults to the scene's seed).
     """
@@ -33,7 +36,19 @@ class SimRig:
         self.kinect = SimKinect(self.world, self.projector, sensor_seed=seed)
         self.wrist = SimWristCamera(self.world, self.projector)
         self.arm = SimArm(self.world)
+        self.gripper = SimGripper(self.arm)
+        cfg = self.world.rig
+        self.installation = Installation(
+            handover_a_m=tuple(cfg.handover_table),  # the arm's frame is the table frame
+            person_radius_m=cfg.person_radius_m,
+            workspace_x_m=cfg.workspace_x_m,
+            workspace_y_m=cfg.workspace_y_m,
+        )
         self.truth = SimTruth(self.world)
+
+    def wait(self, duration_s: float) -> None:
+        """Step the physics for ``duration_s`` seconds (the controllers hold)."""
+        self.world.step(max(1, int(round(duration_s * PHYSICS_HZ))))
 
     def replace_scene(self, scene: Scene, sensor_seed: int | None = None) -> None:
         """Put another scene on the same rig (same devices, new objects and lighting)."""

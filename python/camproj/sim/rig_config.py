@@ -17,7 +17,7 @@ import numpy as np
 
 from camproj.errors import SceneError
 from camproj.frames import look_at
-from camproj.rig.interfaces import Intrinsics
+from camproj.rig.protocols import Intrinsics
 
 
 @dataclass(frozen=True)

@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
-from camproj.calib.calibration import CalibrationError
-from camproj.calib.procedure import BoardModel
+from camproj.errors import CalibrationError
 from camproj.frames import inv_T, make_T, quat_from_R, transform_points
+from camproj.rig.board import BoardModel
 
 WHITE_RGBA = (0.92, 0.92, 0.9, 1.0)
 BLACK_RGBA = (0.04, 0.04, 0.04, 1.0)
@@ -294,8 +294,8 @@ class SimBoardPresenter:
 
     def _front_pose(self, index: int, count: int, rng: np.random.Generator) -> np.ndarray:
         intr = self._kinect.intrinsics
-        T_tk = self._kinect.T_table_view
-        cam = T_tk[:3, 3]
+        T_table_w = self._kinect.T_table_view
+        cam = T_table_w[:3, 3]
         # spread the board's centre over a 3 x 3 grid of image cells (shuffled order) in
         # the part of the image where the whole board can be seen above the table; nearer
         # than 0.6 m only where the table leaves no room (low in the image)
@@ -311,10 +311,10 @@ class SimBoardPresenter:
             d_lo, d_hi = self.front_distance_m
             d = rng.uniform(d_lo if attempt < 500 else min(d_lo, 0.45), d_hi)
             ray_k = np.array([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, 1.0])
-            ray = T_tk[:3, :3] @ (ray_k / np.linalg.norm(ray_k))
+            ray = T_table_w[:3, :3] @ (ray_k / np.linalg.norm(ray_k))
             centre = cam + d * ray
             z = -ray  # the printed face toward the camera
-            x = T_tk[:3, 0] - (T_tk[:3, 0] @ z) * z
+            x = T_table_w[:3, 0] - (T_table_w[:3, 0] @ z) * z
             x /= np.linalg.norm(x)
             R = np.column_stack([x, np.cross(z, x), z])
             phi = rng.uniform(0, 2 * np.pi)
@@ -404,7 +404,7 @@ def hand_eye_candidate_poses(rig: object, count: int = 30, seed: int = 0) -> lis
 
     rng = np.random.default_rng(seed)
     centre = np.array(rig.world.rig.projector.target_table)
-    T_cam_hand = inv_T(wrist_camera_mount())
+    T_c_e = inv_T(wrist_camera_mount())
     out = []
     for _ in range(count):
         dist = rng.uniform(0.35, 0.5)
@@ -414,10 +414,10 @@ def hand_eye_candidate_poses(rig: object, count: int = 30, seed: int = 0) -> lis
         )
         spin = rng.uniform(-np.pi, np.pi)
         up = np.array([np.cos(spin), np.sin(spin), 0.0])
-        T_cam = look_at(eye, centre, up=up)
-        T_hand = T_cam @ T_cam_hand
+        T_a_c = look_at(eye, centre, up=up)
+        T_a_e = T_a_c @ T_c_e
         q = pb.calculateInverseKinematics(
-            rig.arm.uid, HAND_LINK, T_hand[:3, 3].tolist(), list(quat_from_R(T_hand[:3, :3])),
+            rig.arm.uid, HAND_LINK, T_a_e[:3, 3].tolist(), list(quat_from_R(T_a_e[:3, :3])),
             maxNumIterations=200, physicsClientId=rig.world.client,
         )  # fmt: skip
         out.append(np.array(q[:7]))

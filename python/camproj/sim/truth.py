@@ -1,8 +1,9 @@
 """Simulator ground truth, for evaluators only.
 
-Perception and control never import this module: they see what the devices of
-:mod:`camproj.sim.devices` give. Evaluators, tests and the report read the settled
-object poses, the devices' true poses and the objects' image masks from here.
+It implements :class:`camproj.rig.truth.Truth`. Perception and control never import
+this module: they see what the devices of :mod:`camproj.sim.devices` give. Evaluators,
+tests and the report read the settled object poses, the devices' true poses and the
+objects' image masks from here.
 """
 
 from __future__ import annotations
@@ -10,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 
-from camproj.sim.scene import box_table, footprint_table
-from camproj.sim.world import TCP_LINK, SimWorld
+from camproj.rig.protocols import Intrinsics
+from camproj.sim.shapes import box_table, footprint_table
+from camproj.sim.world import TCP_LINK, SimWorld, wrist_camera_mount
 
 
 def planar_motion(T_spawn: np.ndarray, T_settled: np.ndarray) -> tuple[float, np.ndarray]:
@@ -43,17 +45,36 @@ class SimTruth:
     def __init__(self, world: SimWorld) -> None:
         self.world = world
 
-    def T_table_kinect(self) -> np.ndarray:
+    def T_table_w(self) -> np.ndarray:
         return self.world.rig.kinect.T_table_view
 
-    def T_table_projector(self) -> np.ndarray:
+    def T_table_p(self) -> np.ndarray:
         return self.world.rig.projector.T_table_view
 
-    def T_table_wrist(self) -> np.ndarray:
-        return self.world.T_table_wrist()
+    def T_table_c(self) -> np.ndarray:
+        return self.world.T_table_c()
 
-    def T_table_tool(self) -> np.ndarray:
+    def T_table_t(self) -> np.ndarray:
         return self.world.link_pose(self.world.arm_uid, TCP_LINK)
+
+    def T_table_arm(self) -> np.ndarray:
+        return np.eye(4)  # SimArm.hand_pose is in the table frame it is mounted in
+
+    def T_e_c(self) -> np.ndarray:
+        return wrist_camera_mount()
+
+    def kinect_intrinsics(self) -> Intrinsics:
+        return self.world.rig.kinect.intrinsics
+
+    def projector_intrinsics(self) -> Intrinsics:
+        return self.world.rig.projector.intrinsics
+
+    def object_position(self, uid: int) -> np.ndarray:
+        c = self.world.client
+        return np.array(pb.getBasePositionAndOrientation(int(uid), physicsClientId=c)[0])
+
+    def exact_depth_m(self, T_table_view: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
+        return self.world.renderer.render(T_table_view, intrinsics).depth_m
 
     def objects(self) -> list[dict]:
         """Settled pose of every scene object in the table frame."""
@@ -88,25 +109,3 @@ class SimTruth:
         """Bodies the arm touches now (other than itself)."""
         pts = pb.getContactPoints(bodyA=self.world.arm_uid, physicsClientId=self.world.client)
         return sorted({p[2] for p in pts if p[2] != self.world.arm_uid})
-
-
-def truth_dict(truth: SimTruth) -> dict:
-    """``truth.json``: per object its scene index, settled pose, table footprint (the
-    convex hull of its shape seen from above) and bounding rectangle (whose sides the
-    facing criterion uses), and the Kinect's optical centre, all in the table frame
-    (for evaluators)."""
-    objects = []
-    for o in truth.objects():
-        objects.append(
-            {
-                "index": o["index"],
-                "name": o["name"],
-                "position_table": [round(v, 5) for v in o["position_table"]],
-                "yaw_deg": round(o["yaw_deg"], 3),
-                "lying": o["lying"],
-                "footprint_table": [[round(x, 5), round(y, 5)] for x, y in o["footprint_table"]],
-                "box_table": [[round(x, 5), round(y, 5)] for x, y in o["box_table"]],
-            }
-        )
-    cam = truth.T_table_kinect()[:3, 3]
-    return {"camera_position_table": [round(float(v), 5) for v in cam], "objects": objects}

@@ -21,7 +21,8 @@ import pybullet_data
 from camproj.frames import make_T
 from camproj.sim.render import Renderer
 from camproj.sim.rig_config import RigConfig
-from camproj.sim.scene import ObjectSpec, Scene, resting_height_m, spawn_orientation_quat
+from camproj.sim.scene import ObjectSpec, Scene
+from camproj.sim.shapes import resting_height_m, spawn_orientation_quat
 
 log = logging.getLogger("camproj.sim")
 
@@ -274,7 +275,7 @@ class SimWorld:
         R = np.reshape(pb.getMatrixFromQuaternion(orn), (3, 3))
         return make_T(R, pos)
 
-    def T_table_wrist(self) -> np.ndarray:
+    def T_table_c(self) -> np.ndarray:
         return self.link_pose(self.arm_uid, HAND_LINK) @ wrist_camera_mount()
 
 

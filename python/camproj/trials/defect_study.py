@@ -3,7 +3,7 @@
 Each scene (``camproj scene``'s generator, multi-object, alternately with and without an
 occluding pair) is captured once on the simulated rig with the projector blanked and
 taken as recorded (whole millimetres). Three arms see the same frame, all through the
-depth-only path (:func:`camproj.recorded.support.detect_depth_only`, no calibration):
+depth-only path (:func:`camproj.perception.support.detect_depth_only`, no calibration):
 
 - ``clean``: the Kinect model's frame as it is;
 - ``defects``: the same frame through :class:`camproj.sim.defects.RealDefects`, seeded
@@ -11,7 +11,7 @@ depth-only path (:func:`camproj.recorded.support.detect_depth_only`, no calibrat
 - ``defects, no flying-pixel filter``: the defective frame with the filter off
   (``min_support = 0``), to show what the filter buys.
 
-Every arm is scored by the Sec. 5.2 criterion (:func:`camproj.trials.evaluate.score_scene`,
+Every arm is scored by the Sec. 5.2 criterion (:func:`camproj.eval.detection.score_scene`,
 truth read by the evaluator alone). Writes ``results.jsonl`` (one row per scene and
 arm), ``summary.json``, ``summary.md`` and ``defects.png`` (the first scene's overlays,
 clean and defective, with the defective depth).
@@ -27,15 +27,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from camproj.app.rigs import open_sim_rig
+from camproj.eval.detection import score_scene, truth_dict
 from camproj.perception.figures import detections_dict, overlay
-from camproj.perception.pipeline import capture_blanked
+from camproj.perception.live import capture_blanked
+from camproj.perception.support import SupportParams, detect_depth_only
 from camproj.recorded.io import as_recorded
-from camproj.recorded.support import SupportParams, detect_depth_only
 from camproj.sim.defects import RealDefects
 from camproj.sim.generator import generate_scene
 from camproj.sim.rig import SimRig
-from camproj.sim.truth import truth_dict
-from camproj.trials.evaluate import score_scene
 
 ARMS = ("clean", "defects", "defects, no flying-pixel filter")
 
@@ -54,13 +54,13 @@ def run_defect_study(out: Path, n_scenes: int = 20, seed: int = 0) -> str:
             for i in range(n_scenes):
                 scene = generate_scene(seed * 100 + 2000 + i, kind="multi", occlusion=i % 2 == 1)
                 if rig is None:
-                    rig = SimRig(scene)
+                    rig = open_sim_rig(scene)
                 else:
                     rig.replace_scene(scene)
                 clean = as_recorded(capture_blanked(rig))
                 bad = defects.apply(clean, np.random.default_rng([int(scene.seed), 7]))
                 truth = truth_dict(rig.truth)
-                T_table_w = rig.world.rig.kinect.T_table_view
+                T_table_w = rig.truth.T_table_w()
                 views = []
                 for arm, params in arms.items():
                     frame = clean if arm == ARMS[0] else bad

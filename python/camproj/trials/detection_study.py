@@ -6,9 +6,9 @@ seed: 20 objects × 5 poses × 3 repeats = 300 trials); ``multi``: 20 generated 
 the sensor-noise seed and the room lighting (room gain 1.0, 0.85, 1.15, ...). A trial is
 a pure function of its scene seed and repeat number (and the study's calibration).
 
-A trial is one round of the system's feedback (:func:`camproj.feedback.session.feedback_round`):
+A trial is one round of the system's feedback (:func:`camproj.feedback.round.feedback_round`):
 detect with the projector blanked, number and design the patterns, project them. The
-detections are scored per object by :func:`camproj.trials.evaluate.score_scene`; the
+detections are scored per object by :func:`camproj.eval.detection.score_scene`; the
 shown patterns' outlines on the table are checked for overlaps (the seed's 3.1 % of
 multi-object scenes with overlapping patterns). A failed trial leaves a gallery picture
 like the seed's Figs. 15–16: the Kinect view with the patterns lit and the detections
@@ -93,10 +93,9 @@ def plan(
 
 def detection_trial(state: WorkerState, spec: TrialSpec) -> dict:
     """One feedback round on the trial's scene, scored per object (see the module doc)."""
-    from camproj.feedback.session import feedback_round
+    from camproj.eval.detection import score_scene, truth_dict
+    from camproj.feedback.round import feedback_round
     from camproj.feedback.tracking import NumberKeeper
-    from camproj.sim.truth import truth_dict
-    from camproj.trials.evaluate import score_scene
     from camproj.trials.pattern_study import overlapping_pairs, shown_hulls
 
     scene = parse_scene(spec.spec["scene"])
@@ -105,10 +104,10 @@ def detection_trial(state: WorkerState, spec: TrialSpec) -> dict:
     params = DetectionParams(**p) if p else None
     shown = feedback_round(rig, state.calibration, NumberKeeper(), params)
     det = shown.detection
-    dets = detections_dict(det, scene.name, T_table_w=rig.world.rig.kinect.T_table_view)
+    dets = detections_dict(det, scene.name, T_table_w=rig.truth.T_table_w())
     truth = truth_dict(rig.truth)
     score = score_scene(dets, truth)
-    hulls = [h for _, h in shown_hulls(shown, rig.truth.T_table_kinect())]
+    hulls = [h for _, h in shown_hulls(shown, rig.truth.T_table_w())]
     scores = score.to_dict()["objects"]
     for s, o in zip(scores, truth["objects"]):
         s["name"] = o["name"]

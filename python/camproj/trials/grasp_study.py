@@ -4,7 +4,7 @@ Scenes from the generator (multi-object, objects kept apart; ``--scenes`` of the
 each, the object a user would pick for a grasp: the lowest-numbered detection the
 gripper can hold (narrower across the fingers than ``GRASPABLE_M``, from the detection,
 not the truth). Each scene is tried from ``--starts`` start poses
-(:func:`camproj.servo.grasp.approach_start` 1 … starts: perturbations of the goal backed
+(:func:`camproj.servo.loop.approach_start` 1 … starts: perturbations of the goal backed
 off) with each controller of ``--controllers``. A trial is a deterministic function of
 (scene, start, controller) and the study's calibrations: the system calibration of the
 folder, and the hand–eye calibration, made on each worker from the same views (so the
@@ -57,7 +57,7 @@ def _hand_eye(state: WorkerState, scene: object) -> object:
     import hashlib
     import json
 
-    from camproj.servo.session import hand_eye_for
+    from camproj.app.setup import hand_eye_for
 
     key = hashlib.sha1(json.dumps(state.context, sort_keys=True).encode()).hexdigest()
     if key not in _HAND_EYE:
@@ -67,9 +67,9 @@ def _hand_eye(state: WorkerState, scene: object) -> object:
 
 def grasp_trial(state: WorkerState, spec: TrialSpec) -> dict:
     """One grasp: detect, number, pick the target, servo from the start, grasp, deliver."""
-    from camproj.feedback.session import feedback_round
+    from camproj.app.grasp import GraspOptions, grasp_selected
+    from camproj.feedback.round import feedback_round
     from camproj.feedback.tracking import NumberKeeper
-    from camproj.servo.session import GraspOptions, grasp_selected
 
     scene = parse_scene(spec.spec["scene"])
     he = _hand_eye(state, scene)
@@ -81,7 +81,7 @@ def grasp_trial(state: WorkerState, spec: TrialSpec) -> dict:
         return {"success": False, "failure_reason": "no graspable object detected",
                 "result": {"detected": len(shown.detection.objects)}}  # fmt: skip
     opts = GraspOptions(spec.spec["controller"], int(spec.spec["start"]), record=False)
-    res = grasp_selected(rig, cal, he, shown, target, opts, None)
+    res = grasp_selected(rig, rig.truth, cal, he, shown, target, opts, None)
     failure = res["failure"] or (None if res["success"] else _why_not(res))
     return {
         "success": res["success"],

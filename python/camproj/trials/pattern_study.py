@@ -1,9 +1,9 @@
 """The patterns study (beyond the seed's 3.1 % of overlapping patterns).
 
 Over generated multi-object scenes: detect, number, design and project the patterns
-(:func:`camproj.feedback.session.feedback_round`), then check in the true table frame
+(:func:`camproj.feedback.round.feedback_round`), then check in the true table frame
 that no two shown patterns overlap and none lies on an object's true footprint, and
-measure where they land (:mod:`camproj.feedback.landing`). A trial succeeds when no two
+measure where they land (:mod:`camproj.eval.landing`). A trial succeeds when no two
 shown patterns overlap and none lies on an object. Runs on :mod:`camproj.trials.runner`
 like the detection studies; ``camproj report`` summarises it.
 """
@@ -13,24 +13,26 @@ from __future__ import annotations
 import numpy as np
 
 from camproj.calib.calibration import Calibration
+from camproj.eval.detection import truth_dict
+from camproj.eval.landing import landing_error, lit_table_points
 from camproj.feedback.design import widened_hull
-from camproj.feedback.landing import landing_error, lit_table_points
-from camproj.feedback.session import feedback_round
+from camproj.feedback.round import feedback_round
 from camproj.feedback.tracking import NumberKeeper
 from camproj.frames import transform_points
+from camproj.geometry import convex_polygons_overlap
+from camproj.rig.protocols import Rig
+from camproj.rig.truth import Truth
 from camproj.sim.generator import generate_scene
-from camproj.sim.rig import SimRig
-from camproj.sim.scene import convex_polygons_overlap, parse_scene, scene_to_dict
-from camproj.sim.truth import truth_dict
+from camproj.sim.scene import parse_scene, scene_to_dict
 from camproj.trials.runner import Study, TrialSpec, WorkerState, study_context
 
 
-def shown_hulls(shown: object, T_table_kinect: np.ndarray) -> list[tuple[object, np.ndarray]]:
+def shown_hulls(shown: object, T_table_w: np.ndarray) -> list[tuple[object, np.ndarray]]:
     """(pattern, its table-frame outline widened by half the stroke) of each shown pattern."""
     out = []
     for p in shown.patterns:
         if p.shown:
-            segs_t = transform_points(T_table_kinect, p.segments_w.reshape(-1, 3))[:, :2]
+            segs_t = transform_points(T_table_w, p.segments_w.reshape(-1, 3))[:, :2]
             out.append((p, widened_hull(segs_t, p.stroke_m / 2)))
     return out
 
@@ -46,12 +48,12 @@ def overlapping_pairs(hulls: list[np.ndarray]) -> int:
     )
 
 
-def pattern_scene_result(rig: SimRig, cal: Calibration) -> dict:
+def pattern_scene_result(rig: Rig, truth: Truth, cal: Calibration) -> dict:
     shown = feedback_round(rig, cal, NumberKeeper())
-    T = rig.truth.T_table_kinect()
-    truth = truth_dict(rig.truth)
-    feet = [np.asarray(o["footprint_table"]) for o in truth["objects"]]
-    lit = lit_table_points(rig, shown.bitmap)
+    T = truth.T_table_w()
+    truth_json = truth_dict(truth)
+    feet = [np.asarray(o["footprint_table"]) for o in truth_json["objects"]]
+    lit = lit_table_points(rig, truth, shown.bitmap)
     hulls = dict((p.number, h) for p, h in shown_hulls(shown, T))
     pats = []
     for p in shown.patterns:
@@ -92,7 +94,7 @@ def pattern_trial(state: WorkerState, spec: TrialSpec) -> dict:
     """One scene: its patterns shown, checked and measured (:func:`pattern_scene_result`)."""
     scene = parse_scene(spec.spec["scene"])
     rig = state.rig_for(scene, int(scene.seed))
-    res = pattern_scene_result(rig, state.calibration)
+    res = pattern_scene_result(rig, rig.truth, state.calibration)
     shown = [p for p in res["patterns"] if p["shown"]]
     on_obj = sum(bool(p.get("on_object")) for p in shown)
     reasons = []

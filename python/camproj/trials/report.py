@@ -7,7 +7,7 @@ and PNG plots under ``DIR/plots`` drawn with matplotlib (Agg backend): success b
 and by pose, distributions of the position and facing errors of the matched
 detections. The failures' pictures (``DIR/gallery``, written as the trials ran) are
 linked from the report. Success counts objects, as the seed does (an object is a success
-when :func:`camproj.trials.evaluate.score_scene` says it is detected).
+when :func:`camproj.eval.detection.score_scene` says it is detected).
 """
 
 from __future__ import annotations

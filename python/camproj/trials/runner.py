@@ -89,7 +89,7 @@ class WorkerState:
 
     def rig_for(self, scene: object, sensor_seed: int) -> object:
         """The worker's rig with ``scene`` on it (built on first use, then reused)."""
-        from camproj.sim.rig import SimRig
+        from camproj.app.rigs import open_sim_rig
 
         if self._rig is not None:
             try:
@@ -97,7 +97,7 @@ class WorkerState:
                 return self._rig
             except ValueError:  # another rig geometry: a new world is needed
                 self.close()
-        self._rig = SimRig(scene, sensor_seed=sensor_seed)
+        self._rig = open_sim_rig(scene, sensor_seed=sensor_seed)
         return self._rig
 
     def close(self) -> None:

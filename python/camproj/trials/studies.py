@@ -51,8 +51,8 @@ STUDIES: dict[str, Callable[[object, Options], Study]] = {
 
 def study_calibration(out: Path, first_scene: object, given: str | None = None) -> object:
     """The folder's calibration: kept, given (``--calibration``) or made now."""
+    from camproj.app.setup import calibrate_rig_for
     from camproj.calib.calibration import Calibration
-    from camproj.perception.pipeline import calibrate_rig_for
 
     kept = Path(out) / "calibration.json"
     cal = Calibration.load(given) if given else None

@@ -1,0 +1,136 @@
+"""Finding checkerboards and reading depth at their corners (seed Sec. 3.1, 3.2, Eq. 1).
+
+The printed board in the Kinect's colour image, the projected board in the ratio image
+``(pattern - black) / (white - black)``, the corners' order fixed by the board's two
+differently coloured ends, and the depth at a sub-pixel corner from a robust local fit.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+# depth read around a corner: window half size (px) and the share of readings needed
+DEPTH_HALF_PX = 6
+DEPTH_MIN_VALID = 0.4
+LIT_DIFF = 20.0  # white - black difference that counts as "lit by the projector"
+
+
+def grey(rgb: np.ndarray) -> np.ndarray:
+    return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY).astype(np.float32)
+
+
+def ratio_image(shown: np.ndarray, black: np.ndarray, white: np.ndarray) -> np.ndarray:
+    """``(shown - black) / (white - black)`` as uint8, 0 where white adds no light."""
+    g, g0, g1 = grey(shown), grey(black), grey(white)
+    den = g1 - g0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(den > LIT_DIFF, (g - g0) / den, 0.0)
+    return np.clip(r * 255.0, 0, 255).astype(np.uint8)
+
+
+def find_chessboard(gray: np.ndarray, size: tuple[int, int]) -> np.ndarray | None:
+    """Sub-pixel inner corners (N, 2) of a ``size`` (cols, rows) checkerboard, or None.
+
+    OpenCV's sector-based detector (``findChessboardCornersSB`` with
+    ``CALIB_CB_ACCURACY``) first: on the renderer's hard-edged (aliased) squares its
+    corners are off by 0.14 px RMS, against 0.28-0.39 px for ``findChessboardCorners``
+    with ``cornerSubPix``, which is the fallback when it finds nothing.
+    """
+    gray = np.ascontiguousarray(gray)
+    ok, corners = cv2.findChessboardCornersSB(
+        gray, tuple(size), flags=cv2.CALIB_CB_ACCURACY | cv2.CALIB_CB_NORMALIZE_IMAGE
+    )
+    if ok:
+        return corners.reshape(-1, 2).astype(np.float64)
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    found, corners = cv2.findChessboardCorners(gray, tuple(size), flags=flags)
+    if not found:
+        return None
+    c = corners.reshape(-1, 2)
+    cols, rows = size
+    grid = c.reshape(rows, cols, 2)
+    spacing = min(
+        np.linalg.norm(np.diff(grid, axis=1), axis=2).min(),
+        np.linalg.norm(np.diff(grid, axis=0), axis=2).min(),
+    )
+    win = int(np.clip(np.floor(spacing * 0.45), 2, 10))
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-5)
+    refined = cv2.cornerSubPix(gray, corners.astype(np.float32), (win, win), (-1, -1), crit)
+    return refined.reshape(-1, 2).astype(np.float64)
+
+
+def orient_corners(
+    corners: np.ndarray, image: np.ndarray, size: tuple[int, int]
+) -> np.ndarray | None:
+    """Put detected corners in the bitmap's order (:func:`patterns.checkerboard`).
+
+    OpenCV may start from either end of the board. In the bitmap the square between the
+    first four corners (row-major) is black and, with an odd ``cols + rows``, the one
+    between the last four is white: sample both in ``image`` (bright = white) and
+    reverse the order if needed. None when the two do not differ clearly.
+    """
+    cols, rows = size
+    g = corners.reshape(rows, cols, 2)
+
+    def cell(r: int, c: int) -> float:
+        # mean over the middle of the square spanned by corners (r, c) .. (r + 1, c + 1)
+        quad = np.array([g[r, c], g[r, c + 1], g[r + 1, c + 1], g[r + 1, c]])
+        centre = quad.mean(axis=0)
+        pts = centre + 0.25 * (quad - centre)
+        h, w = image.shape[:2]
+        vals = [
+            image[int(round(y)), int(round(x))]
+            for x, y in np.vstack([centre[None], pts])
+            if 0 <= round(x) < w and 0 <= round(y) < h
+        ]
+        return float(np.mean(vals)) if vals else float("nan")
+
+    first = cell(0, 0)
+    last = cell(rows - 2, cols - 2)
+    if not (np.isfinite(first) and np.isfinite(last)) or abs(first - last) < 60:
+        return None
+    return corners if first < last else corners[::-1].copy()
+
+
+def mean_depth(depths: list[np.ndarray]) -> np.ndarray:
+    """Per-pixel mean of the valid readings of several depth frames of a still scene;
+    0 where fewer than half of them have a reading."""
+    stack = np.stack([np.asarray(d, dtype=np.float64) for d in depths])
+    valid = stack > 0
+    n = valid.sum(axis=0)
+    total = np.where(valid, stack, 0.0).sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where(n * 2 >= len(depths), total / n, 0.0)
+    return out.astype(np.float32)
+
+
+def depth_at(depth: np.ndarray, u: float, v: float, half: int = DEPTH_HALF_PX) -> float:
+    """Robust depth (m) at the sub-pixel ``(u, v)``: ``1/z``, linear in the pixel on a
+    plane, is fitted to the valid readings of a ``(2 half + 1)^2`` window with outliers
+    (holes' rims, another surface) rejected; NaN when too few readings are valid."""
+    H, W = depth.shape
+    iu, iv = int(round(u)), int(round(v))
+    u0, u1 = max(iu - half, 0), min(iu + half + 1, W)
+    v0, v1 = max(iv - half, 0), min(iv + half + 1, H)
+    patch = np.asarray(depth[v0:v1, u0:u1], dtype=np.float64)
+    vv, uu = np.mgrid[v0:v1, u0:u1]
+    ok = patch > 0
+    n_full = (2 * half + 1) ** 2
+    if ok.sum() < DEPTH_MIN_VALID * n_full:
+        return float("nan")
+    z = patch[ok]
+    A = np.column_stack([np.ones(z.size), uu[ok] - u, vv[ok] - v])
+    keep = np.abs(z - np.median(z)) < 0.03 * np.median(z)
+    coef = None
+    for _ in range(4):
+        if keep.sum() < 0.3 * n_full:
+            return float("nan")
+        coef, *_ = np.linalg.lstsq(A[keep], 1.0 / z[keep], rcond=None)
+        res = z - 1.0 / (A @ coef)
+        sigma = max(1.4826 * np.median(np.abs(res[keep])), 0.0015)
+        new_keep = np.abs(res) < 3.0 * sigma
+        if np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    return float(1.0 / coef[0])

@@ -51,15 +51,25 @@ DIGIT_SEGMENTS = {
     "5": "afgcd", "6": "afgedc", "7": "abc", "8": "abcdefg", "9": "abcdfg",
 }  # fmt: skip
 
-ARROW_HEAD_DEG = 30.0
-CLEARANCE_M = 0.015
-PATTERN_GAP_M = 0.02  # between two patterns, so that "2" and "3" never read as "23"
-FOOTPRINT_MARGIN_M = 0.015  # around an object's footprint as the depth map sees it
-HIDDEN_DEPTH_M = 0.04  # the camera does not see an object's far side: sweep it that far
-MOVE_FURTHER_M = (0.01, 0.02, 0.03, 0.04, 0.06, 0.08, 0.10)
-MOVE_NEARER_M = (-0.01, -0.02)
-ROTATE_DEG = (15, -15, 30, -30, 45, -45, 60, -60, 75, -75)
-SHRINK = (0.8, 0.6)
+ARROW_HEAD_DEG = 30.0  # the seed's Sec. 3.4: the arrow head's lines at ±30° to the shaft
+
+
+@dataclass(frozen=True)
+class DesignParams:
+    """The patterns' placement and conflict resolution (beyond the seed's Sec. 3.4,
+    which leaves overlaps to future work). Metres and degrees."""
+
+    clearance_m: float = 0.015  # the pattern's start beyond the object's keep-out polygon
+    pattern_gap_m: float = 0.02  # between two patterns, so that "2" and "3" never read "23"
+    footprint_margin_m: float = 0.015  # around an object's footprint as the depth map sees it
+    hidden_depth_m: float = 0.04  # the camera does not see an object's far side: sweep it
+    move_further_m: tuple[float, ...] = (0.01, 0.02, 0.03, 0.04, 0.06, 0.08, 0.10)
+    move_nearer_m: tuple[float, ...] = (-0.01, -0.02)
+    rotate_deg: tuple[int, ...] = (15, -15, 30, -30, 45, -45, 60, -60, 75, -75)
+    shrink: tuple[float, ...] = (0.8, 0.6)
+
+
+DEFAULT_DESIGN = DesignParams()
 
 
 @dataclass
@@ -206,7 +216,7 @@ class DesignLimits:
 
 def design(
     objects: list, plane: TableCoords, limits: DesignLimits, force_kind: str | None = None,
-    head_deg: float = ARROW_HEAD_DEG,
+    head_deg: float = ARROW_HEAD_DEG, params: DesignParams = DEFAULT_DESIGN,
 ) -> list[PatternSpec]:  # fmt: skip
     """Patterns for detected objects (an arrow for one, numbers for several), resolved.
 
@@ -216,55 +226,64 @@ def design(
     kind = force_kind or ("arrow" if len(objects) == 1 else "number")
     feet = {
         o.number: obstacle(
-            plane.to_2d(o.footprint_w), plane.to_2d(o.p_pi_w)[0], plane.dir_2d(o.w_w)
+            plane.to_2d(o.footprint_w), plane.to_2d(o.p_pi_w)[0], plane.dir_2d(o.w_w), params
         )
         for o in objects
     }
     placed: list[tuple[int, np.ndarray]] = []
     out = []
     for o in sorted(objects, key=lambda o: o.number):
-        nominal = nominal_pattern(o, kind, plane, head_deg)
-        spec = _resolve(nominal, o, plane, limits, feet, placed)
+        nominal = nominal_pattern(o, kind, plane, head_deg, params)
+        spec = _resolve(nominal, plane, limits, feet, placed, params)
         if spec.shown:
             placed.append((o.number, pattern_hull(spec, plane)))
         out.append(spec)
     return out
 
 
-def obstacle(footprint_2d: np.ndarray, p_2d: np.ndarray, w_2d: np.ndarray) -> np.ndarray:
-    """An object's keep-out polygon: its seen footprint swept HIDDEN_DEPTH_M away from the
-    camera (−w: the side the depth map cannot see) and widened by FOOTPRINT_MARGIN_M."""
+def obstacle(
+    footprint_2d: np.ndarray, p_2d: np.ndarray, w_2d: np.ndarray,
+    params: DesignParams = DEFAULT_DESIGN,
+) -> np.ndarray:  # fmt: skip
+    """An object's keep-out polygon: its seen footprint swept ``hidden_depth_m`` away from
+    the camera (−w: the side the depth map cannot see) and widened by
+    ``footprint_margin_m``."""
     if len(footprint_2d) < 3:
         return footprint_2d
     w = w_2d / max(np.linalg.norm(w_2d), 1e-12)
-    swept = np.concatenate([footprint_2d, footprint_2d - HIDDEN_DEPTH_M * w])
-    return widened_hull(swept, FOOTPRINT_MARGIN_M)
+    swept = np.concatenate([footprint_2d, footprint_2d - params.hidden_depth_m * w])
+    return widened_hull(swept, params.footprint_margin_m)
 
 
-def keep_out(o: DetectedObject, plane: TableCoords) -> np.ndarray:
+def keep_out(
+    o: DetectedObject, plane: TableCoords, params: DesignParams = DEFAULT_DESIGN
+) -> np.ndarray:
     """The keep-out polygon of a detected object, table 2-D (see :func:`obstacle`)."""
-    return obstacle(plane.to_2d(o.footprint_w), plane.to_2d(o.p_pi_w)[0], plane.dir_2d(o.w_w))
+    fp, p = plane.to_2d(o.footprint_w), plane.to_2d(o.p_pi_w)[0]
+    return obstacle(fp, p, plane.dir_2d(o.w_w), params)
 
 
 def nominal_pattern(
-    o: DetectedObject, kind: str, plane: TableCoords, head_deg: float = ARROW_HEAD_DEG
-) -> PatternSpec:
+    o: DetectedObject, kind: str, plane: TableCoords, head_deg: float = ARROW_HEAD_DEG,
+    params: DesignParams = DEFAULT_DESIGN,
+) -> PatternSpec:  # fmt: skip
     """The seed's pattern for one object, before any conflict resolution."""
     p2 = plane.to_2d(o.p_pi_w)[0]
     w2 = plane.dir_2d(o.w_w)
     w2 = w2 / max(np.linalg.norm(w2), 1e-12)
     # the pattern starts just beyond the object's keep-out polygon along w
-    reach = _reach_along(keep_out(o, plane), p2, w2) - CLEARANCE_M + 0.005
+    clearance = params.clearance_m
+    reach = _reach_along(keep_out(o, plane, params), p2, w2) - clearance + 0.005
     size = float(max(o.extent_m[0], o.extent_m[1]))
     if kind == "arrow":
         L = float(np.clip(o.extent_m[0], 0.04, 0.15))
-        d = max(L / 2, reach + CLEARANCE_M)
+        d = max(L / 2, reach + clearance)
         segs = arrow_segments(L, d, head_deg)
         stroke = 0.006
     else:
         h = float(np.clip(0.5 * size, 0.03, 0.06))
         stroke = float(np.clip(h / 8, 0.004, 0.008))
-        d = reach + CLEARANCE_M + h / 2 + stroke / 2
+        d = reach + clearance + h / 2 + stroke / 2
         segs = number_segments(o.number, h, d)
     return PatternSpec(o.number, kind, segs, stroke, o.p_pi_w, o.w_w, o.w_prime_w)
 
@@ -274,8 +293,9 @@ def pattern_hull(spec: PatternSpec, plane: TableCoords) -> np.ndarray:
 
 
 def _conflict(
-    spec: PatternSpec, plane: TableCoords, limits: DesignLimits, feet: dict, placed: list
-) -> str | None:
+    spec: PatternSpec, plane: TableCoords, limits: DesignLimits, feet: dict, placed: list,
+    params: DesignParams,
+) -> str | None:  # fmt: skip
     hull = pattern_hull(spec, plane)
     if not _inside_convex(limits.allowed_2d, hull):
         return "off the table or outside the projector"
@@ -283,13 +303,13 @@ def _conflict(
         if len(fp) >= 3 and convex_polygons_overlap(hull, fp, tol_m=0.0):
             return f"object {num}" if num != spec.number else "its own object"
     if len(limits.occupied_2d):
-        near = widened_hull(hull, FOOTPRINT_MARGIN_M)
+        near = widened_hull(hull, params.footprint_margin_m)
         lo, hi = near.min(axis=0), near.max(axis=0)
         pts = limits.occupied_2d
         box = pts[np.all((pts >= lo) & (pts <= hi), axis=1)]
         if len(box) and _any_inside_convex(near, box):
             return "an object the depth map sees there"
-    gapped = widened_hull(hull, PATTERN_GAP_M)
+    gapped = widened_hull(hull, params.pattern_gap_m)
     for num, other in placed:
         if convex_polygons_overlap(gapped, other, tol_m=0.0):
             return f"number {num}" if spec.kind == "number" else f"pattern {num}"
@@ -297,37 +317,40 @@ def _conflict(
 
 
 def _resolve(
-    nominal: PatternSpec,
-    o: DetectedObject,
-    plane: TableCoords,
-    limits: DesignLimits,
-    feet: dict,
-    placed: list,
-) -> PatternSpec:
-    why = _conflict(nominal, plane, limits, feet, placed)
+    nominal: PatternSpec, plane: TableCoords, limits: DesignLimits, feet: dict, placed: list,
+    params: DesignParams,
+) -> PatternSpec:  # fmt: skip
+    """The nominal pattern, or the first candidate that clears every conflict: moved along
+    w, then rotated (toward free space) and moved, then shrunk, rotated and moved."""
+
+    def clear(cand: PatternSpec) -> bool:
+        return _conflict(cand, plane, limits, feet, placed, params) is None
+
+    why = _conflict(nominal, plane, limits, feet, placed, params)
     if why is None:
         return finalise(nominal)
-    for da in MOVE_FURTHER_M + MOVE_NEARER_M:
+    further, angles = params.move_further_m, params.rotate_deg
+    for da in further + params.move_nearer_m:
         cand = _move(nominal, da)
-        if _conflict(cand, plane, limits, feet, placed) is None:
+        if clear(cand):
             verb = "moved" if da > 0 else "moved nearer"
             return finalise(
                 replace(cand, adjustment=f"{verb} {abs(da):.2f} m along w to clear {why}")
             )
-    for deg in _toward_free_space(ROTATE_DEG, nominal, plane, feet, placed):
-        for da in (0.0,) + MOVE_FURTHER_M:
+    for deg in _toward_free_space(angles, nominal, plane, feet, placed):
+        for da in (0.0,) + further:
             cand = _move(_rotate(nominal, deg), da)
-            if _conflict(cand, plane, limits, feet, placed) is None:
+            if clear(cand):
                 extra = f", moved {da:.2f} m" if da else ""
                 return finalise(
                     replace(cand, adjustment=f"rotated {deg:+d} deg{extra} to clear {why}")
                 )
-    for k in SHRINK:
+    for k in params.shrink:
         small = _shrink(nominal, k)
-        for deg in (0,) + _toward_free_space(ROTATE_DEG, nominal, plane, feet, placed):
-            for da in (0.0,) + MOVE_FURTHER_M:
+        for deg in (0,) + _toward_free_space(angles, nominal, plane, feet, placed):
+            for da in (0.0,) + further:
                 cand = _move(_rotate(small, deg), da)
-                if _conflict(cand, plane, limits, feet, placed) is None:
+                if clear(cand):
                     how = f"shrunk to {int(100 * k)} %, rotated {deg:+d} deg, moved {da:.2f} m"
                     return finalise(replace(cand, adjustment=f"{how} to clear {why}"))
     return finalise(replace(nominal, shown=False, adjustment=f"not shown: no place clears {why}"))

@@ -19,6 +19,7 @@ import pybullet as pb
 import pybullet_data
 
 from camproj.frames import make_T
+from camproj.sim._quiet import quiet_fds
 from camproj.sim.render import Renderer
 from camproj.sim.rig_config import RigConfig
 from camproj.sim.scene import ObjectSpec, Scene
@@ -252,8 +253,10 @@ class SimWorld:
 
     def close(self) -> None:
         if self.client >= 0:
-            self.renderer.close()
-            pb.disconnect(self.client)
+            # the EGL plugin prints "Destroy EGL OpenGL window." on stdout when unloaded
+            with quiet_fds():
+                self.renderer.close()
+                pb.disconnect(self.client)
             self.client = -1
 
     def __enter__(self) -> SimWorld:

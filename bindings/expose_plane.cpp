@@ -13,6 +13,9 @@ namespace camproj::bindings {
 
 namespace {
 
+using plane::PlaneFit;
+using plane::PlaneFitParams;
+
 py::dict fit_support_plane(const py::object& depth_o, const py::object& K_o, int stride_px,
                            int iterations, double inlier_m, double max_normal_y,
                            int refine_iterations, std::uint64_t seed, double confidence) {
@@ -32,7 +35,7 @@ py::dict fit_support_plane(const py::object& depth_o, const py::object& K_o, int
   PlaneFit fit;
   {
     py::gil_scoped_release release;
-    fit = camproj::fit_support_plane(dmap, Km, p);
+    fit = plane::fit_support_plane(dmap, Km, p);
   }
   py::array_t<double> plane(4);
   for (int i = 0; i < 4; ++i) plane.mutable_at(i) = fit.plane[i];

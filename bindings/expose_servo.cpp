@@ -12,6 +12,15 @@ namespace camproj::bindings {
 
 namespace {
 
+using servo::check_gains;
+using servo::IbvsVisp;
+using servo::PbvsVisp;
+using servo::Points4;
+using servo::sipvs_step;
+using servo::SipvsGains;
+using servo::SipvsStep;
+using servo::Vector6d;
+
 using DArray = py::array_t<double, py::array::c_style>;
 
 Points4 points_arg(const py::object& o, const char* name) {

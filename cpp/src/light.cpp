@@ -17,12 +17,7 @@
 #include <string>
 #include <vector>
 
-#if defined(__SSE2__) || defined(_M_X64)
-#include <emmintrin.h>
-#define CAMPROJ_LIGHT_SSE2 1
-#else
-#define CAMPROJ_LIGHT_SSE2 0
-#endif
+#include "simd.hpp"
 
 namespace camproj::light {
 
@@ -114,43 +109,7 @@ std::size_t nbytes(const M& m) {
 // single IEEE operation (add, mul, div, sqrt, compare, select), so both give bit-identical
 // results, and so does the numpy twin, which evaluates the same expressions elementwise.
 
-inline float sel(bool m, float a, float b) { return m ? a : b; }
-inline bool mand(bool a, bool b) { return a && b; }
-inline bool mor(bool a, bool b) { return a || b; }
-inline float vsqrt(float a) { return std::sqrt(a); }
-inline float vabs(float a) { return std::fabs(a); }
-inline bool any(bool m) { return m; }
-
-#if CAMPROJ_LIGHT_SSE2
-struct M4 {
-  __m128 v;
-};
-struct F4 {
-  __m128 v;
-  F4() = default;
-  explicit F4(__m128 x) : v(x) {}
-  explicit F4(float x) : v(_mm_set1_ps(x)) {}
-};
-inline F4 operator+(F4 a, F4 b) { return F4(_mm_add_ps(a.v, b.v)); }
-inline F4 operator-(F4 a, F4 b) { return F4(_mm_sub_ps(a.v, b.v)); }
-inline F4 operator*(F4 a, F4 b) { return F4(_mm_mul_ps(a.v, b.v)); }
-inline F4 operator/(F4 a, F4 b) { return F4(_mm_div_ps(a.v, b.v)); }
-inline F4 operator-(F4 a) { return F4(_mm_xor_ps(a.v, _mm_set1_ps(-0.f))); }
-inline M4 operator>(F4 a, F4 b) { return {_mm_cmpgt_ps(a.v, b.v)}; }
-inline M4 operator>=(F4 a, F4 b) { return {_mm_cmpge_ps(a.v, b.v)}; }
-inline M4 operator<=(F4 a, F4 b) { return {_mm_cmple_ps(a.v, b.v)}; }
-inline F4 sel(M4 m, F4 a, F4 b) {
-  return F4(_mm_or_ps(_mm_and_ps(m.v, a.v), _mm_andnot_ps(m.v, b.v)));
-}
-inline M4 mand(M4 a, M4 b) { return {_mm_and_ps(a.v, b.v)}; }
-inline M4 mor(M4 a, M4 b) { return {_mm_or_ps(a.v, b.v)}; }
-inline bool any(M4 m) { return _mm_movemask_ps(m.v) != 0; }
-inline F4 vsqrt(F4 a) { return F4(_mm_sqrt_ps(a.v)); }
-inline F4 vabs(F4 a) { return F4(_mm_andnot_ps(_mm_set1_ps(-0.f), a.v)); }
-inline F4 load(const float* p) { return F4(_mm_loadu_ps(p)); }
-inline void store(float* p, F4 a) { _mm_storeu_ps(p, a.v); }
-#endif
-inline void store(float* p, float a) { *p = a; }
+using namespace camproj::simd;  // lanes (simd.hpp): float / F4, bool / M4
 
 /// Per-call constants of stage A, as floats.
 struct Geometry {
@@ -246,7 +205,7 @@ inline void stage_a(const Geometry& k, F z, F zl, F zr, F zu, F zd, F a, F al, F
 
 /// Number of occluders among the three shadow-map texels p[0..2] (step 5).
 inline int occluders3(const float* p, float zp, float q) {
-#if CAMPROJ_LIGHT_SSE2
+#if CAMPROJ_SSE2
   const __m128 lo = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(p));
   const __m128 d = _mm_movelh_ps(lo, _mm_load_ss(p + 2));  // (p0, p1, p2, 0)
   const __m128 m = _mm_and_ps(
@@ -416,7 +375,7 @@ void composite_projector(const ConstU8Map& room, const ConstU8Map& albedo, const
     };
     Eigen::Index u = 0;
     scalar_a(u++);
-#if CAMPROJ_LIGHT_SSE2
+#if CAMPROJ_SSE2
     {
       const F4 b4(b), bu4(bu), bd4(bd);
       for (; u + 5 <= W; u += 4) {  // lanes u..u+3 read columns u-1..u+4, all inside

@@ -8,7 +8,7 @@
 #include <stdexcept>
 #include <vector>
 
-namespace camproj {
+namespace camproj::plane {
 
 std::uint64_t splitmix64_next(std::uint64_t& state) {
   state += 0x9E3779B97F4A7C15ULL;
@@ -174,4 +174,4 @@ PlaneFit fit_support_plane(const ConstFMap& depth, const Eigen::Matrix3d& K,
   return fit;
 }
 
-}  // namespace camproj
+}  // namespace camproj::plane

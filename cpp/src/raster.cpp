@@ -10,14 +10,6 @@
 #include <stdexcept>
 #include <string>
 
-// The per-pixel arithmetic must round as the numpy twin does: one rounding per operation,
-// no fused multiply-adds (which a -march with FMA would otherwise allow).
-#if defined(__clang__)
-#pragma clang fp contract(off)
-#elif defined(__GNUC__)
-#pragma GCC optimize("fp-contract=off")
-#endif
-
 namespace camproj::raster {
 
 namespace {

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "camproj/cloud.hpp"
+#include "cloud/internal.hpp"
 
 namespace camproj::separate {
 

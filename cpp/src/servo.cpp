@@ -17,7 +17,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace camproj {
+namespace camproj::servo {
 
 namespace {
 
@@ -223,4 +223,4 @@ Vector6d PbvsVisp::step(const Vector6d& pose_error) {
   return to_vector6(impl_->task.computeControlLaw());
 }
 
-}  // namespace camproj
+}  // namespace camproj::servo

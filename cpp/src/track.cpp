@@ -12,12 +12,7 @@
 #include <string>
 #include <vector>
 
-// One rounding per operation, as the numpy twin does (no fused multiply-adds).
-#if defined(__clang__)
-#pragma clang fp contract(off)
-#elif defined(__GNUC__)
-#pragma GCC optimize("fp-contract=off")
-#endif
+#include "simd.hpp"
 
 namespace camproj::track {
 
@@ -352,11 +347,7 @@ int reflect101(int i, int n) {
 
 // The row kernel below is compiled twice, for AVX2 and for the x86-64 baseline (SSE2), and
 // the loader picks one by the CPU (GCC / Clang function multiversioning); elsewhere once.
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#define CAMPROJ_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define CAMPROJ_CLONES
-#endif
+// (CAMPROJ_CLONES, simd.hpp)
 
 /// One output row of pyrDown from its five source rows r: the vertical sums at the column
 /// pairs k in [k0, k1) (columns base + 2k, base + 2k + 1, both inside the row; the others are

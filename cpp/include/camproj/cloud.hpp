@@ -82,7 +82,6 @@
 
 #include <Eigen/Core>
 #include <cstdint>
-#include <limits>
 #include <vector>
 
 #include "camproj/image.hpp"
@@ -191,29 +190,5 @@ struct ObjectFramesOut {
 /// offsets, a bad plane, bad parameters or a non-finite point in a region.
 void object_frames(const ConstPointsMap& points, const ConstI64Map& offsets,
                    const Eigen::Vector4d& plane, const FrameParams& params, ObjectFramesOut& out);
-
-/// Helpers shared with the other point-cloud kernels (camproj/separate.hpp).
-namespace detail {
-
-/// A depth is valid when finite and > 0.
-inline bool valid_depth(float z) { return z > 0.f && z <= std::numeric_limits<float>::max(); }
-
-struct Pinhole {
-  double fx, fy, cx, cy;
-};
-
-/// K's focal lengths and centre; throws std::invalid_argument unless K is a finite pinhole
-/// matrix with fx, fy > 0.
-Pinhole check_pinhole(const Eigen::Matrix3d& K);
-
-/// Throws std::invalid_argument unless plane = [N_π, d] is finite, |N_π| = 1 and d > 0.
-void check_plane(const Eigen::Vector4d& plane);
-
-/// Per-column (or per-row) back-projection constants float(scale * (i - c) / f + offset),
-/// i = 0..count-1, computed in double and rounded to float once.
-std::vector<float> ray_coefficients(Eigen::Index count, double c, double f, double scale,
-                                    double offset);
-
-}  // namespace detail
 
 }  // namespace camproj::cloud

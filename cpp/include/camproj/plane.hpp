@@ -42,7 +42,7 @@
 
 #include "camproj/image.hpp"
 
-namespace camproj {
+namespace camproj::plane {
 
 struct PlaneFitParams {
   int stride_px = 8;
@@ -75,4 +75,4 @@ int adaptive_iterations(double inlier_fraction, double confidence, int cap);
 PlaneFit fit_support_plane(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
                            const PlaneFitParams& params);
 
-}  // namespace camproj
+}  // namespace camproj::plane

@@ -85,16 +85,16 @@
 // orientation first); N(.) excludes the global maximum from mbar and multiplies by
 // (1 - mbar)^2 on the [0, 1] scale.
 //
-// Arithmetic: float, evaluated in the order written here (the file turns off FMA
-// contraction); the Gabor factors are computed in double and stored as float. The numpy twin
-// camproj.reference.saliency follows the same steps and order and reproduces the maps bit
-// for bit (the p(M) sums aside, whose order differs: the weights agree to float rounding).
-// The C++ evaluates its own loops rather than cv::pyrDown / cv::filter2D / cv::resize:
-// OpenCV's SIMD and scalar paths associate the sums differently (and dispatch to FMA on AVX2
-// builds), which would let N's local-maximum tests flip between the two implementations.
-// Its row kernels exist for the baseline ISA (SSE2 on x86-64) and for AVX2 (without FMA),
-// chosen once at run time; both give the same bits. CAMPROJ_SALIENCY_ISA=baseline in the
-// environment forces the baseline kernels. One thread; a per-thread workspace is reused.
+// Arithmetic: float, evaluated in the order written here (the core library is compiled
+// with -ffp-contract=off: no FMA contraction); the Gabor factors are computed in double and stored
+// as float. The numpy twin camproj.reference.saliency follows the same steps and order and
+// reproduces the maps bit for bit (the p(M) sums aside, whose order differs: the weights agree to
+// float rounding). The C++ evaluates its own loops rather than cv::pyrDown / cv::filter2D /
+// cv::resize: OpenCV's SIMD and scalar paths associate the sums differently (and dispatch to FMA on
+// AVX2 builds), which would let N's local-maximum tests flip between the two implementations. Its
+// row kernels exist for the baseline ISA (SSE2 on x86-64) and for AVX2 (without FMA), chosen once
+// at run time; both give the same bits. CAMPROJ_SALIENCY_ISA=baseline in the environment forces the
+// baseline kernels. One thread; a per-thread workspace is reused.
 #pragma once
 
 #include <Eigen/Core>

@@ -31,7 +31,7 @@
 #include <Eigen/Core>
 #include <memory>
 
-namespace camproj {
+namespace camproj::servo {
 
 using Vector6d = Eigen::Matrix<double, 6, 1>;
 using Points4 = Eigen::Matrix<double, 4, 2, Eigen::RowMajor>;
@@ -99,4 +99,4 @@ class PbvsVisp {
   std::unique_ptr<Impl> impl_;
 };
 
-}  // namespace camproj
+}  // namespace camproj::servo

@@ -7,11 +7,17 @@ PY     := $(VENV)/bin/python
 STAMP_SYS  := $(VENV)/.system-deps
 STAMP_PY   := $(VENV)/.python-deps
 STAMP_PKG  := $(VENV)/.camproj-built
-CORE_SOURCES := $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp bindings/*.cpp bindings/*.hpp) \
+# The C++ core (headers, sources and private headers, one folder deep under cpp/src/) and
+# the bindings; CPP_FILES adds the C++ tests and examples for clang-format.
+CORE_SOURCES := $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp cpp/src/*.hpp \
+                  cpp/src/*/*.cpp cpp/src/*/*.hpp bindings/*.cpp bindings/*.hpp) \
                 CMakeLists.txt pyproject.toml
+CPP_FILES := $(filter %.cpp %.hpp,$(CORE_SOURCES)) \
+             $(wildcard cpp/tests/*.cpp cpp/tests/*.hpp cpp/examples/*.cpp)
+CTEST_DIR ?= build/ctest
 DEMO_OUT ?= out/demo
 
-.PHONY: all install demo test lint format bench clean
+.PHONY: all install demo test lint format ctest bench clean
 all: install
 
 $(STAMP_SYS): packages-debian.txt scripts/install-system-deps.sh
@@ -43,14 +49,21 @@ demo: install
 lint: install
 	$(VENV)/bin/ruff check python tests bench
 	$(VENV)/bin/ruff format --check python tests bench
-	clang-format --dry-run -Werror $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp bindings/*.cpp bindings/*.hpp)
+	clang-format --dry-run -Werror $(CPP_FILES)
 
 format: install
 	$(VENV)/bin/ruff format python tests bench
 	$(VENV)/bin/ruff check --fix python tests bench
-	clang-format -i $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp bindings/*.cpp bindings/*.hpp)
+	clang-format -i $(CPP_FILES)
+
+# The C++ tests (GoogleTest) and examples, without Python: a plain CMake build of the core.
+ctest: $(STAMP_SYS)
+	cmake -S . -B $(CTEST_DIR) -DCAMPROJ_BUILD_TESTS=ON -DCMAKE_BUILD_TYPE=Release
+	cmake --build $(CTEST_DIR) -j2
+	cd $(CTEST_DIR) && ctest --output-on-failure
 
 test: lint
+	$(MAKE) ctest
 	$(PY) -m pytest -q
 
 bench: install

@@ -15,6 +15,8 @@ void expose_track(py::module_& m);
 void expose_servo(py::module_& m);
 void expose_plane(py::module_& m);
 void expose_separate(py::module_& m);
+void expose_vocab(py::module_& m);
+void expose_ferns(py::module_& m);
 }  // namespace camproj::bindings
 
 PYBIND11_MODULE(_core, m) {
@@ -38,4 +40,6 @@ PYBIND11_MODULE(_core, m) {
   camproj::bindings::expose_servo(m);
   camproj::bindings::expose_plane(m);
   camproj::bindings::expose_separate(m);
+  camproj::bindings::expose_vocab(m);
+  camproj::bindings::expose_ferns(m);
 }

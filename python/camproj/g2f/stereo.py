@@ -1,0 +1,232 @@
+"""Sparse stereo of the gross motion (seed 003 §III-A.1, Eqs. 2-3).
+
+Conventions: the stereo extrinsics (R_s, T_s) of the seed map a point of the left camera
+frame to the right one, X_R = R_s X_L + T_s (Eq. 2), i.e. ``T_R_L``'s rotation and
+translation; normalised homogeneous image points m = K^{-1} [u v 1]^T; depths z in metres
+along each camera's optical axis, so X_L = z_L m_L and X_R = z_R m_R.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+INCH_M = 0.0254
+
+
+def sift_features(image: np.ndarray, n_features: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """SIFT keypoints (n, 2) float64 px and descriptors (n, 128) float32 of a grey image
+    (Lowe, IJCV 2004; seed 003 §III-A.1 picks SIFT for its invariance)."""
+    import cv2
+
+    sift = cv2.SIFT_create(nfeatures=n_features)
+    kps, des = sift.detectAndCompute(image, None)
+    if des is None:
+        return np.zeros((0, 2)), np.zeros((0, 128), np.float32)
+    return np.array([k.pt for k in kps], np.float64), des.astype(np.float32)
+
+
+def normalised(K: np.ndarray, uv_px: np.ndarray) -> np.ndarray:
+    """Homogeneous normalised coordinates m = K^{-1} [u v 1]^T of pixels (n, 2) -> (n, 3)."""
+    uv1 = np.column_stack([uv_px, np.ones(len(uv_px))])
+    return uv1 @ np.linalg.inv(K).T
+
+
+def fundamental(K_L: np.ndarray, K_R: np.ndarray, R_s: np.ndarray, T_s: np.ndarray) -> np.ndarray:
+    """F with [u_R 1] F [u_L 1]^T = 0 from the extrinsics: F = K_R^{-T} [T_s]x R_s K_L^{-1}."""
+    t = np.asarray(T_s, float)
+    tx = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+    return np.linalg.inv(K_R).T @ tx @ R_s @ np.linalg.inv(K_L)
+
+
+def epipolar_distance_px(F: np.ndarray, uv_L: np.ndarray, uv_R: np.ndarray) -> np.ndarray:
+    """Distance (px) of each right point to the epipolar line F [u_L 1]^T of its left point."""
+    l = np.column_stack([uv_L, np.ones(len(uv_L))]) @ F.T
+    x = np.column_stack([uv_R, np.ones(len(uv_R))])
+    return np.abs((l * x).sum(axis=1)) / np.maximum(np.hypot(l[:, 0], l[:, 1]), 1e-12)
+
+
+def match_stereo(
+    des_L: np.ndarray,
+    des_R: np.ndarray,
+    uv_L: np.ndarray,
+    uv_R: np.ndarray,
+    F: np.ndarray | None = None,
+    *,
+    ratio: float = 0.8,
+    epipolar_px: float = 2.0,
+    ransac_px: float = 1.5,
+) -> np.ndarray:
+    """Left-right SIFT matches under the epipolar constraint (seed 003 §III-A.1: "SIFT
+    descriptors from left and right cameras (matched through epipolar constraints)", and
+    "geometry RANSAC is used to get rid of many outliers").
+
+    Parameters
+    ----------
+    des_L, des_R : (n, 128) float32 descriptors; uv_L, uv_R : (n, 2) their pixels.
+    F : fundamental matrix from the calibration (:func:`fundamental`); None estimates it
+        by ``cv2.findFundamentalMat`` RANSAC on the ratio-test matches.
+    ratio : Lowe's ratio test on the two nearest right descriptors.
+    epipolar_px : largest distance to the epipolar line (known F).
+    ransac_px : RANSAC threshold when F is estimated.
+
+    Returns
+    -------
+    (m, 2) int array of (left index, right index).
+    """
+    import cv2
+
+    if len(des_L) < 2 or len(des_R) < 2:
+        return np.zeros((0, 2), int)
+    knn = cv2.BFMatcher(cv2.NORM_L2).knnMatch(des_L, des_R, k=2)
+    pairs = [
+        (m[0].queryIdx, m[0].trainIdx)
+        for m in knn
+        if len(m) == 2 and m[0].distance < ratio * m[1].distance
+    ]
+    if not pairs:
+        return np.zeros((0, 2), int)
+    P = np.array(pairs, int)
+    if F is not None:
+        keep = epipolar_distance_px(F, uv_L[P[:, 0]], uv_R[P[:, 1]]) < epipolar_px
+        return P[keep]
+    if len(P) < 8:
+        return P[:0]
+    _, mask = cv2.findFundamentalMat(
+        uv_L[P[:, 0]].astype(np.float32),
+        uv_R[P[:, 1]].astype(np.float32),
+        cv2.FM_RANSAC,
+        ransac_px,
+        0.999,
+    )
+    return P[:0] if mask is None else P[mask.ravel() > 0]
+
+
+def stereo_depth(
+    m_L: np.ndarray, m_R: np.ndarray, R_s: np.ndarray, T_s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Least-squares depths of matched points (seed 003 Eq. 3).
+
+    From Eq. 2 with X_L = z_L m_L, X_R = z_R m_R: z_R m_R = z_L R_s m_L + T_s; dividing by
+    z_L gives J z = R_s m_L with J = [m_R, -T_s] (3 x 2) and z = [z_R / z_L, 1 / z_L], three
+    equations in two unknowns, solved per point as z = (J^T J)^{-1} J^T R_s m_L.
+
+    Parameters
+    ----------
+    m_L, m_R : (n, 3) normalised homogeneous coordinates (:func:`normalised`).
+    R_s, T_s : the stereo extrinsics, left -> right (T_s in metres).
+
+    Returns
+    -------
+    z_L_m, z_R_m : (n,) depths in the left and right frames, metres;
+    ratio : (n,) z_R / z_L (the first unknown), the quantity of the depth-ratio filter.
+    """
+    m_L = np.asarray(m_L, float)
+    m_R = np.asarray(m_R, float)
+    T = np.asarray(T_s, float).reshape(3)
+    b = m_L @ np.asarray(R_s, float).T  # R_s m_L, (n, 3)
+    # J^T J = [[m_R.m_R, -m_R.T], [-m_R.T, T.T]], J^T b = [m_R.b, -T.b]
+    a11 = (m_R * m_R).sum(axis=1)
+    a12 = -(m_R @ T)
+    a22 = float(T @ T)
+    r1 = (m_R * b).sum(axis=1)
+    r2 = -(b @ T)
+    det = a11 * a22 - a12 * a12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = (a22 * r1 - a12 * r2) / det
+        inv_zL = (a11 * r2 - a12 * r1) / det
+        z_L = 1.0 / inv_zL
+    return z_L, ratio * z_L, ratio
+
+
+def depth_ratio_inliers(
+    ratio: np.ndarray, k_sigma: float = 3.0, floor: float = 2e-3, iterations: int = 5
+) -> np.ndarray:
+    """The depth-ratio filter of seed 003 §III-A.1: matches whose z_R / z_L deviates from
+    the mean ratio by more than a threshold are removed as mismatches.
+
+    The seed thresholds on the deviation from the mean over all points; a mean over points
+    that include the mismatches is pulled by them, so the mean and the standard deviation
+    are re-estimated ``iterations`` times over the current inliers (sigma clipping), the
+    threshold being max(k_sigma * std, floor).
+
+    Returns a boolean mask (n,). Non-finite ratios are outliers.
+    """
+    r = np.asarray(ratio, float)
+    keep = np.isfinite(r)
+    for _ in range(iterations):
+        if keep.sum() < 2:
+            break
+        mu, sd = r[keep].mean(), r[keep].std()
+        new = np.isfinite(r) & (np.abs(r - mu) <= max(k_sigma * sd, floor))
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    return keep
+
+
+def poi_window(X_L_m: np.ndarray, poi_L_m: np.ndarray, side_m: float = 6 * INCH_M) -> np.ndarray:
+    """Points inside the cube window around the point of interest (seed 003 §III-A.1: "a
+    six cubic inch window", read as a cube six inches on a side, 0.1524 m, centred on the
+    3-D point of the user's selection). Returns a mask (n,)."""
+    d = np.abs(np.asarray(X_L_m, float) - np.asarray(poi_L_m, float).reshape(1, 3))
+    return np.all(d <= side_m / 2, axis=1)
+
+
+def background_filter(z_m: np.ndarray, k_sigma: float = 2.0, iterations: int = 5) -> np.ndarray:
+    """The last filter of §III-A.1: "nearby objects in the background are removed by running
+    statistics on the depths ... and removing those with high variance". Iterated around
+    the median depth (sigma clipping, the threshold k_sigma std, at least 1 cm), so a
+    background cluster behind the object, a minority of the window's points, is cut.
+    Returns a mask (n,)."""
+    z = np.asarray(z_m, float)
+    keep = np.isfinite(z)
+    for _ in range(iterations):
+        if keep.sum() < 3:
+            break
+        mu, sd = np.median(z[keep]), z[keep].std()
+        new = np.isfinite(z) & (np.abs(z - mu) <= max(k_sigma * sd, 0.01))
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    return keep
+
+
+def poi_point(
+    uv_L: np.ndarray, X_L_m: np.ndarray, poi_px: np.ndarray, K_L: np.ndarray, k: int = 5
+) -> np.ndarray:
+    """The 3-D point of the user's selection: the ray through the selected pixel at the
+    median depth of the k cloud points nearest to it in the image (metres, left frame)."""
+    d = np.hypot(*(np.asarray(uv_L, float) - np.asarray(poi_px, float)).T)
+    near = np.argsort(d)[:k]
+    z = float(np.median(X_L_m[near, 2]))
+    return normalised(K_L, np.asarray(poi_px, float).reshape(1, 2))[0] * z
+
+
+def object_cloud(
+    uv_L: np.ndarray,
+    uv_R: np.ndarray,
+    K_L: np.ndarray,
+    K_R: np.ndarray,
+    R_s: np.ndarray,
+    T_s: np.ndarray,
+    poi_px: np.ndarray,
+    *,
+    window_m: float = 6 * INCH_M,
+) -> dict:
+    """The §III-A.1 chain on matched pixels: Eq. 3 depths, the depth-ratio filter, the POI
+    window, the background statistics. Returns a dict of X_L_m (kept points, left frame),
+    keep (mask over the matches), poi_L_m and the per-stage masks."""
+    m_L, m_R = normalised(K_L, uv_L), normalised(K_R, uv_R)
+    z_L, _, ratio = stereo_depth(m_L, m_R, R_s, T_s)
+    X = m_L * z_L[:, None]
+    ok_ratio = depth_ratio_inliers(ratio) & (z_L > 0)
+    keep = ok_ratio.copy()
+    poi = np.full(3, np.nan)
+    if keep.sum() >= 1:
+        poi = poi_point(uv_L[keep], X[keep], poi_px, K_L)
+        keep &= poi_window(X, poi, window_m)
+    if keep.sum() >= 3:
+        sub = background_filter(X[keep, 2])
+        idx = np.nonzero(keep)[0]
+        keep[idx[~sub]] = False
+    return {"X_L_m": X[keep], "keep": keep, "ratio_ok": ok_ratio, "poi_L_m": poi, "z_L_m": z_L}

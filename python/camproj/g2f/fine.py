@@ -42,7 +42,7 @@ def ferns_draws(
     warps = np.zeros((n_warps, 2, 3))
     c = np.asarray(center_px, float)
 
-    def rot(a):
+    def rot(a: float) -> np.ndarray:
         return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
 
     for i in range(n_warps):
@@ -98,7 +98,7 @@ class FernsMatcher:
         box_radius: int = 2,
         n_warps: int = 300,
         seed: int = 0,
-    ) -> "FernsMatcher":
+    ) -> FernsMatcher:
         """Template keypoints (FAST), random draws (:func:`ferns_draws`), then the C++
         training (camproj._core.ferns_train)."""
         from camproj import _core

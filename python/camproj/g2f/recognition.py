@@ -44,7 +44,7 @@ class TemplateDatabase:
         iterations: int = 8,
         train_descriptors: int = 60000,
         seed: int = 0,
-    ) -> "TemplateDatabase":
+    ) -> TemplateDatabase:
         """Vocabulary from a random subset of at most ``train_descriptors`` of the
         templates' descriptors (the seed trained its tree on 40 000 video frames; any
         large descriptor set serves), then one document per template."""

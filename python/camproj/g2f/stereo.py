@@ -40,9 +40,9 @@ def fundamental(K_L: np.ndarray, K_R: np.ndarray, R_s: np.ndarray, T_s: np.ndarr
 
 def epipolar_distance_px(F: np.ndarray, uv_L: np.ndarray, uv_R: np.ndarray) -> np.ndarray:
     """Distance (px) of each right point to the epipolar line F [u_L 1]^T of its left point."""
-    l = np.column_stack([uv_L, np.ones(len(uv_L))]) @ F.T
+    line = np.column_stack([uv_L, np.ones(len(uv_L))]) @ F.T
     x = np.column_stack([uv_R, np.ones(len(uv_R))])
-    return np.abs((l * x).sum(axis=1)) / np.maximum(np.hypot(l[:, 0], l[:, 1]), 1e-12)
+    return np.abs((line * x).sum(axis=1)) / np.maximum(np.hypot(line[:, 0], line[:, 1]), 1e-12)
 
 
 def match_stereo(

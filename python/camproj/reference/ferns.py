@@ -80,7 +80,7 @@ def _indices(S: np.ndarray, pairs: np.ndarray, x: np.ndarray, y: np.ndarray, r: 
     return f
 
 
-def _inside(x, y, margin, W, H):
+def _inside(x: np.ndarray, y: np.ndarray, margin: int, W: int, H: int) -> np.ndarray:
     return (x - margin >= 0) & (y - margin >= 0) & (x + margin <= W - 1) & (y + margin <= H - 1)
 
 

@@ -65,7 +65,7 @@ class VocabTree:
         levels: int = 5,
         iterations: int = 10,
         seed: int = 0,
-    ) -> "VocabTree":
+    ) -> VocabTree:
         """Hierarchical k-means over N x D float32 descriptors.
 
         Parameters

@@ -181,9 +181,23 @@ def decompose(G: np.ndarray, K: np.ndarray, uv_template: np.ndarray) -> list[dic
     m = np.column_stack([uv_template, np.ones(len(uv_template))]) @ np.linalg.inv(K).T
     out = []
     for R, t, n in zip(Rs, ts, ns):
-        n = n.ravel()
-        if np.all(m @ n > 0):
-            out.append({"R": R, "t_d": t.ravel(), "n": n})
+        n, t = n.ravel(), t.ravel()
+        if np.linalg.norm(n) < 1e-9:
+            # OpenCV's pure-rotation case (H's singular values nearly equal, e.g. at the end
+            # of Phase II): R = H unnormalised, t = n = 0. R is projected onto SO(3); with
+            # t = 0 the normal does not enter H, and n* = optical axis is used by Eq. 6.
+            U, _, Vt = np.linalg.svd(R)
+            R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+            n, t = np.array([0.0, 0.0, 1.0]), np.zeros(3)
+        if np.all(m @ n < 0):
+            # (t, n) and (-t, -n) give the same H; near H = I OpenCV returns a single
+            # solution with the normal away from the points, so the visible sign is taken
+            n, t = -n, -t
+        # visibility by majority: with a well-conditioned H the kept solutions have every
+        # point in front (fraction 1, their sign twins 0); near H = I (t -> 0) the normal
+        # is ill-conditioned and a strict test can reject all four
+        if np.mean(m @ n > 0) > 0.5:
+            out.append({"R": R, "t_d": t, "n": n})
     return out
 
 

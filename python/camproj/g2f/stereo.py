@@ -103,7 +103,7 @@ def match_stereo(
 
 def stereo_depth(
     m_L: np.ndarray, m_R: np.ndarray, R_s: np.ndarray, T_s: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Least-squares depths of matched points (seed 003 Eq. 3).
 
     From Eq. 2 with X_L = z_L m_L, X_R = z_R m_R: z_R m_R = z_L R_s m_L + T_s; dividing by
@@ -118,7 +118,9 @@ def stereo_depth(
     Returns
     -------
     z_L_m, z_R_m : (n,) depths in the left and right frames, metres;
-    ratio : (n,) z_R / z_L (the first unknown), the quantity of the depth-ratio filter.
+    ratio : (n,) z_R / z_L (the first unknown), the quantity of the depth-ratio filter;
+    residual : (n,) |J z - R_s m_L|, the least-squares residual of Eq. 3 (normalised image
+        units: times the focal length it is roughly the epipolar error in pixels).
     """
     m_L = np.asarray(m_L, float)
     m_R = np.asarray(m_R, float)
@@ -135,11 +137,17 @@ def stereo_depth(
         ratio = (a22 * r1 - a12 * r2) / det
         inv_zL = (a11 * r2 - a12 * r1) / det
         z_L = 1.0 / inv_zL
-    return z_L, ratio * z_L, ratio
+    res = m_R * ratio[:, None] - T[None, :] * inv_zL[:, None] - b
+    return z_L, ratio * z_L, ratio, np.linalg.norm(res, axis=1)
 
 
 def depth_ratio_inliers(
-    ratio: np.ndarray, k_sigma: float = 3.0, floor: float = 2e-3, iterations: int = 5
+    ratio: np.ndarray,
+    k_sigma: float = 3.0,
+    floor: float = 2e-3,
+    iterations: int = 5,
+    residual: np.ndarray | None = None,
+    residual_max: float = 1.5,
 ) -> np.ndarray:
     """The depth-ratio filter of seed 003 §III-A.1: matches whose z_R / z_L deviates from
     the mean ratio by more than a threshold are removed as mismatches.
@@ -149,15 +157,27 @@ def depth_ratio_inliers(
     are re-estimated ``iterations`` times over the current inliers (sigma clipping), the
     threshold being max(k_sigma * std, floor).
 
+    Measured (tests/test_g2f.py, 6 cm baseline, 2 deg vergence, 0.3 px noise): the ratio
+    alone rejects about a third of random left-right re-pairings, because for a pair
+    whose rows differ by dy the least-squares ratio moves by about y dy / (1 + y^2) (y the
+    normalised row): nothing near the image's middle row. So the Eq. 3 residual
+    |J z - R_s m_L| is thresholded too when ``residual`` (in pixels: the residual times
+    the focal length) is given: the ratio z_R / z_L that the solved depth implies through
+    Eq. 2 must agree with the solved ratio, which is the same consistency the seed's test
+    aims at, measured on all three rows instead of its spread alone.
+
     Returns a boolean mask (n,). Non-finite ratios are outliers.
     """
     r = np.asarray(ratio, float)
-    keep = np.isfinite(r)
+    base = np.isfinite(r)
+    if residual is not None:
+        base &= np.asarray(residual, float) <= residual_max
+    keep = base.copy()
     for _ in range(iterations):
         if keep.sum() < 2:
             break
         mu, sd = r[keep].mean(), r[keep].std()
-        new = np.isfinite(r) & (np.abs(r - mu) <= max(k_sigma * sd, floor))
+        new = base & (np.abs(r - mu) <= max(k_sigma * sd, floor))
         if np.array_equal(new, keep):
             break
         keep = new
@@ -172,7 +192,7 @@ def poi_window(X_L_m: np.ndarray, poi_L_m: np.ndarray, side_m: float = 6 * INCH_
     return np.all(d <= side_m / 2, axis=1)
 
 
-def background_filter(z_m: np.ndarray, k_sigma: float = 2.0, iterations: int = 5) -> np.ndarray:
+def background_filter(z_m: np.ndarray, k_sigma: float = 3.0, iterations: int = 5) -> np.ndarray:
     """The last filter of §III-A.1: "nearby objects in the background are removed by running
     statistics on the depths ... and removing those with high variance". Iterated around
     the median depth (sigma clipping, the threshold k_sigma std, at least 1 cm), so a
@@ -217,9 +237,9 @@ def object_cloud(
     window, the background statistics. Returns a dict of X_L_m (kept points, left frame),
     keep (mask over the matches), poi_L_m and the per-stage masks."""
     m_L, m_R = normalised(K_L, uv_L), normalised(K_R, uv_R)
-    z_L, _, ratio = stereo_depth(m_L, m_R, R_s, T_s)
+    z_L, _, ratio, res = stereo_depth(m_L, m_R, R_s, T_s)
     X = m_L * z_L[:, None]
-    ok_ratio = depth_ratio_inliers(ratio) & (z_L > 0)
+    ok_ratio = depth_ratio_inliers(ratio, residual=res * K_L[0, 0]) & (z_L > 0)
     keep = ok_ratio.copy()
     poi = np.full(3, np.nan)
     if keep.sum() >= 1:

@@ -58,3 +58,97 @@ def random_homography(
     P[2, :2] = rng.uniform(-max_perspective, max_perspective, 2)
     T0 = np.array([[1, 0, -c[0]], [0, 1, -c[1]], [0, 0, 1.0]])
     return A @ np.linalg.inv(T0) @ P @ T0
+
+
+def stereo_rig(
+    baseline_m: float = 0.06, vergence_deg: float = 2.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A narrow-baseline wrist stereo pair: K (320 x 240, f = 400 px) for both cameras and
+    the extrinsics (R_s, T_s), X_R = R_s X_L + T_s: the right camera ``baseline_m`` to the
+    left camera's +x, turned toward it by ``vergence_deg`` about y."""
+    K = np.array([[400.0, 0, 159.5], [0, 400.0, 119.5], [0, 0, 1]])
+    a = np.radians(vergence_deg)
+    R = np.array([[np.cos(a), 0, -np.sin(a)], [0, 1, 0], [np.sin(a), 0, np.cos(a)]])
+    return K, R, -R @ np.array([baseline_m, 0.0, 0.0])
+
+
+def project(K: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Pixels (n, 2) of camera-frame points (n, 3)."""
+    p = X @ K.T
+    return p[:, :2] / p[:, 2:]
+
+
+def rotation(rng: np.random.Generator, max_deg: float) -> np.ndarray:
+    """A random rotation of angle uniform in [0, max_deg] about a random axis."""
+    from camproj.g2f.gross import rotation_exp
+
+    u = rng.normal(size=3)
+    return rotation_exp(u / np.linalg.norm(u) * np.radians(rng.uniform(0, max_deg)))
+
+
+def planar_view_pair(
+    rng: np.random.Generator,
+    n_points: int = 80,
+    d_star_m: float = 0.3,
+    max_tilt_deg: float = 30.0,
+    max_rot_deg: float = 20.0,
+    max_shift_m: float = 0.05,
+    noise_px: float = 0.5,
+) -> dict:
+    """A template view and a current stereo view of a textured plane (the fine-motion
+    geometry of seed 003 §III-B.1): the plane n*^T X = d* in the template frame, the current
+    left camera X_c = R X_* + t, the right camera by :func:`stereo_rig`. Returns the pixels
+    (template, left, right; points visible in all three, noise added to left and right)
+    and the truth R, t, n, d."""
+    K, R_s, T_s = stereo_rig()
+    n = rotation(rng, max_tilt_deg) @ np.array([0.0, 0.0, 1.0])
+    if n[2] < 0:
+        n = -n
+    R = rotation(rng, max_rot_deg)
+    t = rng.uniform(-max_shift_m, max_shift_m, 3)
+    uv_t = np.column_stack([rng.uniform(20, 300, 4 * n_points), rng.uniform(20, 220, 4 * n_points)])
+    m = np.column_stack([uv_t, np.ones(len(uv_t))]) @ np.linalg.inv(K).T
+    X = m * (d_star_m / (m @ n))[:, None]
+    Xc = X @ R.T + t
+    Xr = Xc @ R_s.T + T_s
+    uv_c, uv_r = project(K, Xc), project(K, Xr)
+    ok = (Xc[:, 2] > 0.05) & (Xr[:, 2] > 0.05)
+    for uv in (uv_c, uv_r):
+        ok &= (uv[:, 0] > 0) & (uv[:, 0] < 319) & (uv[:, 1] > 0) & (uv[:, 1] < 239)
+    idx = np.nonzero(ok)[0][:n_points]
+    return {
+        "K": K,
+        "R_s": R_s,
+        "T_s": T_s,
+        "uv_template": uv_t[idx],
+        "uv": uv_c[idx] + rng.normal(0, noise_px, (len(idx), 2)),
+        "uv_right": uv_r[idx] + rng.normal(0, noise_px, (len(idx), 2)),
+        "R": R,
+        "t": t,
+        "n": n,
+        "d_star_m": d_star_m,
+    }
+
+
+def decomposition_trial(rng: np.random.Generator, **kw: float) -> dict | None:
+    """One random pose: the homography from the noisy matches, its decompositions, and
+    whether (a) cheirality alone and (b) the stereo third view pick the true solution
+    (the one whose R is nearest the truth). None when fewer than 8 points are visible."""
+    from camproj.g2f import fine
+
+    v = planar_view_pair(rng, **kw)
+    if len(v["uv"]) < 8:
+        return None
+    h = fine.find_homography(v["uv_template"], v["uv"])
+    if h["G"] is None:
+        return None
+    sols = fine.decompose(h["G"], v["K"], v["uv_template"])
+    if not sols:
+        return None
+    err = [np.linalg.norm(s["R"] - v["R"]) + np.linalg.norm(s["n"] - v["n"]) for s in sols]
+    truth = int(np.argmin(err))
+    ch = fine.choose_by_cheirality(sols, v["uv_template"], v["K"])
+    st, _ = fine.choose_by_stereo(
+        sols, v["uv_template"], v["uv_right"], v["K"], v["K"], v["R_s"], v["T_s"]
+    )
+    return {"n_solutions": len(sols), "cheirality": ch == truth, "stereo": st == truth}

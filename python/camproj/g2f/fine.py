@@ -172,9 +172,11 @@ def find_homography(uv_template: np.ndarray, uv: np.ndarray, ransac_px: float = 
 
 def decompose(G: np.ndarray, K: np.ndarray, uv_template: np.ndarray) -> list[dict]:
     """The Euclidean decompositions (R, t/d*, n*) of G (cv2.decomposeHomographyMat, Malis
-    and Vargas, INRIA RR-6303, 2007), keeping those with the template points in front of
-    the plane's visible side (n*^T m* > 0 for every template point: the reference-point
-    visibility test; two solutions remain in general). Returns a list of dicts R, t_d, n."""
+    and Vargas, INRIA RR-6303, 2007), each with the sign of (t, n) that puts the template
+    points on the plane's visible side (n*^T m* > 0: the reference-point visibility test,
+    by majority), duplicates dropped: two solutions remain in general. OpenCV's
+    pure-rotation answer (t = n = 0) becomes R projected on SO(3), t = 0, n* = [0, 0, 1].
+    Returns a list of dicts R, t_d (t / d*), n (n*)."""
     import cv2
 
     _, Rs, ts, ns = cv2.decomposeHomographyMat(G, K)
@@ -189,14 +191,13 @@ def decompose(G: np.ndarray, K: np.ndarray, uv_template: np.ndarray) -> list[dic
             U, _, Vt = np.linalg.svd(R)
             R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
             n, t = np.array([0.0, 0.0, 1.0]), np.zeros(3)
-        if np.all(m @ n < 0):
-            # (t, n) and (-t, -n) give the same H; near H = I OpenCV returns a single
-            # solution with the normal away from the points, so the visible sign is taken
+        if np.mean(m @ n > 0) < 0.5:
+            # (t, n) and (-t, -n) give the same H: the sign that puts the plane in front
+            # of the majority of the template points (all of them for a well-conditioned H;
+            # near H = I, t -> 0, the normal is ill-conditioned and a strict test can reject
+            # all four). OpenCV returns both signs; the duplicates are dropped below.
             n, t = -n, -t
-        # visibility by majority: with a well-conditioned H the kept solutions have every
-        # point in front (fraction 1, their sign twins 0); near H = I (t -> 0) the normal
-        # is ill-conditioned and a strict test can reject all four
-        if np.mean(m @ n > 0) > 0.5:
+        if not any(np.allclose(R, o["R"]) and np.allclose(n, o["n"]) for o in out):
             out.append({"R": R, "t_d": t, "n": n})
     return out
 

@@ -273,3 +273,38 @@ def test_pca_reorientation_looks_square_on_the_dominant_face():
     assert out["R_w_c"][:, 2] @ -face_n > np.cos(np.radians(3))
     assert abs(out["R_w_c"][:, 0] @ R_f[:, 0]) > 0.99  # image x along the long side
     assert np.allclose(out["p_w_m"], P.mean(axis=0) + 0.3 * face_n, atol=0.01)
+
+
+def test_epipolar_sift_matching_on_a_rendered_stereo_pair():
+    """A textured plane 0.5 m ahead rendered into both cameras through its plane-induced
+    homographies; the known-F and the RANSAC-F matches agree with the true mapping."""
+    import cv2
+
+    K, R_s, T_s = sy.stereo_rig()
+    n, d = np.array([0.0, 0.2, 1.0]) / np.linalg.norm([0.0, 0.2, 1.0]), 0.5
+    tex = sy.textured_template(7, 640, 480)
+    # texture pixel (a, b) -> plane point; the left image sees it through H_L
+    S = np.array([[0.0006, 0, -0.19], [0, 0.0006, -0.14], [0, 0, 1.0]])  # texture -> plane uv
+    u_ax = np.cross(n, [0, 1.0, 0])
+    u_ax /= np.linalg.norm(u_ax)
+    v_ax = np.cross(n, u_ax)
+    P0 = n * d
+    M_L = np.column_stack([u_ax, v_ax, P0]) @ S  # texture px -> X_L (homogeneous)
+    H_L = K @ M_L
+    H_R = K @ (R_s @ M_L + np.outer(T_s, [0, 0, 1.0]))
+    left = cv2.warpPerspective(tex, H_L, (320, 240), borderValue=128)
+    right = cv2.warpPerspective(tex, H_R, (320, 240), borderValue=128)
+    uvL, dL = stereo.sift_features(left)
+    uvR, dR = stereo.sift_features(right)
+    G_LR = H_R @ np.linalg.inv(H_L)  # the true left -> right mapping
+    F = stereo.fundamental(K, K, R_s, T_s)
+    for F_in in (F, None):
+        P = stereo.match_stereo(dL, dR, uvL, uvR, F_in)
+        assert len(P) > 50
+        pred = cv2.perspectiveTransform(uvL[P[:, 0]][None], G_LR)[0]
+        err = np.linalg.norm(pred - uvR[P[:, 1]], axis=1)
+        assert np.mean(err < 2.0) > 0.95
+    e = stereo.epipolar_distance_px(
+        F, uvL[P[:, 0]], cv2.perspectiveTransform(uvL[P[:, 0]][None], G_LR)[0]
+    )
+    assert e.max() < 1e-6  # F from the extrinsics is the true one

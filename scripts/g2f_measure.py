@@ -54,6 +54,17 @@ def main() -> None:
             img = sy.warp_homography(sy.textured_template(10_000 + s), G)
             img = np.clip(img + rng.normal(0, 3, img.shape), 0, 255).astype(np.uint8)
             queries.append((s, *sift_features(img)))
+    # hard queries: the object at 0.45-0.7 scale over a cluttered background (a texture in
+    # no template), i.e. a scene not segmented to the object
+    hard = []
+    for s in range(a.objects):
+        bg = sy.textured_template(70_000 + s)
+        G = sy.random_homography(rng, (160, 120), scale_range=(0.45, 0.7))
+        obj = sy.warp_homography(sy.textured_template(10_000 + s), G, background=0)
+        mask = sy.warp_homography(np.full_like(bg, 255), G, background=0) > 128
+        img = np.where(mask, obj, bg)
+        img = np.clip(img + rng.normal(0, 3, img.shape), 0, 255).astype(np.uint8)
+        hard.append((s, *sift_features(img)))
     unknown = [(-1, *sift_features(sy.textured_template(90_000 + s))) for s in range(100)]
     right, times, top1_tree = 0, [], 0
     for s, uv, d in queries:
@@ -62,6 +73,12 @@ def main() -> None:
         times.append(time.perf_counter() - t0)
         right += r["label"] == s
         top1_tree += db.templates[int(r["candidates"][0])].label == s
+    hard_right, hard_tree = 0, 0
+    for s, uv, d in hard:
+        r = db.recognise(uv, d)
+        hard_right += r["label"] == s
+        hard_tree += db.templates[int(r["candidates"][0])].label == s
+    known_times = list(times)
     fp = 0
     for _, uv, d in unknown:
         t0 = time.perf_counter()
@@ -74,6 +91,11 @@ def main() -> None:
         "false_positive_rate": fp / len(unknown),
         "median_query_ms": 1e3 * float(np.median(times)),
         "p95_query_ms": 1e3 * float(np.percentile(times, 95)),
+        "median_known_query_ms": 1e3 * float(np.median(known_times)),
+        "median_unknown_query_ms": 1e3 * float(np.median(times[len(known_times) :])),
+        "hard_queries": len(hard),
+        "hard_accept_rate": hard_right / len(hard),
+        "hard_tree_top1_rate": hard_tree / len(hard),
     }
     # flat bag of words baseline
     t0 = time.perf_counter()
@@ -110,8 +132,12 @@ def main() -> None:
         best = int(np.argmin(np.abs(H - h).sum(axis=1)))
         btimes.append(time.perf_counter() - t0)
         bright += temps[best].label == s
+    bhard = sum(
+        temps[int(np.argmin(np.abs(H - hist(uv, d)).sum(axis=1)))].label == s for s, uv, d in hard
+    )
     out["bow_baseline"] = {
         "top1_rate": bright / len(queries),
+        "hard_top1_rate": bhard / len(hard),
         "median_query_ms": 1e3 * float(np.median(btimes)),
     }
     # fine motion per frame

@@ -80,6 +80,7 @@ class TemplateDatabase:
         min_inliers: int = 15,
         ratio: float = 0.8,
         ransac_px: float = 4.0,
+        sure_inliers: int = 40,
     ) -> dict:
         """Retrieval then the geometric check (seed 003 §III-B: "RANSAC is utilized to
         eliminate false positive matches from the top five retrieved results").
@@ -87,7 +88,10 @@ class TemplateDatabase:
         Each of the top_k templates is matched to the query (SIFT, Lowe's ratio test) and a
         homography fitted by cv2.findHomography RANSAC; the template with most inliers wins
         if it has at least ``min_inliers`` and it shows an object (label >= 0); otherwise
-        "not recognised" (label -1).
+        "not recognised" (label -1). The candidates are verified in the tree's order and
+        the check stops at one with ``sure_inliers`` or more (40 inliers of a homography
+        do not happen by chance), which saves most of the verification for a recognised
+        object; an unknown object costs all top_k checks.
 
         Returns dict: label, template (index or -1), inliers, candidates, G.
         """
@@ -114,6 +118,8 @@ class TemplateDatabase:
             counts.append(n_in)
             if n_in > best[1]:
                 best = (int(d), n_in, G)
+            if n_in >= sure_inliers:
+                break
         idx, n_in, G = best
         ok = idx >= 0 and n_in >= min_inliers and self.templates[idx].label >= 0
         return {

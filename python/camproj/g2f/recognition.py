@@ -105,7 +105,7 @@ class TemplateDatabase:
             t = self.templates[int(d)]
             q_idx, t_idx = ratio_matches(Q, t.descriptors, ratio)
             n_in, G = 0, None
-            if len(q_idx) >= 4:
+            if len(q_idx) >= max(4, min_inliers):  # fewer matches cannot reach min_inliers
                 G, mask = cv2.findHomography(
                     t.uv[t_idx],
                     np.asarray(uv)[q_idx],

@@ -14,8 +14,8 @@
 // integral image; exact integers); each class c (template keypoint k_c) lands at
 // round(A k_c) and, where its patch lies inside I', adds one sample: fern m's index is
 // sum_s 2^(S-1-s) [B(p + d1_ms) < B(p + d2_ms)] with B the box sums.
-// Posterior (their Eq. 6 with a Dirichlet prior u): log P(F_m = f | c) =
-// log((N_mfc + u) / (N_c + 2^S u)), stored as float32, laid out [m][f][c].
+// Class-conditional fern distributions (their semi-naive Bayes, with a Dirichlet prior u):
+// log P(F_m = f | c) = log((N_mfc + u) / (N_c + 2^S u)), stored as float32, laid out [m][f][c].
 // Classification of a query keypoint: the same box sums on the query image, score_c =
 // sum_m log P(F_m | c) (float32, fern order); class = argmax (first maximum), with the
 // margin to the second best. Keypoints whose patch leaves the image get class -1.

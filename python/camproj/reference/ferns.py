@@ -5,8 +5,8 @@ class; its appearance is learnt from many random affine views of the template; a
 S binary comparisons of box-smoothed intensities at random offset pairs around the
 keypoint, and its S bits index a class-conditional histogram. With a Dirichlet prior u
 the stored log-probabilities are log((N_mfc + u) / (N_c + 2^S u)); a query keypoint is
-given the class of largest sum of log-probabilities over the ferns (their Eq. 6, the
-semi-naive Bayes). Seed 003 §III-B uses ferns as the real-time matcher of fine motion.
+given the class of largest sum of log-probabilities over the ferns (their
+semi-naive Bayesian classifier). Seed 003 §III-B uses ferns as the real-time matcher of fine motion.
 
 All random draws (the comparison pairs, the warps) are inputs; the warp, the box sums and
 the counting do the same operations as the C++, so the counts are equal exactly and the

@@ -15,6 +15,7 @@ void expose_track(py::module_& m);
 void expose_servo(py::module_& m);
 void expose_plane(py::module_& m);
 void expose_separate(py::module_& m);
+void expose_coersu(py::module_& m);
 }  // namespace camproj::bindings
 
 PYBIND11_MODULE(_core, m) {
@@ -38,4 +39,5 @@ PYBIND11_MODULE(_core, m) {
   camproj::bindings::expose_servo(m);
   camproj::bindings::expose_plane(m);
   camproj::bindings::expose_separate(m);
+  camproj::bindings::expose_coersu(m);
 }

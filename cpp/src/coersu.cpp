@@ -61,49 +61,67 @@ void gaussian(Img& img, double sigma) {
   }
   std::vector<float> k(kd.size());
   for (std::size_t i = 0; i < kd.size(); ++i) k[i] = static_cast<float>(kd[i] / sum);
-  Img tmp = img;
-  for (Index y = 0; y < img.h; ++y) {
-    for (Index x = 0; x < img.w; ++x) {
-      for (Index c = 0; c < img.c; ++c) {
-        float acc = 0.0f;
-        for (int i = -r; i <= r; ++i) {
-          const Index xx = std::clamp<Index>(x + i, 0, img.w - 1);
-          acc += k[static_cast<std::size_t>(i + r)] * img.at(y, xx, c);
-        }
-        tmp.at(y, x, c) = acc;
-      }
+  const Index h = img.h, w = img.w, C = img.c, row = w * C;
+  // Each output value is acc = 0; acc += k_i * v_i in tap order, as in the twin: the loops
+  // run tap-outer, pixel-inner over padded rows so that the pixel loop vectorises.
+  std::vector<float> tmp(img.v.size()), pad(static_cast<std::size_t>((w + 2 * r) * C)),
+      acc(static_cast<std::size_t>(row));
+  for (Index y = 0; y < h; ++y) {
+    const float* src = img.v.data() + y * row;
+    for (Index x = -r; x < w + r; ++x) {
+      const Index xx = std::clamp<Index>(x, 0, w - 1);
+      for (Index c = 0; c < C; ++c)
+        pad[static_cast<std::size_t>((x + r) * C + c)] = src[xx * C + c];
     }
+    std::fill(acc.begin(), acc.end(), 0.0f);
+    for (int i = 0; i <= 2 * r; ++i) {
+      const float ki = k[static_cast<std::size_t>(i)];
+      const float* s = pad.data() + i * C;
+      for (Index j = 0; j < row; ++j) acc[static_cast<std::size_t>(j)] += ki * s[j];
+    }
+    std::copy(acc.begin(), acc.end(), tmp.begin() + y * row);
   }
-  for (Index y = 0; y < img.h; ++y) {
-    for (Index x = 0; x < img.w; ++x) {
-      for (Index c = 0; c < img.c; ++c) {
-        float acc = 0.0f;
-        for (int i = -r; i <= r; ++i) {
-          const Index yy = std::clamp<Index>(y + i, 0, img.h - 1);
-          acc += k[static_cast<std::size_t>(i + r)] * tmp.at(yy, x, c);
-        }
-        img.at(y, x, c) = acc;
-      }
+  for (Index y = 0; y < h; ++y) {
+    std::fill(acc.begin(), acc.end(), 0.0f);
+    for (int i = -r; i <= r; ++i) {
+      const float ki = k[static_cast<std::size_t>(i + r)];
+      const float* s = tmp.data() + std::clamp<Index>(y + i, 0, h - 1) * row;
+      for (Index j = 0; j < row; ++j) acc[static_cast<std::size_t>(j)] += ki * s[j];
     }
+    std::copy(acc.begin(), acc.end(), img.v.begin() + y * row);
   }
 }
 
 std::vector<float> sobel_g2(const Img& I) {
-  std::vector<float> g2(static_cast<std::size_t>(I.h * I.w), 0.0f);
-  for (Index y = 0; y < I.h; ++y) {
-    const Index ym = std::max<Index>(y - 1, 0), yp = std::min<Index>(y + 1, I.h - 1);
-    for (Index x = 0; x < I.w; ++x) {
-      const Index xm = std::max<Index>(x - 1, 0), xp = std::min<Index>(x + 1, I.w - 1);
+  const Index h = I.h, w = I.w, C = I.c, prow = (w + 2) * C;
+  // the image padded by one replicated pixel on every side
+  std::vector<float> P(static_cast<std::size_t>((h + 2) * prow));
+  for (Index y = -1; y <= h; ++y) {
+    const Index yy = std::clamp<Index>(y, 0, h - 1);
+    for (Index x = -1; x <= w; ++x) {
+      const Index xx = std::clamp<Index>(x, 0, w - 1);
+      for (Index c = 0; c < C; ++c) {
+        P[static_cast<std::size_t>((y + 1) * prow + (x + 1) * C + c)] = I.at(yy, xx, c);
+      }
+    }
+  }
+  std::vector<float> g2(static_cast<std::size_t>(h * w), 0.0f);
+  for (Index y = 0; y < h; ++y) {
+    const float* up = P.data() + y * prow;
+    const float* mid = up + prow;
+    const float* dn = mid + prow;
+    for (Index x = 0; x < w; ++x) {
+      const Index l = x * C, m = (x + 1) * C, rr = (x + 2) * C;
       float acc = 0.0f;
-      for (Index c = 0; c < I.c; ++c) {
-        const float gx = (I.at(ym, xp, c) + 2.0f * I.at(y, xp, c) + I.at(yp, xp, c)) -
-                         (I.at(ym, xm, c) + 2.0f * I.at(y, xm, c) + I.at(yp, xm, c));
-        const float gy = (I.at(yp, xm, c) + 2.0f * I.at(yp, x, c) + I.at(yp, xp, c)) -
-                         (I.at(ym, xm, c) + 2.0f * I.at(ym, x, c) + I.at(ym, xp, c));
+      for (Index c = 0; c < C; ++c) {
+        const float gx = (up[rr + c] + 2.0f * mid[rr + c] + dn[rr + c]) -
+                         (up[l + c] + 2.0f * mid[l + c] + dn[l + c]);
+        const float gy = (dn[l + c] + 2.0f * dn[m + c] + dn[rr + c]) -
+                         (up[l + c] + 2.0f * up[m + c] + up[rr + c]);
         acc += gx * gx;
         acc += gy * gy;
       }
-      g2[static_cast<std::size_t>(y * I.w + x)] = acc;
+      g2[static_cast<std::size_t>(y * w + x)] = acc;
     }
   }
   return g2;

@@ -113,3 +113,13 @@ def test_fold_axis():
     assert ori.fold_axis_deg(-90.0) == 90.0
     assert ori.fold_axis_deg(135.0) == -45.0
     assert ori.fold_axis_deg(-180.0) == 0.0
+
+
+def test_touch_verification():
+    from camproj.coersu.verify import touched_target
+
+    assert touched_target(0.030, 0.0)  # an egg's top: grasp
+    assert not touched_target(0.001, 0.0)  # the table: missed, servo again
+    assert not touched_target(0.7519, 0.75, threshold_m=0.005)
+    with pytest.raises(ValueError, match="touch_z_m"):
+        touched_target(float("nan"), 0.0)

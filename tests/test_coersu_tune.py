@@ -53,3 +53,17 @@ def test_tune_end_to_end(tmp_path):
 def test_missing_views_is_an_input_error(tmp_path, capsys):
     assert tune.main(["--views", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
     assert "views.json" in capsys.readouterr().err
+
+
+def test_domain_package_does_not_import_the_simulator():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, camproj.coersu.ga, camproj.coersu.geometry, camproj.coersu.orientation, "
+        "camproj.coersu.recognition, camproj.coersu.segmentation, camproj.coersu.tune; "
+        "bad = [m for m in sys.modules if m.startswith('camproj.sim') or m == 'pybullet']; "
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr

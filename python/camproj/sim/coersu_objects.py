@@ -287,6 +287,16 @@ def spawn_object(world: SimWorld, name: str, xy: tuple, yaw_deg: float) -> int:
     return uid
 
 
+def remove_objects(world: SimWorld) -> None:
+    """Remove every object of the world (a study reuses one world across its views)."""
+    for uid in world.object_uids:
+        pb.removeBody(uid, physicsClientId=world.client)
+    world.object_uids.clear()
+    world.spawn_poses.clear()
+    world.scene_version += 1
+    world.version += 1
+
+
 def random_placements(
     names: list,
     seed: int,

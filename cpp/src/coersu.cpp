@@ -322,20 +322,20 @@ int segment(const ConstU8Map& rgb, const SegmentParams& p, I32Map labels, U8Map 
     obj[i] = k == 2;
     undecided[i] = k == 0;
   }
-  std::vector<std::uint8_t> next;
-  for (int step = 0; step < p.grow_px; ++step) {
-    next = obj;
+  // one step: every undecided pixel with an 8-neighbour in m joins m; false if none did
+  auto grow_once = [&](std::vector<std::uint8_t>& m) {
+    std::vector<std::uint8_t> next = m;
     bool changed = false;
     for (Index y = 0; y < h; ++y) {
       for (Index x = 0; x < w; ++x) {
         const std::size_t i = static_cast<std::size_t>(y * w + x);
-        if (obj[i] || !undecided[i]) continue;
+        if (m[i] || !undecided[i]) continue;
         bool hit = false;
         for (Index dy = -1; dy <= 1 && !hit; ++dy) {
           for (Index dx = -1; dx <= 1 && !hit; ++dx) {
             const Index yy = y + dy, xx = x + dx;
             if (yy < 0 || yy >= h || xx < 0 || xx >= w) continue;
-            hit = obj[static_cast<std::size_t>(yy * w + xx)] != 0;
+            hit = m[static_cast<std::size_t>(yy * w + xx)] != 0;
           }
         }
         if (hit) {
@@ -344,25 +344,41 @@ int segment(const ConstU8Map& rgb, const SegmentParams& p, I32Map labels, U8Map 
         }
       }
     }
-    obj.swap(next);
-    if (!changed) break;
+    m.swap(next);
+    return changed;
+  };
+  for (int step = 0; step < p.grow_px; ++step) {
+    if (!grow_once(obj)) break;
   }
 
-  // 8. objects: 8-connected components of at least min_area_px pixels
+  // 8. objects: the object pixels, connected through one more absorption step (pieces of
+  // one object that an edge band of up to two pixels still parts are one object), of at
+  // least min_area_px object pixels, numbered in the raster order of their first pixel
+  std::vector<std::uint8_t> conn = obj;
+  grow_once(conn);
   std::vector<int> comp;
   std::vector<Index> csize;
-  const int nc = components8(obj, h, w, comp, csize);
-  std::vector<int> renum(static_cast<std::size_t>(nc + 1), 0);
+  const int nc = components8(conn, h, w, comp, csize);
+  std::vector<Index> osize(static_cast<std::size_t>(nc + 1), 0);
+  for (std::size_t i = 0; i < N; ++i) {
+    if (obj[i]) ++osize[static_cast<std::size_t>(comp[i])];
+  }
+  std::vector<int> renum(static_cast<std::size_t>(nc + 1), -1);
   int n = 0;
-  for (int c = 1; c <= nc; ++c) {  // components are already in first-pixel raster order
-    if (csize[static_cast<std::size_t>(c)] >= p.min_area_px)
-      renum[static_cast<std::size_t>(c)] = ++n;
+  for (std::size_t i = 0; i < N; ++i) {
+    if (!obj[i]) continue;
+    const std::size_t c = static_cast<std::size_t>(comp[i]);
+    if (renum[c] < 0) renum[c] = osize[c] >= p.min_area_px ? ++n : 0;
+  }
+  std::vector<int> work(N, 0);
+  for (std::size_t i = 0; i < N; ++i) {
+    if (obj[i]) work[i] = renum[static_cast<std::size_t>(comp[i])];
   }
   for (Index y = 0; y < H; ++y) {
     const Index yy = std::min<Index>(y / p.zoom, h - 1);
     for (Index x = 0; x < W; ++x) {
       const Index xx = std::min<Index>(x / p.zoom, w - 1);
-      labels(y, x) = renum[static_cast<std::size_t>(comp[static_cast<std::size_t>(yy * w + xx)])];
+      labels(y, x) = work[static_cast<std::size_t>(yy * w + xx)];
     }
   }
   label_edges(ConstI32Map(labels.data(), H, W), edges);

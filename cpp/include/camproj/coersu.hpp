@@ -29,8 +29,11 @@
 //  7. edge absorption: grow_px times, an undecided pixel with an object-seed 8-neighbour
 //     joins the objects (a geodesic dilation into the undecided pixels): the edge band
 //     around an object and its small inner regions (highlights) go to it.
-//  8. the objects are the 8-connected components of that mask with at least min_area_px
-//     pixels, numbered 1..n in the raster order of their first pixel; others are 0.
+//  8. the objects are the components of that mask, 8-connected through one more absorption
+//     step (pieces of one object that a band of up to two undecided pixels still parts,
+//     e.g. a knife's dark handle and its steel blade, are one object; the extra step's
+//     pixels stay background), with at least min_area_px object pixels, numbered 1..n in
+//     the raster order of their first object pixel; others are 0.
 // Labels go back to H x W by nearest neighbour (pixel (y, x) takes working pixel
 // (min(y / zoom, h - 1), min(x / zoom, w - 1))); edges = label_edges(labels).
 //

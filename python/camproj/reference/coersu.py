@@ -211,26 +211,39 @@ def segment(rgb: np.ndarray, **params: object) -> Tuple[np.ndarray, int, np.ndar
     k = np.where(E, 0, kind[region])
     obj = k == 2
     undecided = k == 0
-    for _ in range(int(p["grow_px"])):
-        P = np.pad(obj, 1)
-        near = np.zeros_like(obj)
+
+    def grow_once(m: np.ndarray) -> np.ndarray:
+        P = np.pad(m, 1)
+        near = np.zeros_like(m)
         for dy in range(3):
             for dx in range(3):
                 near |= P[dy : dy + h, dx : dx + w]
-        nxt = obj | (near & undecided)
+        return m | (near & undecided)
+
+    for _ in range(int(p["grow_px"])):
+        nxt = grow_once(obj)
         if np.array_equal(nxt, obj):
             break
         obj = nxt
-    comp, nc = _renumber(label8(obj))
-    csize = np.bincount(comp.ravel(), minlength=nc + 1)
-    renum = np.zeros(nc + 1, np.int32)
-    keep = np.flatnonzero(csize[1:] >= min_area) + 1
-    renum[keep] = np.arange(1, keep.size + 1, dtype=np.int32)
-    work = renum[comp]
+    # connected through one more step; numbered by the first object pixel in raster order
+    comp = label8(grow_once(obj)).ravel()
+    oflat = obj.ravel()
+    ocomp = comp[oflat]
+    roots, first, osize = np.unique(ocomp, return_index=True, return_counts=True)
+    order = np.argsort(first, kind="stable")
+    number = {}
+    n = 0
+    for j in order:
+        if osize[j] >= min_area:
+            n += 1
+            number[int(roots[j])] = n
+    work = np.zeros(h * w, np.int32)
+    work[oflat] = [number.get(int(c), 0) for c in ocomp]
+    work = work.reshape(h, w)
     ys = np.minimum(np.arange(H) // z, h - 1)
     xs = np.minimum(np.arange(W) // z, w - 1)
     labels = np.ascontiguousarray(work[ys][:, xs]).astype(np.int32)
-    return labels, int(keep.size), label_edges(labels)
+    return labels, n, label_edges(labels)
 
 
 def label_edges(labels: np.ndarray) -> np.ndarray:

@@ -84,3 +84,20 @@ def test_malformed_store_names_the_field(tmp_path, mutate, field):
     p.write_text("{not json")
     with pytest.raises(InputError, match="JSON"):
         rec.PrototypeStore.load(p)
+
+
+def test_fit_weights_drops_a_misleading_feature():
+    # two classes apart in feature 0 only; features 1-6 are noise that confuses them
+    rng = np.random.default_rng(4)
+    samples = []
+    for name, c in (("a", 0.0), ("b", 1.0)):
+        for _ in range(6):
+            f = np.zeros(7)
+            f[0] = c + 0.05 * rng.normal()
+            f[1:7] = rng.uniform(0, 10, 6)
+            samples.append((name, f))
+    store = rec.train(samples)
+    assert rec.loo_accuracy(store, np.ones(7)) < 1.0
+    w = rec.fit_weights(store)
+    assert w[0] > 0 and np.count_nonzero(w[1:7]) < 6
+    assert rec.loo_accuracy(store, w) == 1.0

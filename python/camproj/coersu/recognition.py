@@ -164,6 +164,48 @@ class PrototypeStore:
         return PrototypeStore.from_dict(d, source)
 
 
+def loo_accuracy(store: PrototypeStore, weights: np.ndarray, k: int = K_NEIGHBOURS) -> float:
+    """Leave-one-out accuracy of ``store``'s own prototypes under ``weights`` (each
+    prototype classified by the k-NN vote of the others, ties by summed distance)."""
+    x = store.normalise(store.features)
+    sq = (x[:, None, :] - x[None, :, :]) ** 2
+    return float(_loo_accuracies(sq, store.names, np.asarray(weights, float)[None, :], k)[0])
+
+
+def _loo_accuracies(sq: np.ndarray, names: list, W: np.ndarray, k: int) -> np.ndarray:
+    classes = sorted(set(names))
+    y = np.array([classes.index(n) for n in names])
+    n = len(names)
+    out = np.zeros(len(W))
+    for i, w in enumerate(W):
+        d = np.sqrt(sq @ w)
+        d[np.arange(n), np.arange(n)] = np.inf  # leave the prototype itself out
+        nb = np.argsort(d, axis=1, kind="stable")[:, :k]
+        nd = np.take_along_axis(d, nb, axis=1)
+        onehot = y[nb][:, :, None] == np.arange(len(classes))[None, None, :]
+        count = onehot.sum(axis=1)
+        dist = (onehot * nd[:, :, None]).sum(axis=1)
+        score = count * 1e6 - dist  # most votes, then the smaller summed distance
+        score[count == 0] = -np.inf
+        out[i] = np.mean(np.argmax(score, axis=1) == y)
+    return out
+
+
+def fit_weights(store: PrototypeStore, levels: Sequence[float] = (0.0, 1.0, 3.0)) -> np.ndarray:
+    """The feature weights of the weighted Euclidean distance (Sec. 3.2), chosen on the
+    training prototypes alone: every combination of ``levels`` per feature (3^7 = 2187 by
+    default, all-zero excluded) scored by leave-one-out 5-NN accuracy; the best, ties
+    going to the combination nearest to equal weights (then the first in grid order)."""
+    grid = np.array(np.meshgrid(*[levels] * len(FEATURES), indexing="ij")).reshape(7, -1).T
+    grid = grid[grid.sum(axis=1) > 0]
+    x = store.normalise(store.features)
+    sq = (x[:, None, :] - x[None, :, :]) ** 2
+    acc = _loo_accuracies(sq, store.names, grid, K_NEIGHBOURS)
+    far = np.linalg.norm(grid - 1.0, axis=1)
+    best = min(range(len(grid)), key=lambda i: (-acc[i], far[i], i))
+    return grid[best].astype(float)
+
+
 def _finite(x: object) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 

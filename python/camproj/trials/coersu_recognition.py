@@ -7,7 +7,9 @@ Training: each of the twelve objects at 5 seeded poses under one lighting (the s
 which need prototypes too to be recognised). Test: each object at 10 other seeded
 poses under 3 seeded lightings (360 views). Per view: one object on the table, the
 colour camera's image segmented with the given parameters (the tuner's params.json, or
-the defaults), the largest object kept, its features classified by 5-NN; for the
+the defaults), the largest object kept, its features classified by 5-NN with the
+feature weights fitted on the training prototypes alone (leave-one-out,
+:func:`camproj.coersu.recognition.fit_weights`); for the
 elongated objects the principal-axis yaw (Eq. 7) mapped through the coarse camera
 model (the believed pose 3 cm and 2 degrees off the truth, the table height touched) and
 through the true pose, against the settled body's yaw. Writes ``DIR/summary.json``,
@@ -85,6 +87,8 @@ def run(out: Path, params: dict, seed: int = 0) -> dict:
     finally:
         world.close()
     store = rec.train([(v["name"], np.array(v["features"])) for v in train if "features" in v])
+    loo_equal = rec.loo_accuracy(store, store.weights)
+    store.weights = rec.fit_weights(store)  # on the training prototypes alone
     store.save(out / "prototypes.json")
     true_cam = geo.CoarseCamera(K, T_true)
     belief = geo.CoarseCamera(K, geo.rough_pose(T_true, POSE_ERROR_M, POSE_ERROR_DEG, seed))
@@ -115,6 +119,9 @@ def run(out: Path, params: dict, seed: int = 0) -> dict:
         "params": params,
         "train_views": len(train),
         "test_views": len(test),
+        "weights": dict(zip(rec.FEATURES, store.weights.tolist())),
+        "train_loo_accuracy_equal_weights": round(loo_equal, 4),
+        "train_loo_accuracy": round(rec.loo_accuracy(store, store.weights), 4),
         "correct": correct,
         "accuracy": round(correct / len(test), 4),
         "per_object_accuracy": {

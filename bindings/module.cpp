@@ -17,6 +17,7 @@ void expose_plane(py::module_& m);
 void expose_separate(py::module_& m);
 void expose_vocab(py::module_& m);
 void expose_ferns(py::module_& m);
+void expose_coersu(py::module_& m);
 }  // namespace camproj::bindings
 
 PYBIND11_MODULE(_core, m) {
@@ -42,4 +43,5 @@ PYBIND11_MODULE(_core, m) {
   camproj::bindings::expose_separate(m);
   camproj::bindings::expose_vocab(m);
   camproj::bindings::expose_ferns(m);
+  camproj::bindings::expose_coersu(m);
 }

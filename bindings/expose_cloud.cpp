@@ -34,17 +34,6 @@ Eigen::Matrix4d to_matrix4(const DArray& a) {
 
 Eigen::Vector4d to_vector4(const DArray& a) { return Eigen::Map<const Eigen::Vector4d>(a.data()); }
 
-/// require<std::int64_t> with the dtype named in the message (ndarray.hpp names no int64).
-I64Array require_i64(const py::handle& obj, const char* name,
-                     std::initializer_list<py::ssize_t> shape) {
-  if (py::isinstance<py::array>(obj) &&
-      !py::reinterpret_borrow<py::array>(obj).dtype().is(py::dtype::of<std::int64_t>())) {
-    throw py::type_error(std::string(name) + ": expected dtype int64, got " +
-                         std::string(py::str(py::reinterpret_borrow<py::array>(obj).dtype())));
-  }
-  return require<std::int64_t>(obj, name, shape);
-}
-
 /// A (lo, hi) pair of real numbers: TypeError for a non-sequence or a non-number (a string
 /// included), ValueError for another length.
 std::pair<double, double> range_arg(const py::object& obj, const char* name) {
@@ -155,7 +144,7 @@ py::tuple region_points(const py::object& depth_o, const py::object& K_o,
 py::dict object_frames(const py::object& points_o, const py::object& offsets_o,
                        const py::object& plane_o, double mahalanobis_T, int min_points) {
   auto points = require<float>(points_o, "points", {-1, 3});
-  auto offsets = require_i64(offsets_o, "offsets", {-1});
+  auto offsets = require<std::int64_t>(offsets_o, "offsets", {-1});
   auto plane = require<double>(plane_o, "plane", {4});
   if (offsets.shape(0) < 1) throw py::value_error("offsets: must have n + 1 >= 1 entries");
   const py::ssize_t n = offsets.shape(0) - 1;

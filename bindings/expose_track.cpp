@@ -113,7 +113,9 @@ a failed detection has ok False, NaN points and a reason. See camproj/track.hpp.
 prev, next: (H, W) uint8. Pyramids of levels + 1 images (5x5 binomial pyrDown) built in the
 call; bilinear sampling with replicated border; central-difference gradients. Returns
 (points (N, 2), status (N,) bool, error (N,) mean |A - B| over the window). A point is lost
-(status False, error NaN) when it leaves the image or lambda_min(G) / window^2 < min_eigen.
+(status False, error NaN) when it leaves the image or lambda_min(G) / window^2 < min_eigen;
+a non-finite point, or one far outside the image (1e300 included), is lost as given.
+window odd in [3, 127], levels in [0, 10], iterations in [1, 1000]; ValueError otherwise.
 See camproj/track.hpp.)doc");
 }
 

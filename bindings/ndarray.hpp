@@ -1,11 +1,21 @@
 // Argument checks shared by every expose_*.cpp: numpy arrays reach the C++ core only
 // with the expected dtype, rank, shape and C-contiguous layout, so that Eigen maps over
-// their buffers without copies. Anything else raises TypeError or ValueError.
+// their buffers without copies. Anything else raises TypeError or ValueError, its message
+// starting with the argument's name. The policy (docs/reliability.md):
+// - a non-contiguous view is refused (ValueError), never copied silently: the caller
+//   decides whether the copy is worth it (numpy.ascontiguousarray);
+// - a read-only array is fine as an input, refused as an output (``writable``);
+// - every axis is at most kMaxExtent long (the kernels index with int; an empty array may
+//   otherwise carry any extent, e.g. shape (0, 2**40));
+// - empty arrays, non-finite values and out-of-range scalars are checked by the kernels
+//   themselves (cpp/src/, std::invalid_argument -> ValueError), which must be safe without
+//   this layer.
 #pragma once
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <cstdint>
 #include <initializer_list>
 #include <string>
 
@@ -20,8 +30,13 @@ const char* dtype_name() {
   if constexpr (std::is_same_v<T, std::uint8_t>) return "uint8";
   if constexpr (std::is_same_v<T, std::uint16_t>) return "uint16";
   if constexpr (std::is_same_v<T, std::int32_t>) return "int32";
+  if constexpr (std::is_same_v<T, std::int64_t>) return "int64";
   return "?";
 }
+
+/// The longest axis an array argument may have (2^28): far above any image or point list,
+/// low enough that an extent and the kernels' arithmetic on it (3 W, 2 W + 2) fit an int.
+constexpr py::ssize_t kMaxExtent = py::ssize_t{1} << 28;
 
 inline std::string shape_string(const py::array& a) {
   std::string s = "(";
@@ -61,6 +76,12 @@ py::array_t<T, py::array::c_style> require(const py::handle& obj, const char* na
                             shape_string(a));
     }
     ++axis;
+  }
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) {
+    if (a.shape(i) > kMaxExtent) {
+      throw py::value_error(std::string(name) + ": axis " + std::to_string(i) + " is longer than " +
+                            std::to_string(kMaxExtent) + ", got shape " + shape_string(a));
+    }
   }
   if (!(a.flags() & py::array::c_style)) {
     throw py::value_error(std::string(name) +

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace camproj {
@@ -23,6 +24,11 @@ namespace {
 // finite and > 0 (NaN fails both comparisons)
 bool valid_depth(float z) { return z > 0.0f && z < std::numeric_limits<float>::infinity(); }
 
+// Caps that keep a call finite in time whatever its arguments (a fuzzer's 2^31 - 1 runs
+// for hours): far above what a fit needs (100 and 2 by default).
+constexpr int kMaxIterations = 100000;
+constexpr int kMaxRefineIterations = 100;
+
 void check(const Eigen::Matrix3d& K, const PlaneFitParams& p) {
   if (!K.allFinite()) throw std::invalid_argument("K: must be finite");
   if (K(0, 1) != 0 || K(1, 0) != 0 || K(2, 0) != 0 || K(2, 1) != 0 || K(2, 2) != 1) {
@@ -30,11 +36,17 @@ void check(const Eigen::Matrix3d& K, const PlaneFitParams& p) {
   }
   if (!(K(0, 0) > 0 && K(1, 1) > 0)) throw std::invalid_argument("K: fx and fy must be > 0");
   if (p.stride_px < 1) throw std::invalid_argument("stride_px: must be >= 1");
-  if (p.iterations < 1) throw std::invalid_argument("iterations: must be >= 1");
+  if (p.iterations < 1 || p.iterations > kMaxIterations) {
+    throw std::invalid_argument("iterations: must be in [1, " + std::to_string(kMaxIterations) +
+                                "]");
+  }
   if (!(p.inlier_m > 0 && std::isfinite(p.inlier_m))) {
     throw std::invalid_argument("inlier_m: must be > 0 and finite");
   }
-  if (p.refine_iterations < 0) throw std::invalid_argument("refine_iterations: must be >= 0");
+  if (p.refine_iterations < 0 || p.refine_iterations > kMaxRefineIterations) {
+    throw std::invalid_argument("refine_iterations: must be in [0, " +
+                                std::to_string(kMaxRefineIterations) + "]");
+  }
   if (!(p.confidence > 0 && p.confidence <= 1)) {
     throw std::invalid_argument("confidence: must be in (0, 1]");
   }

@@ -124,6 +124,8 @@ int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
   if (labels.rows() != H || labels.cols() != W) fail("labels: must have depth_m's shape");
   if (out.rows() != H || out.cols() != W) fail("out: must have depth_m's shape");
   if (n < 0) fail("n: must be >= 0");
+  if (n > H * W)
+    fail("n: must be <= H * W (" + std::to_string(H * W) + "), got " + std::to_string(n));
   if (!(std::isfinite(params.cell_m) && params.cell_m > 0.0)) {
     fail("cell_m: must be finite and > 0");
   }
@@ -163,6 +165,10 @@ int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
       const double x2 = static_cast<double>(z);
       const double s = x0 * e1(0) + x1 * e1(1) + x2 * e1(2);
       const double t = x0 * e2(0) + x1 * e2(1) + x2 * e2(2);
+      // the cell indices fit int64 (and their differences too) for any finite input
+      if (!(std::abs(s / cell) < 1e15 && std::abs(t / cell) < 1e15)) {
+        fail("cell_m: too small for these points (a cell index beyond 1e15)");
+      }
       const auto i = static_cast<std::int64_t>(std::floor(s / cell));
       const auto j = static_cast<std::int64_t>(std::floor(t / cell));
       const double h = x0 * nrm(0) + x1 * nrm(1) + x2 * nrm(2) + plane(3);

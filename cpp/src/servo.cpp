@@ -180,6 +180,8 @@ Vector6d IbvsVisp::step(const Points4& points, const Points4& goal_points,
   require_finite(points.data(), 8, "points");
   require_finite(goal_points.data(), 8, "goal_points");
   require_depths(depths);
+  // vpFeaturePoint throws (a RuntimeError in Python) on |Z| < 1e-6: refuse it here by name
+  if ((depths.array() < 1e-6).any()) throw std::invalid_argument("depths: must be >= 1e-6 m");
   for (int i = 0; i < 4; ++i) {
     impl_->s[i].buildFrom(points(i, 0), points(i, 1), depths[i]);
     // Z of s* is unused with CURRENT; the current depth keeps it valid.

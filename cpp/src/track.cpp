@@ -574,6 +574,8 @@ void track_points(KltWork& w, const double* points, int n, const KltParams& p, d
   double *E = w.E.data(), *A = w.A.data(), *Ix = w.Ix.data(), *Iy = w.Iy.data(), *B = w.B.data(),
          *S = w.S.data();
   const double eps2 = p.epsilon * p.epsilon;
+  const Img im0 = w.prev.image(0);
+  const double reach = std::ldexp(static_cast<double>(std::max(im0.w, im0.h)) + nw + 4, p.levels);
 
   for (int q = 0; q < n; ++q) {
     const double px = points[2 * q], py = points[2 * q + 1];
@@ -582,6 +584,10 @@ void track_points(KltWork& w, const double* points, int n, const KltParams& p, d
     out[2 * q] = px;
     out[2 * q + 1] = py;
     if (!std::isfinite(px) || !std::isfinite(py)) continue;
+    // A point farther out than this is lost at the coarsest level anyway (its window there
+    // reads only the replicated border: a zero gradient, det G = 0). Stopping here keeps
+    // the sampler's int casts in range for any finite input (1e300 included).
+    if (!(std::abs(px) <= reach && std::abs(py) <= reach)) continue;
     double gx = 0.0, gy = 0.0;
     bool lost = false;
     for (int l = p.levels; l >= 0 && !lost; --l) {
@@ -663,7 +669,7 @@ void klt_track(const std::uint8_t* prev, const std::uint8_t* next, int H, int W,
     fail("window must be odd, in [3, 127]");
   }
   if (p.levels < 0 || p.levels > 10) fail("levels must be in [0, 10]");
-  if (p.iterations < 1) fail("iterations must be >= 1");
+  if (p.iterations < 1 || p.iterations > 1000) fail("iterations must be in [1, 1000]");
   if (!(p.epsilon > 0.0)) fail("epsilon must be > 0");
   if (!(p.min_eigen >= 0.0)) fail("min_eigen must be >= 0");
   if (n == 0) return;

@@ -46,10 +46,10 @@ namespace camproj {
 
 struct PlaneFitParams {
   int stride_px = 8;
-  int iterations = 100;
+  int iterations = 100;  // in [1, 100000]
   double inlier_m = 0.01;
   double max_normal_y = -0.5;
-  int refine_iterations = 2;
+  int refine_iterations = 2;  // in [0, 100]
   std::uint64_t seed = 0;
   double confidence = 0.999;
 };

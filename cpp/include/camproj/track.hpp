@@ -59,6 +59,9 @@
 //      (A - B) (Ix, Iy); v += eta; stop when |eta| < epsilon. Then Q = P + g + v is checked
 //      again, g = 2 (g + v) for the next level. Result p + g + v at level 0; error = mean
 //      |A - B| there (NaN for a lost point, whose output point is the last estimate).
+//    - a non-finite point, or one farther than 2^levels (max(W, H) + window + 4) px from
+//      the origin, is lost as given (the second: its top-level window reads only border,
+//      det G = 0, so it would be lost there anyway); iterations in [1, 1000].
 #pragma once
 
 #include <Eigen/Core>

@@ -76,12 +76,12 @@ def fit_support_plane(
     _pinhole(K)
     if stride_px < 1:
         raise ValueError("stride_px: must be >= 1")
-    if iterations < 1:
-        raise ValueError("iterations: must be >= 1")
+    if not 1 <= iterations <= 100000:
+        raise ValueError("iterations: must be in [1, 100000]")
     if not (inlier_m > 0 and np.isfinite(inlier_m)):
         raise ValueError("inlier_m: must be > 0 and finite")
-    if refine_iterations < 0:
-        raise ValueError("refine_iterations: must be >= 0")
+    if not 0 <= refine_iterations <= 100:
+        raise ValueError("refine_iterations: must be in [0, 100]")
     if not (0 < confidence <= 1):
         raise ValueError("confidence: must be in (0, 1]")
     out = {"found": False, "plane": np.zeros(4), "hypothesis_inliers": 0, "inliers": 0,

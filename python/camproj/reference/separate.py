@@ -90,6 +90,8 @@ def separate_regions(
     cell_m = float(cell_m)
     if n < 0:
         raise ValueError("n: must be >= 0")
+    if n > depth_m.shape[0] * depth_m.shape[1]:
+        raise ValueError(f"n: must be <= H * W ({depth_m.shape[0] * depth_m.shape[1]}), got {n}")
     if not (np.isfinite(cell_m) and cell_m > 0):
         raise ValueError("cell_m: must be finite and > 0")
     if min_cell_points < 1:

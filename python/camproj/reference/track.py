@@ -303,8 +303,12 @@ def klt_track(
     out = pts.copy()
     status = np.zeros(len(pts), bool)
     error = np.full(len(pts), np.nan)
+    # farther out, a point is lost at the top level anyway (its window reads only border)
+    reach = 2.0**levels * (max(np.shape(prev)[:2]) + window + 4)
     for q, (px, py) in enumerate(pts):
         if not (np.isfinite(px) and np.isfinite(py)):
+            continue
+        if not (abs(px) <= reach and abs(py) <= reach):
             continue
         gx = gy = 0.0
         for level in range(levels, -1, -1):

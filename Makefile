@@ -26,7 +26,7 @@ $(STAMP_PY): $(STAMP_SYS) pyproject.toml constraints.txt
 	$(PIP_INSTALL) --upgrade pip
 	$(PIP_INSTALL) "scikit-build-core>=0.8" "pybind11>=2.10" \
 	  "numpy>=1.22" "opencv-python-headless>=4.6" "pybullet>=3.2.5" "pillow>=9" "pypcd4>=1.1" "pytest>=7" "ruff>=0.4" \
-	  "matplotlib>=3.5" "dask[distributed]>=2023.1"
+	  "matplotlib>=3.5" "dask[distributed]>=2023.1" "hypothesis>=6.100"
 	touch $@
 
 # Editable install: Python sources are live; the C++ extension rebuilds when cpp/ or

@@ -11,7 +11,7 @@ CORE_SOURCES := $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp bindings/*.cp
                 CMakeLists.txt pyproject.toml
 DEMO_OUT ?= out/demo
 
-.PHONY: all install demo test lint format bench clean
+.PHONY: all install demo test lint format bench clean fuzz
 all: install
 
 $(STAMP_SYS): packages-debian.txt scripts/install-system-deps.sh
@@ -41,13 +41,13 @@ demo: install
 	$(VENV)/bin/camproj demo --out $(DEMO_OUT)
 
 lint: install
-	$(VENV)/bin/ruff check python tests bench
-	$(VENV)/bin/ruff format --check python tests bench
+	$(VENV)/bin/ruff check python tests bench fuzz
+	$(VENV)/bin/ruff format --check python tests bench fuzz
 	clang-format --dry-run -Werror $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp bindings/*.cpp bindings/*.hpp)
 
 format: install
-	$(VENV)/bin/ruff format python tests bench
-	$(VENV)/bin/ruff check --fix python tests bench
+	$(VENV)/bin/ruff format python tests bench fuzz
+	$(VENV)/bin/ruff check --fix python tests bench fuzz
 	clang-format -i $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp bindings/*.cpp bindings/*.hpp)
 
 test: lint
@@ -55,6 +55,16 @@ test: lint
 
 bench: install
 	$(PY) bench/run.py
+
+# ---- reliability (docs/reliability.md); none of these is part of make test ----------
+# make fuzz: Atheris over every _core binding (FUZZ_RUNS inputs, one call each), then the
+# Hypothesis suite with its bigger profile.
+FUZZ_RUNS ?= 100000
+fuzz: install
+	$(PIP_INSTALL) "atheris>=2.3"
+	$(PY) fuzz/fuzz_bindings.py -runs=$(FUZZ_RUNS) -timeout=60 -rss_limit_mb=4096 \
+	  -max_len=512 -print_final_stats=1
+	CAMPROJ_HYPOTHESIS_PROFILE=bindings-fuzz $(PY) -m pytest -q tests/test_bindings_fuzz.py
 
 clean:
 	rm -rf build out $(VENV)

@@ -11,7 +11,7 @@ CORE_SOURCES := $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp bindings/*.cp
                 CMakeLists.txt pyproject.toml
 DEMO_OUT ?= out/demo
 
-.PHONY: all install demo test lint format bench clean fuzz
+.PHONY: all install demo test lint format bench clean fuzz faults
 all: install
 
 $(STAMP_SYS): packages-debian.txt scripts/install-system-deps.sh
@@ -65,6 +65,10 @@ fuzz: install
 	$(PY) fuzz/fuzz_bindings.py -runs=$(FUZZ_RUNS) -timeout=60 -rss_limit_mb=4096 \
 	  -max_len=512 -print_final_stats=1
 	CAMPROJ_HYPOTHESIS_PROFILE=bindings-fuzz $(PY) -m pytest -q tests/test_bindings_fuzz.py
+
+# make faults: the results store under 20 kill -9 (make test runs 3 of them).
+faults: install
+	CAMPROJ_FAULT_KILLS=20 $(PY) -m pytest -q tests/test_store_faults.py
 
 clean:
 	rm -rf build out $(VENV)

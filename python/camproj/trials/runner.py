@@ -23,6 +23,7 @@ import hashlib
 import json
 import os
 import socket
+import sqlite3
 import sys
 import threading
 import time
@@ -30,7 +31,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from camproj.trials.store import Store, StudyLock
+from camproj.trials.store import DB_NAME, Store, StoreFull, StudyLock, is_full
 
 
 @dataclass(frozen=True)
@@ -281,17 +282,36 @@ def run(
             if scheduler is not None
             else _local(study, pending, workers)
         )
+        full = None  # the write that found the disk full, if one did
         try:
             for key, outcome, worker in results:
-                _write_artifacts(out / "gallery", outcome.pop("artifacts", {}))
-                tally = outcome.pop("tally", (int(bool(outcome["success"])), 1))
-                store.add_trial(study.name, by_key[key], outcome, worker, run_id)
+                try:
+                    _write_artifacts(out / "gallery", outcome.pop("artifacts", {}))
+                    tally = outcome.pop("tally", (int(bool(outcome["success"])), 1))
+                    store.add_trial(study.name, by_key[key], outcome, worker, run_id)
+                except (OSError, sqlite3.Error) as e:
+                    if not is_full(e):
+                        raise
+                    full = e  # the trial's transaction was rolled back: stop here
+                    break
                 if progress:
                     bar.update(*tally)
         finally:
+            results.close()  # a stop ends the workers' queue (local pool, Dask client)
             if progress:
                 bar.close()
-            store.finish_run(run_id)
+            try:
+                store.finish_run(run_id)
+            except sqlite3.Error as e:
+                if not is_full(e):
+                    raise
+        if full is not None:
+            raise StoreFull(
+                f"no space left to write in {out} ({full}): the {study.name} study stopped "
+                f"with {len(store.done_keys(study.name))} of {len(study.specs)} trials in "
+                f"{out / DB_NAME}, all committed; free space and rerun the same command to "
+                "resume"
+            )
     finally:
         store.close()
     n = len(study.specs)

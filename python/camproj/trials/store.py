@@ -7,6 +7,13 @@ the table and nothing is counted twice. A study killed at any moment (``kill -9`
 at most the trials in flight: SQLite's journal rolls an unfinished transaction back when
 the database is next opened.
 
+A ``trials.db`` that is not a sound SQLite database (truncated, overwritten, another
+file) is refused before anything is written to it (:func:`connect`): the study stops with
+one line naming the file, and the file is left as it was for whoever wants to recover it.
+A full disk (SQLite's ``SQLITE_FULL``, or ``ENOSPC`` from a write) rolls the trial's
+transaction back and ends the run with :class:`StoreFull`; the rows committed before it
+stay, and the same command resumes once there is room.
+
 The run lock is an exclusive ``flock`` on ``trials.lock`` held for the run's duration.
 The kernel drops it when the process dies however it dies, so a stale lock of a killed
 run never blocks the resume, while a second live run pointed at the same folder is
@@ -15,15 +22,17 @@ refused with the holder's pid.
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import json
 import os
 import socket
 import sqlite3
+import sys
 import time
 from pathlib import Path
 
-from camproj.errors import InputError
+from camproj.errors import CamprojError, InputError
 
 DB_NAME = "trials.db"
 LOCK_NAME = "trials.lock"
@@ -101,14 +110,68 @@ class StudyLock:
         self.release()
 
 
+SQLITE_MAGIC = b"SQLite format 3\x00"
+# test hook: seconds to sleep inside each trial's transaction, before its commit, so that a
+# kill -9 can be aimed at that window (tests/test_store_faults.py); unset in normal runs
+COMMIT_DELAY_ENV = "CAMPROJ_STORE_COMMIT_DELAY_S"
+
+
+class StoreFull(CamprojError):
+    """The disk (or the database's size limit) is full: the run stops, its rows stay."""
+
+
+def is_full(e: BaseException) -> bool:
+    """Whether ``e`` is a write that failed for want of space."""
+    if isinstance(e, OSError):
+        return e.errno == errno.ENOSPC
+    if isinstance(e, sqlite3.Error):
+        return getattr(e, "sqlite_errorcode", None) == sqlite3.SQLITE_FULL or (
+            "database or disk is full" in str(e)
+        )
+    return False
+
+
+def _refuse(path: Path, why: str, field: str = "--out") -> InputError:
+    return InputError(
+        field,
+        f"{path} is not a sound results database ({why}); it was left untouched: "
+        "move it away to start afresh, or restore it from a copy",
+    )
+
+
+def _check_sound(path: Path, conn: sqlite3.Connection, field: str) -> None:
+    """Raise :func:`_refuse` unless ``conn`` (over ``path``) passes SQLite's integrity
+    check: a truncated or overwritten file fails here, before anything is written."""
+    try:
+        rows = conn.execute("PRAGMA integrity_check").fetchall()
+    except sqlite3.DatabaseError as e:
+        conn.close()
+        raise _refuse(path, str(e), field) from None
+    if [tuple(r) for r in rows] != [("ok",)]:
+        conn.close()
+        first = str(tuple(rows[0])[0]).replace("\n", " ")[:120]
+        raise _refuse(path, f"integrity check: {first}", field)
+
+
 def connect(folder: Path, readonly: bool = False) -> sqlite3.Connection:
+    """The folder's database, checked sound first (a missing or empty file is a new one)."""
     path = Path(folder) / DB_NAME
+    if readonly and not path.is_file():
+        raise InputError("DIR", f"no {DB_NAME} in {folder}")
+    field = "DIR" if readonly else "--out"
+    exists = path.is_file() and path.stat().st_size > 0
+    if exists:
+        with open(path, "rb") as f:
+            head = f.read(len(SQLITE_MAGIC))
+        if head != SQLITE_MAGIC:
+            raise _refuse(path, "no SQLite header", field)
     if readonly:
-        if not path.is_file():
-            raise InputError("DIR", f"no {DB_NAME} in {folder}")
         conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
     else:
         conn = sqlite3.connect(path)
+    if exists:
+        _check_sound(path, conn, field)
+    if not readonly:
         conn.executescript(SCHEMA)
     conn.row_factory = sqlite3.Row
     return conn
@@ -145,6 +208,7 @@ class Store:
     ) -> None:
         """One finished trial (``spec`` is a TrialSpec) and its run's tally, committed at
         once in one transaction."""
+        delay = float(os.environ.get(COMMIT_DELAY_ENV) or 0)
         with self.conn:
             if run_id is not None:
                 self.conn.execute(
@@ -168,6 +232,9 @@ class Store:
                     time.time(),
                 ),
             )
+            if delay > 0:  # the test hook: the transaction is open, nothing committed
+                print(f"camproj store: in transaction {spec.key}", file=sys.stderr, flush=True)
+                time.sleep(delay)
 
     def start_run(self, study: str, command: str, backend: str, workers: int) -> int:
         with self.conn:

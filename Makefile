@@ -11,7 +11,7 @@ CORE_SOURCES := $(wildcard cpp/include/camproj/*.hpp cpp/src/*.cpp bindings/*.cp
                 CMakeLists.txt pyproject.toml
 DEMO_OUT ?= out/demo
 
-.PHONY: all install demo test lint format bench clean fuzz faults
+.PHONY: all install demo test lint format bench clean fuzz sanitize faults
 all: install
 
 $(STAMP_SYS): packages-debian.txt scripts/install-system-deps.sh
@@ -66,9 +66,42 @@ fuzz: install
 	  -max_len=512 -print_final_stats=1
 	CAMPROJ_HYPOTHESIS_PROFILE=bindings-fuzz $(PY) -m pytest -q tests/test_bindings_fuzz.py
 
+# make sanitize: the extension (and cpp/tests, when there) built with AddressSanitizer and
+# UndefinedBehaviorSanitizer in $(ASAN_BUILD), imported by a side environment $(ASAN_VENV)
+# that sees .venv's packages but not its camproj; then the kernel tests under it.
+ASAN_BUILD ?= build/asan
+ASAN_VENV  ?= .venv-asan
+ASAN_FLAGS := -fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all \
+              -fno-omit-frame-pointer -g -O1
+# libstdc++ preloaded with libasan: python itself does not link it, and ASan's __cxa_throw
+# interceptor must find it at start-up (else the first C++ exception aborts)
+ASAN_ENV    = LD_PRELOAD="$$($(CXX) -print-file-name=libasan.so) $$($(CXX) -print-file-name=libstdc++.so)" \
+              ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 \
+              UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+KERNEL_TESTS := tests/test_cloud.py tests/test_saliency.py tests/test_light_kernel.py \
+                tests/test_raster.py tests/test_track.py tests/test_separate.py \
+                tests/test_plane.py tests/test_servo.py tests/test_bindings_fuzz.py
+SITE := $(shell $(PY) -c "import sysconfig; print(sysconfig.get_path('purelib'))" 2>/dev/null)
+sanitize: install
+	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS="$(ASAN_FLAGS)" \
+	  -DPython_EXECUTABLE=$(abspath $(PY)) -Dpybind11_DIR=$$($(PY) -m pybind11 --cmakedir) \
+	  $(if $(wildcard cpp/tests),-DCAMPROJ_BUILD_TESTS=ON)
+	nice cmake --build $(ASAN_BUILD) -j2
+	test -x $(ASAN_VENV)/bin/python || $(PY) -m venv --without-pip $(ASAN_VENV)
+	echo "$(SITE)" > $$($(ASAN_VENV)/bin/python -c \
+	  "import sysconfig; print(sysconfig.get_path('purelib'))")/camproj-deps.pth
+	rm -rf $(ASAN_BUILD)/pkg && mkdir -p $(ASAN_BUILD)/pkg/camproj
+	for f in python/camproj/*; do ln -s $(abspath .)/$$f $(ASAN_BUILD)/pkg/camproj/; done
+	cp $(ASAN_BUILD)/_core*.so $(ASAN_BUILD)/pkg/camproj/
+	$(if $(wildcard cpp/tests),$(ASAN_ENV) ctest --test-dir $(ASAN_BUILD) --output-on-failure)
+	$(ASAN_ENV) PYTHONPATH=$(ASAN_BUILD)/pkg $(ASAN_VENV)/bin/python -c \
+	  "import camproj._core as c, sys; sys.exit(0 if '$(ASAN_BUILD)' in c.__file__ else 1)"
+	$(ASAN_ENV) PYTHONPATH=$(ASAN_BUILD)/pkg $(ASAN_VENV)/bin/python -m pytest -q \
+	  -p no:cacheprovider $(KERNEL_TESTS)
+
 # make faults: the results store under 20 kill -9 (make test runs 3 of them).
 faults: install
 	CAMPROJ_FAULT_KILLS=20 $(PY) -m pytest -q tests/test_store_faults.py
 
 clean:
-	rm -rf build out $(VENV)
+	rm -rf build out $(VENV) $(ASAN_VENV)

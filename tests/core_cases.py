@@ -288,7 +288,7 @@ def _segment(s: Source) -> Call:
 def _region_points(s: Source) -> Call:
     rng = _rng(s)
     H, W = _size(s, 1, 32)
-    n = s.int(0, 5)
+    n = s.int(0, min(5, H * W))  # n <= H * W
     args = {
         "depth_m": A(_depth(s, rng, H, W)),
         "K": A(_K(s, W, H)),
@@ -521,7 +521,7 @@ def _plane_fit(s: Source) -> Call:
 def _separate(s: Source) -> Call:
     rng = _rng(s)
     H, W = _size(s, 1, 32)
-    n = s.int(0, 4)
+    n = s.int(0, min(4, H * W))  # n <= H * W
     args = {
         "depth_m": A(_depth(s, rng, H, W)),
         "K": A(_K(s, W, H)),

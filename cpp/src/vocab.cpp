@@ -56,7 +56,7 @@ struct Builder {
       for (int j = 0; j < dim; ++j) C[static_cast<std::size_t>(c) * dim + j] = X(row, j);
     };
     // k-means++
-    set_centre(0, idx[splitmix64_next(state) % n]);
+    set_centre(0, idx[plane::splitmix64_next(state) % n]);
     std::vector<double> D2(n);
     for (std::size_t i = 0; i < n; ++i) D2[i] = dist2(X.data() + idx[i] * dim, C.data(), dim);
     for (int c = 1; c < k; ++c) {
@@ -64,9 +64,9 @@ struct Builder {
       for (std::size_t i = 0; i < n; ++i) total += D2[i];
       std::size_t pick = n - 1;
       if (!(total > 0.0)) {
-        pick = splitmix64_next(state) % n;
+        pick = plane::splitmix64_next(state) % n;
       } else {
-        const double u = static_cast<double>(splitmix64_next(state) >> 11) * 0x1.0p-53;
+        const double u = static_cast<double>(plane::splitmix64_next(state) >> 11) * 0x1.0p-53;
         const double target = u * total;
         double cum = 0.0;
         for (std::size_t i = 0; i < n; ++i) {

@@ -1,10 +1,18 @@
 """Shared fixtures: one calibration of the default rig for the whole test session."""
 
+import os
+import tempfile
+
 import pytest
 
 from camproj.app.setup import calibrate_sim
 from camproj.sim.rig import SimRig
 from camproj.sim.scene import parse_scene
+
+
+def pytest_configure(config):
+    # the rig set-up cache (camproj.app.setup) of this session only, never the user's
+    os.environ["CAMPROJ_CACHE"] = tempfile.mkdtemp(prefix="camproj-cache-")
 
 
 @pytest.fixture(scope="session")

@@ -86,7 +86,7 @@ def test_demo_runs_the_whole_system(tmp_path):
     for rel in ("demo.png", "checkerboard/rgb.png", "calibration.json", "detect/overlay.png",
                 "detect/detections.json", "grasp/select/pattern.json",
                 "grasp/select/projector.png", "grasp/select/scene_with_patterns.png",
-                "grasp/grasp.json", "grasp/servo.csv", "grasp/convergence.png",
+                "grasp/grasp.json", "grasp/servo.csv", "grasp/tool.csv", "grasp/convergence.png",
                 "grasp/wrist_initial.png", "grasp/wrist_final.png", "grasp/grasp.gif"):  # fmt: skip
         assert (out / rel).is_file(), rel
     assert json.loads((out / "grasp" / "select" / "pattern.json").read_text())["selected"] == 1

@@ -89,13 +89,14 @@ def test_start_poses_back_off_and_perturb_reproducibly():
 
 @pytest.fixture(scope="module")
 def hand_eye(calibration):
-    from camproj.app.setup import hand_eye_for
+    from camproj.app.setup import hand_eye_cached
 
-    return hand_eye_for(load_scene(default_scene_path()), calibration[0])
+    return hand_eye_cached(load_scene(default_scene_path()), calibration[0])
 
 
 def test_grasp_command_converges_grasps_and_delivers(calibration, tmp_path, hand_eye):
-    """`camproj grasp`'s session on the default scene's object 4 with SIPVS: the camera
+    """`camproj grasp`'s session on the default scene's object 4 with SIPVS from the goal
+    backed off (the older start; the ready-pose start is tests/test_ready.py's): the camera
     reaches its goal pose and goal image within the issue's bounds (measured against the
     simulator's truth), the object is lifted and handed over, at most 0.25 m/s near the
     person, and every output is written."""
@@ -103,7 +104,7 @@ def test_grasp_command_converges_grasps_and_delivers(calibration, tmp_path, hand
 
     out = tmp_path / "g"
     res = run_grasp(load_scene(default_scene_path()), calibration[0], hand_eye, out, 4,
-                    GraspOptions("sipvs", start=0, record=True))  # fmt: skip
+                    GraspOptions("sipvs", start="backoff", record=True))  # fmt: skip
     assert res["failure"] is None, res
     assert res["final_image_error_px"] <= 2.0
     assert res["final_translation_error_m"] <= 0.005 and res["final_rotation_error_deg"] <= 1.0

@@ -270,22 +270,27 @@ def test_a_trial_that_raises_is_a_failed_row_and_the_study_goes_on(tmp_path):
 def test_grasp_study_plan_and_bad_controllers():
     from camproj.trials.studies import plan_study
 
-    study = plan_study("grasp", Options(scenes=2, starts=3, controllers=("sipvs", "pbvs")))
+    opts = Options(scenes=2, starts=("ready", "random"), hard_starts=3,
+                   controllers=("sipvs", "pbvs"))  # fmt: skip
+    study = plan_study("grasp", opts)
     keys = [s.key for s in study.specs]
-    assert len(keys) == 12 and len(set(keys)) == 12
+    assert len(keys) == 2 * (1 + 3) * 2 and len(set(keys)) == len(keys)
     assert {s.spec["controller"] for s in study.specs} == {"sipvs", "pbvs"}
-    assert {s.spec["start"] for s in study.specs} == {1, 2, 3}
+    starts = {(s.spec["start"], s.spec["start_seed"]) for s in study.specs}
+    assert starts == {("ready", 0), ("random", 0), ("random", 1), ("random", 2)}
     with pytest.raises(InputError, match="--controllers"):
         plan_study("grasp", Options(controllers=("sipvs", "lqr")))
     with pytest.raises(InputError, match="--starts"):
-        plan_study("grasp", Options(starts=0))
+        plan_study("grasp", Options(starts=("home",)))
+    with pytest.raises(InputError, match="--hard-starts"):
+        plan_study("grasp", Options(starts=("random",), hard_starts=0))
 
 
 def test_grasp_study_one_trial_through_the_cli_and_its_report(tmp_path, calibration, capsys):
     """One real grasp trial on the runner: its row carries grasp.json's fields and the
     per-step error curve, and the report gets the per-controller table."""
     out = tmp_path / "g"
-    argv = ["trials", "grasp", "--out", str(out), "--scenes", "1", "--starts", "1",
+    argv = ["trials", "grasp", "--out", str(out), "--scenes", "1", "--starts", "ready",
             "--controllers", "sipvs", "--workers", "1"]  # fmt: skip
     argv += ["--calibration", str(calibration[1])]
     assert main(argv) == 0

@@ -15,6 +15,10 @@ from pathlib import Path
 from camproj.errors import CamprojError, InputError
 
 EXIT_INPUT = 2
+CAL_HELP = (
+    "calibration.json or a folder of `camproj calibrate` (default: the rig's cache, "
+    "calibrated on the empty table first if empty)"
+)
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -39,25 +43,27 @@ def _load_scene_arg(path: str | None) -> object:
     return load_scene(path or default_scene_path())
 
 
-def _calibration(args: argparse.Namespace, scene: object) -> object:
-    """``--calibration FILE``, or calibrate the scene's rig first."""
-    from camproj.app.setup import calibrate_rig_for
-    from camproj.calib.calibration import Calibration
+def _setup(args: argparse.Namespace, scene: object, hand_eye: bool = False) -> object:
+    """The rig's set-up (:func:`camproj.app.setup.rig_setup`): ``--calibration PATH`` (a
+    calibration.json or a folder), else the rig's cache, calibrating on the empty table
+    first if there is none."""
+    from camproj.app.setup import rig_setup
 
-    if args.calibration:
-        return Calibration.load(args.calibration)
-    return calibrate_rig_for(scene)
+    return rig_setup(scene, args.calibration or None, hand_eye=hand_eye)
+
+
+def _calibration(args: argparse.Namespace, scene: object) -> object:
+    return _setup(args, scene).calibration
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from camproj.app.setup import calibrate_command
 
-    out = Path(args.out)
-    errors = calibrate_command(
-        _load_scene_arg(args.scene), out, views=args.views, seed=args.seed,
-        keep_objects=args.keep_objects,
+    folder, errors = calibrate_command(
+        _load_scene_arg(args.scene), Path(args.out) if args.out else None, views=args.views,
+        seed=args.seed, keep_objects=args.keep_objects,
     )  # fmt: skip
-    print(f"wrote {out / 'calibration.json'}")
+    print(f"wrote {folder / 'calibration.json'}")
     for k, v in errors.items():
         print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
     return 0
@@ -139,13 +145,13 @@ def cmd_select(args: argparse.Namespace) -> int:
 
 def cmd_grasp(args: argparse.Namespace) -> int:
     from camproj.app.grasp import GraspOptions, run_grasp
-    from camproj.app.setup import hand_eye_for
 
     scene = _load_scene_arg(args.scene)
-    cal = _calibration(args, scene)
-    he = hand_eye_for(scene, cal)
+    setup = _setup(args, scene, hand_eye=True)
+    cal, he = setup.calibration, setup.hand_eye
     out = Path(args.out)
-    opts = GraspOptions(controller=args.controller, start=args.start, record=not args.no_pictures)
+    opts = GraspOptions(controller=args.controller, start=args.start, start_seed=args.start_seed,
+                        record=not args.no_pictures)  # fmt: skip
     result = run_grasp(scene, cal, he, out, args.select, opts)
     if result is None:
         print("nothing selected")
@@ -172,7 +178,9 @@ def cmd_trials(args: argparse.Namespace) -> int:
         limit=args.limit,
         controllers=tuple(args.controllers.split(",")),
         scenes=args.scenes,
-        starts=args.starts,
+        starts=tuple(m for m in args.starts.split(",") if m),
+        hard_starts=args.hard_starts,
+        clutter=args.clutter,
     )
     stats = run_named(
         args.study,
@@ -280,7 +288,11 @@ def build_parser() -> argparse.ArgumentParser:
     cal = sub.add_parser(
         "calibrate", help="calibrate the Kinect, the projector and the table plane"
     )
-    cal.add_argument("--out", required=True, help="output directory (calibration.json)")
+    cal.add_argument(
+        "--out",
+        help="output directory (calibration.json, hand_eye_*.json) "
+        "[the rig's cache: $CAMPROJ_CACHE or ~/.cache/camproj, per rig]",
+    )
     cal.add_argument("--scene", help="scene whose rig to calibrate (its objects are removed)")
     cal.add_argument("--keep-objects", action="store_true", help="calibrate with the objects there")
     cal.add_argument("--views", type=int, default=12, help="board views for the Kinect [12]")
@@ -292,7 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     det.add_argument("--scene", help="scene JSON file (default: the built-in default scene)")
     det.add_argument("--out", required=True, help="output directory")
-    det.add_argument("--calibration", help="calibration.json (default: calibrate first)")
+    det.add_argument("--calibration", help=CAL_HELP)
     det.add_argument("--rgb", help="recorded colour PNG (8-bit)")
     det.add_argument("--depth", help="recorded registered depth PNG (16-bit mm, 0 = no reading)")
     det.add_argument("--intrinsics", help="intrinsics JSON of --rgb/--depth")
@@ -309,7 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
     sel = sub.add_parser("select", help="project numbers and ask which object to grasp")
     sel.add_argument("--scene", help="scene JSON file (default: the built-in default scene)")
     sel.add_argument("--out", required=True, help="output directory")
-    sel.add_argument("--calibration", help="calibration.json (default: calibrate first)")
+    sel.add_argument("--calibration", help=CAL_HELP)
     sel.add_argument("--select", type=int, help="answer N without asking")
     sel.add_argument(
         "--redetect-s", type=float, default=2.0, help="re-detect every S seconds while waiting [2]"
@@ -323,10 +335,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--controller", choices=["sipvs", "ibvs", "pbvs"], default="sipvs",
                    help="control law [sipvs]")  # fmt: skip
     g.add_argument(
-        "--start", type=int, default=0,
-        help="start pose: 0 the goal backed off, K > 0 a perturbation seeded by K [0]",
+        "--start", choices=["ready", "random", "backoff"], default="ready",
+        help="ready: from the arm's ready pose (a gross motion to a viewpoint, then the "
+        "servo); random: a hard start around the goal drawn from --start-seed; backoff: the "
+        "goal backed off 12 cm (perturbed by --start-seed > 0) [ready]",
     )  # fmt: skip
-    g.add_argument("--calibration", help="calibration.json (default: calibrate first)")
+    g.add_argument("--start-seed", type=int, default=0, help="which hard start [0]")
+    g.add_argument("--calibration", help=CAL_HELP)
     g.add_argument("--no-pictures", action="store_true", help="grasp.json and servo.csv only")
     g.set_defaults(func=cmd_grasp)
 
@@ -341,11 +356,22 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--repeats", type=int, default=3, help="repeats per pose or scene [3]")
     tr.add_argument("--objects", help="single: comma-separated library names [the 20 default]")
     tr.add_argument("--seed", type=int, default=0, help="study seed [0]")
-    tr.add_argument("--calibration", help="calibration.json (default: calibrate first)")
+    tr.add_argument("--calibration", help=CAL_HELP)
     tr.add_argument("--controllers", default="sipvs,ibvs,pbvs",
                     help="grasp: control laws to compare [sipvs,ibvs,pbvs]")  # fmt: skip
     tr.add_argument("--scenes", type=int, default=10, help="grasp: generated scenes [10]")
-    tr.add_argument("--starts", type=int, default=3, help="grasp: start poses per scene [3]")
+    tr.add_argument("--starts", default="ready",
+                    help="grasp: start modes, ready (the arm's ready pose) and/or random "
+                    "(hard starts around the goal) [ready]")  # fmt: skip
+    tr.add_argument(
+        "--hard-starts",
+        type=int,
+        default=3,
+        help="grasp: hard starts per scene with --starts random [3]",
+    )
+    tr.add_argument(
+        "--clutter", action="store_true", help="grasp: scenes with an occluding pair (2-8 mm apart)"
+    )
     tr.add_argument("--workers", type=int, help="local worker processes [all cores]")
     tr.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask distributed scheduler")
     tr.set_defaults(func=cmd_trials)

@@ -10,7 +10,7 @@ import numpy as np
 from camproj.app.detect import save_detection
 from camproj.app.grasp import GraspOptions, run_grasp
 from camproj.app.render import render_scene, write_png
-from camproj.app.setup import calibrate_rig_for, hand_eye_for
+from camproj.app.setup import rig_setup
 from camproj.eval.calibration import hand_eye_errors
 from camproj.perception.live import detect_live
 from camproj.scenes import default_scene_path
@@ -30,11 +30,11 @@ def run_demo(out: Path, scene_path: str | None, select: int) -> int:
     montage = np.concatenate([views["none"], views["checkerboard"], views["white"]], axis=1)
     write_png(out / "demo.png", montage)
     scene = load_scene(scene_path or default_scene_path())
-    cal = calibrate_rig_for(scene)
+    setup = rig_setup(scene)  # the rig's cache: calibrated on the empty table once
+    cal, he = setup.calibration, setup.hand_eye
     cal.save(out / "calibration.json")
-    print(f"demo: calibrated (reprojection {cal.rms_kinect_px:.2f} px Kinect, "
+    print(f"demo: rig set-up from {setup.folder} (reprojection {cal.rms_kinect_px:.2f} px Kinect, "
           f"{cal.rms_projector_px:.2f} px projector)")  # fmt: skip
-    he = hand_eye_for(scene, cal)
     with SimRig(scene) as rig:
         frame, det = detect_live(rig, cal)
         save_detection(out / "detect", scene.name, rig.truth, frame, det)

@@ -2,7 +2,9 @@
 
 Writes into ``--out``: the selection's outputs (``select/``), ``grasp.json``,
 ``servo.csv`` (per control step: the camera's errors against the simulator's truth,
-what the servo itself estimated, and the commanded twist), ``convergence.png`` (the
+what the servo itself estimated, and the commanded twist), ``tool.csv`` (the tool's true
+pose in the table frame and its speed at every control step from the ready pose to the
+release), ``convergence.png`` (the
 seed's Fig. 19 a, b), ``wrist_initial.png`` / ``wrist_final.png`` (Fig. 17 c, d: the
 tracked points and the goal image's) and ``grasp.gif`` (wrist view, Kinect view).
 The truth is read by :mod:`camproj.eval.grasp` only, to score.
@@ -41,11 +43,22 @@ GOAL_PX, GOAL_M, GOAL_DEG = 2.0, 0.005, 1.0  # the grasping issue's bounds
 GIF_EVERY = 4  # control steps (or motion ticks) per GIF frame
 
 
+START_MODES = ("ready", "random", "backoff")
+
+
 @dataclass
 class GraspOptions:
     controller: str = "sipvs"
-    start: int = 0
+    start: str = "ready"  # ready (the user's), random (hard starts), backoff (the old start)
+    start_seed: int = 0  # which hard (or backed-off) start
     record: bool = True  # pictures and GIF (off in studies)
+
+
+def start_trial(rig: Rig, params: GraspParams = DEFAULT) -> None:
+    """A trial's set-up, before anything is sensed: the arm homed to its ready pose
+    (``params.start.ready_q``; the only joint reset of a trial) with the gripper open."""
+    rig.gripper.set_opening(params.motion.open_m)
+    rig.arm.reset_to(np.asarray(params.start.ready_q, dtype=float))
 
 
 def grasp_selected(
@@ -59,7 +72,13 @@ def grasp_selected(
     if not objs:
         raise InputError("--select", f"no object numbered {selected} (shown: {shown.numbers})")
     obj = objs[0]
+    if opts.start not in START_MODES:
+        raise InputError("--start", f"unknown {opts.start!r} ({', '.join(START_MODES)})")
     grade = GraspTruth.for_detection(truth, rig, cal, obj.p_pi_w, params.motion.lift_m)
+    width_m, opens_m = float(obj.extent_m[1]), float(rig.gripper.max_opening_m)
+    if width_m > opens_m - params.motion.clearance_m:
+        return _refused(opts, selected, f"too wide: {1e3 * width_m:.0f} mm, the gripper opens "
+                        f"{1e3 * opens_m:.0f} mm", out)  # fmt: skip
     frames: list[np.ndarray] = []
 
     def grab(wrist_rgb: np.ndarray | None = None) -> None:
@@ -74,18 +93,29 @@ def grasp_selected(
             grab(run.last_wrist)
 
     ticks = [0]
+    servoing = [False]
+    motion = ArmMotion(rig, he, params)
 
     def on_tick() -> None:
+        grade.on_tick(motion.t_s)
         ticks[0] += 1
-        if opts.record and ticks[0] % GIF_EVERY == 0:
+        if opts.record and not servoing[0] and ticks[0] % GIF_EVERY == 0:
             grab()
 
-    motion = ArmMotion(rig, he, params)
+    def on_servo_step(run: GraspRun) -> None:
+        servoing[0] = True
+        on_step(run)
+
+    motion.on_tick = on_tick
+    grade.on_tick(motion.t_s)  # the ready pose
     limits = design_limits(cal, shown.frame.depth_m)
     t0 = time.perf_counter()
     run = servo_to_goal(rig, cal, he, obj, motion, opts.controller, limits=limits,
-                        start=opts.start, on_step=on_step, params=params)  # fmt: skip
+                        start=opts.start, on_step=on_servo_step, params=params,
+                        start_seed=opts.start_seed)  # fmt: skip
     servo_s = time.perf_counter() - t0
+    servoing[0] = False
+    first = grade.rows[0] if grade.rows else None
     final = grade.rows[-1] if grade.rows else None
     converged = bool(
         run.failure is None and final is not None and final["image_px"] <= GOAL_PX
@@ -93,14 +123,22 @@ def grasp_selected(
     )  # fmt: skip
     failure = run.failure
     if failure is None:
-        motion.on_tick = on_tick
         failure = grasp_and_deliver(rig, run, motion, on_phase=grade.on_phase, params=params)
+    true_t, true_yaw = grade.true_grasp_errors()
+    peak_true, near_true = grade.measured_peaks(rig.installation.person_radius_m)
     result = {
         "success": bool(failure is None and converged and grade.grasped and grade.delivered),
         "controller": opts.controller,
         "selected": int(selected),
-        "start": int(opts.start),
+        "start": opts.start,
+        "start_seed": int(opts.start_seed),
+        "gross_motion": bool(run.gross_motion),
         "steps": len(run.steps),
+        "initial_translation_error_m": None if first is None else round(first["translation_m"], 4),
+        "initial_rotation_error_deg": None if first is None else round(first["rotation_deg"], 2),
+        "initial_image_error_px": None if first is None else round(first["image_px"], 2),
+        "features_stayed_in_view": bool(run.features_stayed_in_view and run.steps),
+        "approach": "top",
         "final_translation_error_m": None if final is None else round(final["translation_m"], 5),
         "final_rotation_error_deg": None if final is None else round(final["rotation_deg"], 3),
         "final_image_error_px": None if final is None else round(final["image_px"], 3),
@@ -108,21 +146,47 @@ def grasp_selected(
         "grasped": bool(grade.grasped),
         "delivered": bool(grade.delivered),
         "failure": failure,
+        "refusal": None,
+        "true_grasp_translation_error_m": None if true_t is None else round(true_t, 5),
+        "true_grasp_yaw_error_deg": None if true_yaw is None else round(true_yaw, 3),
+        "neighbours_moved": grade.neighbours_moved(),
         "peak_tool_speed_near_person_m_s": round(run.peak_speed_near_person_m_s, 4),
         "peak_tool_speed_m_s": round(run.peak_speed_m_s, 4),
+        # the same from the tool's true motion (tool.csv), the ISO figure
+        "measured_peak_tool_speed_m_s": round(peak_true, 4),
+        "measured_peak_tool_speed_near_person_m_s": round(near_true, 4),
         "servo_wall_s": round(servo_s, 2),
         "goals": {"image_px": GOAL_PX, "translation_m": GOAL_M, "rotation_deg": GOAL_DEG},
         "error_curve": [round(r["image_px"], 3) for r in grade.rows],  # per step, truth
     }
     if out is not None:
         write_grasp_outputs(out, run, grade.rows, result, frames if opts.record else None,
-                            params.servo.dt_s)  # fmt: skip
+                            params.servo.dt_s, grade.tool_table())  # fmt: skip
+    return result
+
+
+def _refused(opts: GraspOptions, selected: int, why: str, out: Path | None) -> dict:
+    """The result of a named refusal: nothing moved."""
+    result = {"success": False, "controller": opts.controller, "selected": int(selected),
+              "start": opts.start, "start_seed": int(opts.start_seed), "steps": 0,
+              "failure": None, "refusal": why, "converged": False, "grasped": False,
+              "delivered": False, "neighbours_moved": 0}  # fmt: skip
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "grasp.json").write_text(json.dumps(result, indent=1) + "\n")
     return result
 
 
 def write_grasp_outputs(out: Path, run: GraspRun, truth_rows: list[dict], result: dict,
-                        frames: list[np.ndarray] | None, dt_s: float) -> None:  # fmt: skip
+                        frames: list[np.ndarray] | None, dt_s: float,
+                        tool_rows: list[list[float]] | None = None) -> None:  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
+    if tool_rows is not None:
+        with open(out / "tool.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["t", "x", "y", "z", "qx", "qy", "qz", "qw", "speed"])
+            for r in tool_rows:
+                w.writerow([f"{r[0]:.3f}", *[f"{v:.6f}" for v in r[1:8]], f"{r[8]:.4f}"])
     (out / "grasp.json").write_text(json.dumps(result, indent=1) + "\n")
     with open(out / "servo.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -156,6 +220,7 @@ def run_grasp(
     the choice (``select``, or ask through ``source``), then servo, grasp and deliver
     (:func:`grasp_selected`). None when nothing was selected."""
     with SimRig(scene) as rig:
+        start_trial(rig)
         src = source if source is not None else FixedChoice(select)
         shown, answer = ask(rig, cal, src)
         write_outputs(out / "select", scene.name, rig, rig.truth, shown, answer)

@@ -11,6 +11,18 @@ here and only to score, never fed back to the servo.
   reference point) is off the table by at least half the lift and touches the fingers.
 - Delivered: on arrival at the hand-over point, still held and within
   ``DELIVERED_M`` of it.
+- True grasp error (:meth:`GraspTruth.true_grasp_errors`): when the fingers close, the
+  tool's true pose against the true object's grasp frame: the distance in the table
+  plane from the tool's axis to the centre of the object's settled footprint box (the
+  grasp's height along the approach is a design choice, not an error), and, for an
+  elongated object (box sides differing by ``ELONGATED_RATIO``), the angle between the
+  fingers' closing direction (tool y) and the box's short side, modulo 180°. The
+  servo-convergence errors above compare the camera with the servo's own goal; these
+  compare the grasp with the object.
+- Neighbours moved: the other objects whose true position moved more than
+  ``NEIGHBOUR_MOVED_M`` between the trial's start and the end.
+- ``tool.csv``: the tool's true pose in the table frame at every control step
+  (:meth:`GraspTruth.on_tick`), with its speed from the step before.
 """
 
 from __future__ import annotations
@@ -20,12 +32,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from camproj.calib.calibration import Calibration
-from camproj.frames import inv_T, rotation_angle_deg, transform_points
+from camproj.frames import inv_T, quat_from_R, rotation_angle_deg, transform_points
 from camproj.rig.protocols import Intrinsics, Rig
 from camproj.rig.truth import Truth
 from camproj.servo.loop import GraspRun
 
 DELIVERED_M = 0.10
+ELONGATED_RATIO = 1.3
+NEIGHBOUR_MOVED_M = 0.01
 
 
 @dataclass
@@ -47,6 +61,9 @@ class GraspTruth:
     _dots: np.ndarray | None = None
     grasped: bool = False
     delivered: bool = False
+    neighbours_at_start: dict = field(default_factory=dict)  # uid -> table position
+    tool_rows: list[tuple] = field(default_factory=list)  # (t_s, T_table_t)
+    at_close: dict | None = None
 
     @classmethod
     def for_detection(
@@ -63,8 +80,69 @@ class GraspTruth:
 
         near = min(objs, key=dist)
         handover = transform_points(truth.T_table_arm(), np.asarray(rig.installation.handover_a_m))
-        return cls(truth, rig.wrist.intrinsics.K, rig.projector.intrinsics, int(near["uid"]),
-                   float(near["position_table"][2]), handover, lift_m, cal)  # fmt: skip
+        grade = cls(truth, rig.wrist.intrinsics.K, rig.projector.intrinsics, int(near["uid"]),
+                    float(near["position_table"][2]), handover, lift_m, cal)  # fmt: skip
+        grade.neighbours_at_start = {
+            int(o["uid"]): np.array(o["position_table"])
+            for o in objs
+            if int(o["uid"]) != grade.target_uid
+        }
+        return grade
+
+    def on_tick(self, t_s: float) -> None:
+        """After every control step from the ready pose to the release: the tool's true
+        pose (a row of tool.csv)."""
+        self.tool_rows.append((float(t_s), self.truth.T_table_t()))
+
+    def tool_table(self) -> list[list[float]]:
+        """tool.csv's rows: t, x, y, z, qx, qy, qz, qw, speed (m/s, from the previous row)."""
+        out, prev = [], None
+        for t, T in self.tool_rows:
+            speed = 0.0
+            if prev is not None and t > prev[0]:
+                speed = float(np.linalg.norm(T[:3, 3] - prev[1][:3, 3]) / (t - prev[0]))
+            out.append([t, *T[:3, 3].tolist(), *quat_from_R(T[:3, :3]), speed])
+            prev = (t, T)
+        return out
+
+    def measured_peaks(self, person_radius_m: float) -> tuple[float, float]:
+        """(peak, peak within ``person_radius_m`` of the hand-over point) of the tool's
+        true speed over tool.csv's rows, m/s."""
+        peak = near = 0.0
+        for r in self.tool_table():
+            peak = max(peak, r[8])
+            if np.linalg.norm(np.array(r[1:4]) - self.handover_table) < person_radius_m:
+                near = max(near, r[8])
+        return peak, near
+
+    def _target(self) -> dict:
+        return next(o for o in self.truth.objects() if int(o["uid"]) == self.target_uid)
+
+    def true_grasp_errors(self) -> tuple[float | None, float | None]:
+        """(translation m, yaw deg or None) of the tool when the fingers closed against
+        the true object's grasp frame (module docstring); (None, None) if they never did."""
+        if self.at_close is None:
+            return None, None
+        T_t, box = self.at_close["T_table_t"], np.asarray(self.at_close["box_table"])[:, :2]
+        centre = box.mean(axis=0)
+        # the tool's origin (between the fingertips), in the table plane
+        trans = float(np.linalg.norm(T_t[:2, 3] - centre))
+        sides = [box[1] - box[0], box[2] - box[1]]
+        lengths = [float(np.linalg.norm(v)) for v in sides]
+        if max(lengths) < ELONGATED_RATIO * min(lengths):
+            return trans, None
+        short = sides[int(np.argmin(lengths))] / min(lengths)
+        close = T_t[:2, 1] / max(np.linalg.norm(T_t[:2, 1]), 1e-9)
+        ang = np.degrees(np.arccos(np.clip(abs(float(close @ short)), 0.0, 1.0)))
+        return trans, float(ang)
+
+    def neighbours_moved(self) -> int:
+        """How many other objects moved more than ``NEIGHBOUR_MOVED_M`` since the start."""
+        moved = 0
+        for uid, p0 in self.neighbours_at_start.items():
+            if np.linalg.norm(self.truth.object_position(uid) - p0) > NEIGHBOUR_MOVED_M:
+                moved += 1
+        return moved
 
     def dots_table(self, cal: Calibration, design_w: np.ndarray) -> np.ndarray:
         """Table-frame points where the dots drawn for ``design_w`` truly land."""
@@ -102,7 +180,12 @@ class GraspTruth:
         return touching, pos
 
     def on_phase(self, name: str) -> None:
-        """At "lifted" and "at hand-over": whether the object is held and delivered."""
+        """At "closed": the tool and the object then; at "lifted" and "at hand-over":
+        whether the object is held and delivered."""
+        if name == "closed":
+            self.at_close = {"T_table_t": self.truth.T_table_t(),
+                             "box_table": self._target()["box_table"]}  # fmt: skip
+            return
         touching, pos = self._held()
         if name == "lifted":
             self.grasped = touching and pos[2] - self.rest_z_m >= 0.5 * self.lift_m

@@ -129,6 +129,8 @@ class Arm(Protocol):
     n_joints: int
     lower_rad: np.ndarray  # (n_joints,) joint lower limits, rad
     upper_rad: np.ndarray  # (n_joints,) joint upper limits, rad
+    max_velocity_rad_s: np.ndarray  # (n_joints,) joint rate limits
+    max_acceleration_rad_s2: np.ndarray  # (n_joints,) joint acceleration limits
 
     def joint_positions(self) -> np.ndarray:
         """Encoder readings, radians, shape (n_joints,)."""
@@ -143,8 +145,15 @@ class Arm(Protocol):
         ...
 
     def move_to(self, q_rad: np.ndarray) -> None:
-        """Go to the joint configuration ``q_rad`` and hold there (a joint-space move
-        whose path is not of interest: set-up poses)."""
+        """Go to the joint configuration ``q_rad`` by a joint-space trajectory within the
+        joint rate and acceleration limits, executed by the joint controllers (blocks
+        until there), and hold there."""
+        ...
+
+    def reset_to(self, q_rad: np.ndarray) -> None:
+        """Trial set-up only: put the arm at ``q_rad`` at rest, without a motion (an
+        operator's "home the robot" before a run; a real arm would drive there first).
+        Nothing after a trial's start calls it."""
         ...
 
     def stop(self) -> None:

@@ -40,7 +40,7 @@ def grasp_and_deliver(
         down = T_a_t @ make_T(np.eye(3), [0, 0, params.servo.pregrasp_m])
         motion.tool_to(down, mp.descent_m_s, check=fingers_only)
         gripper.set_opening(0.0)
-        rig.wait(mp.close_wait_s)
+        motion.hold(mp.close_wait_s)
         phase("closed")
         if gripper.opening_m() < mp.held_min_m:
             raise GraspFailure("nothing grasped", "the fingers closed on nothing")
@@ -54,7 +54,7 @@ def grasp_and_deliver(
             raise GraspFailure("dropped", "the object slipped on the way")
         phase("at hand-over")
         gripper.set_opening(mp.open_m)
-        rig.wait(mp.release_wait_s)
+        motion.hold(mp.release_wait_s)
         return None
     except GraspFailure as e:
         arm.stop()

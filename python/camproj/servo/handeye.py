@@ -43,6 +43,33 @@ class HandEye:
     # used only to place the arm at its start poses, never by the servo or its goal
     T_w_a: np.ndarray | None = None
 
+    def to_dict(self) -> dict:
+        """JSON-able form (:meth:`from_dict` reads it back exactly)."""
+        return {
+            "T_e_c": self.T_e_c.tolist(),
+            "wrist": self.wrist.to_dict(),
+            "wrist_dist": np.asarray(self.wrist_dist).tolist(),
+            "rms_px": float(self.rms_px),
+            "views": int(self.views),
+            "T_w_a": None if self.T_w_a is None else np.asarray(self.T_w_a).tolist(),
+        }
+
+    @staticmethod
+    def from_dict(data: dict) -> HandEye:
+        try:
+            w = data["wrist"]
+            return HandEye(
+                np.array(data["T_e_c"], dtype=float),
+                Intrinsics(int(w["width"]), int(w["height"]), float(w["fx"]), float(w["fy"]),
+                           float(w["cx"]), float(w["cy"])),
+                np.array(data["wrist_dist"], dtype=float),
+                float(data["rms_px"]),
+                int(data["views"]),
+                None if data.get("T_w_a") is None else np.array(data["T_w_a"], dtype=float),
+            )  # fmt: skip
+        except (KeyError, TypeError, ValueError) as e:
+            raise ValueError(f"hand_eye: malformed ({e})") from e
+
 
 def projected_board_w(cal: Calibration, bitmap_corners_px: np.ndarray) -> np.ndarray:
     """Kinect-frame points where the projector's rays through ``bitmap_corners_px`` meet π."""

@@ -49,6 +49,9 @@ class GraspRun:
     failure: str | None = None
     peak_speed_near_person_m_s: float = 0.0
     peak_speed_m_s: float = 0.0
+    start: str = "ready"
+    gross_motion: bool = False  # whether a gross motion brought the camera to a viewpoint
+    features_stayed_in_view: bool = True  # all four points tracked inside the image always
 
 
 def _controller(name: str, gain: float) -> Callable:
@@ -90,19 +93,17 @@ def approach_start(T_w_cgoal: np.ndarray, start: int, params: GraspParams = DEFA
 
 def _plan_goal(
     arm: Arm, cal: Calibration, he: HandEye, obj: DetectedObject, goal: GraspGoal,
-    T_e_t: np.ndarray, limits: DesignLimits | None, start: int, params: GraspParams,
+    T_e_t: np.ndarray, limits: DesignLimits | None, params: GraspParams,
 ) -> dict | str:  # fmt: skip
     """For one of the goals: its arrow fitted to the goal view, and the joints at the
-    goal, at the grasp below it and at the start (inverse kinematics through the arm's
-    frame from the hand–eye calibration); or why it cannot be used."""
+    goal and at the grasp below it (inverse kinematics through the arm's frame from the
+    hand–eye calibration: can the arm get there at all); or why it cannot be used."""
     K, W, H = he.wrist.K, he.wrist.width, he.wrist.height
     T_w_cgoal = pregrasp_camera(goal, params)
     arrows, why = fitted_arrows(obj, goal, T_w_cgoal, cal, K, (W, H), limits, params)
     if not arrows:
         return why
     T_a_w = inv_T(he.T_w_a)
-    # the goal (and the grasp below it) first, from the taught poses and a spread of
-    # others; then the start from the goal's branch, so the servo has not far to go
     seeds = [arm.joint_positions(), *arm.start_pose_candidates(), *arm.ik_seeds()]
     q_goal = arm.inverse_kinematics(T_a_w @ T_w_cgoal @ inv_T(he.T_e_c), seeds, roomiest=True)
     q_grasp = None if q_goal is None else arm.inverse_kinematics(
@@ -110,32 +111,71 @@ def _plan_goal(
     )  # fmt: skip
     if q_grasp is None:
         return "unreachable: the goal pose"
-    T_w_cstart = approach_start(T_w_cgoal, start, params)
-    q_start = arm.inverse_kinematics(T_a_w @ T_w_cstart @ inv_T(he.T_e_c), [q_goal, *seeds])
-    if q_start is None:
-        return "unreachable: the start pose"
-    margin = min(arm.limit_margin(q) for q in (q_goal, q_grasp, q_start))
-    return {"goal": goal, "T_w_cgoal": T_w_cgoal, "arrows": arrows, "q_start": q_start,
+    margin = min(arm.limit_margin(q) for q in (q_goal, q_grasp))
+    return {"goal": goal, "T_w_cgoal": T_w_cgoal, "arrows": arrows, "q_goal": q_goal,
             "margin": margin}  # fmt: skip
+
+
+def _start_joints(arm: Arm, he: HandEye, plan: dict, pts_w: np.ndarray, plane_w: np.ndarray,
+                  goal_px: np.ndarray, start: str, start_seed: int,
+                  params: GraspParams) -> np.ndarray | None | str:  # fmt: skip
+    """Where the servo starts, as joints to move to: None to start where the arm is
+    (``ready`` when the wrist camera already sees the whole arrow), else the joints of
+    the planned viewpoint (``ready``, :func:`camproj.servo.viewpoint.plan_viewpoint`),
+    of the drawn hard start (``random``, :func:`camproj.servo.starts.hard_start`) or of
+    the goal backed off (``backoff``, :func:`approach_start`); a string says why none."""
+    from camproj.servo.viewpoint import camera_now, plan_viewpoint, sees
+
+    K, size = he.wrist.K, (he.wrist.width, he.wrist.height)
+    T_a_w = inv_T(he.T_w_a)
+    if start == "ready":
+        if sees(camera_now(arm, he), pts_w, K, size, params.view.margin_px):
+            return None
+        seeds = [arm.joint_positions(), plan["q_goal"], *arm.start_pose_candidates()]
+        vp = plan_viewpoint(arm, he, pts_w, plane_w, seeds, goal_px, params)
+        return "unreachable: no viewpoint that sees the arrow" if vp is None else vp.q
+    if start == "random":
+        from camproj.servo.starts import hard_start
+
+        return hard_start(arm, he, plan["T_w_cgoal"], pts_w, plan["q_goal"], start_seed, params)
+    if start == "backoff":
+        T_w_cstart = approach_start(plan["T_w_cgoal"], start_seed, params)
+        q = arm.inverse_kinematics(T_a_w @ T_w_cstart @ inv_T(he.T_e_c),
+                                   [plan["q_goal"], arm.joint_positions()])  # fmt: skip
+        return "unreachable: the start pose" if q is None else q
+    raise ValueError(f"start: unknown {start!r} (ready, random, backoff)")
+
+
+def _no_contact(arm: Arm, doing: str) -> Callable[[], None]:
+    def check() -> None:
+        touched = arm.contact_links()
+        if touched:
+            raise GraspFailure("unexpected contact", f"arm link {min(touched)}, {doing}")
+
+    return check
 
 
 def servo_to_goal(
     rig: Rig, cal: Calibration, he: HandEye, obj: DetectedObject, motion: ArmMotion,
-    controller: str = "sipvs", limits: DesignLimits | None = None, start: int = 0,
+    controller: str = "sipvs", limits: DesignLimits | None = None, start: str = "ready",
     on_step: Callable[[GraspRun], None] | None = None, params: GraspParams = DEFAULT,
+    start_seed: int = 0,
 ) -> GraspRun:  # fmt: skip
     """Plan the goal, get to the start, find the arrow and servo on its dots: returns
     the run (``failure`` set if it stopped, the arm then still). ``motion`` moves the
     arm (:class:`~camproj.servo.motion.ArmMotion`; the caller keeps it for the motion
     after the servo).
 
-    Getting to the start: the arm moves to the start pose (:func:`approach_start`) by
-    its inverse kinematics, through the arm's frame in the Kinect frame from the
-    hand–eye calibration (``he.T_w_a``); that frame places the start and checks that
-    the goal and the grasp are reachable, and nothing else: the goal pose, the goal
-    image and the servo use only the wrist camera, the arrow and the encoders (the
-    seed's Sec. 4 point). ``on_step(run)``
-    is called after each control step (the evaluator's hook; the loop never reads it).
+    Getting to the start (:func:`_start_joints`): from wherever the arm is (a trial
+    starts at the ready pose), by a controlled joint-space motion
+    (:meth:`ArmMotion.move_joints`) to a viewpoint planned from the arrow's vertices
+    and the calibrations when the wrist camera does not see the arrow (``ready``), or to
+    a hard start drawn from ``start_seed`` (``random``). The arm's frame in the Kinect
+    frame (``he.T_w_a``) places the viewpoint and checks that the goal and the grasp
+    are reachable, and nothing else: the goal pose, the goal image and the servo use
+    only the wrist camera, the arrow and the encoders (the seed's Sec. 4 point).
+    ``on_step(run)`` is called after each control step (the evaluator's hook; the loop
+    never reads it).
     """
     arm, wrist = rig.arm, rig.wrist
     K, dist = he.wrist.K, he.wrist_dist
@@ -145,7 +185,7 @@ def servo_to_goal(
     goals = grasp_goals(obj, cal.plane_w, T_e_t, he.T_e_c)
     tried, plans = [], []
     for goal in goals:
-        plan = _plan_goal(arm, cal, he, obj, goal, T_e_t, limits, start, params)
+        plan = _plan_goal(arm, cal, he, obj, goal, T_e_t, limits, params)
         if isinstance(plan, str):
             tried.append(plan)
         else:
@@ -163,11 +203,20 @@ def servo_to_goal(
         else:
             tried.append("a dot of every arrow in an object's shadow")
             continue
-        run = GraspRun(plan["goal"], pts_w, goal_image(pts_w, T_w_cgoal, K), T_w_cgoal, controller)
-        arm.move_to(plan["q_start"])
+        run = GraspRun(plan["goal"], pts_w, goal_image(pts_w, T_w_cgoal, K), T_w_cgoal, controller,
+                       start=start)  # fmt: skip
+        q_start = _start_joints(arm, he, plan, pts_w, cal.plane_w, run.goal_px, start,
+                                start_seed, params)  # fmt: skip
+        if isinstance(q_start, str):
+            tried.append(q_start)
+            continue
         try:
+            if q_start is not None:
+                run.gross_motion = True
+                motion.move_joints(q_start, check=_no_contact(arm, "moving to the start"))
             px = locate_arrow(rig, render_bitmap([arrow], cal)[0], pts_w, K, dist, params)
         except GraspFailure as e:
+            arm.stop()
             tried.append(str(e))
             continue
         break
@@ -224,6 +273,7 @@ def servo_to_goal(
             new, status, _ = _core.klt_track(prev, nxt, np.ascontiguousarray(px))
             inside = np.all((new >= 2) & (new <= [W - 3, H - 3]), axis=1)
             if not (np.all(status) and np.all(inside)):
+                run.features_stayed_in_view = False
                 lost += 1
                 if lost > params.servo.lost_frames:
                     raise GraspFailure("features lost", f"for {lost} frames")

@@ -28,7 +28,99 @@ class ArmMotion:
         self.person_radius_m = rig.installation.person_radius_m
         self.peak_near = 0.0
         self.peak = 0.0
+        self.t_s = 0.0  # controlled time since the trial's start (every command and wait)
         self.on_tick: Callable[[], None] | None = None
+
+    def _speed_limit(self, tool: np.ndarray) -> float:
+        """The speed the tool is commanded at most here: its bound (everywhere, or
+        ISO 10218-1's reduced speed near the person) less ``speed_margin`` for the joint
+        controllers' tracking, which overshoots a commanded rate by up to 8 %."""
+        mp = self.params.motion
+        if np.linalg.norm(tool - self.person) < self.person_radius_m:
+            bound = min(mp.v_person_m_s, self.rig.installation.person_speed_m_s)
+        else:
+            bound = mp.v_max_m_s
+        return bound * mp.speed_margin
+
+    def _ticked(self, dt_s: float, tool: np.ndarray, speed_m_s: float) -> None:
+        self.t_s += dt_s
+        self.peak = max(self.peak, speed_m_s)
+        if np.linalg.norm(tool - self.person) < self.person_radius_m:
+            self.peak_near = max(self.peak_near, speed_m_s)
+        if self.on_tick is not None:
+            self.on_tick()
+
+    def hold(self, duration_s: float) -> None:
+        """Hold still for ``duration_s`` (the gripper closing, opening), ticking at the
+        control rate."""
+        dt = self.params.servo.dt_s
+        self.arm.stop()
+        tool = (self.arm.hand_pose() @ self.T_e_t)[:3, 3]
+        for _ in range(max(1, int(round(duration_s / dt)))):
+            self.rig.wait(dt)
+            self._ticked(dt, tool, 0.0)
+
+    def tool_speed(self, qdot: np.ndarray) -> float:
+        """The tool point's speed (m/s) for joint rates ``qdot`` at the present joints."""
+        J = self.arm.jacobian()
+        T_a_e = self.arm.hand_pose()
+        r = (T_a_e @ self.T_e_t)[:3, 3] - T_a_e[:3, 3]
+        v, w = J[:3] @ qdot, J[3:] @ qdot
+        return float(np.linalg.norm(v + np.cross(w, r)))
+
+    def move_joints(self, q_goal: np.ndarray, check: Callable[[], None] | None = None,
+                    tol_rad: float = 2e-3) -> None:  # fmt: skip
+        """A controlled joint-space motion to ``q_goal`` (a gross motion): all joints on
+        one straight joint-space path with a synchronised trapezoidal rate profile
+        within the arm's joint rate and acceleration limits, its rate lowered online
+        wherever the tool would pass its speed bound (ISO 10218-1 near the person),
+        commanded as joint rates at the control rate; then the controllers close the
+        last of the distance. ``check()`` after every step (contact sensing).
+
+        References: L. Biagiotti, C. Melchiorri, *Trajectory Planning for Automatic
+        Machines and Robots*, Springer 2008, Sec. 3.2.2 and 5.1; the online time
+        scaling of the path parameter is the classic velocity-constrained form (the
+        rate bound ṡ ≤ min(V, v_tool / |J_tool dq|, sqrt(2 A (1 - s)))).
+        """
+        arm, dt = self.arm, self.params.servo.dt_s
+        q0 = arm.joint_positions()
+        dq = np.asarray(q_goal, dtype=float) - q0
+        d = np.abs(dq)
+        if np.max(d) < tol_rad:
+            return
+        frac = self.params.motion.joint_speed_fraction
+        V = float(np.min(frac * arm.max_velocity_rad_s[d > 1e-9] / d[d > 1e-9]))
+        A = float(np.min(frac * arm.max_acceleration_rad_s2[d > 1e-9] / d[d > 1e-9]))
+        s = sd = 0.0
+        for _ in range(int(self.params.motion.gross_max_s / dt)):
+            tool = (arm.hand_pose() @ self.T_e_t)[:3, 3]
+            per_s = self.tool_speed(dq)  # tool speed per unit ṡ
+            v_lim = self._speed_limit(tool)
+            sd_cap = min(V, v_lim / max(per_s, 1e-9), np.sqrt(max(0.0, 2.0 * A * (1.0 - s))))
+            sd_new = float(np.clip(sd_cap, 0.0, sd + A * dt))
+            if s >= 1.0 or sd_new <= 1e-6:
+                break
+            s_new = min(1.0, s + 0.5 * (sd + sd_new) * dt)
+            # the rate that takes the joints to the path's next point in one step
+            q_next = q0 + s_new * dq
+            qdot = (q_next - arm.joint_positions()) / dt
+            arm.command_joint_velocities(qdot, dt)
+            s, sd = s_new, sd_new
+            self._ticked(dt, tool, per_s * sd)
+            if check is not None:
+                check()
+        for _ in range(int(2.0 / dt)):  # the last of the distance, slowly
+            err = np.asarray(q_goal) - arm.joint_positions()
+            if np.max(np.abs(err)) < tol_rad:
+                break
+            qdot = np.clip(err / (2 * dt), -0.2, 0.2)
+            tool = (arm.hand_pose() @ self.T_e_t)[:3, 3]
+            speed = self.tool_speed(qdot)
+            arm.command_joint_velocities(qdot, dt)
+            self._ticked(dt, tool, speed)
+            if check is not None:
+                check()
+        arm.stop()
 
     def apply(self, twist_frame: np.ndarray, T_e_frame: np.ndarray, dt_s: float) -> None:
         """Move so that the frame ``T_e_frame`` (on the hand) has ``twist_frame`` (v, ω in
@@ -41,11 +133,7 @@ class ArmMotion:
         v_e = v_f + np.cross(w_f, T_a_e[:3, 3] - T_a_f[:3, 3])
         tool = (T_a_e @ self.T_e_t)[:3, 3]
         v_tool = v_e + np.cross(w_f, tool - T_a_e[:3, 3])
-        limit = (
-            min(self.params.motion.v_person_m_s, self.rig.installation.person_speed_m_s)
-            if np.linalg.norm(tool - self.person) < self.person_radius_m
-            else self.params.motion.v_max_m_s
-        )
+        limit = self._speed_limit(tool)
         speed = float(np.linalg.norm(v_tool))
         if speed > limit:
             scale = limit / speed
@@ -69,12 +157,7 @@ class ArmMotion:
             self.arm.stop()
             raise GraspFailure("joint limit", f"joint {int(bad[0]) + 1} at {q[bad[0]]:.2f} rad")
         self.arm.command_joint_velocities(qdot, dt_s)
-        if self.on_tick is not None:
-            self.on_tick()
-        s = float(np.linalg.norm(v_tool))
-        self.peak = max(self.peak, s)
-        if np.linalg.norm(tool - self.person) < self.person_radius_m:
-            self.peak_near = max(self.peak_near, s)
+        self._ticked(dt_s, tool, float(np.linalg.norm(v_tool)))
 
     def tool_to(self, T_a_t_goal: np.ndarray, speed_m_s: float,
                 check: Callable[[], None] | None = None, max_s: float = 10.0) -> None:  # fmt: skip

@@ -51,13 +51,37 @@ class ServoParams:
 
 @dataclass(frozen=True)
 class StartParams:
-    """Where a servo run starts: the goal backed off along the optical axis, perturbed
-    for the study's several start poses."""
+    """Where a trial starts: the arm at its ready configuration (the Panda's usual
+    ``q_ready`` of franka_ros / libfranka's examples: 0, −π/4, 0, −3π/4, 0, π/2, π/4 rad),
+    set before the scene is sensed. ``backoff_*``: the older start (the goal backed off
+    along the optical axis, perturbed), kept for comparison."""
 
+    ready_q: tuple[float, ...] = (0.0, -0.7853981633974483, 0.0, -2.356194490192345, 0.0,
+                                  1.5707963267948966, 0.7853981633974483)  # fmt: skip
     backoff_m: float = 0.12
+    # hard starts (camproj.servo.starts): the distribution around the goal
+    hard_distance_m: tuple[float, float] = (0.20, 0.50)
+    hard_roll_deg: float = 90.0
+    hard_flip_deg: tuple[float, float] = (150.0, 180.0)
+    hard_flip_every: int = 5  # start seeds 4, 9, 14, ... draw from the flip set
+    hard_tilt_deg: float = 30.0
+    hard_margin_px: float = 20.0
+    hard_draws: int = 60
     shift_m: float = 0.03
     roll_deg: float = 20.0
     tilt_deg: float = 6.0
+
+
+@dataclass(frozen=True)
+class ViewParams:
+    """The gross motion's viewpoint (:mod:`camproj.servo.viewpoint`): candidates above the
+    arrow's centre, in order of preference."""
+
+    heights_m: tuple[float, ...] = (0.32, 0.38, 0.45, 0.52)
+    turns_deg: tuple[float, ...] = (0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0, 180.0)
+    tilts_deg: tuple[float, ...] = (0.0, 15.0, 30.0)
+    margin_px: float = 60.0  # every vertex this far inside the predicted image
+    joint_room: float = 0.08  # take the first candidate with this much joint room
 
 
 @dataclass(frozen=True)
@@ -73,8 +97,16 @@ class MotionParams:
     lift_m_s: float = 0.15
     held_min_m: float = 0.004  # a closed gripper narrower than this holds nothing
     open_m: float = 0.08  # the gripper's opening before the grasp
+    clearance_m: float = 0.005  # an object wider than the opening less this is refused
     close_wait_s: float = 1.0  # the fingers closing
     release_wait_s: float = 0.5
+    # every motion keeps to this share of the tool's speed bound: the joint controllers
+    # overshoot a commanded rate by up to 8 % (measured on the default scene's tool.csv)
+    speed_margin: float = 0.9
+    # gross (joint-space) motions: the share of the joints' rate and acceleration limits
+    # they use, and the longest one allowed
+    joint_speed_fraction: float = 1.0
+    gross_max_s: float = 20.0
 
 
 @dataclass(frozen=True)
@@ -83,6 +115,7 @@ class GraspParams:
     dots: DotParams = field(default_factory=DotParams)
     servo: ServoParams = field(default_factory=ServoParams)
     start: StartParams = field(default_factory=StartParams)
+    view: ViewParams = field(default_factory=ViewParams)
     motion: MotionParams = field(default_factory=MotionParams)
 
 

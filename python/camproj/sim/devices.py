@@ -105,10 +105,52 @@ class SimWristCamera:
         return rgb
 
 
+# Franka Emika Panda data sheet: joint acceleration limits, rad/s^2 (the rate limits come
+# from the URDF: 2.175 rad/s for joints 1-4, 2.61 rad/s for 5-7)
+PANDA_MAX_ACCELERATION_RAD_S2 = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+
+
+def synchronised_trapezoid(
+    dq: np.ndarray, v_max: np.ndarray, a_max: np.ndarray
+) -> tuple[float, float, float]:
+    """The fastest straight joint-space motion by ``dq`` within per-joint rate and
+    acceleration limits: all joints follow one path parameter s in [0, 1] with a
+    trapezoidal (or, for short moves, triangular) rate profile, so they start and stop
+    together. Returns (peak ṡ in 1/s, s̈ in 1/s², duration in s).
+
+    References: L. Biagiotti, C. Melchiorri, *Trajectory Planning for Automatic
+    Machines and Robots*, Springer 2008, Sec. 3.2.2 (trapezoidal velocity profile) and
+    Sec. 5.1 (synchronisation of multi-axis motions).
+    """
+    d = np.abs(np.asarray(dq, dtype=float))
+    if not np.any(d > 1e-9):
+        return 0.0, 0.0, 0.0
+    V = float(np.min(v_max[d > 1e-9] / d[d > 1e-9]))
+    A = float(np.min(a_max[d > 1e-9] / d[d > 1e-9]))
+    if V * V / A >= 1.0:  # never reaches the peak rate: triangular
+        V = float(np.sqrt(A))
+        return V, A, 2.0 / V
+    return V, A, 1.0 / V + V / A
+
+
+def trapezoid_s(t: float, V: float, A: float, T: float) -> tuple[float, float]:
+    """(s, ṡ) at time ``t`` of the profile of :func:`synchronised_trapezoid`."""
+    if T <= 0.0 or t >= T:
+        return 1.0, 0.0
+    ta = V / A
+    if t < ta:
+        return 0.5 * A * t * t, A * t
+    if t > T - ta:
+        r = T - t
+        return 1.0 - 0.5 * A * r * r, A * r
+    return 0.5 * A * ta * ta + V * (t - ta), V
+
+
 class SimArm:
     """The 7-dof Panda with its two-finger gripper, driven by joint velocities."""
 
     n_joints = len(ARM_JOINTS)
+    max_acceleration_rad_s2 = PANDA_MAX_ACCELERATION_RAD_S2
 
     def __init__(self, world: SimWorld) -> None:
         self.world = world
@@ -149,14 +191,37 @@ class SimArm:
     def stop(self) -> None:
         self.world.hold_arm(self.uid, self.joint_positions(), self._finger_m)
 
-    def move_to(self, q_rad: np.ndarray, settle_steps: int = 30) -> None:
+    def move_to(
+        self, q_rad: np.ndarray, speed_fraction: float = 1.0, settle_steps: int = 30
+    ) -> None:
         """Go to joint configuration ``q_rad`` (clipped to the limits) and hold there.
 
-        The simulator places the arm (a joint-space move whose path is not of interest,
-        as for calibration poses) and lets the controllers settle.
+        A straight joint-space motion with the synchronised trapezoidal profile of
+        :func:`synchronised_trapezoid` at ``speed_fraction`` of the joint rate and
+        acceleration limits, its positions and rates fed to the joint controllers at
+        every physics step (the physics moves the arm, nothing places it), then
+        ``settle_steps`` physics steps holding the goal.
         """
+        q1 = np.clip(np.asarray(q_rad, dtype=float), self.lower_rad, self.upper_rad)
+        q0 = self.joint_positions()
+        f = float(np.clip(speed_fraction, 1e-3, 1.0))
+        V, A, T = synchronised_trapezoid(
+            q1 - q0, f * self.max_velocity_rad_s, f * self.max_acceleration_rad_s2
+        )
+        for k in range(1, int(np.ceil(T * PHYSICS_HZ)) + 1):
+            s, sd = trapezoid_s(k / PHYSICS_HZ, V, A, T)
+            self.world.hold_arm(self.uid, q0 + s * (q1 - q0), self._finger_m, sd * (q1 - q0))
+            self.world.step(1)
+        self.world.hold_arm(self.uid, q1, self._finger_m)
+        self.world.step(settle_steps)
+
+    def reset_to(self, q_rad: np.ndarray, settle_steps: int = 30) -> None:
+        """Trial set-up only: put the arm at ``q_rad`` (clipped to the limits) at rest,
+        without a motion (PyBullet's joint reset), and hold it there. Nothing after a
+        trial's start calls it: every later motion is :meth:`move_to` or
+        :meth:`command_joint_velocities`."""
         q = np.clip(np.asarray(q_rad, dtype=float), self.lower_rad, self.upper_rad)
-        self._set_joints(q)
+        self._set_joints(q)  # positions set, rates zeroed
         self.world.hold_arm(self.uid, q, self._finger_m)
         self.world.step(settle_steps)
 

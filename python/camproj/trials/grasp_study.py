@@ -1,15 +1,18 @@
 """``camproj trials grasp``: the grasping experiment of the seed's Sec. 5.3 as a study.
 
-Scenes from the generator (multi-object, objects kept apart; ``--scenes`` of them); in
-each, the object a user would pick for a grasp: the lowest-numbered detection the
-gripper can hold (narrower across the fingers than ``GRASPABLE_M``, from the detection,
-not the truth). Each scene is tried from ``--starts`` start poses
-(:func:`camproj.servo.loop.approach_start` 1 … starts: perturbations of the goal backed
-off) with each controller of ``--controllers``. A trial is a deterministic function of
-(scene, start, controller) and the study's calibrations: the system calibration of the
-folder, and the hand–eye calibration, made on each worker from the same views (so the
-same on every worker). The runner (:mod:`camproj.trials.runner`) stores one row per
-trial; the row's ``result`` is ``grasp.json``'s dict plus the per-step image error.
+Scenes from the generator (multi-object, ``--scenes`` of them; objects kept 3 cm apart,
+or with ``--clutter`` an occluding pair 2–8 mm apart and the others 3 cm); in each, the
+lowest-numbered detection is the target, whatever its size: every detected object is a
+candidate, and one the gripper cannot hold ends in a named refusal that counts. Each
+scene is tried from each start mode of ``--starts``: ``ready`` (the arm at its ready
+pose, a gross motion to a viewpoint if needed, then the servo) once, and ``random``
+(hard starts, :mod:`camproj.servo.starts`) from ``--hard-starts`` start seeds; each with
+each controller of ``--controllers``. A trial is a deterministic function of (scene,
+start, start seed, controller) and the study's calibrations: the system calibration of
+the folder and the hand–eye calibration of the rig's cache
+(:func:`camproj.app.setup.hand_eye_cached`, the same for every worker). The runner
+(:mod:`camproj.trials.runner`) stores one row per trial; the row's ``result`` is
+``grasp.json``'s dict plus the per-step image error.
 """
 
 from __future__ import annotations
@@ -22,29 +25,31 @@ from camproj.sim.generator import generate_scene
 from camproj.sim.scene import parse_scene, scene_to_dict
 from camproj.trials.runner import Study, TrialSpec, WorkerState, study_context
 
-GRASPABLE_M = 0.07  # across the fingers; the gripper opens 0.08 m
 CONTROLLERS = ("sipvs", "ibvs", "pbvs")
+START_MODES = ("ready", "random")
 GOAL_SUCCESS = 0.90  # the grasping issue's goal for SIPVS
 SCENE_SEED0 = 7000  # the grasp study's scenes: generator seeds 7000 + 1000 * seed + i
 
 
 def pick_target(objects: list) -> int | None:
-    """The lowest-numbered detected object narrow enough for the gripper, or None."""
-    for o in sorted(objects, key=lambda o: o.number):
-        if float(o.extent_m[1]) <= GRASPABLE_M:
-            return int(o.number)
-    return None
+    """The lowest-numbered detected object (any size: a refusal is named later), or None."""
+    return min((int(o.number) for o in objects), default=None)
 
 
-def grasp_plan(scenes: int = 10, starts: int = 3, controllers: tuple = CONTROLLERS,
-               seed: int = 0) -> list[TrialSpec]:  # fmt: skip
+def grasp_plan(
+    scenes: int = 10, starts: tuple = ("ready",), controllers: tuple = CONTROLLERS,
+    seed: int = 0, hard_starts: int = 3, clutter: bool = False,
+) -> list[TrialSpec]:  # fmt: skip
     specs = []
     for i in range(scenes):
-        scene = generate_scene(SCENE_SEED0 + 1000 * seed + i, kind="multi", occlusion=False)
-        for p in range(1, starts + 1):
-            for c in controllers:
-                spec = {"scene": scene_to_dict(scene), "start": p, "controller": c}
-                specs.append(TrialSpec(f"{scene.name}-p{p}-{c}", int(scene.seed), p, spec))
+        scene = generate_scene(SCENE_SEED0 + 1000 * seed + i, kind="multi", occlusion=clutter)
+        for mode in starts:
+            for k in range(1 if mode == "ready" else hard_starts):
+                for c in controllers:
+                    spec = {"scene": scene_to_dict(scene), "start": mode, "start_seed": k,
+                            "controller": c}  # fmt: skip
+                    key = f"{scene.name}-{mode}{k}-{c}"
+                    specs.append(TrialSpec(key, int(scene.seed), k, spec))
     return specs
 
 
@@ -52,42 +57,45 @@ _HAND_EYE: dict[str, object] = {}
 
 
 def _hand_eye(state: WorkerState, scene: object) -> object:
-    """The hand–eye calibration for this worker's study context (made once per worker,
-    on an empty table, from the same arm poses: every worker gets the same one)."""
+    """The hand–eye calibration made with the study's calibration: the rig's cached one
+    (:func:`camproj.app.setup.hand_eye_cached`; made on an empty table by the first
+    worker that needs it, from the same arm poses, so the same for every worker)."""
     import hashlib
     import json
 
-    from camproj.app.setup import hand_eye_for
+    from camproj.app.setup import hand_eye_cached
 
     key = hashlib.sha1(json.dumps(state.context, sort_keys=True).encode()).hexdigest()
     if key not in _HAND_EYE:
-        _HAND_EYE[key] = hand_eye_for(scene, state.calibration)
+        _HAND_EYE[key] = hand_eye_cached(scene, state.calibration)
     return _HAND_EYE[key]
 
 
 def grasp_trial(state: WorkerState, spec: TrialSpec) -> dict:
     """One grasp: detect, number, pick the target, servo from the start, grasp, deliver."""
-    from camproj.app.grasp import GraspOptions, grasp_selected
+    from camproj.app.grasp import GraspOptions, grasp_selected, start_trial
     from camproj.feedback.round import feedback_round
     from camproj.feedback.tracking import NumberKeeper
 
     scene = parse_scene(spec.spec["scene"])
     he = _hand_eye(state, scene)
     rig = state.rig_for(scene, int(scene.seed))
+    start_trial(rig)
     cal = state.calibration
     shown = feedback_round(rig, cal, NumberKeeper())
     target = pick_target(shown.detection.objects)
     if target is None:
-        return {"success": False, "failure_reason": "no graspable object detected",
+        return {"success": False, "failure_reason": "nothing detected",
                 "result": {"detected": len(shown.detection.objects)}}  # fmt: skip
-    opts = GraspOptions(spec.spec["controller"], int(spec.spec["start"]), record=False)
+    opts = GraspOptions(spec.spec["controller"], spec.spec["start"], int(spec.spec["start_seed"]),
+                        record=False)  # fmt: skip
     res = grasp_selected(rig, rig.truth, cal, he, shown, target, opts, None)
-    failure = res["failure"] or (None if res["success"] else _why_not(res))
+    failure = res["failure"] or res["refusal"] or (None if res["success"] else _why_not(res))
     return {
         "success": res["success"],
         "failure_reason": failure,
         "result": {**res, "detected": len(shown.detection.objects)},
-        "timings": {"servo_s": res["servo_wall_s"]},
+        "timings": {"servo_s": res.get("servo_wall_s", 0.0)},
     }
 
 
@@ -97,10 +105,11 @@ def _why_not(res: dict) -> str:
     return "not grasped" if not res["grasped"] else "not delivered"
 
 
-def grasp_study(calibration: object, scenes: int = 10, starts: int = 3,
-                controllers: tuple = CONTROLLERS, seed: int = 0) -> Study:  # fmt: skip
-    return Study("grasp", grasp_plan(scenes, starts, controllers, seed), grasp_trial,
-                 study_context(calibration))  # fmt: skip
+def grasp_study(calibration: object, scenes: int = 10, starts: tuple = ("ready",),
+                controllers: tuple = CONTROLLERS, seed: int = 0, hard_starts: int = 3,
+                clutter: bool = False) -> Study:  # fmt: skip
+    return Study("grasp", grasp_plan(scenes, starts, controllers, seed, hard_starts, clutter),
+                 grasp_trial, study_context(calibration))  # fmt: skip
 
 
 def _mp(v: list) -> str:

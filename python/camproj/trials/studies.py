@@ -4,8 +4,9 @@ A study plugs in here with a builder ``(calibration, options) -> Study`` and the
 its rig is calibrated on (:data:`STUDIES`); the runner, the store and the report need no
 change (the grasp study, with ``--controllers``, comes in this way).
 
-The calibration is made once per study folder (the seed's setup step, Sec. 3.1, on the
-empty table of the study's first scene) and kept in ``DIR/calibration.json``, so a resumed
+The calibration is the rig's (the seed's setup step, Sec. 3.1, made once per rig on the
+empty table and kept in the rig's cache, :func:`camproj.app.setup.rig_setup`), copied
+into ``DIR/calibration.json`` at a study's start, so a resumed
 study scores against the very calibration its first trials used; ``--calibration FILE``
 gives one instead (refused when the folder already holds a different one).
 """
@@ -20,7 +21,7 @@ from pathlib import Path
 from camproj.errors import InputError
 from camproj.sim.scene import parse_scene
 from camproj.trials.detection_study import detection_study
-from camproj.trials.grasp_study import CONTROLLERS, grasp_study
+from camproj.trials.grasp_study import CONTROLLERS, START_MODES, grasp_study
 from camproj.trials.pattern_study import pattern_study
 from camproj.trials.runner import RunStats, Study, run
 from camproj.trials.store import StudyLock
@@ -34,7 +35,9 @@ class Options:
     limit: int | None = None
     controllers: tuple = CONTROLLERS  # grasp
     scenes: int = 10  # grasp
-    starts: int = 3  # grasp
+    starts: tuple = ("ready",)  # grasp: start modes
+    hard_starts: int = 3  # grasp: hard starts per scene (start mode random)
+    clutter: bool = False  # grasp: scenes with an occluding pair
 
 
 STUDIES: dict[str, Callable[[object, Options], Study]] = {
@@ -44,14 +47,20 @@ STUDIES: dict[str, Callable[[object, Options], Study]] = {
     "multi": lambda cal, o: detection_study("multi", cal, repeats=o.repeats, seed=o.seed),
     "patterns": lambda cal, o: pattern_study(cal, seed=o.seed),
     "grasp": lambda cal, o: grasp_study(
-        cal, scenes=o.scenes, starts=o.starts, controllers=o.controllers, seed=o.seed
+        cal,
+        scenes=o.scenes,
+        starts=o.starts,
+        controllers=o.controllers,
+        seed=o.seed,
+        hard_starts=o.hard_starts,
+        clutter=o.clutter,
     ),
 }
 
 
 def study_calibration(out: Path, first_scene: object, given: str | None = None) -> object:
     """The folder's calibration: kept, given (``--calibration``) or made now."""
-    from camproj.app.setup import calibrate_rig_for
+    from camproj.app.setup import rig_setup
     from camproj.calib.calibration import Calibration
 
     kept = Path(out) / "calibration.json"
@@ -61,7 +70,7 @@ def study_calibration(out: Path, first_scene: object, given: str | None = None) 
         if cal is not None and json.dumps(cal.to_dict()) != json.dumps(old.to_dict()):
             raise InputError("--calibration", f"differs from the one this folder used ({kept})")
         return old
-    cal = cal or calibrate_rig_for(first_scene)
+    cal = cal or rig_setup(first_scene, hand_eye=False).calibration
     Path(out).mkdir(parents=True, exist_ok=True)
     cal.save(kept)
     # the file's copy, which a resume will read: the first run and the resume must agree
@@ -77,7 +86,10 @@ def plan_study(name: str, options: Options) -> Study:
     bad = [c for c in options.controllers if c not in CONTROLLERS]
     if bad or not options.controllers:
         raise InputError("--controllers", f"unknown {bad} (known: {', '.join(CONTROLLERS)})")
-    for flag, v in (("--scenes", options.scenes), ("--starts", options.starts)):
+    bad = [m for m in options.starts if m not in START_MODES]
+    if bad or not options.starts:
+        raise InputError("--starts", f"unknown {bad} (known: {', '.join(START_MODES)})")
+    for flag, v in (("--scenes", options.scenes), ("--hard-starts", options.hard_starts)):
         if v < 1:
             raise InputError(flag, f"must be 1 or more, got {v}")
     if options.limit is not None and options.limit < 0:

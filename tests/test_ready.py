@@ -1,0 +1,137 @@
+"""Grasping as a user runs it (issue 12): the rig's set-up cache, the ready pose, controlled
+joint motions, the viewpoint before the servo, hard starts, tool.csv."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from camproj.scenes import default_scene_path
+from camproj.servo.params import DEFAULT
+from camproj.sim.devices import synchronised_trapezoid, trapezoid_s
+from camproj.sim.rig import SimRig
+from camproj.sim.scene import load_scene, parse_scene
+
+
+def test_setup_cache_is_keyed_by_the_rig_and_reused(tmp_path, monkeypatch, calibration):
+    """A calibration folder per rig configuration: the same rig reads the kept file, a
+    rig with another device pose gets another folder; a folder given is filled."""
+    from camproj.app import setup
+
+    monkeypatch.setenv(setup.CACHE_ENV, str(tmp_path / "cache"))
+    a = parse_scene({"name": "a", "objects": []})
+    b = parse_scene({"name": "b", "objects": [{"shape": "box", "size": [0.05, 0.05, 0.05],
+                                                "xy": [0.0, 0.0]}]})  # fmt: skip
+    c = parse_scene({"name": "c", "objects": [],
+                     "camera": {"position_table": [0.02, -0.72, 0.52]}})  # fmt: skip
+    assert setup.rig_key(a) == setup.rig_key(b)  # objects are not the rig
+    assert setup.rig_key(a) != setup.rig_key(c)
+    folder = setup.rig_folder(a)
+    folder.mkdir(parents=True)
+    calibration[0].save(folder / "calibration.json")  # as `camproj calibrate` leaves it
+    got = setup.rig_setup(b, hand_eye=False)
+    assert got.folder == folder
+    assert json.dumps(got.calibration.to_dict()) == json.dumps(calibration[0].to_dict())
+
+
+def test_synchronised_trapezoid_respects_the_limits():
+    v = np.array([2.0, 1.0, 3.0])
+    a = np.array([10.0, 5.0, 20.0])
+    for dq in (np.array([1.0, -0.5, 0.2]), np.array([0.01, 0.0, -0.02])):
+        V, A, T = synchronised_trapezoid(dq, v, a)
+        t = np.linspace(0, T, 2001)
+        s, sd = np.array([trapezoid_s(x, V, A, T) for x in t]).T
+        assert abs(s[0]) < 1e-9 and abs(s[-1] - 1) < 1e-9 and np.all(np.diff(s) >= -1e-12)
+        assert np.all(np.abs(dq)[:, None] * sd[None] <= v[:, None] + 1e-9)
+        acc = np.diff(sd) / np.diff(t)
+        assert np.all(np.abs(dq)[:, None] * np.abs(acc)[None] <= a[:, None] * 1.01)
+
+
+def test_move_to_is_a_controlled_motion_within_the_joint_limits():
+    """No joint is placed: the physics moves the arm, at most at the rate limits, and it
+    arrives."""
+    with SimRig(parse_scene({"name": "empty", "objects": []})) as rig:
+        arm = rig.arm
+        arm.reset_to(np.array(DEFAULT.start.ready_q))
+        goal = np.array(DEFAULT.start.ready_q) + [0.4, 0.2, -0.3, 0.3, 0.2, -0.2, 0.5]
+        seen = []
+        step = rig.world.step
+
+        def spy(n=1):
+            step(n)
+            seen.append((n, arm.joint_positions()))
+
+        rig.world.step = spy
+        arm.move_to(goal)
+        q = np.array([x for _, x in seen])
+        n = np.array([k for k, _ in seen])
+        rate = np.abs(np.diff(q, axis=0)) * 240.0 / n[1:, None]
+        V, A, T = synchronised_trapezoid(goal - q[0], arm.max_velocity_rad_s,
+                                         arm.max_acceleration_rad_s2)  # fmt: skip
+        assert T > 0.2 and n.sum() >= T * 240  # it took the profile's time
+        assert np.all(rate <= arm.max_velocity_rad_s * 1.05)
+        assert np.abs(arm.joint_positions() - goal).max() < 0.01
+
+
+def _read_tool(path):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    t = np.array([float(r["t"]) for r in rows])
+    p = np.array([[float(r[k]) for k in "xyz"] for r in rows])
+    return t, p
+
+
+def _check_tool_csv(path, v_max):
+    t, p = _read_tool(path)
+    assert len(t) > 50 and np.all(np.diff(t) > 0)
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    allowed = v_max * np.diff(t)
+    # 10 % for the joint controllers' tracking of the commanded rates
+    assert np.all(step <= 1.1 * allowed + 1e-4), float(np.max(step / allowed))
+    return t, p
+
+
+@pytest.fixture(scope="module")
+def rig_setup_default(calibration):
+    from camproj.app.setup import rig_setup
+
+    return rig_setup(load_scene(default_scene_path()), calibration[1])
+
+
+def test_ready_pose_grasp_end_to_end(tmp_path, rig_setup_default):
+    """From the ready pose: a gross motion to a viewpoint that sees the arrow, the servo
+    from tens of centimetres, the grasp, the hand-over; tool.csv has no jump beyond the
+    speed limit; the grasp is graded against the true object."""
+    from camproj.app.grasp import GraspOptions, run_grasp
+
+    out = tmp_path / "g"
+    st = rig_setup_default
+    res = run_grasp(load_scene(default_scene_path()), st.calibration, st.hand_eye, out, 4,
+                    GraspOptions("sipvs", start="ready", record=False))  # fmt: skip
+    assert res["failure"] is None, res
+    assert res["start"] == "ready" and res["refusal"] is None and res["approach"] == "top"
+    assert res["initial_translation_error_m"] > 0.10
+    assert res["features_stayed_in_view"]
+    assert res["success"], res
+    assert res["true_grasp_translation_error_m"] < 0.01
+    assert res["neighbours_moved"] == 0
+    assert json.loads((out / "grasp.json").read_text()) == res
+    t, p = _check_tool_csv(out / "tool.csv", DEFAULT.motion.v_max_m_s)
+    assert t[-1] > 5.0
+
+
+def test_hard_start_grasp(tmp_path, rig_setup_default):
+    """A hard start (drawn 20-50 cm from the goal, rolled, tilted): SIPVS servoes from it."""
+    from camproj.app.grasp import GraspOptions, run_grasp
+
+    out = tmp_path / "h"
+    st = rig_setup_default
+    res = run_grasp(load_scene(default_scene_path()), st.calibration, st.hand_eye, out, 4,
+                    GraspOptions("sipvs", start="random", start_seed=1, record=False))  # fmt: skip
+    assert res["start"] == "random" and res["failure"] is None, res
+    assert 0.15 <= res["initial_translation_error_m"] <= 0.55
+    assert res["converged"], res
+    _check_tool_csv(out / "tool.csv", DEFAULT.motion.v_max_m_s)

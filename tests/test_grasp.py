@@ -3,8 +3,6 @@ pose estimator, the start poses, named failures with the arm stopped."""
 
 from __future__ import annotations
 
-import json
-
 import cv2
 import numpy as np
 import pytest
@@ -92,30 +90,6 @@ def hand_eye(calibration):
     from camproj.app.setup import hand_eye_cached
 
     return hand_eye_cached(load_scene(default_scene_path()), calibration[0])
-
-
-def test_grasp_command_converges_grasps_and_delivers(calibration, tmp_path, hand_eye):
-    """`camproj grasp`'s session on the default scene's object 4 with SIPVS from the goal
-    backed off (the older start; the ready-pose start is tests/test_ready.py's): the camera
-    reaches its goal pose and goal image within the issue's bounds (measured against the
-    simulator's truth), the object is lifted and handed over, at most 0.25 m/s near the
-    person, and every output is written."""
-    from camproj.app.grasp import GraspOptions, run_grasp
-
-    out = tmp_path / "g"
-    res = run_grasp(load_scene(default_scene_path()), calibration[0], hand_eye, out, 4,
-                    GraspOptions("sipvs", start="backoff", record=True))  # fmt: skip
-    assert res["failure"] is None, res
-    assert res["final_image_error_px"] <= 2.0
-    assert res["final_translation_error_m"] <= 0.005 and res["final_rotation_error_deg"] <= 1.0
-    assert res["grasped"] and res["delivered"] and res["success"]
-    assert 0 < res["peak_tool_speed_near_person_m_s"] <= 0.25 + 1e-6
-    assert json.loads((out / "grasp.json").read_text()) == res
-    rows = (out / "servo.csv").read_text().strip().splitlines()
-    assert len(rows) == res["steps"] + 1 and rows[0].startswith("time_s,translation_error_m")
-    for name in ("convergence.png", "wrist_initial.png", "wrist_final.png", "grasp.gif"):
-        assert (out / name).stat().st_size > 1000, name
-    assert (out / "select" / "pattern.json").exists()
 
 
 def test_features_lost_stops_the_arm_with_a_named_failure(calibration, hand_eye):

@@ -102,16 +102,22 @@ def rig_setup_default(calibration):
 
 
 def test_ready_pose_grasp_end_to_end(tmp_path, rig_setup_default):
-    """From the ready pose: a gross motion to a viewpoint that sees the arrow, the servo
-    from tens of centimetres, the grasp, the hand-over; tool.csv has no jump beyond the
-    speed limit; the grasp is graded against the true object."""
+    """`camproj grasp`'s session from the ready pose on the default scene's object 4 with
+    SIPVS: the servo from tens of centimetres to within the issue's bounds (against the
+    simulator's truth), the grasp, the hand-over at most 0.25 m/s near the person (the
+    tool's true motion); tool.csv has no jump beyond the speed limit; the grasp is graded
+    against the true object; every output is written."""
     from camproj.app.grasp import GraspOptions, run_grasp
 
     out = tmp_path / "g"
     st = rig_setup_default
     res = run_grasp(load_scene(default_scene_path()), st.calibration, st.hand_eye, out, 4,
-                    GraspOptions("sipvs", start="ready", record=False))  # fmt: skip
+                    GraspOptions("sipvs", start="ready", record=True))  # fmt: skip
     assert res["failure"] is None, res
+    assert res["final_image_error_px"] <= 2.0
+    assert res["final_translation_error_m"] <= 0.005 and res["final_rotation_error_deg"] <= 1.0
+    assert res["grasped"] and res["delivered"]
+    assert 0 < res["measured_peak_tool_speed_near_person_m_s"] <= 0.25
     assert res["start"] == "ready" and res["refusal"] is None and res["approach"] == "top"
     assert res["initial_translation_error_m"] > 0.10
     assert res["features_stayed_in_view"]
@@ -119,6 +125,11 @@ def test_ready_pose_grasp_end_to_end(tmp_path, rig_setup_default):
     assert res["true_grasp_translation_error_m"] < 0.01
     assert res["neighbours_moved"] == 0
     assert json.loads((out / "grasp.json").read_text()) == res
+    rows = (out / "servo.csv").read_text().strip().splitlines()
+    assert len(rows) == res["steps"] + 1 and rows[0].startswith("time_s,translation_error_m")
+    for name in ("convergence.png", "wrist_initial.png", "wrist_final.png", "grasp.gif"):
+        assert (out / name).stat().st_size > 1000, name
+    assert (out / "select" / "pattern.json").exists()
     t, p = _check_tool_csv(out / "tool.csv", DEFAULT.motion.v_max_m_s)
     assert t[-1] > 5.0
 

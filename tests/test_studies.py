@@ -303,4 +303,4 @@ def test_grasp_study_one_trial_through_the_cli_and_its_report(tmp_path, calibrat
     assert len(res["error_curve"]) == res["steps"] and res["steps"] > 10
     assert row["success"] == (res["converged"] and res["grasped"] and res["delivered"])
     text = write_report(out).read_text()
-    assert "| sipvs | 1 |" in text and "Goal: SIPVS" in text
+    assert "| ready | sipvs | 1 |" in text and "Goal: SIPVS" in text

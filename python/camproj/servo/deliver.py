@@ -38,7 +38,13 @@ def grasp_and_deliver(
     try:
         T_a_t = arm.hand_pose() @ motion.T_e_t
         down = T_a_t @ make_T(np.eye(3), [0, 0, params.servo.pregrasp_m])
-        motion.tool_to(down, mp.descent_m_s, check=fingers_only)
+
+        # a guarded descent: it stops where a finger first touches (the object's widest
+        # part may lie above the designed grasp height: a mesh's body below its head)
+        def fingers_touch() -> bool:
+            return bool(arm.contact_links() & gripper.finger_links())
+
+        motion.tool_to(down, mp.descent_m_s, check=fingers_only, until=fingers_touch)
         gripper.set_opening(0.0)
         motion.hold(mp.close_wait_s)
         phase("closed")

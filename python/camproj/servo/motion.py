@@ -34,9 +34,12 @@ class ArmMotion:
     def _speed_limit(self, tool: np.ndarray) -> float:
         """The speed the tool is commanded at most here: its bound (everywhere, or
         ISO 10218-1's reduced speed near the person) less ``speed_margin`` for the joint
-        controllers' tracking, which overshoots a commanded rate by up to 8 %."""
+        controllers' tracking, which overshoots a commanded rate by up to 8 %. The
+        reduced speed starts one control step's travel at full speed outside the zone,
+        so no step enters it fast."""
         mp = self.params.motion
-        if np.linalg.norm(tool - self.person) < self.person_radius_m:
+        edge = self.person_radius_m + mp.v_max_m_s * self.params.servo.dt_s
+        if np.linalg.norm(tool - self.person) < edge:
             bound = min(mp.v_person_m_s, self.rig.installation.person_speed_m_s)
         else:
             bound = mp.v_max_m_s
@@ -160,23 +163,41 @@ class ArmMotion:
         self._ticked(dt_s, tool, float(np.linalg.norm(v_tool)))
 
     def tool_to(self, T_a_t_goal: np.ndarray, speed_m_s: float,
-                check: Callable[[], None] | None = None, max_s: float = 10.0) -> None:  # fmt: skip
-        """Straight-line tool motion to a pose (position and orientation), bounded speed."""
-        t = 0.0
+                check: Callable[[], None] | None = None, max_s: float = 10.0,
+                until: Callable[[], bool] | None = None) -> str:  # fmt: skip
+        """Straight-line tool motion to a pose (position and orientation), bounded speed.
+
+        Ends "reached" within 2 mm and 0.5°; "guarded" when ``until()`` is true and the
+        tool has made no progress for 0.5 s (a guarded move: the descent stops where
+        the fingers rest on the object, not where one brushes its side);
+        "settled" within 1 cm when the distance has not shrunk by 0.5 mm in 1 s (the
+        arm holding a load short of the goal); else fails "too many steps"."""
+        t, dt = 0.0, self.params.servo.dt_s
+        best, best_t = np.inf, 0.0
         while t < max_s:
             T_a_t = self.arm.hand_pose() @ self.T_e_t
             dp = T_a_t_goal[:3, 3] - T_a_t[:3, 3]
             dR = T_a_t_goal[:3, :3] @ T_a_t[:3, :3].T
             dw = cv2.Rodrigues(dR)[0].reshape(3)
-            if np.linalg.norm(dp) < 0.002 and np.linalg.norm(dw) < np.radians(0.5):
-                return
-            v = dp / self.params.servo.dt_s
+            d = float(np.linalg.norm(dp))
+            if d < 0.002 and np.linalg.norm(dw) < np.radians(0.5):
+                return "reached"
+            if d < best - 0.0005:
+                best, best_t = d, t
+            elif t - best_t > 1.0 and d < 0.01:
+                return "settled"
+            elif t - best_t > 0.5 and until is not None and until():
+                return "guarded"
+            v = dp / dt
             if np.linalg.norm(v) > speed_m_s:
                 v = v / np.linalg.norm(v) * speed_m_s
-            w = np.clip(dw / self.params.servo.dt_s, -0.8, 0.8)
+            w = np.clip(dw / dt, -0.8, 0.8)
             R_t = T_a_t[:3, :3]
-            self.apply(np.concatenate([R_t.T @ v, R_t.T @ w]), self.T_e_t, self.params.servo.dt_s)
+            self.apply(np.concatenate([R_t.T @ v, R_t.T @ w]), self.T_e_t, dt)
             if check is not None:
                 check()
-            t += self.params.servo.dt_s
-        raise GraspFailure("too many steps", "a tool motion did not reach its goal")
+            t += dt
+        T_a_t = self.arm.hand_pose() @ self.T_e_t
+        left = 1e3 * float(np.linalg.norm(T_a_t_goal[:3, 3] - T_a_t[:3, 3]))
+        raise GraspFailure("too many steps", f"a tool motion did not reach its goal "
+                           f"({left:.0f} mm short after {max_s:.0f} s)")  # fmt: skip

@@ -146,6 +146,51 @@ def trapezoid_s(t: float, V: float, A: float, T: float) -> tuple[float, float]:
     return 0.5 * A * ta * ta + V * (t - ta), V
 
 
+class _KinematicModel:
+    """The arm's kinematic model apart from the simulated arm: the same URDF at the same
+    mounting in a physics client of its own, so inverse kinematics moves the model's
+    joints and never the arm's (the arm moves only through its controllers)."""
+
+    def __init__(self, world: SimWorld, arm_uid: int) -> None:
+        import weakref
+
+        import pybullet_data
+
+        self.client = pb.connect(pb.DIRECT)
+        pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
+        # the mounting as the world loads the arm (the base's reported position is its
+        # inertial frame's, not the URDF link frame loadURDF takes)
+        yaw = np.radians(world.rig.arm_base_yaw_deg)
+        self.uid = pb.loadURDF(
+            "franka_panda/panda.urdf", list(world.rig.arm_base_table),
+            pb.getQuaternionFromEuler([0, 0, yaw]), useFixedBase=True, physicsClientId=self.client,
+        )  # fmt: skip
+        weakref.finalize(self, _disconnect, self.client)
+
+    def set_joints(self, q: np.ndarray) -> None:
+        for j, qj in zip(ARM_JOINTS, q):
+            pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.client)
+
+    def joints(self) -> np.ndarray:
+        s = pb.getJointStates(self.uid, list(ARM_JOINTS), physicsClientId=self.client)
+        return np.array([x[0] for x in s])
+
+    def hand_pose(self) -> np.ndarray:
+        st = pb.getLinkState(self.uid, HAND_LINK, computeForwardKinematics=True,
+                             physicsClientId=self.client)  # fmt: skip
+        R = np.reshape(pb.getMatrixFromQuaternion(st[5]), (3, 3))
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, st[4]
+        return T
+
+
+def _disconnect(client: int) -> None:
+    try:
+        pb.disconnect(client)
+    except pb.error:  # already gone with the process's other clients
+        pass
+
+
 class SimArm:
     """The 7-dof Panda with its two-finger gripper, driven by joint velocities."""
 
@@ -161,6 +206,7 @@ class SimArm:
         self.upper_rad = np.array([i[9] for i in info])
         self.max_velocity_rad_s = np.array([i[11] for i in info])
         self._finger_m = FINGER_MAX_M
+        self._model = _KinematicModel(world, self.uid)
 
     def joint_positions(self) -> np.ndarray:
         s = pb.getJointStates(self.uid, list(ARM_JOINTS), physicsClientId=self.world.client)
@@ -237,7 +283,7 @@ class SimArm:
         leaving the joints the most range first. Inverse kinematics of the arm's model,
         computed once."""
         if getattr(self, "_starts", None) is None:
-            q_before = self.joint_positions()
+            self._model.set_joints(self.joint_positions())
             rig = self.world.rig
             centre = np.array([np.mean(rig.workspace_x_m), np.mean(rig.workspace_y_m), 0.0])
             scored = []
@@ -251,7 +297,6 @@ class SimArm:
                 scored.append((self.limit_margin(q), q))
             scored.sort(key=lambda m_q: -m_q[0])
             self._starts = [q for _, q in scored] or [np.zeros(7)]
-            self._set_joints(q_before)
         return [q.copy() for q in self._starts]
 
     def _set_joints(self, q: np.ndarray) -> None:
@@ -259,20 +304,21 @@ class SimArm:
             pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
 
     def _solve_ik(self, T_a_e: np.ndarray, **options: object) -> np.ndarray | None:
-        """One inverse-kinematics solve from the present joints (PyBullet's, with
-        ``options``); the solution if it lies within the joint limits and its forward
-        kinematics reaches ``T_a_e`` within 5 mm and 1° (the joints are left there),
-        else None (the joints untouched when out of limits)."""
+        """One inverse-kinematics solve of the arm's model from the model's present joints
+        (PyBullet's, with ``options``); the solution if it lies within the joint limits
+        and its forward kinematics reaches ``T_a_e`` within 5 mm and 1° (the model's
+        joints are left there), else None. The arm itself does not move."""
+        m = self._model
         q = np.array(
             pb.calculateInverseKinematics(
-                self.uid, HAND_LINK, T_a_e[:3, 3].tolist(), list(quat_from_R(T_a_e[:3, :3])),
-                physicsClientId=self.world.client, **options,
+                m.uid, HAND_LINK, T_a_e[:3, 3].tolist(), list(quat_from_R(T_a_e[:3, :3])),
+                physicsClientId=m.client, **options,
             )[:7]
         )  # fmt: skip
         if np.any(q < self.lower_rad) or np.any(q > self.upper_rad):
             return None
-        self._set_joints(q)
-        got = self.hand_pose()
+        m.set_joints(q)
+        got = m.hand_pose()
         close = np.linalg.norm(got[:3, 3] - T_a_e[:3, 3]) <= 0.005
         return q if close and rotation_angle_deg(got[:3, :3].T @ T_a_e[:3, :3]) <= 1.0 else None
 
@@ -288,7 +334,7 @@ class SimArm:
         mid = 0.5 * (self.lower_rad + self.upper_rad)
         best, best_margin = None, -np.inf
         for seed in seeds if seeds is not None else [q_before, mid]:
-            self._set_joints(seed)
+            self._model.set_joints(seed)
             found = self._solve_ik(
                 T_a_e, lowerLimits=self.lower_rad.tolist(), upperLimits=self.upper_rad.tolist(),
                 jointRanges=(self.upper_rad - self.lower_rad).tolist(), restPoses=list(mid),
@@ -301,7 +347,6 @@ class SimArm:
                 best, best_margin = found, margin
             if not roomiest:
                 break
-        self._set_joints(q_before)
         return best
 
     def limit_margin(self, q: np.ndarray) -> float:

@@ -27,7 +27,7 @@ from camproj.trials.runner import Study, TrialSpec, WorkerState, study_context
 
 CONTROLLERS = ("sipvs", "ibvs", "pbvs")
 START_MODES = ("ready", "random")
-GOAL_SUCCESS = 0.90  # the grasping issue's goal for SIPVS
+GOAL_SUCCESS = 0.95  # issue 12: SIPVS from the ready pose, graspable targets
 SCENE_SEED0 = 7000  # the grasp study's scenes: generator seeds 7000 + 1000 * seed + i
 
 
@@ -117,46 +117,69 @@ def _mp(v: list) -> str:
 
 
 def grasp_md(rows: list[dict]) -> list[str]:
-    """The report's table: per controller, success and its parts, final errors (median /
-    90th percentile, over the trials that servoed), steps, failure reasons."""
+    """The report's tables: per start mode and controller, success and its parts, named
+    refusals, the camera's initial error, final servo-convergence errors and true grasp
+    errors (median / 90th percentile, over the trials that servoed, or that closed the
+    fingers), neighbours moved, features kept in view; failure reasons; the issue's
+    goals met or missed."""
     lines = [
-        "| controller | trials | success | within bounds | grasped | delivered "
-        "| image px (median / p90) | translation mm | rotation deg | steps (median) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| start | controller | trials | success | refused | within bounds | grasped | delivered "
+        "| initial cm / deg (median) | image px | servo mm | servo deg | true grasp mm "
+        "| true yaw deg | neighbours moved | features in view |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     reasons = []
-    for c in CONTROLLERS:
-        rs = [r for r in rows if r["spec"].get("controller") == c]
-        if not rs:
-            continue
-        res = [r["result"] for r in rs]
-        ran = [x for x in res if x.get("final_image_error_px") is not None]
+    modes = sorted({r["spec"].get("start", "ready") for r in rows}, key=str)
+    for mode in modes:
+        for c in CONTROLLERS:
+            rs = [r for r in rows if r["spec"].get("controller") == c
+                  and r["spec"].get("start", "ready") == mode]  # fmt: skip
+            if not rs:
+                continue
+            res = [r["result"] for r in rs]
+            ran = [x for x in res if x.get("final_image_error_px") is not None]
+            closed = [x for x in res if x.get("true_grasp_translation_error_m") is not None]
+            yaws = [x["true_grasp_yaw_error_deg"] for x in closed
+                    if x.get("true_grasp_yaw_error_deg") is not None]  # fmt: skip
 
-        def rate(k: str, res: list = res) -> str:
-            m = sum(bool(x.get(k)) for x in res)
-            return f"{m}/{len(res)} ({100 * m / len(res):.0f} %)"
+            def rate(k: str, res: list = res) -> str:
+                m = sum(bool(x.get(k)) for x in res)
+                return f"{m}/{len(res)} ({100 * m / len(res):.0f} %)"
 
-        lines.append(
-            f"| {c} | {len(rs)} | {rate('success')} | {rate('converged')} | {rate('grasped')} "
-            f"| {rate('delivered')} | {_mp([x['final_image_error_px'] for x in ran])} "
-            f"| {_mp([1e3 * x['final_translation_error_m'] for x in ran])} "
-            f"| {_mp([x['final_rotation_error_deg'] for x in ran])} "
-            f"| {int(np.median([x['steps'] for x in ran])) if ran else '–'} |"
-        )
-        why = Counter((r["failure_reason"] or "").split(":")[0] for r in rs if not r["success"])
-        reasons.append(f"{c}: " + (", ".join(f"{k} ×{n}" for k, n in why.most_common()) or "none"))
+            init = [(100 * x["initial_translation_error_m"], x["initial_rotation_error_deg"])
+                    for x in ran if x.get("initial_translation_error_m") is not None]  # fmt: skip
+            init_s = (f"{np.median([a for a, _ in init]):.0f} / "
+                      f"{np.median([b for _, b in init]):.0f}") if init else "–"  # fmt: skip
+            moved = sum(1 for x in res if (x.get("neighbours_moved") or 0) > 0)
+            lines.append(
+                f"| {mode} | {c} | {len(rs)} | {rate('success')} | {rate('refusal')} "
+                f"| {rate('converged')} | {rate('grasped')} | {rate('delivered')} | {init_s} "
+                f"| {_mp([x['final_image_error_px'] for x in ran])} "
+                f"| {_mp([1e3 * x['final_translation_error_m'] for x in ran])} "
+                f"| {_mp([x['final_rotation_error_deg'] for x in ran])} "
+                f"| {_mp([1e3 * x['true_grasp_translation_error_m'] for x in closed])} "
+                f"| {_mp(yaws)} | {moved}/{len(res)} | {rate('features_stayed_in_view')} |"
+            )
+            why = Counter((r["failure_reason"] or "").split(":")[0] for r in rs if not r["success"])
+            named = ", ".join(f"{k} ×{n}" for k, n in why.most_common()) or "none"
+            reasons.append(f"{mode} {c}: {named}")
     sip = [r for r in rows if r["spec"].get("controller") == "sipvs"]
     if sip:
-        rate = sum(r["success"] for r in sip) / len(sip)
+        cand = [r for r in sip if not r["result"].get("refusal")]
+        rate = sum(r["success"] for r in cand) / max(1, len(cand))
         verdict = "met" if rate >= GOAL_SUCCESS else (
             f"**missed by {100 * (GOAL_SUCCESS - rate):.1f} points**")  # fmt: skip
         lines += ["", f"Goal: SIPVS within 2 px, 5 mm and 1° and the object grasped and "
-                  f"delivered in {100 * GOAL_SUCCESS:.0f} % of trials: {100 * rate:.1f} %, "
-                  f"{verdict}."]  # fmt: skip
-    peak = [r["result"].get("peak_tool_speed_near_person_m_s") for r in rows]
+                  f"delivered in {100 * GOAL_SUCCESS:.0f} % of the graspable targets (refusals "
+                  f"apart): {100 * rate:.1f} % of {len(cand)}, {verdict}."]  # fmt: skip
+    peak = [r["result"].get("measured_peak_tool_speed_near_person_m_s") for r in rows]
     peak = [p for p in peak if p is not None]
     lines += ["", "Failure reasons: " + "; ".join(reasons) + "."]
     if peak:
-        lines.append(f"Peak tool speed within 0.5 m of the person: {max(peak):.3f} m/s "
-                     "(ISO 10218-1 reduced speed 0.25 m/s).")  # fmt: skip
+        lines.append(f"Peak true tool speed within 0.5 m of the person (tool.csv): {max(peak):.3f} "
+                     "m/s (ISO 10218-1 reduced speed 0.25 m/s).")  # fmt: skip
+    lines.append(
+        "Servo columns: the camera against the servo's own goal; true columns: the "
+        "tool when the fingers close against the true object (docs/grasping.md)."
+    )
     return lines

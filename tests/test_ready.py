@@ -146,3 +146,31 @@ def test_hard_start_grasp(tmp_path, rig_setup_default):
     assert 0.15 <= res["initial_translation_error_m"] <= 0.55
     assert res["converged"], res
     _check_tool_csv(out / "tool.csv", DEFAULT.motion.v_max_m_s)
+
+
+def test_viewpoint_candidates_look_down_at_the_arrow_turned_as_in_the_goal_image():
+    """The first candidate: above the arrow's centre, its optical axis down the table
+    normal, the arrow's a→b in the image along the goal image's, all four vertices in view."""
+    from camproj.frames import look_at
+    from camproj.servo.goal import goal_image
+    from camproj.servo.viewpoint import sees, viewpoint_candidates
+
+    K = np.array([[457.0, 0, 320.0], [0, 457.0, 240.0], [0, 0, 1]])
+    plane = np.array([0.0, 0.0, 1.0, 0.8])  # z = -0.8, normal up
+    pts = np.array([[0.0, 0.0, -0.8], [0.14, 0.0, -0.8], [0.06, -0.035, -0.8],
+                    [0.06, 0.035, -0.8]])  # fmt: skip
+    T_goal = look_at([0.25, 0.1, -0.55], [0.07, 0.0, -0.8], up=(0, 1, 0))
+    goal_px = goal_image(pts, T_goal, K)
+    T_w_a = np.eye(4)
+    T_w_a[:3, 3] = [0.6, 0.0, -0.8]
+    cands = viewpoint_candidates(pts, plane, T_w_a, K, goal_px)
+    T = cands[0]
+    assert np.allclose(T[:3, 2], [0, 0, -1], atol=1e-9)
+    assert np.allclose(T[:2, 3], pts.mean(axis=0)[:2], atol=1e-9)
+    px = goal_image(pts, T, K)
+    d, g = px[1] - px[0], goal_px[1] - goal_px[0]
+    assert np.degrees(np.arccos(d @ g / np.linalg.norm(d) / np.linalg.norm(g))) < 0.1
+    assert sees(T, pts, K, (640, 480), 60.0)
+    assert len(cands) == len(DEFAULT.view.heights_m) * len(DEFAULT.view.turns_deg) * len(
+        DEFAULT.view.tilts_deg
+    )

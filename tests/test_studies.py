@@ -277,7 +277,7 @@ def test_grasp_study_plan_and_bad_controllers():
     assert len(keys) == 2 * (1 + 3) * 2 and len(set(keys)) == len(keys)
     assert {s.spec["controller"] for s in study.specs} == {"sipvs", "pbvs"}
     starts = {(s.spec["start"], s.spec["start_seed"]) for s in study.specs}
-    assert starts == {("ready", 0), ("random", 0), ("random", 1), ("random", 2)}
+    assert starts == {("ready", 0), *(("random", 100 * i + k) for i in (0, 1) for k in (0, 1, 2))}
     with pytest.raises(InputError, match="--controllers"):
         plan_study("grasp", Options(controllers=("sipvs", "lqr")))
     with pytest.raises(InputError, match="--starts"):

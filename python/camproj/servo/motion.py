@@ -71,6 +71,15 @@ class ArmMotion:
         v, w = J[:3] @ qdot, J[3:] @ qdot
         return float(np.linalg.norm(v + np.cross(w, r)))
 
+    def _bounded(self, qdot: np.ndarray, v_lim: float) -> tuple[np.ndarray, float]:
+        """``qdot`` scaled down so the tool moves at most ``v_lim``: the rate actually
+        commanded (the profile's and the catch-up of the controllers' lag) is what is
+        bounded. Returns (qdot, tool speed)."""
+        speed = self.tool_speed(qdot)
+        if speed > v_lim:
+            return qdot * (v_lim / speed), v_lim
+        return qdot, speed
+
     def move_joints(self, q_goal: np.ndarray, check: Callable[[], None] | None = None,
                     tol_rad: float = 2e-3) -> None:  # fmt: skip
         """A controlled joint-space motion to ``q_goal`` (a gross motion): all joints on
@@ -106,19 +115,18 @@ class ArmMotion:
             s_new = min(1.0, s + 0.5 * (sd + sd_new) * dt)
             # the rate that takes the joints to the path's next point in one step
             q_next = q0 + s_new * dq
-            qdot = (q_next - arm.joint_positions()) / dt
+            qdot, speed = self._bounded((q_next - arm.joint_positions()) / dt, v_lim)
             arm.command_joint_velocities(qdot, dt)
             s, sd = s_new, sd_new
-            self._ticked(dt, tool, per_s * sd)
+            self._ticked(dt, tool, speed)
             if check is not None:
                 check()
         for _ in range(int(2.0 / dt)):  # the last of the distance, slowly
             err = np.asarray(q_goal) - arm.joint_positions()
             if np.max(np.abs(err)) < tol_rad:
                 break
-            qdot = np.clip(err / (2 * dt), -0.2, 0.2)
             tool = (arm.hand_pose() @ self.T_e_t)[:3, 3]
-            speed = self.tool_speed(qdot)
+            qdot, speed = self._bounded(np.clip(err / (2 * dt), -0.2, 0.2), self._speed_limit(tool))
             arm.command_joint_velocities(qdot, dt)
             self._ticked(dt, tool, speed)
             if check is not None:

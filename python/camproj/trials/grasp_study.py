@@ -46,7 +46,10 @@ def grasp_plan(
         for mode in starts:
             for k in range(1 if mode == "ready" else hard_starts):
                 for c in controllers:
-                    spec = {"scene": scene_to_dict(scene), "start": mode, "start_seed": k,
+                    # a different hard start in every scene (the draw's seed), the same
+                    # for every controller; k % 5 == 4 still picks the 150-180 deg set
+                    spec = {"scene": scene_to_dict(scene), "start": mode,
+                            "start_seed": 0 if mode == "ready" else 100 * i + k,
                             "controller": c}  # fmt: skip
                     key = f"{scene.name}-{mode}{k}-{c}"
                     specs.append(TrialSpec(key, int(scene.seed), k, spec))

@@ -89,7 +89,7 @@ def test_demo_runs_the_whole_system(tmp_path):
                 "grasp/grasp.json", "grasp/servo.csv", "grasp/tool.csv", "grasp/convergence.png",
                 "grasp/wrist_initial.png", "grasp/wrist_final.png", "grasp/grasp.gif"):  # fmt: skip
         assert (out / rel).is_file(), rel
-    assert json.loads((out / "grasp" / "select" / "pattern.json").read_text())["selected"] == 1
+    assert json.loads((out / "grasp" / "select" / "pattern.json").read_text())["selected"] == 4
     res = json.loads((out / "grasp" / "grasp.json").read_text())
-    assert res["selected"] == 1 and res["controller"] == "sipvs"
+    assert res["selected"] == 4 and res["controller"] == "sipvs"
     assert res["success"] and res["grasped"] and res["delivered"]

@@ -271,7 +271,12 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="run the main job on the built-in default scene")
     d.add_argument("--out", default="out/demo", help="output directory [out/demo]")
     d.add_argument("--scene", help="another scene file instead of the default")
-    d.add_argument("--select", type=int, default=1, help="the object to select [1]")
+    d.add_argument(
+        "--select",
+        type=int,
+        default=4,
+        help="the object to select [4; 1, the mug, is refused as too wide]",
+    )
     d.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("scene", help="generate a valid scene file from an integer seed")

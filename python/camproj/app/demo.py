@@ -20,7 +20,7 @@ from camproj.sim.scene import load_scene
 
 def run_demo(out: Path, scene_path: str | None, select: int) -> int:
     """The main job on the built-in default scene: the rig rendered with patterns,
-    calibration (system and hand-eye), detection, numbers projected, object 1 (or
+    calibration (system and hand-eye), detection, numbers projected, object 4 (or
     ``--select``) chosen, grasped by SIPVS and handed over, with all the pictures."""
     views = {}
     for pattern in ("none", "checkerboard", "white"):
@@ -46,6 +46,9 @@ def run_demo(out: Path, scene_path: str | None, select: int) -> int:
     res = run_grasp(scene, cal, he, out / "grasp", select, GraspOptions("sipvs"))
     print(f"demo: numbers projected, object {select} selected -> {out / 'grasp' / 'select'}")
     if res is None:
+        return 1
+    if res["refusal"]:
+        print(f"demo: refused: {res['refusal']}")
         return 1
     print(f"demo: SIPVS {res['steps']} steps, final {res['final_image_error_px']} px, "
           f"{1e3 * (res['final_translation_error_m'] or 0):.1f} mm, "

@@ -168,9 +168,14 @@ def grasp_selected(
 def _refused(opts: GraspOptions, selected: int, why: str, out: Path | None) -> dict:
     """The result of a named refusal: nothing moved."""
     result = {"success": False, "controller": opts.controller, "selected": int(selected),
-              "start": opts.start, "start_seed": int(opts.start_seed), "steps": 0,
-              "failure": None, "refusal": why, "converged": False, "grasped": False,
-              "delivered": False, "neighbours_moved": 0}  # fmt: skip
+              "start": opts.start, "start_seed": int(opts.start_seed), "gross_motion": False,
+              "steps": 0, "initial_translation_error_m": None, "initial_rotation_error_deg": None,
+              "initial_image_error_px": None, "features_stayed_in_view": False, "approach": None,
+              "final_translation_error_m": None, "final_rotation_error_deg": None,
+              "final_image_error_px": None, "converged": False, "grasped": False,
+              "delivered": False, "failure": None, "refusal": why,
+              "true_grasp_translation_error_m": None, "true_grasp_yaw_error_deg": None,
+              "neighbours_moved": 0, "error_curve": []}  # fmt: skip
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "grasp.json").write_text(json.dumps(result, indent=1) + "\n")

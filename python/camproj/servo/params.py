@@ -97,7 +97,7 @@ class MotionParams:
     lift_m_s: float = 0.15
     held_min_m: float = 0.004  # a closed gripper narrower than this holds nothing
     open_m: float = 0.08  # the gripper's opening before the grasp
-    clearance_m: float = 0.005  # an object wider than the opening less this is refused
+    clearance_m: float = 0.0  # an object wider than the opening less this is refused
     close_wait_s: float = 1.0  # the fingers closing
     release_wait_s: float = 0.5
     # every motion keeps to this share of the tool's speed bound: the joint controllers

@@ -38,9 +38,15 @@ def grasp_and_deliver(
     try:
         T_a_t = arm.hand_pose() @ motion.T_e_t
         down = T_a_t @ make_T(np.eye(3), [0, 0, params.servo.pregrasp_m])
-        motion.tool_to(down, mp.descent_m_s, check=fingers_only)
+
+        # a guarded descent: it stops where a finger first touches (the object's widest
+        # part may lie above the designed grasp height: a mesh's body below its head)
+        def fingers_touch() -> bool:
+            return bool(arm.contact_links() & gripper.finger_links())
+
+        motion.tool_to(down, mp.descent_m_s, check=fingers_only, until=fingers_touch)
         gripper.set_opening(0.0)
-        rig.wait(mp.close_wait_s)
+        motion.hold(mp.close_wait_s)
         phase("closed")
         if gripper.opening_m() < mp.held_min_m:
             raise GraspFailure("nothing grasped", "the fingers closed on nothing")
@@ -54,7 +60,7 @@ def grasp_and_deliver(
             raise GraspFailure("dropped", "the object slipped on the way")
         phase("at hand-over")
         gripper.set_opening(mp.open_m)
-        rig.wait(mp.release_wait_s)
+        motion.hold(mp.release_wait_s)
         return None
     except GraspFailure as e:
         arm.stop()

@@ -105,10 +105,97 @@ class SimWristCamera:
         return rgb
 
 
+# Franka Emika Panda data sheet: joint acceleration limits, rad/s^2 (the rate limits come
+# from the URDF: 2.175 rad/s for joints 1-4, 2.61 rad/s for 5-7)
+PANDA_MAX_ACCELERATION_RAD_S2 = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+
+
+def synchronised_trapezoid(
+    dq: np.ndarray, v_max: np.ndarray, a_max: np.ndarray
+) -> tuple[float, float, float]:
+    """The fastest straight joint-space motion by ``dq`` within per-joint rate and
+    acceleration limits: all joints follow one path parameter s in [0, 1] with a
+    trapezoidal (or, for short moves, triangular) rate profile, so they start and stop
+    together. Returns (peak ṡ in 1/s, s̈ in 1/s², duration in s).
+
+    References: L. Biagiotti, C. Melchiorri, *Trajectory Planning for Automatic
+    Machines and Robots*, Springer 2008, Sec. 3.2.2 (trapezoidal velocity profile) and
+    Sec. 5.1 (synchronisation of multi-axis motions).
+    """
+    d = np.abs(np.asarray(dq, dtype=float))
+    if not np.any(d > 1e-9):
+        return 0.0, 0.0, 0.0
+    V = float(np.min(v_max[d > 1e-9] / d[d > 1e-9]))
+    A = float(np.min(a_max[d > 1e-9] / d[d > 1e-9]))
+    if V * V / A >= 1.0:  # never reaches the peak rate: triangular
+        V = float(np.sqrt(A))
+        return V, A, 2.0 / V
+    return V, A, 1.0 / V + V / A
+
+
+def trapezoid_s(t: float, V: float, A: float, T: float) -> tuple[float, float]:
+    """(s, ṡ) at time ``t`` of the profile of :func:`synchronised_trapezoid`."""
+    if T <= 0.0 or t >= T:
+        return 1.0, 0.0
+    ta = V / A
+    if t < ta:
+        return 0.5 * A * t * t, A * t
+    if t > T - ta:
+        r = T - t
+        return 1.0 - 0.5 * A * r * r, A * r
+    return 0.5 * A * ta * ta + V * (t - ta), V
+
+
+class _KinematicModel:
+    """The arm's kinematic model apart from the simulated arm: the same URDF at the same
+    mounting in a physics client of its own, so inverse kinematics moves the model's
+    joints and never the arm's (the arm moves only through its controllers)."""
+
+    def __init__(self, world: SimWorld, arm_uid: int) -> None:
+        import weakref
+
+        import pybullet_data
+
+        self.client = pb.connect(pb.DIRECT)
+        pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
+        # the mounting as the world loads the arm (the base's reported position is its
+        # inertial frame's, not the URDF link frame loadURDF takes)
+        yaw = np.radians(world.rig.arm_base_yaw_deg)
+        self.uid = pb.loadURDF(
+            "franka_panda/panda.urdf", list(world.rig.arm_base_table),
+            pb.getQuaternionFromEuler([0, 0, yaw]), useFixedBase=True, physicsClientId=self.client,
+        )  # fmt: skip
+        weakref.finalize(self, _disconnect, self.client)
+
+    def set_joints(self, q: np.ndarray) -> None:
+        for j, qj in zip(ARM_JOINTS, q):
+            pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.client)
+
+    def joints(self) -> np.ndarray:
+        s = pb.getJointStates(self.uid, list(ARM_JOINTS), physicsClientId=self.client)
+        return np.array([x[0] for x in s])
+
+    def hand_pose(self) -> np.ndarray:
+        st = pb.getLinkState(self.uid, HAND_LINK, computeForwardKinematics=True,
+                             physicsClientId=self.client)  # fmt: skip
+        R = np.reshape(pb.getMatrixFromQuaternion(st[5]), (3, 3))
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, st[4]
+        return T
+
+
+def _disconnect(client: int) -> None:
+    try:
+        pb.disconnect(client)
+    except pb.error:  # already gone with the process's other clients
+        pass
+
+
 class SimArm:
     """The 7-dof Panda with its two-finger gripper, driven by joint velocities."""
 
     n_joints = len(ARM_JOINTS)
+    max_acceleration_rad_s2 = PANDA_MAX_ACCELERATION_RAD_S2
 
     def __init__(self, world: SimWorld) -> None:
         self.world = world
@@ -119,6 +206,7 @@ class SimArm:
         self.upper_rad = np.array([i[9] for i in info])
         self.max_velocity_rad_s = np.array([i[11] for i in info])
         self._finger_m = FINGER_MAX_M
+        self._model = _KinematicModel(world, self.uid)
 
     def joint_positions(self) -> np.ndarray:
         s = pb.getJointStates(self.uid, list(ARM_JOINTS), physicsClientId=self.world.client)
@@ -149,14 +237,37 @@ class SimArm:
     def stop(self) -> None:
         self.world.hold_arm(self.uid, self.joint_positions(), self._finger_m)
 
-    def move_to(self, q_rad: np.ndarray, settle_steps: int = 30) -> None:
+    def move_to(
+        self, q_rad: np.ndarray, speed_fraction: float = 1.0, settle_steps: int = 30
+    ) -> None:
         """Go to joint configuration ``q_rad`` (clipped to the limits) and hold there.
 
-        The simulator places the arm (a joint-space move whose path is not of interest,
-        as for calibration poses) and lets the controllers settle.
+        A straight joint-space motion with the synchronised trapezoidal profile of
+        :func:`synchronised_trapezoid` at ``speed_fraction`` of the joint rate and
+        acceleration limits, its positions and rates fed to the joint controllers at
+        every physics step (the physics moves the arm, nothing places it), then
+        ``settle_steps`` physics steps holding the goal.
         """
+        q1 = np.clip(np.asarray(q_rad, dtype=float), self.lower_rad, self.upper_rad)
+        q0 = self.joint_positions()
+        f = float(np.clip(speed_fraction, 1e-3, 1.0))
+        V, A, T = synchronised_trapezoid(
+            q1 - q0, f * self.max_velocity_rad_s, f * self.max_acceleration_rad_s2
+        )
+        for k in range(1, int(np.ceil(T * PHYSICS_HZ)) + 1):
+            s, sd = trapezoid_s(k / PHYSICS_HZ, V, A, T)
+            self.world.hold_arm(self.uid, q0 + s * (q1 - q0), self._finger_m, sd * (q1 - q0))
+            self.world.step(1)
+        self.world.hold_arm(self.uid, q1, self._finger_m)
+        self.world.step(settle_steps)
+
+    def reset_to(self, q_rad: np.ndarray, settle_steps: int = 30) -> None:
+        """Trial set-up only: put the arm at ``q_rad`` (clipped to the limits) at rest,
+        without a motion (PyBullet's joint reset), and hold it there. Nothing after a
+        trial's start calls it: every later motion is :meth:`move_to` or
+        :meth:`command_joint_velocities`."""
         q = np.clip(np.asarray(q_rad, dtype=float), self.lower_rad, self.upper_rad)
-        self._set_joints(q)
+        self._set_joints(q)  # positions set, rates zeroed
         self.world.hold_arm(self.uid, q, self._finger_m)
         self.world.step(settle_steps)
 
@@ -172,7 +283,7 @@ class SimArm:
         leaving the joints the most range first. Inverse kinematics of the arm's model,
         computed once."""
         if getattr(self, "_starts", None) is None:
-            q_before = self.joint_positions()
+            self._model.set_joints(self.joint_positions())
             rig = self.world.rig
             centre = np.array([np.mean(rig.workspace_x_m), np.mean(rig.workspace_y_m), 0.0])
             scored = []
@@ -186,7 +297,6 @@ class SimArm:
                 scored.append((self.limit_margin(q), q))
             scored.sort(key=lambda m_q: -m_q[0])
             self._starts = [q for _, q in scored] or [np.zeros(7)]
-            self._set_joints(q_before)
         return [q.copy() for q in self._starts]
 
     def _set_joints(self, q: np.ndarray) -> None:
@@ -194,20 +304,21 @@ class SimArm:
             pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.world.client)
 
     def _solve_ik(self, T_a_e: np.ndarray, **options: object) -> np.ndarray | None:
-        """One inverse-kinematics solve from the present joints (PyBullet's, with
-        ``options``); the solution if it lies within the joint limits and its forward
-        kinematics reaches ``T_a_e`` within 5 mm and 1° (the joints are left there),
-        else None (the joints untouched when out of limits)."""
+        """One inverse-kinematics solve of the arm's model from the model's present joints
+        (PyBullet's, with ``options``); the solution if it lies within the joint limits
+        and its forward kinematics reaches ``T_a_e`` within 5 mm and 1° (the model's
+        joints are left there), else None. The arm itself does not move."""
+        m = self._model
         q = np.array(
             pb.calculateInverseKinematics(
-                self.uid, HAND_LINK, T_a_e[:3, 3].tolist(), list(quat_from_R(T_a_e[:3, :3])),
-                physicsClientId=self.world.client, **options,
+                m.uid, HAND_LINK, T_a_e[:3, 3].tolist(), list(quat_from_R(T_a_e[:3, :3])),
+                physicsClientId=m.client, **options,
             )[:7]
         )  # fmt: skip
         if np.any(q < self.lower_rad) or np.any(q > self.upper_rad):
             return None
-        self._set_joints(q)
-        got = self.hand_pose()
+        m.set_joints(q)
+        got = m.hand_pose()
         close = np.linalg.norm(got[:3, 3] - T_a_e[:3, 3]) <= 0.005
         return q if close and rotation_angle_deg(got[:3, :3].T @ T_a_e[:3, :3]) <= 1.0 else None
 
@@ -223,7 +334,7 @@ class SimArm:
         mid = 0.5 * (self.lower_rad + self.upper_rad)
         best, best_margin = None, -np.inf
         for seed in seeds if seeds is not None else [q_before, mid]:
-            self._set_joints(seed)
+            self._model.set_joints(seed)
             found = self._solve_ik(
                 T_a_e, lowerLimits=self.lower_rad.tolist(), upperLimits=self.upper_rad.tolist(),
                 jointRanges=(self.upper_rad - self.lower_rad).tolist(), restPoses=list(mid),
@@ -236,7 +347,6 @@ class SimArm:
                 best, best_margin = found, margin
             if not roomiest:
                 break
-        self._set_joints(q_before)
         return best
 
     def limit_margin(self, q: np.ndarray) -> float:

@@ -15,7 +15,9 @@ def box_rig():
     # the Kinect moved to the side (a scene override), where it sees the box's shadow
     camera = {"position_table": [-0.45, -0.55, 0.55], "target_table": [0.0, 0.0, 0.0]}
     scene = {"name": "one-box", "seed": 1, "objects": [BOX], "camera": camera}
-    rig = SimRig(parse_scene(scene))
+    # ideal sensors: these tests hold the renders, the light and the arm's kinematics to
+    # exact geometry (the realistic models are tested in tests/test_sensors.py)
+    rig = SimRig(parse_scene(scene), sensors="ideal")
     yield rig
     rig.close()
 

@@ -20,8 +20,11 @@ EXIT_INPUT = 2
 def cmd_render(args: argparse.Namespace) -> int:
     from camproj.app.render import render_scene
 
-    meta = render_scene(args.scene, Path(args.out), args.pattern, record=args.record)
-    print(f"rendered {meta['scene']} with {meta['renderer']} renderer into {args.out}")
+    meta = render_scene(
+        args.scene, Path(args.out), args.pattern, record=args.record, sensors=args.sensors
+    )
+    print(f"rendered {meta['scene']} with {meta['renderer']} renderer, {meta['sensors']} "
+          f"sensors, into {args.out}")  # fmt: skip
     return 0
 
 
@@ -29,7 +32,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """The main job on the built-in default scene (:func:`camproj.app.demo.run_demo`)."""
     from camproj.app.demo import run_demo
 
-    return run_demo(Path(args.out), args.scene, args.select)
+    return run_demo(Path(args.out), args.scene, args.select, sensors=args.sensors)
 
 
 def _load_scene_arg(path: str | None) -> object:
@@ -46,7 +49,7 @@ def _calibration(args: argparse.Namespace, scene: object) -> object:
 
     if args.calibration:
         return Calibration.load(args.calibration)
-    return calibrate_rig_for(scene)
+    return calibrate_rig_for(scene, sensors=args.sensors)
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -55,7 +58,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     errors = calibrate_command(
         _load_scene_arg(args.scene), out, views=args.views, seed=args.seed,
-        keep_objects=args.keep_objects,
+        keep_objects=args.keep_objects, sensors=args.sensors,
     )  # fmt: skip
     print(f"wrote {out / 'calibration.json'}")
     for k, v in errors.items():
@@ -117,7 +120,9 @@ def cmd_detect(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene)
     sp = _support_params(args) if args.depth_only else None
     cal = None if args.depth_only else _calibration(args, scene)
-    det, dets = detect_scene(scene, cal, Path(args.out), sp, record=args.record)
+    det, dets = detect_scene(
+        scene, cal, Path(args.out), sp, record=args.record, sensors=args.sensors
+    )
     _print_objects(scene.name, det, dets)
     return 0
 
@@ -129,7 +134,9 @@ def cmd_select(args: argparse.Namespace) -> int:
     scene = _load_scene_arg(args.scene)
     cal = _calibration(args, scene)
     source = FixedChoice(args.select) if args.select is not None else TerminalChoice()
-    choice = run_select(scene, cal, Path(args.out), source, redetect_s=args.redetect_s)
+    choice = run_select(
+        scene, cal, Path(args.out), source, redetect_s=args.redetect_s, sensors=args.sensors
+    )
     if choice is None:
         print("nothing selected")
     else:
@@ -143,10 +150,10 @@ def cmd_grasp(args: argparse.Namespace) -> int:
 
     scene = _load_scene_arg(args.scene)
     cal = _calibration(args, scene)
-    he = hand_eye_for(scene, cal)
+    he = hand_eye_for(scene, cal, sensors=args.sensors)
     out = Path(args.out)
     opts = GraspOptions(controller=args.controller, start=args.start, record=not args.no_pictures)
-    result = run_grasp(scene, cal, he, out, args.select, opts)
+    result = run_grasp(scene, cal, he, out, args.select, opts, sensors=args.sensors)
     if result is None:
         print("nothing selected")
         return 0
@@ -173,6 +180,7 @@ def cmd_trials(args: argparse.Namespace) -> int:
         controllers=tuple(args.controllers.split(",")),
         scenes=args.scenes,
         starts=args.starts,
+        sensors=args.sensors or "realistic",
     )
     stats = run_named(
         args.study,
@@ -211,7 +219,9 @@ def cmd_defects(args: argparse.Namespace) -> int:
 
     if args.scenes < 1:
         raise InputError("--scenes", f"must be >= 1, got {args.scenes}")
-    print(run_defect_study(Path(args.out), n_scenes=args.scenes, seed=args.seed))
+    print(run_defect_study(
+        Path(args.out), n_scenes=args.scenes, seed=args.seed, sensors=args.sensors
+    ))  # fmt: skip
     return 0
 
 
@@ -238,6 +248,14 @@ def cmd_check_scene(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sensors_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--sensors", choices=["realistic", "ideal"],
+        help="the simulated rig's sensor and actuator models (docs/rig.md): realistic "
+        "(noise, distortion, latency, lag) or ideal (exact) [the scene's, else realistic]",
+    )  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="camproj",
@@ -258,12 +276,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--record", metavar="DIR",
                    help="also write the Kinect frame as DIR/0000_rgb.png, 0000_depth.png, "
                    "intrinsics.json (the layout detect --frames reads)")  # fmt: skip
+    _sensors_arg(r)
     r.set_defaults(func=cmd_render)
 
     d = sub.add_parser("demo", help="run the main job on the built-in default scene")
     d.add_argument("--out", default="out/demo", help="output directory [out/demo]")
     d.add_argument("--scene", help="another scene file instead of the default")
     d.add_argument("--select", type=int, default=1, help="the object to select [1]")
+    _sensors_arg(d)
     d.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("scene", help="generate a valid scene file from an integer seed")
@@ -285,6 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--keep-objects", action="store_true", help="calibrate with the objects there")
     cal.add_argument("--views", type=int, default=12, help="board views for the Kinect [12]")
     cal.add_argument("--seed", type=int, default=0, help="seed of the board poses [0]")
+    _sensors_arg(cal)
     cal.set_defaults(func=cmd_calibrate)
 
     det = sub.add_parser(
@@ -304,6 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="recordings: the workspace's half-size on the support plane, "
                      "beyond it is background [0.35]")  # fmt: skip
     det.add_argument("--record", metavar="DIR", help="scene: also record the frame into DIR")
+    _sensors_arg(det)
     det.set_defaults(func=cmd_detect)
 
     sel = sub.add_parser("select", help="project numbers and ask which object to grasp")
@@ -314,6 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
     sel.add_argument(
         "--redetect-s", type=float, default=2.0, help="re-detect every S seconds while waiting [2]"
     )
+    _sensors_arg(sel)
     sel.set_defaults(func=cmd_select)
 
     g = sub.add_parser("grasp", help="select an object and grasp it by visual servoing (Sec. 4)")
@@ -328,6 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     g.add_argument("--calibration", help="calibration.json (default: calibrate first)")
     g.add_argument("--no-pictures", action="store_true", help="grasp.json and servo.csv only")
+    _sensors_arg(g)
     g.set_defaults(func=cmd_grasp)
 
     tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5 (resumable)")
@@ -348,6 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--starts", type=int, default=3, help="grasp: start poses per scene [3]")
     tr.add_argument("--workers", type=int, help="local worker processes [all cores]")
     tr.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask distributed scheduler")
+    _sensors_arg(tr)
     tr.set_defaults(func=cmd_trials)
 
     df = sub.add_parser(
@@ -356,6 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
     df.add_argument("--out", required=True, help="output directory")
     df.add_argument("--scenes", type=int, default=20, help="generated scenes [20]")
     df.add_argument("--seed", type=int, default=0, help="study seed [0]")
+    _sensors_arg(df)
     df.set_defaults(func=cmd_defects)
 
     rep = sub.add_parser("report", help="write DIR/report.md and plots from a study folder")

@@ -18,32 +18,34 @@ from camproj.sim.rig import SimRig
 from camproj.sim.scene import load_scene
 
 
-def run_demo(out: Path, scene_path: str | None, select: int) -> int:
+def run_demo(out: Path, scene_path: str | None, select: int, sensors: str | None = None) -> int:
     """The main job on the built-in default scene: the rig rendered with patterns,
     calibration (system and hand-eye), detection, numbers projected, object 1 (or
-    ``--select``) chosen, grasped by SIPVS and handed over, with all the pictures."""
+    ``--select``) chosen, grasped by SIPVS and handed over, with all the pictures; the
+    rig in sensor mode ``sensors`` (None: the scene's, by default realistic)."""
     views = {}
     for pattern in ("none", "checkerboard", "white"):
-        meta = render_scene(scene_path, out / pattern, pattern)
+        meta = render_scene(scene_path, out / pattern, pattern, sensors=sensors)
         views[pattern] = cv2.cvtColor(cv2.imread(str(out / pattern / "rgb.png")), cv2.COLOR_BGR2RGB)
-        print(f"demo: rendered with {pattern:12s} ({meta['renderer']} renderer)")
+        print(f"demo: rendered with {pattern:12s} ({meta['renderer']} renderer, "
+              f"{meta['sensors']} sensors)")  # fmt: skip
     montage = np.concatenate([views["none"], views["checkerboard"], views["white"]], axis=1)
     write_png(out / "demo.png", montage)
     scene = load_scene(scene_path or default_scene_path())
-    cal = calibrate_rig_for(scene)
+    cal = calibrate_rig_for(scene, sensors=sensors)
     cal.save(out / "calibration.json")
     print(f"demo: calibrated (reprojection {cal.rms_kinect_px:.2f} px Kinect, "
           f"{cal.rms_projector_px:.2f} px projector)")  # fmt: skip
-    he = hand_eye_for(scene, cal)
-    with SimRig(scene) as rig:
+    he = hand_eye_for(scene, cal, sensors=sensors)
+    with SimRig(scene, sensors=sensors) as rig:
         frame, det = detect_live(rig, cal)
-        save_detection(out / "detect", scene.name, rig.truth, frame, det)
+        save_detection(out / "detect", scene.name, rig.truth, frame, det, sensors=rig.sensors)
         err = hand_eye_errors(he, rig.truth)  # against the simulator's mount
     print(f"demo: detected {len(det.objects)} objects in {det.timing_ms['total']:.1f} ms "
           f"-> {out / 'detect'}")  # fmt: skip
     print(f"demo: hand-eye calibrated from {he.views} views ({err['translation_mm']:.1f} mm, "
           f"{err['rotation_deg']:.2f} deg from the true mount)")  # fmt: skip
-    res = run_grasp(scene, cal, he, out / "grasp", select, GraspOptions("sipvs"))
+    res = run_grasp(scene, cal, he, out / "grasp", select, GraspOptions("sipvs"), sensors=sensors)
     print(f"demo: numbers projected, object {select} selected -> {out / 'grasp' / 'select'}")
     if res is None:
         return 1

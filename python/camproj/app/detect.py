@@ -24,11 +24,18 @@ from camproj.sim.scene import Scene
 
 
 def save_detection(
-    out: Path, name: str, truth: Truth, frame: RGBDFrame, det: Detection, figures: bool = True
+    out: Path,
+    name: str,
+    truth: Truth,
+    frame: RGBDFrame,
+    det: Detection,
+    figures: bool = True,
+    sensors: str | None = None,
 ) -> tuple[dict, dict]:
-    """Write ``detections.json``, ``truth.json`` and (optionally) the Fig. 3 pictures."""
+    """Write ``detections.json`` (with the rig's sensor mode ``sensors``), ``truth.json``
+    and (optionally) the Fig. 3 pictures."""
     out.mkdir(parents=True, exist_ok=True)
-    dets = detections_dict(det, name, T_table_w=truth.T_table_w())
+    dets = {**detections_dict(det, name, T_table_w=truth.T_table_w()), "sensors": sensors}
     truth_json = truth_dict(truth)
     (out / "detections.json").write_text(json.dumps(dets, indent=1) + "\n")
     (out / "truth.json").write_text(json.dumps(truth_json, indent=1) + "\n")
@@ -39,18 +46,19 @@ def save_detection(
 
 def detect_scene(
     scene: Scene, cal: Calibration | None, out: Path, sp: SupportParams | None = None,
-    record: str | None = None,
+    record: str | None = None, sensors: str | None = None,
 ) -> tuple[Detection, dict]:  # fmt: skip
     """``camproj detect --scene``: open the scene's rig, detect with the calibration (or,
     with ``sp``, by the depth-only path of recorded data on the frame taken as recorded),
-    save; ``record``: also write the frame as a recorded-frame directory."""
-    with SimRig(scene) as rig:
+    save; ``record``: also write the frame as a recorded-frame directory; ``sensors``:
+    the sensor mode (None: the scene's)."""
+    with SimRig(scene, sensors=sensors) as rig:
         if sp is not None:
             frame = as_recorded(capture_blanked(rig))
             det, _ = detect_depth_only(frame, sp=sp)
         else:
             frame, det = detect_live(rig, cal)
-        dets, _ = save_detection(out, scene.name, rig.truth, frame, det)
+        dets, _ = save_detection(out, scene.name, rig.truth, frame, det, sensors=rig.sensors)
     if record:
         write_frame(record, 0, frame)
     return det, dets

@@ -98,6 +98,7 @@ def grasp_selected(
     result = {
         "success": bool(failure is None and converged and grade.grasped and grade.delivered),
         "controller": opts.controller,
+        "sensors": getattr(rig, "sensors", None),  # a simulated rig's mode
         "selected": int(selected),
         "start": int(opts.start),
         "steps": len(run.steps),
@@ -150,15 +151,15 @@ def write_grasp_outputs(out: Path, run: GraspRun, truth_rows: list[dict], result
 
 def run_grasp(
     scene: Scene, cal: Calibration, he: HandEye, out: Path, select: int | None,
-    opts: GraspOptions, source: ChoiceSource | None = None,
+    opts: GraspOptions, source: ChoiceSource | None = None, sensors: str | None = None,
 ) -> dict | None:  # fmt: skip
     """The grasp session, start to end: open the scene's rig, show the numbers and take
     the choice (``select``, or ask through ``source``), then servo, grasp and deliver
     (:func:`grasp_selected`). None when nothing was selected."""
-    with SimRig(scene) as rig:
+    with SimRig(scene, sensors=sensors) as rig:
         src = source if source is not None else FixedChoice(select)
         shown, answer = ask(rig, cal, src)
-        write_outputs(out / "select", scene.name, rig, rig.truth, shown, answer)
+        write_outputs(out / "select", scene.name, rig, rig.truth, shown, answer, rig.sensors)
         if answer is None:
             return None
         return grasp_selected(rig, rig.truth, cal, he, shown, answer, opts, out)

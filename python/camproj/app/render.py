@@ -49,6 +49,7 @@ def render_scene(
     pattern: str,
     renderer: str | None = None,
     record: str | None = None,
+    sensors: str | None = None,
 ) -> dict:
     """Render the Kinect and wrist views of a scene with ``pattern`` projected.
 
@@ -56,10 +57,12 @@ def render_scene(
     ``wrist_rgb.png`` and ``render.json`` into ``out``; returns the metadata written.
     ``record``: also write the Kinect frame as frame 0000 of a recorded-frame directory
     (``0000_rgb.png``, ``0000_depth.png``, ``intrinsics.json``; docs/recorded.md).
+    ``sensors``: ``"realistic"`` or ``"ideal"`` (None: the scene's, by default
+    realistic); recorded in ``render.json``.
     """
     scene = load_scene(scene_path or default_scene_path())
     t0 = time.perf_counter()
-    with SimRig(scene) as rig:
+    with SimRig(scene, sensors=sensors) as rig:
         bitmap = load_pattern(pattern, rig.projector.intrinsics)
         t_build = time.perf_counter() - t0
         rig.projector.show(bitmap)
@@ -77,6 +80,7 @@ def render_scene(
             "scene": scene.name,
             "pattern": pattern,
             "renderer": rig.renderer_name,
+            "sensors": rig.sensors,
             "kinect_intrinsics": frame.intrinsics.to_dict(),
             "wrist_intrinsics": rig.wrist.intrinsics.to_dict(),
             "projector_intrinsics": rig.projector.intrinsics.to_dict(),

@@ -7,6 +7,9 @@ from camproj.sim.rig import SimRig
 from camproj.sim.scene import Scene
 
 
-def open_sim_rig(scene: Scene, sensor_seed: int | None = None) -> SimRig:
-    """The simulated rig with ``scene`` on it (close it, or use it as a context)."""
-    return SimRig(scene, sensor_seed=sensor_seed)
+def open_sim_rig(
+    scene: Scene, sensor_seed: int | None = None, sensors: str | None = None
+) -> SimRig:
+    """The simulated rig with ``scene`` on it (close it, or use it as a context), in
+    sensor mode ``sensors`` (None: the scene's, by default realistic)."""
+    return SimRig(scene, sensor_seed=sensor_seed, sensors=sensors)

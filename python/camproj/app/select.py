@@ -65,12 +65,13 @@ def ask(
 
 
 def write_outputs(
-    out: Path, name: str, rig: Rig, truth: Truth, shown: Shown, selected: int | None
-) -> None:
+    out: Path, name: str, rig: Rig, truth: Truth, shown: Shown, selected: int | None,
+    sensors: str | None = None,
+) -> None:  # fmt: skip
     """``detections.json``, ``truth.json``, ``pattern.json``, ``projector.png`` and
     ``scene_with_patterns.png`` (the Kinect view with the patterns lit)."""
     out.mkdir(parents=True, exist_ok=True)
-    save_detection(out, name, truth, shown.frame, shown.detection)
+    save_detection(out, name, truth, shown.frame, shown.detection, sensors=sensors)
     (out / "pattern.json").write_text(
         json.dumps(pattern_dict(shown, truth.T_table_w(), selected), indent=1) + "\n"
     )
@@ -82,10 +83,11 @@ def write_outputs(
 
 def run_select(
     scene: Scene, cal: Calibration, out: Path, source: ChoiceSource, *,
-    redetect_s: float = 2.0, timeout_s: float | None = None,
+    redetect_s: float = 2.0, timeout_s: float | None = None, sensors: str | None = None,
 ) -> int | None:  # fmt: skip
-    """Open the scene's rig, ask, write the outputs; returns the choice."""
-    with SimRig(scene) as rig:
+    """Open the scene's rig (sensor mode ``sensors``, None: the scene's), ask, write the
+    outputs; returns the choice."""
+    with SimRig(scene, sensors=sensors) as rig:
         shown, answer = ask(rig, cal, source, redetect_s=redetect_s, timeout_s=timeout_s)
-        write_outputs(out, scene.name, rig, rig.truth, shown, answer)
+        write_outputs(out, scene.name, rig, rig.truth, shown, answer, sensors=rig.sensors)
     return answer

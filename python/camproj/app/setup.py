@@ -35,27 +35,37 @@ def calibrate_sim(rig: SimRig, *, views: int = 12, seed: int = 0) -> Calibration
         presenter.close()
 
 
-def calibrate_rig_for(scene: Scene) -> Calibration:
-    """Calibrate the scene's rig on an empty table."""
-    with SimRig(empty_like(scene)) as rig:
+def calibrate_rig_for(scene: Scene, sensors: str | None = None) -> Calibration:
+    """Calibrate the scene's rig on an empty table (sensor mode ``sensors``, None: the
+    scene's)."""
+    with SimRig(empty_like(scene), sensors=sensors) as rig:
         return calibrate_sim(rig, seed=scene.seed)
 
 
-def hand_eye_for(scene: Scene, cal: Calibration, views: int = 16) -> HandEye:
-    """The hand–eye calibration of the scene's rig on an empty table."""
-    with SimRig(empty_like(scene)) as rig:
+def hand_eye_for(
+    scene: Scene, cal: Calibration, views: int = 16, sensors: str | None = None
+) -> HandEye:
+    """The hand–eye calibration of the scene's rig on an empty table (on the arm as
+    ``sensors`` models it: in realistic mode with its encoder noise and model error)."""
+    with SimRig(empty_like(scene), sensors=sensors) as rig:
         return calibrate_hand_eye(rig, cal, hand_eye_candidate_poses(rig, 80), views=views)
 
 
 def calibrate_command(
-    scene: Scene, out: Path, *, views: int = 12, seed: int = 0, keep_objects: bool = False
+    scene: Scene,
+    out: Path,
+    *,
+    views: int = 12,
+    seed: int = 0,
+    keep_objects: bool = False,
+    sensors: str | None = None,
 ) -> dict:
     """``camproj calibrate``: calibrate the scene's rig (on an empty table unless
     ``keep_objects``), write ``calibration.json`` and ``calibration_errors.json`` (against
     the simulator's truth, :mod:`camproj.eval.calibration`); returns the errors."""
-    with SimRig(scene if keep_objects else empty_like(scene)) as rig:
+    with SimRig(scene if keep_objects else empty_like(scene), sensors=sensors) as rig:
         cal = calibrate_sim(rig, views=views, seed=seed)
-        errors = calibration_errors(cal, rig.truth)
+        errors = {**calibration_errors(cal, rig.truth), "sensors": rig.sensors}
     out.mkdir(parents=True, exist_ok=True)
     cal.save(out / "calibration.json")
     (out / "calibration_errors.json").write_text(json.dumps(errors, indent=2) + "\n")

@@ -34,7 +34,7 @@ import numpy as np
 
 from camproj.errors import REASONS, CalibrationError, CamprojError, InputError  # noqa: F401
 from camproj.frames import inv_T, transform_points
-from camproj.rig.protocols import Intrinsics
+from camproj.rig.protocols import Intrinsics, RGBDFrame
 
 FORMAT = "camproj-calibration"
 VERSION = 1
@@ -92,6 +92,28 @@ class Calibration:
         xy = cv2.undistortPoints(uv, self.kinect.K, self.kinect_dist).reshape(-1, 2)
         z = np.asarray(z_m, dtype=float).reshape(-1)
         return np.column_stack([xy[:, 0] * z, xy[:, 1] * z, z])
+
+    def undistort_frame(self, frame: RGBDFrame) -> RGBDFrame:
+        """The Kinect frame as a pinhole camera of intrinsics ``kinect`` would see it: the
+        colour resampled bilinearly and the registered depth by nearest sample (depth is
+        not interpolated across edges) through the estimated distortion ``kinect_dist``
+        (``cv2.initUndistortRectifyMap``, computed once per calibration). The stages after
+        capture (detection, its C++ kernels, the pattern design) take pinhole pixels;
+        with zero distortion the frame is returned as it is. The seed's Eq. 1 lifts
+        undistorted pixels (Sec. 3.1)."""
+        if not np.any(self.kinect_dist):
+            return frame
+        h, w = frame.depth_m.shape
+        key = (w, h)
+        maps = self.__dict__.setdefault("_undistort_maps", {})
+        if key not in maps:
+            maps[key] = cv2.initUndistortRectifyMap(
+                self.kinect.K, self.kinect_dist, None, self.kinect.K, (w, h), cv2.CV_32FC1
+            )
+        mx, my = maps[key]
+        rgb = cv2.remap(frame.rgb, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        depth = cv2.remap(frame.depth_m, mx, my, cv2.INTER_NEAREST, borderValue=0.0)
+        return RGBDFrame(rgb=rgb, depth_m=depth, intrinsics=self.kinect)
 
     def pixel_rays(self, uv: np.ndarray) -> np.ndarray:
         """Kinect-frame rays ``[x, y, 1]`` (N, 3) of distorted Kinect pixels ``uv``."""

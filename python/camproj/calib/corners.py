@@ -20,9 +20,17 @@ def grey(rgb: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY).astype(np.float32)
 
 
+RATIO_SMOOTH_PX = 1.0  # Gaussian sigma on the three images against the camera's noise
+
+
 def ratio_image(shown: np.ndarray, black: np.ndarray, white: np.ndarray) -> np.ndarray:
-    """``(shown - black) / (white - black)`` as uint8, 0 where white adds no light."""
-    g, g0, g1 = grey(shown), grey(black), grey(white)
+    """``(shown - black) / (white - black)`` as uint8, 0 where white adds no light.
+
+    The three grey images are first smoothed (Gaussian, :data:`RATIO_SMOOTH_PX`): a
+    camera's noise (about 2.5 DN a frame) divided by a small white-minus-black
+    difference (40 DN on the board's back) would otherwise speckle the ratio and break
+    the corner detector; a symmetric blur leaves the corners where they are."""
+    g, g0, g1 = (cv2.GaussianBlur(grey(x), (0, 0), RATIO_SMOOTH_PX) for x in (shown, black, white))
     den = g1 - g0
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.where(den > LIT_DIFF, (g - g0) / den, 0.0)

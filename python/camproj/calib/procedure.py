@@ -8,8 +8,8 @@ printed checkerboard (a :class:`~camproj.rig.board.BoardPresenter`), and returns
 1. **Kinect RGB intrinsics** (seed Sec. 3.1, the Matlab toolbox's method in OpenCV):
    the board at ``views`` varied poses, projector blanked; its corners
    (:func:`find_chessboard`: ``findChessboardCornersSB``, or ``findChessboardCorners``
-   with ``cornerSubPix``), ``calibrateCamera`` (k1, k2; k3 and tangential distortion
-   fixed); then, since the camera is an RGB-D one, :func:`refine_with_depth` adds the
+   with ``cornerSubPix``), ``calibrateCamera`` (the full Brown–Conrady distortion k1,
+   k2, p1, p2, k3); then, since the camera is an RGB-D one, :func:`refine_with_depth` adds the
    corners' measured depth to the reprojection error, which pins the focal length and
    the principal point several times better (``depth_refinement=False``: skip it).
 2. **Table plane and projector** (seed Sec. 3.1 with Falcao et al.'s projector as an
@@ -302,7 +302,9 @@ class _Procedure:
                 f"the printed checkerboard was found in {len(img_pts)} of {attempt} views",
             )
         H, W = shape
-        flags = cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST
+        # the full Brown–Conrady model (k1, k2, p1, p2, k3): a Kinect v1's colour lens has
+        # all five terms (docs/rig.md); an ideal lens estimates them near zero
+        flags = 0
         crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-10)
         rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(
             obj_pts, img_pts, (W, H), None, None, flags=flags, criteria=crit

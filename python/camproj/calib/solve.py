@@ -23,6 +23,7 @@ def refine_with_depth(
     rvecs: list[np.ndarray],
     tvecs: list[np.ndarray],
     iterations: int = 30,
+    n_dist: int = 5,
 ) -> tuple[np.ndarray, np.ndarray, float, float]:
     """Refine ``calibrateCamera``'s result with the registered depth of the corners.
 
@@ -32,22 +33,29 @@ def refine_with_depth(
     length (the board's metric size at a measured distance) and the principal point
     (the board's tilt) several times better than the images alone (as in joint
     depth-and-colour calibration, Herrera et al., PAMI 2012). Levenberg-Marquardt over
-    ``fx, fy, cx, cy, k1, k2`` and every view's pose, residuals weighted by
+    ``fx, fy, cx, cy``, the distortion's first ``n_dist`` coefficients of OpenCV's
+    ``(k1, k2, p1, p2, k3)`` (5: the full Brown–Conrady model a Kinect v1's colour lens
+    needs, docs/rig.md; 2: radial only) and every view's pose, residuals weighted by
     :data:`SIGMA_CORNER_PX` and :data:`SIGMA_CORNER_Z_M`, Huber-robust; corners
     without depth count by their pixels only. Returns ``(K, dist, rms_px, rms_z_m)``.
     """
     obj = np.asarray(obj, dtype=np.float64)
     n = len(img)
+    if not 1 <= n_dist <= 5:
+        raise ValueError(f"n_dist: expected 1 to 5 coefficients, got {n_dist}")
+    dist = np.concatenate([np.ravel(dist), np.zeros(5)])[:5]
+    ni = 4 + n_dist  # intrinsic parameters
     p = np.concatenate(
-        [[K[0, 0], K[1, 1], K[0, 2], K[1, 2], dist[0], dist[1]]]
+        [[K[0, 0], K[1, 1], K[0, 2], K[1, 2], *dist[:n_dist]]]
         + [np.concatenate([np.ravel(r), np.ravel(t)]) for r, t in zip(rvecs, tvecs)]
     )
 
     def view(p: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Residuals of view i and their Jacobian blocks (intrinsics, pose)."""
         Kc = np.array([[p[0], 0, p[2]], [0, p[1], p[3]], [0, 0, 1.0]])
-        dc = np.array([p[4], p[5], 0.0, 0.0, 0.0])
-        r, t = p[6 + 6 * i : 9 + 6 * i], p[9 + 6 * i : 12 + 6 * i]
+        dc = np.zeros(5)
+        dc[:n_dist] = p[4:ni]
+        r, t = p[ni + 6 * i : ni + 3 + 6 * i], p[ni + 3 + 6 * i : ni + 6 + 6 * i]
         uv, J = cv2.projectPoints(obj, r, t, Kc, dc)
         R, dR = cv2.Rodrigues(r)  # dR: 3 x 9, d(R row-major) / d r
         z = obj @ R[2] + t[2]
@@ -55,15 +63,15 @@ def refine_with_depth(
         has = np.isfinite(zm)
         e_uv = (uv.reshape(-1, 2) - img[i]).ravel() / SIGMA_CORNER_PX
         e_z = np.where(has, z - np.where(has, zm, 0.0), 0.0) / SIGMA_CORNER_Z_M
-        # pixel Jacobian columns: rvec(3) tvec(3) fx fy cx cy k1 k2 ...
-        J_int_uv = np.column_stack([J[:, 6:10], J[:, 10:12]]) / SIGMA_CORNER_PX
+        # pixel Jacobian columns: rvec(3) tvec(3) fx fy cx cy k1 k2 p1 p2 k3 ...
+        J_int_uv = J[:, 6 : 10 + n_dist] / SIGMA_CORNER_PX
         J_pose_uv = J[:, 0:6] / SIGMA_CORNER_PX
         J_pose_z = np.zeros((len(obj), 6))
         J_pose_z[:, 0:3] = obj @ dR[:, 6:9].T
         J_pose_z[:, 5] = 1.0
         J_pose_z *= has[:, None] / SIGMA_CORNER_Z_M
         e = np.concatenate([e_uv, e_z])
-        J_int = np.vstack([J_int_uv, np.zeros((len(obj), 6))])
+        J_int = np.vstack([J_int_uv, np.zeros((len(obj), ni))])
         return e, J_int, np.vstack([J_pose_uv, J_pose_z])
 
     def evaluate(p: np.ndarray) -> tuple[list, float]:
@@ -74,14 +82,14 @@ def refine_with_depth(
     parts, cost = evaluate(p)
     lam = 1e-3
     for _ in range(iterations):
-        m = 6 + 6 * n
+        m = ni + 6 * n
         A = np.zeros((m, m))
         b = np.zeros(m)
         for i, (e, Ji, Jp) in enumerate(parts):
             w = _huber_weight(e)
             J = np.zeros((len(e), m))
-            J[:, :6] = Ji
-            J[:, 6 + 6 * i : 12 + 6 * i] = Jp
+            J[:, :ni] = Ji
+            J[:, ni + 6 * i : ni + 6 + 6 * i] = Jp
             A += J.T @ (J * w[:, None])
             b += J.T @ (w * e)
         step = -np.linalg.solve(A + lam * np.diag(np.diag(A)), b)
@@ -98,7 +106,8 @@ def refine_with_depth(
             if lam > 1e6:
                 break
     K_out = np.array([[p[0], 0, p[2]], [0, p[1], p[3]], [0, 0, 1.0]])
-    dist_out = np.array([p[4], p[5], 0.0, 0.0, 0.0])
+    dist_out = np.zeros(5)
+    dist_out[:n_dist] = p[4:ni]
     e_uv = np.concatenate([x[0][: 2 * len(obj)] for x in parts]) * SIGMA_CORNER_PX
     e_z = np.concatenate([x[0][2 * len(obj) :] for x in parts]) * SIGMA_CORNER_Z_M
     has = np.concatenate([np.isfinite(z) for z in depths])

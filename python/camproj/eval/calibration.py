@@ -38,7 +38,8 @@ def calibration_errors(cal: Calibration, truth: Truth) -> dict:
     the Kinect's optical axis truly meets the table), ``projector_position_mm`` and
     ``projector_rotation_deg`` (the projector's pose in the Kinect frame against the
     truth), ``kinect_fx_px`` ... ``kinect_cy_px`` and ``projector_fx_px`` ...
-    ``projector_cy_px`` (estimate minus truth), ``rms_kinect_px``, ``rms_projector_px``,
+    ``projector_cy_px`` (estimate minus truth), ``kinect_distortion_max_error_px``
+    (:func:`distortion_max_error_px`), ``rms_kinect_px``, ``rms_projector_px``,
     and ``within_goals`` (all of :data:`GOALS` met, in absolute value).
     """
     T_w_table = inv_T(truth.T_table_w())
@@ -68,10 +69,53 @@ def calibration_errors(cal: Calibration, truth: Truth) -> dict:
     for name, est, true in (("kinect", cal.kinect, k_true), ("projector", cal.projector, p_true)):
         for k in ("fx", "fy", "cx", "cy"):
             out[f"{name}_{k}_px"] = float(getattr(est, k) - getattr(true, k))
+    out["kinect_distortion_max_error_px"] = distortion_max_error_px(
+        cal.kinect, cal.kinect_dist, k_true, truth.kinect_distortion()
+    )
     out["rms_kinect_px"] = float(cal.rms_kinect_px)
     out["rms_projector_px"] = float(cal.rms_projector_px)
     out["within_goals"] = bool(all(abs(out[k]) <= v for k, v in GOALS.items()))
     return out
+
+
+def distortion_max_error_px(
+    K_est: object, dist_est: np.ndarray, K_true: object, dist_true: np.ndarray, step_px: int = 4
+) -> float:
+    """The largest difference (px) over the image between the estimated and the true
+    lens distortion's displacement fields.
+
+    Each field is, for every pixel ``u`` of the image (a grid every ``step_px`` pixels,
+    borders included), the undistorted pixel minus ``u``
+    (undistorted with the camera's own intrinsics, :func:`_undistort_px`),
+    so the measure compares the distortions, not the pinhole parts; the maximum of the
+    difference's length is returned.
+    """
+    w, h = K_true.width, K_true.height
+    us = np.unique(np.r_[np.arange(0, w, step_px), w - 1])
+    vs = np.unique(np.r_[np.arange(0, h, step_px), h - 1])
+    uv = np.stack(np.meshgrid(us, vs), axis=-1).reshape(-1, 1, 2).astype(np.float64)
+    uv = uv.reshape(-1, 2)
+    fields = []
+    for K, d in ((K_est, dist_est), (K_true, dist_true)):
+        und = _undistort_px(uv, K.K, np.asarray(d, dtype=float).reshape(-1)[:5])
+        fields.append(und - uv)
+    return float(np.max(np.linalg.norm(fields[0] - fields[1], axis=1)))
+
+
+def _undistort_px(uv: np.ndarray, K: np.ndarray, d: np.ndarray, iterations: int = 60) -> np.ndarray:
+    """Pinhole pixels of distorted pixels ``uv`` (N, 2) (OpenCV's model; fixed-point
+    iteration run to convergence, where ``cv2.undistortPoints`` stops after 5 steps)."""
+    k1, k2, p1, p2, k3 = np.concatenate([d, np.zeros(5)])[:5]
+    xd = (uv - K[:2, 2]) / np.diag(K)[:2]
+    xy = xd.copy()
+    for _ in range(iterations):
+        x, y = xy[:, 0], xy[:, 1]
+        r2 = x * x + y * y
+        radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        dx = 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+        dy = p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        xy = np.column_stack([(xd[:, 0] - dx) / radial, (xd[:, 1] - dy) / radial])
+    return xy * np.diag(K)[:2] + K[:2, 2]
 
 
 def hand_eye_errors(he: HandEye, truth: Truth) -> dict:

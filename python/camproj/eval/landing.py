@@ -12,6 +12,7 @@ stroke fidelity.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from camproj.frames import transform_points
@@ -29,9 +30,14 @@ def lit_table_points(rig: Rig, truth: Truth, bitmap: np.ndarray) -> np.ndarray:
     dark = rig.kinect.capture().rgb.astype(np.int32)
     proj.show(bitmap)
     lit = rig.kinect.capture().rgb.astype(np.int32)
+    K = rig.kinect.intrinsics
+    dist = truth.kinect_distortion()
+    if np.any(dist):  # the camera's image through its true lens: back to pinhole pixels
+        dark, lit = (
+            cv2.undistort(x.astype(np.float32), K.K, dist).astype(np.int32) for x in (dark, lit)
+        )
     mask = (lit - dark).sum(axis=2) > LIT_THRESHOLD
     T = truth.T_table_w()
-    K = rig.kinect.intrinsics
     depth = truth.exact_depth_m(T, K)
     v, u = np.nonzero(mask & (depth > 0))
     z = depth[v, u].astype(np.float64)

@@ -26,6 +26,8 @@ def capture_blanked(rig: Rig) -> RGBDFrame:
 def detect_live(
     rig: Rig, cal: Calibration, params: DetectionParams | None = None
 ) -> tuple[RGBDFrame, Detection]:
-    """Capture blanked and detect (:func:`camproj.perception.detect.detect`)."""
-    frame = capture_blanked(rig)
+    """Capture blanked, undistort with the calibration (the detection takes pinhole
+    pixels: :meth:`Calibration.undistort_frame`) and detect
+    (:func:`camproj.perception.detect.detect`); returns the undistorted frame."""
+    frame = cal.undistort_frame(capture_blanked(rig))
     return frame, detect(frame, cal, params)

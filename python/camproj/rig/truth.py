@@ -54,6 +54,11 @@ class Truth(Protocol):
         """The projector's true pinhole intrinsics."""
         ...
 
+    def kinect_distortion(self) -> np.ndarray:
+        """The Kinect colour camera's true lens distortion, OpenCV's ``(k1, k2, p1, p2,
+        k3)`` (zeros for an ideal lens)."""
+        ...
+
     def objects(self) -> list[dict]:
         """Each scene object now: ``index``, ``uid``, ``name``, ``T_table_object``,
         ``position_table``, ``yaw_deg``, ``lying``, ``footprint_table`` (convex hull seen

@@ -14,6 +14,14 @@ from camproj.frames import inv_T, look_at, quat_from_R, rotation_angle_deg
 from camproj.rig.protocols import Intrinsics, RGBDFrame
 from camproj.sim.depth_model import KinectDepthModel
 from camproj.sim.light import ProjectorLight
+from camproj.sim.sensors import (
+    STREAM_ENCODERS,
+    STREAM_KINECT_RGB,
+    STREAM_WRIST,
+    ColourSensor,
+    JointTracker,
+    motion_blur,
+)
 from camproj.sim.world import (
     ARM_JOINTS,
     FINGER_JOINTS,
@@ -68,7 +76,11 @@ class SimKinect:
     """Kinect-like RGB-D camera: registered colour and depth, depth with sensor defects.
 
     ``sensor_seed`` seeds the depth noise; frame k of a run draws from the stream
-    ``(sensor_seed, k)``, so a trial is a pure function of its seeds.
+    ``(sensor_seed, k)`` (the colour noise from ``(sensor_seed, 1, k)``), so a trial is
+    a pure function of its seeds. In realistic mode the colour image has the RGB
+    camera's noise, drift and lens distortion (:mod:`camproj.sim.sensors`), and the
+    depth, registered to it, goes through the same distortion. ``intrinsics`` are the
+    pinhole part (the distortion is what calibration estimates).
     """
 
     def __init__(self, world: SimWorld, projector: SimProjector, sensor_seed: int = 0) -> None:
@@ -78,31 +90,102 @@ class SimKinect:
         self.model = KinectDepthModel()
         self.sensor_seed = sensor_seed
         self.frames_taken = 0
+        rig = world.rig
+        self.colour = (
+            ColourSensor(rig.sensor_model.kinect_rgb, self.intrinsics) if rig.realistic else None
+        )
 
     def capture(self) -> RGBDFrame:
         T = self.world.rig.kinect.T_table_view
         view = self.world.renderer.render(T, self.intrinsics)
         rgb, _ = self.projector.light.composite(view, T, self.intrinsics, self.projector.bitmap)
         rng = np.random.default_rng([self.sensor_seed, self.frames_taken])
-        self.frames_taken += 1
         depth = self.model.apply(view.depth_m, rng)
+        if self.colour is not None:
+            crng = np.random.default_rng([self.sensor_seed, STREAM_KINECT_RGB, self.frames_taken])
+            rgb = self.colour.expose(self.colour.distort(rgb), crng)
+            depth = self.colour.distort(depth, nearest=True)
+        self.frames_taken += 1
         return RGBDFrame(rgb=rgb, depth_m=depth, intrinsics=self.intrinsics)
 
 
 class SimWristCamera:
-    """Colour camera on the arm's hand (mount: :func:`camproj.sim.world.wrist_camera_mount`)."""
+    """Colour camera on the arm's hand (mount: :func:`camproj.sim.world.wrist_camera_mount`).
 
-    def __init__(self, world: SimWorld, projector: SimProjector) -> None:
+    In realistic mode the image returned was exposed ``latency_s`` ago (one control
+    period: the image used at servo step k was taken at step k-1), is blurred by the
+    camera's motion over the exposure (:func:`camproj.sim.sensors.motion_blur`, the
+    image motion of the scene point at the view's centre), distorted by the lens and
+    noisy (:class:`camproj.sim.sensors.ColourSensor`; frame k draws from
+    ``(sensor_seed, 2, k)``). The camera's past poses come from a history recorded at
+    every physics step.
+    """
+
+    def __init__(self, world: SimWorld, projector: SimProjector, sensor_seed: int = 0) -> None:
         self.world = world
         self.projector = projector
         w, h = world.rig.wrist_camera_px
         self.intrinsics = Intrinsics.from_hfov(w, h, world.rig.wrist_camera_hfov_deg)
+        self.sensor_seed = sensor_seed
+        self.frames_taken = 0
+        rig = world.rig
+        self.colour = None
+        if rig.realistic:
+            self.colour = ColourSensor(rig.sensor_model.wrist, self.intrinsics)
+            self._history: dict[int, np.ndarray] = {}
+            world.step_hooks.append(self._record_pose)
+
+    def _record_pose(self) -> None:
+        t = self.world.steps_total
+        self._history[t] = self.world.T_table_c()
+        keep = int(round((self.colour.model.latency_s + self.colour.model.exposure_s) * PHYSICS_HZ))
+        self._history.pop(t - keep - 2, None)
+
+    def _pose_at(self, step: int) -> np.ndarray:
+        """The camera's pose at physics step ``step`` (the nearest recorded one before
+        it; the present pose when the history does not reach back, e.g. after a reset)."""
+        older = [k for k in self._history if k <= step]
+        if not older:
+            return self.world.T_table_c()
+        return self._history[max(older)]
 
     def capture(self) -> np.ndarray:
-        T = self.world.T_table_c()
+        if self.colour is None:
+            T = self.world.T_table_c()
+            view = self.world.renderer.render(T, self.intrinsics)
+            rgb, _ = self.projector.light.composite(view, T, self.intrinsics, self.projector.bitmap)
+            return rgb
+        m = self.colour.model
+        now = self.world.steps_total
+        self._history[now] = self.world.T_table_c()  # joints reset without a step
+        t_mid = now - int(round(m.latency_s * PHYSICS_HZ))
+        half = int(round(0.5 * m.exposure_s * PHYSICS_HZ))
+        T = self._pose_at(t_mid)
         view = self.world.renderer.render(T, self.intrinsics)
         rgb, _ = self.projector.light.composite(view, T, self.intrinsics, self.projector.bitmap)
-        return rgb
+        rgb = motion_blur(rgb, self._image_motion_px(view.depth_m, t_mid - half, t_mid + half))
+        rng = np.random.default_rng([self.sensor_seed, STREAM_WRIST, self.frames_taken])
+        self.frames_taken += 1
+        return self.colour.expose(self.colour.distort(rgb), rng)
+
+    def _image_motion_px(self, depth_m: np.ndarray, t0: int, t1: int) -> np.ndarray:
+        """Image displacement (px) over steps ``t0..t1`` of the scene point seen at the
+        centre of the view (at the median depth of the central quarter)."""
+        T0, T1 = self._pose_at(t0), self._pose_at(t1)
+        if np.allclose(T0, T1):
+            return np.zeros(2)
+        h, w = depth_m.shape
+        centre = depth_m[h * 3 // 8 : h * 5 // 8, w * 3 // 8 : w * 5 // 8]
+        z = float(np.median(centre[centre > 0])) if np.any(centre > 0) else 0.5
+        K = self.intrinsics.K
+        X_c = np.array([0.0, 0.0, z, 1.0])  # on the optical axis: pixel (cx, cy)
+        T_mid = self._pose_at((t0 + t1) // 2)
+        X = T_mid @ X_c
+        uv = []
+        for Ti in (T0, T1):
+            p = inv_T(Ti) @ X
+            uv.append(K[:2, :2] @ (p[:2] / p[2]) + K[:2, 2])
+        return uv[1] - uv[0]
 
 
 class SimArm:
@@ -110,7 +193,7 @@ class SimArm:
 
     n_joints = len(ARM_JOINTS)
 
-    def __init__(self, world: SimWorld) -> None:
+    def __init__(self, world: SimWorld, sensor_seed: int = 0) -> None:
         self.world = world
         self.uid = world.arm_uid
         c = world.client
@@ -119,10 +202,43 @@ class SimArm:
         self.upper_rad = np.array([i[9] for i in info])
         self.max_velocity_rad_s = np.array([i[11] for i in info])
         self._finger_m = FINGER_MAX_M
+        # realistic mode (camproj.sim.sensors.ArmModel): encoder noise, the controller's
+        # kinematic model off by fixed joint offsets, lagged and limited joint tracking
+        rig = world.rig
+        self.realistic = rig.realistic
+        self.sensor_seed = sensor_seed
+        self._reads = 0
+        self._offsets = np.zeros(self.n_joints)
+        if self.realistic:
+            model = rig.sensor_model.arm
+            self._offsets = model.joint_offsets_rad(model.rig_seed, self.n_joints)
+            self._tracker = JointTracker(model)
+            self._last_command_step = -1
 
-    def joint_positions(self) -> np.ndarray:
+    def _q_true(self) -> np.ndarray:
         s = pb.getJointStates(self.uid, list(ARM_JOINTS), physicsClientId=self.world.client)
         return np.array([x[0] for x in s])
+
+    def joint_positions(self) -> np.ndarray:
+        """The encoders (rad): in realistic mode with their noise."""
+        q = self._q_true()
+        if not self.realistic:
+            return q
+        rng = np.random.default_rng([self.sensor_seed, STREAM_ENCODERS, self._reads])
+        self._reads += 1
+        return q + self.world.rig.sensor_model.arm.encoder_noise_rad * rng.standard_normal(len(q))
+
+    def _model_link_pose(self, link: int, q_rad: np.ndarray) -> np.ndarray:
+        """``link``'s pose by the controller's kinematic model at encoder angles ``q_rad``:
+        the true kinematics at ``q_rad + offsets`` (the joints are put back exactly)."""
+        c = self.world.client
+        saved = pb.getJointStates(self.uid, list(ARM_JOINTS), physicsClientId=c)
+        for j, qj in zip(ARM_JOINTS, np.asarray(q_rad) + self._offsets):
+            pb.resetJointState(self.uid, j, float(qj), physicsClientId=c)
+        T = self.world.link_pose(self.uid, link)
+        for j, st in zip(ARM_JOINTS, saved):
+            pb.resetJointState(self.uid, j, st[0], targetVelocity=st[1], physicsClientId=c)
+        return T
 
     def joint_velocities(self) -> np.ndarray:
         s = pb.getJointStates(self.uid, list(ARM_JOINTS), physicsClientId=self.world.client)
@@ -140,14 +256,35 @@ class SimArm:
         if qdot.shape != (self.n_joints,):
             raise ValueError(f"qdot_rad_s: expected shape ({self.n_joints},), got {qdot.shape}")
         n = max(1, int(round(dt_s * PHYSICS_HZ)))
+        if self.realistic:
+            self._track_velocity(qdot, n)
+            return
         q = self.joint_positions()
         for k in range(1, n + 1):
             target = np.clip(q + qdot * k / PHYSICS_HZ, self.lower_rad, self.upper_rad)
             self.world.hold_arm(self.uid, target, self._finger_m, qdot)
             self.world.step(1)
 
+    def _track_velocity(self, qdot: np.ndarray, n: int) -> None:
+        """Realistic mode: ``n`` physics steps in which the joints' velocity follows
+        ``qdot`` with the first-order lag and the Panda's velocity, acceleration and jerk
+        limits (:class:`camproj.sim.sensors.JointTracker`). The tracker's state carries
+        over between consecutive commands and restarts from rest after anything else
+        moved the arm (a ``move_to``, a wait)."""
+        if self._last_command_step != self.world.steps_total:
+            self._tracker.reset()
+        target = self._q_true()
+        for _ in range(n):
+            v = self._tracker.step(qdot, 1.0 / PHYSICS_HZ)
+            target = np.clip(target + v / PHYSICS_HZ, self.lower_rad, self.upper_rad)
+            self.world.hold_arm(self.uid, target, self._finger_m, v)
+            self.world.step(1)
+        self._last_command_step = self.world.steps_total
+
     def stop(self) -> None:
-        self.world.hold_arm(self.uid, self.joint_positions(), self._finger_m)
+        if self.realistic:
+            self._tracker.reset()
+        self.world.hold_arm(self.uid, self._q_true(), self._finger_m)
 
     def move_to(self, q_rad: np.ndarray, settle_steps: int = 30) -> None:
         """Go to joint configuration ``q_rad`` (clipped to the limits) and hold there.
@@ -162,7 +299,11 @@ class SimArm:
 
     def hand_pose(self) -> np.ndarray:
         """Forward kinematics from the encoders: the hand (end-effector) pose in the
-        arm's reference frame (here the table frame the arm is mounted in)."""
+        arm's reference frame (here the table frame the arm is mounted in). In realistic
+        mode the encoders are noisy and the model's joint zeros are off (not the true
+        pose: that is in :class:`camproj.sim.truth.SimTruth`)."""
+        if self.realistic:
+            return self._model_link_pose(HAND_LINK, self.joint_positions())
         return self.world.link_pose(self.uid, HAND_LINK)
 
     def start_pose_candidates(self, eye_offset_m: tuple = (0.0, 0.02, 0.65)) -> list[np.ndarray]:
@@ -172,7 +313,7 @@ class SimArm:
         leaving the joints the most range first. Inverse kinematics of the arm's model,
         computed once."""
         if getattr(self, "_starts", None) is None:
-            q_before = self.joint_positions()
+            q_before = self._q_true()
             rig = self.world.rig
             centre = np.array([np.mean(rig.workspace_x_m), np.mean(rig.workspace_y_m), 0.0])
             scored = []
@@ -207,8 +348,9 @@ class SimArm:
         if np.any(q < self.lower_rad) or np.any(q > self.upper_rad):
             return None
         self._set_joints(q)
-        got = self.hand_pose()
+        got = self.world.link_pose(self.uid, HAND_LINK)  # the model's pose at q - offsets
         close = np.linalg.norm(got[:3, 3] - T_a_e[:3, 3]) <= 0.005
+        q = q - self._offsets  # in the encoders' angles (zero offsets in ideal mode)
         return q if close and rotation_angle_deg(got[:3, :3].T @ T_a_e[:3, :3]) <= 1.0 else None
 
     def inverse_kinematics(
@@ -219,7 +361,7 @@ class SimArm:
         from each of ``seeds`` (default: the present configuration and a mid-range one):
         the first solution found, or with ``roomiest`` the one whose joints are farthest
         from their limits (relative to their ranges). The arm does not move."""
-        q_before = self.joint_positions()
+        q_before = self._q_true()
         mid = 0.5 * (self.lower_rad + self.upper_rad)
         best, best_margin = None, -np.inf
         for seed in seeds if seeds is not None else [q_before, mid]:
@@ -254,7 +396,7 @@ class SimArm:
     def jacobian(self) -> np.ndarray:
         """(6, 7) geometric Jacobian of the hand frame's origin (linear; angular) in the
         frame of :meth:`hand_pose`, from the encoders and the arm's model."""
-        q = list(self.joint_positions()) + [self._finger_m, self._finger_m]
+        q = list(self.joint_positions() + self._offsets) + [self._finger_m, self._finger_m]
         zeros = [0.0] * len(q)
         # The point is given as [0, 0, 0]: for this PyBullet (3.2.x) the Jacobian's point
         # is in the link frame, whatever the docs say about the centre of mass (checked
@@ -290,13 +432,15 @@ class SimGripper:
     def tool_in_hand(self) -> np.ndarray:
         """``T_e_t``: the tool frame (between the fingertips) in the hand frame, from the
         gripper's model (the URDF's fixed joints; seed Sec. 4.2, "via a CAD model")."""
-        arm = self.arm
-        return inv_T(arm.hand_pose()) @ arm.world.link_pose(arm.uid, TCP_LINK)
+        arm = self.arm  # fixed joints: the same at any joint angles, model or true
+        return inv_T(arm.world.link_pose(arm.uid, HAND_LINK)) @ arm.world.link_pose(
+            arm.uid, TCP_LINK
+        )
 
     def set_opening(self, opening_m: float) -> None:
         arm = self.arm
         arm._finger_m = float(np.clip(opening_m / 2.0, 0.0, FINGER_MAX_M))
-        arm.world.hold_arm(arm.uid, arm.joint_positions(), arm._finger_m)
+        arm.world.hold_arm(arm.uid, arm._q_true(), arm._finger_m)
 
     def opening_m(self) -> float:
         arm = self.arm

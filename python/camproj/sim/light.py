@@ -6,10 +6,15 @@ C++ kernel ``camproj._core.composite_projector``, which adds the light of the bi
 now shown, with shadows, fall-off and saturation (see ``cpp/include/camproj/light.hpp``;
 the projector is the dual of a pinhole camera, seed Sec. 2.1). The Kinect's depth is
 untouched: it measures in the infrared.
+
+In realistic mode the bitmap first goes through the projector's optics (vignetting and
+depth-dependent defocus, :func:`camproj.sim.sensors.projector_optical_bitmap`, with each
+projector pixel's distance from the shadow map); the kernel is the same in both modes.
 """
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pybullet as pb
 
@@ -17,6 +22,7 @@ from camproj import _core
 from camproj.frames import inv_T
 from camproj.rig.protocols import Intrinsics
 from camproj.sim.render import RenderedView
+from camproj.sim.sensors import projector_optical_bitmap
 from camproj.sim.world import SimWorld
 
 
@@ -84,6 +90,31 @@ class ProjectorLight:
         self._shadow: np.ndarray | None = None
         self._albedo = AlbedoTable(world)
         self._albedo_version = world.scene_version
+        self.optics = rig.sensor_model.projector if rig.realistic else None
+        if self.optics is not None:
+            # focused on the table where the projector's axis meets it, unless configured
+            axis, centre = self.T_table_p[:3, 2], self.T_table_p[:3, 3]
+            table_m = float(-centre[2] / axis[2]) if axis[2] < 0 else 1.0
+            self.focus_m = self.optics.focus_m or table_m
+        self._optical: tuple = (None, -1, None)
+
+    def optical_bitmap(self, bitmap: np.ndarray) -> np.ndarray:
+        """What the kernel composites for ``bitmap``: itself in ideal mode, else the
+        bitmap through the projector's optics (cached per bitmap and geometry)."""
+        if self.optics is None:
+            return bitmap
+        shadow = self.shadow_map()
+        cached, version, out = self._optical
+        if cached is bitmap and version == self._shadow_version:
+            return out
+        h, w = bitmap.shape[:2]
+        z = cv2.resize(shadow, (w, h), interpolation=cv2.INTER_NEAREST)
+        sigma = np.where(
+            z > 0, self.optics.blur_sigma_px(z, float(self.K_proj[0, 0]), self.focus_m), 0.0
+        )
+        out = projector_optical_bitmap(bitmap, self.optics, sigma)
+        self._optical = (bitmap, self._shadow_version, out)
+        return out
 
     def shadow_map(self) -> np.ndarray:
         if self._shadow_version != self.world.version or self._shadow is None:
@@ -109,7 +140,7 @@ class ProjectorLight:
             np.ascontiguousarray(T_p_c),
             self.shadow_map(),
             self.shadow_intr.K,
-            bitmap,
+            self.optical_bitmap(bitmap),
             self.K_proj,
             room_gain=light.room_gain,
             projector_irradiance=light.projector_irradiance,

@@ -20,7 +20,9 @@ class SimRig:
     implementation of :class:`camproj.rig.protocols.Rig` (``truth`` is extra, for
     :mod:`camproj.eval`; domain code never reads it).
 
-    ``sensor_seed`` seeds the sensors' noise (defaults to the scene's seed).
+    ``sensor_seed`` seeds the sensors' noise (defaults to the scene's seed);
+    ``sensors`` (``"realistic"`` or ``"ideal"``) overrides the scene's sensor mode
+    (:mod:`camproj.sim.sensors`; default realistic).
     """
 
     def __init__(
@@ -29,13 +31,16 @@ class SimRig:
         rig: RigConfig | None = None,
         renderer: str | None = None,
         sensor_seed: int | None = None,
+        sensors: str | None = None,
     ) -> None:
-        self.world = SimWorld(scene, rig, renderer)
+        self._sensors = sensors
+        cfg = (rig if rig is not None else scene.rig_config()).with_sensors(sensors)
+        self.world = SimWorld(scene, cfg, renderer)
         self.projector = SimProjector(self.world)
         seed = scene.seed if sensor_seed is None else sensor_seed
         self.kinect = SimKinect(self.world, self.projector, sensor_seed=seed)
-        self.wrist = SimWristCamera(self.world, self.projector)
-        self.arm = SimArm(self.world)
+        self.wrist = SimWristCamera(self.world, self.projector, sensor_seed=seed)
+        self.arm = SimArm(self.world, sensor_seed=seed)
         self.gripper = SimGripper(self.arm)
         cfg = self.world.rig
         self.installation = Installation(
@@ -52,10 +57,17 @@ class SimRig:
 
     def replace_scene(self, scene: Scene, sensor_seed: int | None = None) -> None:
         """Put another scene on the same rig (same devices, new objects and lighting)."""
-        self.world.replace_scene(scene)
+        self.world.replace_scene(scene, scene.rig_config().with_sensors(self._sensors))
         self.projector.blank()
-        self.kinect.sensor_seed = scene.seed if sensor_seed is None else sensor_seed
-        self.kinect.frames_taken = 0
+        seed = scene.seed if sensor_seed is None else sensor_seed
+        for device in (self.kinect, self.wrist, self.arm):
+            device.sensor_seed = seed
+        self.kinect.frames_taken = self.wrist.frames_taken = self.arm._reads = 0
+
+    @property
+    def sensors(self) -> str:
+        """The sensor mode this rig runs in: ``"realistic"`` or ``"ideal"``."""
+        return self.world.rig.sensors
 
     @property
     def renderer_name(self) -> str:

@@ -18,6 +18,7 @@ import numpy as np
 from camproj.errors import SceneError
 from camproj.frames import look_at
 from camproj.rig.protocols import Intrinsics
+from camproj.sim.sensors import SENSOR_MODES, SensorModel
 
 
 @dataclass(frozen=True)
@@ -79,9 +80,26 @@ class RigConfig:
     handover_table: tuple[float, float, float] = (0.38, 0.05, 0.30)
     person_radius_m: float = 0.5  # reduced-speed zone around the hand-over location
     lighting: LightingConfig = field(default_factory=LightingConfig)
+    # "realistic": every device's sensor/actuator model on (camproj.sim.sensors,
+    # docs/rig.md); "ideal": exact renders, joints and gripper, for comparison
+    sensors: str = "realistic"
+    sensor_model: SensorModel = field(default_factory=SensorModel)
+
+    @property
+    def realistic(self) -> bool:
+        return self.sensors == "realistic"
+
+    def with_sensors(self, mode: str | None) -> RigConfig:
+        """This configuration in sensor mode ``mode`` (None: unchanged)."""
+        if mode is None:
+            return self
+        if mode not in SENSOR_MODES:
+            raise SceneError("sensors", f"expected one of {list(SENSOR_MODES)}, got {mode!r}")
+        return replace(self, sensors=mode)
 
     def with_overrides(self, rig: dict, source: str | None = None) -> RigConfig:
-        """Apply a scene file's optional ``camera``, ``projector`` and ``lighting`` keys.
+        """Apply a scene file's optional ``camera``, ``projector``, ``lighting`` and
+        ``sensors`` (``"realistic"`` or ``"ideal"``) keys.
 
         Raises :class:`SceneError` naming the offending field.
         """
@@ -93,6 +111,13 @@ class RigConfig:
                 cfg = replace(cfg, **{"kinect" if key == "camera" else "projector": view})
         if "lighting" in rig:
             cfg = replace(cfg, lighting=_override_lighting(cfg.lighting, rig["lighting"], source))
+        if "sensors" in rig:
+            mode = rig["sensors"]
+            if not isinstance(mode, str) or mode not in SENSOR_MODES:
+                raise SceneError(
+                    "sensors", f"expected one of {list(SENSOR_MODES)}, got {mode!r}", source
+                )
+            cfg = replace(cfg, sensors=mode)
         return cfg
 
 

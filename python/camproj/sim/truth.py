@@ -69,6 +69,12 @@ class SimTruth:
     def projector_intrinsics(self) -> Intrinsics:
         return self.world.rig.projector.intrinsics
 
+    def kinect_distortion(self) -> np.ndarray:
+        rig = self.world.rig
+        if not rig.realistic:
+            return np.zeros(5)
+        return rig.sensor_model.kinect_rgb.distortion.coefficients
+
     def object_position(self, uid: int) -> np.ndarray:
         c = self.world.client
         return np.array(pb.getBasePositionAndOrientation(int(uid), physicsClientId=c)[0])

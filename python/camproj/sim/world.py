@@ -70,6 +70,8 @@ class SimWorld:
         self.client = pb.connect(pb.DIRECT)
         self.version = 0
         self.scene_version = 0  # increases when the set of bodies changes
+        self.steps_total = 0  # physics steps since the world was built (its clock)
+        self.step_hooks: list = []  # called after every physics step (sensor histories)
         try:
             pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
             pb.setGravity(0, 0, -9.81, physicsClientId=self.client)
@@ -152,6 +154,14 @@ class SimWorld:
             targetVelocities=vel, positionGains=[0.6] * 7, velocityGains=[1.0] * 7,
             forces=[87.0] * 4 + [12.0] * 3, physicsClientId=c,
         )  # fmt: skip
+        if self.rig.realistic:  # the Franka Hand's finite force and speed (sim.sensors)
+            g = self.rig.sensor_model.gripper
+            for j in FINGER_JOINTS:
+                pb.setJointMotorControl2(
+                    uid, j, pb.POSITION_CONTROL, targetPosition=finger_m, force=g.force_n,
+                    maxVelocity=g.speed_m_s, physicsClientId=c,
+                )  # fmt: skip
+            return
         pb.setJointMotorControlArray(
             uid, list(FINGER_JOINTS), pb.POSITION_CONTROL, targetPositions=[finger_m] * 2,
             forces=[20.0, 20.0], physicsClientId=c,
@@ -209,12 +219,13 @@ class SimWorld:
         The devices' geometry must not change (a new world is needed for that).
         """
         rig = rig if rig is not None else scene.rig_config()
-        same = (rig.kinect, rig.projector, rig.table_size_m, rig.arm_base_table)
+        same = (rig.kinect, rig.projector, rig.table_size_m, rig.arm_base_table, rig.sensors)
         if same != (
             self.rig.kinect,
             self.rig.projector,
             self.rig.table_size_m,
             self.rig.arm_base_table,
+            self.rig.sensors,
         ):
             raise ValueError("replace_scene: the rig's geometry differs; build a new SimWorld")
         for uid in self.object_uids:
@@ -234,6 +245,9 @@ class SimWorld:
     def step(self, n: int = 1) -> None:
         for _ in range(n):
             pb.stepSimulation(physicsClientId=self.client)
+            self.steps_total += 1
+            for hook in self.step_hooks:
+                hook()
         self.version += 1
 
     def settle(self, max_s: float = 3.0, tol_m_s: float = 2e-3) -> float:

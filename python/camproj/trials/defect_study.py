@@ -40,8 +40,11 @@ from camproj.sim.rig import SimRig
 ARMS = ("clean", "defects", "defects, no flying-pixel filter")
 
 
-def run_defect_study(out: Path, n_scenes: int = 20, seed: int = 0) -> str:
-    """Run the study into ``out``; returns ``summary.md``."""
+def run_defect_study(
+    out: Path, n_scenes: int = 20, seed: int = 0, sensors: str | None = None
+) -> str:
+    """Run the study into ``out`` on the rig in sensor mode ``sensors`` (None: the
+    scenes', by default realistic); returns ``summary.md``."""
     out.mkdir(parents=True, exist_ok=True)
     sp = SupportParams()
     arms = {ARMS[0]: sp, ARMS[1]: sp, ARMS[2]: replace(sp, min_support=0)}
@@ -54,7 +57,7 @@ def run_defect_study(out: Path, n_scenes: int = 20, seed: int = 0) -> str:
             for i in range(n_scenes):
                 scene = generate_scene(seed * 100 + 2000 + i, kind="multi", occlusion=i % 2 == 1)
                 if rig is None:
-                    rig = open_sim_rig(scene)
+                    rig = open_sim_rig(scene, sensors=sensors)
                 else:
                     rig.replace_scene(scene)
                 clean = as_recorded(capture_blanked(rig))
@@ -75,6 +78,7 @@ def run_defect_study(out: Path, n_scenes: int = 20, seed: int = 0) -> str:
                         "position_error_m": errs,
                         "truncated": sum(o.truncated for o in det.objects),
                     }  # fmt: skip
+                    row["sensors"] = rig.sensors
                     rows.append(row)
                     results.write(json.dumps(row) + "\n")
                     views.append(overlay(det, frame.rgb, frame.intrinsics))
@@ -86,6 +90,7 @@ def run_defect_study(out: Path, n_scenes: int = 20, seed: int = 0) -> str:
             if rig is not None:
                 rig.close()
     summary = summarise(rows, n_scenes, time.perf_counter() - t0)
+    summary["sensors"] = rows[0]["sensors"] if rows else sensors
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     md = summary_markdown(summary)
     (out / "summary.md").write_text(md)
@@ -110,7 +115,8 @@ def summarise(rows: list[dict], n_scenes: int, elapsed_s: float) -> dict:
 
 def summary_markdown(s: dict) -> str:
     lines = [
-        f"Defect study: {s['scenes']} generated scenes, depth-only detection ({s['elapsed_s']} s)",
+        f"Defect study: {s['scenes']} generated scenes, depth-only detection ({s['elapsed_s']} s), "
+        f"{s.get('sensors')} sensors",
         "",
         "| depth | objects detected | scenes all right | false positives | median p_π error |",
         "|---|---:|---:|---:|---:|",

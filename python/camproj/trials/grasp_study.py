@@ -61,7 +61,9 @@ def _hand_eye(state: WorkerState, scene: object) -> object:
 
     key = hashlib.sha1(json.dumps(state.context, sort_keys=True).encode()).hexdigest()
     if key not in _HAND_EYE:
-        _HAND_EYE[key] = hand_eye_for(scene, state.calibration)
+        _HAND_EYE[key] = hand_eye_for(
+            scene, state.calibration, sensors=state.context.get("sensors")
+        )
     return _HAND_EYE[key]
 
 

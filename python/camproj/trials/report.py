@@ -317,6 +317,18 @@ def _gallery_md(folder: Path, rows: list[dict]) -> list[str]:
     return lines
 
 
+def sensor_modes(rows: list[dict]) -> str:
+    """Which sensor mode the trials ran in (``camproj.sim.sensors``), with counts when
+    mixed; trials recorded before the mode existed count as ideal (today's rig then)."""
+    counts: dict[str, int] = {}
+    for r in rows:
+        mode = r["spec"].get("sensors", "ideal") if isinstance(r["spec"], dict) else "ideal"
+        counts[mode] = counts.get(mode, 0) + 1
+    if len(counts) == 1:
+        return next(iter(counts))
+    return ", ".join(f"{m} ({n} trials)" for m, n in sorted(counts.items()))
+
+
 def write_report(folder: Path) -> Path:
     """Write ``folder/report.md`` and its plots; returns the report's path."""
     folder = Path(folder)
@@ -331,6 +343,7 @@ def write_report(folder: Path) -> Path:
     for study in studies:
         sel = [r for r in rows if r["study"] == study]
         lines += [f"## {TITLES.get(study, study)} ({len(sel)} trials)", ""]
+        lines += [f"Sensors: {sensor_modes(sel)}.", ""]
         if study in ("single", "multi"):
             s = detection_summary(study, sel, runs)
             lines += _detection_md(s)

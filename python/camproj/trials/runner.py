@@ -88,16 +88,18 @@ class WorkerState:
         return self._cal
 
     def rig_for(self, scene: object, sensor_seed: int) -> object:
-        """The worker's rig with ``scene`` on it (built on first use, then reused)."""
+        """The worker's rig with ``scene`` on it (built on first use, then reused), in the
+        context's sensor mode (``context["sensors"]``)."""
         from camproj.app.rigs import open_sim_rig
 
+        sensors = self.context.get("sensors")
         if self._rig is not None:
             try:
                 self._rig.replace_scene(scene, sensor_seed=sensor_seed)
                 return self._rig
             except ValueError:  # another rig geometry: a new world is needed
                 self.close()
-        self._rig = open_sim_rig(scene, sensor_seed=sensor_seed)
+        self._rig = open_sim_rig(scene, sensor_seed=sensor_seed, sensors=sensors)
         return self._rig
 
     def close(self) -> None:

@@ -35,6 +35,7 @@ class Options:
     controllers: tuple = CONTROLLERS  # grasp
     scenes: int = 10  # grasp
     starts: int = 3  # grasp
+    sensors: str = "realistic"  # the rig's sensor mode (camproj.sim.sensors)
 
 
 STUDIES: dict[str, Callable[[object, Options], Study]] = {
@@ -49,8 +50,11 @@ STUDIES: dict[str, Callable[[object, Options], Study]] = {
 }
 
 
-def study_calibration(out: Path, first_scene: object, given: str | None = None) -> object:
-    """The folder's calibration: kept, given (``--calibration``) or made now."""
+def study_calibration(
+    out: Path, first_scene: object, given: str | None = None, sensors: str | None = None
+) -> object:
+    """The folder's calibration: kept, given (``--calibration``) or made now (on the rig
+    in sensor mode ``sensors``)."""
     from camproj.app.setup import calibrate_rig_for
     from camproj.calib.calibration import Calibration
 
@@ -61,7 +65,7 @@ def study_calibration(out: Path, first_scene: object, given: str | None = None) 
         if cal is not None and json.dumps(cal.to_dict()) != json.dumps(old.to_dict()):
             raise InputError("--calibration", f"differs from the one this folder used ({kept})")
         return old
-    cal = cal or calibrate_rig_for(first_scene)
+    cal = cal or calibrate_rig_for(first_scene, sensors=sensors)
     Path(out).mkdir(parents=True, exist_ok=True)
     cal.save(kept)
     # the file's copy, which a resume will read: the first run and the resume must agree
@@ -80,6 +84,8 @@ def plan_study(name: str, options: Options) -> Study:
     for flag, v in (("--scenes", options.scenes), ("--starts", options.starts)):
         if v < 1:
             raise InputError(flag, f"must be 1 or more, got {v}")
+    if options.sensors not in ("realistic", "ideal"):
+        raise InputError("--sensors", f"expected realistic or ideal, got {options.sensors!r}")
     if options.limit is not None and options.limit < 0:
         raise InputError("--limit", f"must be 0 or more, got {options.limit}")
     probe = STUDIES[name](_NoCalibration(), options)
@@ -91,9 +97,15 @@ def plan_study(name: str, options: Options) -> Study:
 def build_study(name: str, out: Path, options: Options, calibration: str | None = None) -> Study:
     """The study ``name`` over the folder's calibration, cut to ``options.limit`` trials."""
     probe = plan_study(name, options)
-    cal = study_calibration(out, parse_scene(probe.specs[0].spec["scene"]), calibration)
+    first = parse_scene(probe.specs[0].spec["scene"])
+    cal = study_calibration(out, first, calibration, sensors=options.sensors)
     study = STUDIES[name](cal, options)
     study.specs = study.specs[: options.limit]
+    # the sensor mode is part of the study's context (a resume must share it) and of
+    # every trial's recorded inputs
+    study.context = {**study.context, "sensors": options.sensors}
+    for s in study.specs:
+        s.spec["sensors"] = options.sensors
     return study
 
 

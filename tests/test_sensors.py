@@ -270,3 +270,20 @@ def test_every_command_that_builds_a_rig_takes_the_mode(cmd):
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     options = {o for a in sub.choices[cmd]._actions for o in a.option_strings}
     assert "--sensors" in options
+
+
+def test_calibration_on_the_realistic_rig_meets_the_issues_goals(calibration, rigs):
+    """The session's calibration (realistic rig, 8 views): reprojection RMS <= 0.3 px,
+    table normal <= 0.1 deg, the Kinect's distortion within 0.5 px over the image."""
+    from camproj.eval.calibration import calibration_errors
+
+    cal, _ = calibration
+    real, ideal = rigs
+    err = calibration_errors(cal, real.truth)
+    assert cal.info["kinect"]["distortion_terms"] == 5
+    assert err["rms_kinect_px"] <= 0.3
+    assert err["normal_deg"] <= 0.1
+    assert err["kinect_distortion_max_error_px"] <= 0.5
+    # against an ideal lens the same estimate is ~17 px off in the corners: the measure
+    # sees the distortion
+    assert calibration_errors(cal, ideal.truth)["kinect_distortion_max_error_px"] > 10

@@ -13,7 +13,7 @@ import numpy as np
 # depth read around a corner: window half size (px) and the share of readings needed
 DEPTH_HALF_PX = 6
 DEPTH_MIN_VALID = 0.4
-LIT_DIFF = 20.0  # white - black difference that counts as "lit by the projector"
+LIT_DIFF = 12.0  # white - black difference (DN, smoothed) that counts as "lit by the projector"
 
 
 def grey(rgb: np.ndarray) -> np.ndarray:

@@ -8,10 +8,11 @@ printed checkerboard (a :class:`~camproj.rig.board.BoardPresenter`), and returns
 1. **Kinect RGB intrinsics** (seed Sec. 3.1, the Matlab toolbox's method in OpenCV):
    the board at ``views`` varied poses, projector blanked; its corners
    (:func:`find_chessboard`: ``findChessboardCornersSB``, or ``findChessboardCorners``
-   with ``cornerSubPix``), ``calibrateCamera`` (the full Brown–Conrady distortion k1,
-   k2, p1, p2, k3); then, since the camera is an RGB-D one, :func:`refine_with_depth` adds the
-   corners' measured depth to the reprojection error, which pins the focal length and
-   the principal point several times better (``depth_refinement=False``: skip it).
+   with ``cornerSubPix``), ``calibrateCamera`` (radial k1, k2, or the full
+   Brown–Conrady k1, k2, p1, p2, k3 where it fits clearly better); then, since the
+   camera is an RGB-D one, :func:`refine_with_depth` adds the corners' measured depth
+   to the reprojection error, which pins the focal length and the principal point
+   several times better (``depth_refinement=False``: skip it).
 2. **Table plane and projector** (seed Sec. 3.1 with Falcao et al.'s projector as an
    inverse camera, and Sec. 3.2): checkerboard bitmaps (:mod:`camproj.calib.patterns`)
    are projected on the empty table and on the board's plain back held at a few tilted
@@ -302,22 +303,35 @@ class _Procedure:
                 f"the printed checkerboard was found in {len(img_pts)} of {attempt} views",
             )
         H, W = shape
-        # the full Brown–Conrady model (k1, k2, p1, p2, k3): a Kinect v1's colour lens has
-        # all five terms (docs/rig.md); an ideal lens estimates them near zero
-        flags = 0
+        # which distortion model: radial k1, k2, or the full Brown–Conrady (k1, k2, p1, p2,
+        # k3) that a Kinect v1's colour lens needs (docs/rig.md), by the Bayesian
+        # information criterion (Schwarz, Ann. Stat. 1978) on the corners' residuals:
+        # n ln(RSS_2 / RSS_5) > 3 ln n. Where the full model does not earn its three extra
+        # terms they only fit noise and extrapolate to pixels of false distortion in the
+        # image corners that no board view reached
         crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-10)
-        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(
-            obj_pts, img_pts, (W, H), None, None, flags=flags, criteria=crit
-        )
+        fits = {}
+        for n_dist, flags in ((2, cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST), (5, 0)):
+            fits[n_dist] = cv2.calibrateCamera(
+                obj_pts, img_pts, (W, H), None, None, flags=flags, criteria=crit
+            )
+        n_res = 2 * sum(len(p) for p in img_pts)
+        gain = n_res * 2.0 * np.log(fits[2][0] / max(fits[5][0], 1e-12))
+        n_dist = 5 if gain > 3.0 * np.log(n_res) else 2
+        rms, K, dist, rvecs, tvecs = fits[n_dist]
         dist = np.asarray(dist, dtype=float).reshape(-1)[:5]
         self.kinect_info = {
-            "opencv": {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], "rms_px": rms}
+            "opencv": {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], "rms_px": rms},
+            "distortion_terms": n_dist,
+            "rms_radial_px": fits[2][0],
+            "rms_full_px": fits[5][0],
         }
         valid = float(np.mean(np.concatenate([np.isfinite(z) for z in depths])))
         if self.depth_refinement and valid >= 0.5:
             K2, dist2, rms2, depth_rms = refine_with_depth(
-                obj, [p.reshape(-1, 2) for p in img_pts], depths, K, dist, rvecs, tvecs
-            )
+                obj, [p.reshape(-1, 2) for p in img_pts], depths, K, dist, rvecs, tvecs,
+                n_dist=n_dist,
+            )  # fmt: skip
             # a sanity bound: the depth may move the focal length by a few pixels, not %
             accept = abs(K2[0, 0] / K[0, 0] - 1) < 0.03 and abs(K2[1, 1] / K[1, 1] - 1) < 0.03
             if accept:

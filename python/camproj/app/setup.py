@@ -53,15 +53,21 @@ def calibrate_sim(rig: SimRig, *, views: int = CAL_VIEWS, seed: int = CAL_SEED) 
         presenter.close()
 
 
-def calibrate_rig_for(scene: Scene, *, views: int = CAL_VIEWS, seed: int = CAL_SEED) -> Calibration:
-    """Calibrate the scene's rig on an empty table (no cache: :func:`rig_setup` keeps one)."""
-    with SimRig(empty_like(scene)) as rig:
+def calibrate_rig_for(
+    scene: Scene, *, views: int = CAL_VIEWS, seed: int = CAL_SEED, sensors: str | None = None
+) -> Calibration:
+    """Calibrate the scene's rig on an empty table (no cache: :func:`rig_setup` keeps one),
+    in sensor mode ``sensors`` (None: the scene's)."""
+    with SimRig(empty_like(scene), sensors=sensors) as rig:
         return calibrate_sim(rig, views=views, seed=seed)
 
 
-def hand_eye_for(scene: Scene, cal: Calibration, views: int = HAND_EYE_VIEWS) -> HandEye:
-    """The hand–eye calibration of the scene's rig on an empty table (no cache)."""
-    with SimRig(empty_like(scene)) as rig:
+def hand_eye_for(
+    scene: Scene, cal: Calibration, views: int = HAND_EYE_VIEWS, sensors: str | None = None
+) -> HandEye:
+    """The hand–eye calibration of the scene's rig on an empty table (no cache; on the arm
+    as ``sensors`` models it: in realistic mode with its encoder noise and model error)."""
+    with SimRig(empty_like(scene), sensors=sensors) as rig:
         return calibrate_hand_eye(rig, cal, hand_eye_candidate_poses(rig, 80), views=views)
 
 
@@ -71,16 +77,17 @@ def cache_root() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "camproj"
 
 
-def rig_key(scene: Scene) -> str:
+def rig_key(scene: Scene, sensors: str | None = None) -> str:
     """A hash of the scene's resolved rig configuration (devices, their poses, lighting,
-    arm mounting; not the objects): rigs that calibrate alike share a key."""
-    text = f"setup v{SETUP_VERSION}: {scene.rig_config()!r}"
+    arm mounting, the sensor mode ``sensors`` overrides; not the objects): rigs that
+    calibrate alike share a key."""
+    text = f"setup v{SETUP_VERSION}: {scene.rig_config().with_sensors(sensors)!r}"
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
-def rig_folder(scene: Scene) -> Path:
-    """The cache folder of the scene's rig."""
-    return cache_root() / rig_key(scene)
+def rig_folder(scene: Scene, sensors: str | None = None) -> Path:
+    """The cache folder of the scene's rig (in sensor mode ``sensors``)."""
+    return cache_root() / rig_key(scene, sensors)
 
 
 def _cal_key(cal: Calibration) -> str:
@@ -106,27 +113,32 @@ class RigSetup:
     folder: Path
 
 
-def _calibration_in(folder: Path, scene: Scene) -> Calibration:
+def _calibration_in(folder: Path, scene: Scene, sensors: str | None = None) -> Calibration:
     path = folder / "calibration.json"
     if path.is_file():
         return Calibration.load(path)
-    cal = calibrate_rig_for(scene)
+    cal = calibrate_rig_for(scene, sensors=sensors)
     _write_atomic(path, json.dumps(cal.to_dict(), indent=1) + "\n")
     return Calibration.load(path)  # the file's copy: a later read gives the same numbers
 
 
-def hand_eye_cached(scene: Scene, cal: Calibration, folder: Path | None = None) -> HandEye:
+def hand_eye_cached(
+    scene: Scene, cal: Calibration, folder: Path | None = None, sensors: str | None = None
+) -> HandEye:
     """The hand–eye calibration made with ``cal`` on the scene's rig: read from the rig's
     folder (or ``folder``), or made now on an empty table and kept there."""
-    path = (folder or rig_folder(scene)) / f"hand_eye_{_cal_key(cal)}.json"
+    path = (folder or rig_folder(scene, sensors)) / f"hand_eye_{_cal_key(cal)}.json"
     if path.is_file():
         return HandEye.from_dict(json.loads(path.read_text()))
-    he = hand_eye_for(scene, cal)
+    he = hand_eye_for(scene, cal, sensors=sensors)
     _write_atomic(path, json.dumps(he.to_dict(), indent=1) + "\n")
     return HandEye.from_dict(json.loads(path.read_text()))
 
 
-def rig_setup(scene: Scene, path: str | Path | None = None, *, hand_eye: bool = True) -> RigSetup:
+def rig_setup(
+    scene: Scene, path: str | Path | None = None, *, hand_eye: bool = True,
+    sensors: str | None = None,
+) -> RigSetup:  # fmt: skip
     """The scene's rig set-up, calibrating on the empty table first if there is none.
 
     ``path``: None (the rig's cache folder, :func:`rig_folder`), a folder holding
@@ -134,44 +146,45 @@ def rig_setup(scene: Scene, path: str | Path | None = None, *, hand_eye: bool = 
     calibration then kept in the rig's cache folder).
     """
     if path is None:
-        folder = rig_folder(scene)
-        cal = _calibration_in(folder, scene)
+        folder = rig_folder(scene, sensors)
+        cal = _calibration_in(folder, scene, sensors)
     else:
         p = Path(path)
         if p.is_file():
-            cal, folder = Calibration.load(p), rig_folder(scene)
+            cal, folder = Calibration.load(p), rig_folder(scene, sensors)
         elif p.suffix == ".json":
             raise InputError("--calibration", f"no such file: {p}")
         else:
             folder = p
-            cal = _calibration_in(folder, scene)
-    he = hand_eye_cached(scene, cal, folder) if hand_eye else None
+            cal = _calibration_in(folder, scene, sensors)
+    he = hand_eye_cached(scene, cal, folder, sensors) if hand_eye else None
     return RigSetup(cal, he, folder)
 
 
 def calibrate_command(
     scene: Scene, out: Path | None = None, *, views: int = CAL_VIEWS, seed: int = CAL_SEED,
-    keep_objects: bool = False,
+    keep_objects: bool = False, sensors: str | None = None,
 ) -> tuple[Path, dict]:  # fmt: skip
     """``camproj calibrate``: calibrate the scene's rig on an empty table (system and
     hand–eye) and store both in ``out`` or, without it, in the rig's cache folder, where
     every later command finds them; with ``keep_objects`` (a study of what objects do
     to the calibration) the objects stay and only ``out`` gets the result. Also writes
     ``calibration_errors.json`` (against the simulator's truth,
-    :mod:`camproj.eval.calibration`). Returns (folder, errors)."""
+    :mod:`camproj.eval.calibration`), which says the sensor mode. Returns (folder,
+    errors)."""
     if keep_objects and out is None:
         raise InputError(
             "--out", "required with --keep-objects (the cache holds empty-table calibrations)"
         )
-    folder = Path(out) if out is not None else rig_folder(scene)
-    with SimRig(scene if keep_objects else empty_like(scene)) as rig:
+    folder = Path(out) if out is not None else rig_folder(scene, sensors)
+    with SimRig(scene if keep_objects else empty_like(scene), sensors=sensors) as rig:
         cal = calibrate_sim(rig, views=views, seed=seed)
-        errors = calibration_errors(cal, rig.truth)
+        errors = {**calibration_errors(cal, rig.truth), "sensors": rig.sensors}
     _write_atomic(folder / "calibration.json", json.dumps(cal.to_dict(), indent=1) + "\n")
     cal = Calibration.load(folder / "calibration.json")
     if not keep_objects:
-        he = hand_eye_cached(scene, cal, folder)
-        with SimRig(empty_like(scene)) as rig:
+        he = hand_eye_cached(scene, cal, folder, sensors)
+        with SimRig(empty_like(scene), sensors=sensors) as rig:
             he_err = hand_eye_errors(he, rig.truth)
         errors = {**errors, **{f"hand_eye_{k}": v for k, v in he_err.items()},
                   "hand_eye_rms_px": he.rms_px}  # fmt: skip

@@ -16,7 +16,7 @@ import numpy as np
 
 from camproj.errors import SceneError
 from camproj.geometry import convex_polygons_distance, convex_polygons_penetration
-from camproj.sim.library import library_names, library_object
+from camproj.sim.library import known_name, library_names, library_object
 from camproj.sim.rig_config import RigConfig
 from camproj.sim.scene import ObjectSpec, Scene, validate_scene
 from camproj.sim.shapes import footprint_table, object_height_m
@@ -239,7 +239,7 @@ def generate_scene(
     if not pool:
         raise SceneError("object_names", "expected at least one library object name")
     for i, name in enumerate(pool):
-        if name not in known:
+        if not known_name(name):
             raise SceneError(
                 f"object_names[{i}]",
                 f"unknown library object {name!r} (known: {', '.join(known)})",
@@ -361,10 +361,25 @@ def single_pose(
     return xy, yaw
 
 
-def single_object_scene(name: str, pose_index: int, n_poses: int = 5) -> Scene:
+def single_object_scene(name: str, pose_index: int, n_poses: int = 5, seed: int = 0) -> Scene:
     """The library object ``name`` at the ``pose_index``-th of ``n_poses`` spread poses
-    (see :func:`single_pose`); deterministic. Named ``single-<name>-p<pose_index>``."""
+    (see :func:`single_pose`); deterministic. Named ``single-<name>-p<pose_index>``.
+
+    ``seed`` > 0: the pose moved by up to ±4 cm in x and ±3 cm in y and turned to a yaw
+    drawn uniformly, from a generator seeded by (seed, pose, the name's CRC-32), so that
+    study seeds give disjoint scenes; named ``single-<name>-s<seed>-p<pose_index>``."""
+    import zlib
+
     xy, yaw = single_pose(pose_index, n_poses)
+    tag = f"single-{name}-p{pose_index}"
+    scene_seed = pose_index
+    if seed:
+        rng = np.random.default_rng([seed, pose_index, zlib.crc32(name.encode())])
+        xy = (round(xy[0] + float(rng.uniform(-0.04, 0.04)), 4),
+              round(xy[1] + float(rng.uniform(-0.03, 0.03)), 4))  # fmt: skip
+        yaw = round(float(rng.uniform(-180.0, 180.0)), 1)
+        tag = f"single-{name}-s{seed}-p{pose_index}"
+        scene_seed = seed * 100 + pose_index
     obj = library_object(name, xy, yaw)
-    scene = Scene(name=f"single-{name}-p{pose_index}", seed=pose_index, objects=(obj,))
+    scene = Scene(name=tag, seed=scene_seed, objects=(obj,))
     return validate_scene(scene)

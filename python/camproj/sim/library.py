@@ -132,14 +132,48 @@ def library_names() -> list[str]:
 
 
 def library_spec(name: str) -> dict:
-    """A copy of the library's object dict for ``name`` (no xy, no yaw)."""
+    """A copy of the library's object dict for ``name`` (no xy, no yaw); ``novel_NNN``
+    names are the novel objects of :mod:`camproj.sim.novel` (numbers 600 and up)."""
+    from camproj.sim.novel import is_novel_name, novel_spec
+
+    if is_novel_name(name):
+        return novel_spec(name)
     if name not in LIBRARY:
         raise SceneError("object", f"unknown library object {name!r} (known: {', '.join(LIBRARY)})")
     return copy.deepcopy(LIBRARY[name])
 
 
+def known_name(name: str) -> bool:
+    """A library name or a kept novel object's name (tuning or test split)."""
+    from camproj.sim.novel import is_novel_name, novel_numbers
+
+    if is_novel_name(name):
+        n = int(name.removeprefix("novel_"))
+        return n in novel_numbers("tune") or n in novel_numbers("test")
+    return name in LIBRARY
+
+
+def object_set(which: str) -> list[str]:
+    """The names of an object set: ``library``, ``novel`` (the novel test split,
+    600-699), ``novel-tune`` (700-999) or ``all`` (library and novel test)."""
+    from camproj.sim.novel import novel_name, novel_numbers
+
+    if which == "library":
+        return library_names()
+    if which == "novel":
+        return [novel_name(n) for n in novel_numbers("test")]
+    if which == "novel-tune":
+        return [novel_name(n) for n in novel_numbers("tune")]
+    if which == "all":
+        return library_names() + object_set("novel")
+    raise SceneError("objects", f"unknown object set {which!r} (library, novel, novel-tune, all)")
+
+
+OBJECT_SETS = ("library", "novel", "novel-tune", "all")
+
+
 def library_object(name: str, xy: tuple[float, float], yaw_deg: float = 0.0) -> ObjectSpec:
-    """The library object ``name`` at ``xy`` (table frame, metres) turned by ``yaw_deg``
+    """The library (or novel) object ``name`` at ``xy`` (table frame, metres) turned by ``yaw_deg``
     (degrees), labelled with its name."""
     spec = library_spec(name)
     spec.update(name=name, xy=[float(xy[0]), float(xy[1])], yaw_deg=float(yaw_deg))

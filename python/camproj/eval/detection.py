@@ -19,6 +19,27 @@ The footprint's sides are those of the object's bounding rectangle (``box_table`
 ``truth.json``: its own box for primitives, the box of its rolled collision geometry
 for a mesh), or, without one, the footprint's minimum-area rectangle; circles and
 rounded footprints so get four sides like boxes.
+
+:func:`score_scene_strict` is the stricter criterion of issue #14, the seed's words taken
+literally ("if no pattern is projected ... the detection fails"; "aligned with the
+center of the object and orientated along the side close to the direction of the
+multi-view system"):
+
+- only detections whose pattern was shown count (``pattern_shown`` of
+  ``detections.json``; a detection without that field counts as not shown). A shown
+  detection whose p_π is inside an object's footprint or within 3 cm of its centre (the
+  lenient match above) is a *candidate* for that object; two or more candidates: a split;
+  a shown detection that is no object's candidate: a false positive;
+- the single candidate's p_π must lie within 2 cm (:data:`STRICT_CENTRE_RADIUS_M`) of the
+  footprint's centre (the area centroid of its convex hull) or inside the footprint shrunk
+  by half about that centre (:data:`STRICT_SHRINK`);
+- facing, by the true shape: a **round** object — a sphere, an upright cylinder or
+  capsule (``shape`` and ``lying`` of ``truth.json``), or any footprint whose hull's
+  narrowest width is at least :data:`ROUND_WIDTH_RATIO` (0.9) of its widest (a square is
+  0.71, a 32-gon circle 0.995) — needs w within 30° (:data:`ROUND_FACING_TOL_DEG`) of the
+  direction from the footprint's centre to the camera; every other object, elongated or
+  square, needs w within 25° of the outward normal of a camera-facing side of its
+  bounding rectangle, either side where two face the camera within 15° of each other.
 """
 
 from __future__ import annotations
@@ -34,6 +55,11 @@ CENTRE_RADIUS_M = 0.03
 ELONGATION = 1.3
 FACING_TOL_DEG = 25.0
 SIDE_TIE_DEG = 15.0
+# the strict criterion (score_scene_strict)
+STRICT_CENTRE_RADIUS_M = 0.02
+STRICT_SHRINK = 0.5
+ROUND_FACING_TOL_DEG = 30.0
+ROUND_WIDTH_RATIO = 0.9
 
 
 @dataclass
@@ -153,6 +179,95 @@ def score_scene(detections: dict, truth: dict) -> SceneScore:
     return SceneScore(scores, fps)
 
 
+def polygon_centroid(poly: np.ndarray) -> np.ndarray:
+    """Area centroid of the convex hull of the (N, 2) points ``poly`` (metres)."""
+    hull = cv2.convexHull(np.asarray(poly, np.float32).reshape(-1, 1, 2)).reshape(-1, 2)
+    h = hull.astype(np.float64)
+    if len(h) < 3:
+        return np.asarray(poly, float).mean(axis=0)
+    x, y = h[:, 0], h[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cr = x * yn - xn * y
+    a = cr.sum() / 2
+    if abs(a) < 1e-12:
+        return h.mean(axis=0)
+    return np.array([((x + xn) * cr).sum(), ((y + yn) * cr).sum()]) / (6 * a)
+
+
+def width_ratio(poly: np.ndarray, step_deg: float = 1.0) -> float:
+    """The footprint's narrowest width over its widest, over directions ``step_deg``
+    apart (1 for a circle, 0.71 for a square)."""
+    P = np.asarray(poly, float)
+    th = np.radians(np.arange(0.0, 180.0, step_deg))
+    widths = np.ptp(P @ np.stack([np.cos(th), np.sin(th)]), axis=0)
+    return float(widths.min() / max(widths.max(), 1e-12))
+
+
+def is_round(obj: dict) -> bool:
+    """A round object for the strict facing bound (module docstring)."""
+    shape = obj.get("shape")
+    if shape == "sphere" or (shape in ("cylinder", "capsule") and not obj.get("lying")):
+        return True
+    return width_ratio(np.asarray(obj["footprint_table"], float)) >= ROUND_WIDTH_RATIO
+
+
+def score_scene_strict(detections: dict, truth: dict) -> SceneScore:
+    """Score one scene by the stricter criterion (module docstring); same output as
+    :func:`score_scene` (``elongated`` there means "not round")."""
+    cam = np.asarray(truth["camera_position_table"][:2], dtype=float)
+    dets = [
+        (
+            d["number"],
+            np.asarray(d["reference_point_table"][:2], dtype=float),
+            np.asarray(d["facing_table"][:2], dtype=float),
+        )
+        for d in detections.get("objects", [])
+        if d.get("pattern_shown", False)
+    ]
+    matched_any: set[int] = set()
+    scores = []
+    for obj in truth["objects"]:
+        fp = np.asarray(obj["footprint_table"], dtype=float)
+        lenient_centre = fp.mean(axis=0) if len(fp) < 3 else side_normals(fp)[0]
+        centre = polygon_centroid(fp)
+        hits = [
+            (num, p, w)
+            for num, p, w in dets
+            if _inside(fp, p) or np.linalg.norm(p - lenient_centre) <= CENTRE_RADIUS_M
+        ]
+        matched_any.update(num for num, _, _ in hits)
+        round_ = is_round(obj)
+        score = ObjectScore(obj["index"], False, len(hits), None, None, None, not round_, None)
+        if not hits:
+            score.reason = "missed"
+        elif len(hits) > 1:
+            score.reason = f"split into {len(hits)} detections"
+        else:
+            num, p, w = hits[0]
+            score.number = num
+            err_m = float(np.linalg.norm(p - centre))
+            score.position_error_m = err_m
+            core = centre + STRICT_SHRINK * (fp - centre)
+            if err_m > STRICT_CENTRE_RADIUS_M and not _inside(core, p):
+                score.reason = f"off centre by {100 * err_m:.1f} cm"
+            else:
+                if round_:
+                    err = _angle_deg(w, cam - centre)
+                    tol = ROUND_FACING_TOL_DEG
+                else:
+                    box = np.asarray(obj.get("box_table", fp), dtype=float)
+                    normals, _ = accepted_normals(box, cam)
+                    err = min(_angle_deg(w, n) for n in normals)
+                    tol = FACING_TOL_DEG
+                score.facing_error_deg = err
+                score.detected = err <= tol
+                if not score.detected:
+                    score.reason = f"facing off by {err:.0f} deg"
+        scores.append(score)
+    fps = [num for num, _, _ in dets if num not in matched_any]
+    return SceneScore(scores, fps)
+
+
 def truth_dict(truth: Truth) -> dict:
     """``truth.json``: per object its scene index, settled pose, table footprint (the
     convex hull of its shape seen from above) and bounding rectangle (whose sides the
@@ -167,6 +282,7 @@ def truth_dict(truth: Truth) -> dict:
                 "position_table": [round(v, 5) for v in o["position_table"]],
                 "yaw_deg": round(o["yaw_deg"], 3),
                 "lying": o["lying"],
+                "shape": o.get("shape"),
                 "footprint_table": [[round(x, 5), round(y, 5)] for x, y in o["footprint_table"]],
                 "box_table": [[round(x, 5), round(y, 5)] for x, y in o["box_table"]],
             }

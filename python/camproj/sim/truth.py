@@ -94,6 +94,7 @@ class SimTruth:
                     "position_table": T[:3, 3].tolist(),
                     "yaw_deg": yaw,
                     "lying": bool(spec.lying),
+                    "shape": spec.shape,
                     "footprint_table": settled_footprint(spec, T0, T).tolist(),
                     "box_table": settled_footprint(spec, T0, T, box=True).tolist(),
                 }

@@ -30,9 +30,10 @@ $(STAMP_PY): $(STAMP_SYS) pyproject.toml constraints.txt
 	touch $@
 
 # Editable install: Python sources are live; the C++ extension rebuilds when cpp/ or
-# bindings/ change (this rule's prerequisites).
+# bindings/ change (this rule's prerequisites). The [baselines] extra (Open3D, for the
+# detection studies' baseline arm) is installed too, so that make test covers it.
 $(STAMP_PKG): $(STAMP_PY) $(CORE_SOURCES)
-	$(PIP_INSTALL) --no-build-isolation -e ".[test]"
+	$(PIP_INSTALL) --no-build-isolation -e ".[test,baselines]"
 	touch $@
 
 install: $(STAMP_PKG)

@@ -178,13 +178,47 @@ def test_report_tables_plots_and_gallery(tmp_path, calibration):
         assert pic.is_file() == (not r["success"])
 
 
+def test_one_trial_of_each_arm_and_the_side_by_side_report(tmp_path, calibration):
+    """A novel object's trial runs ours, the baselines and the depth-only path on one
+    frame and scores each by both criteria; the report puts them side by side."""
+    from camproj.perception.baselines import open3d_available
+    from camproj.sim.novel import novel_numbers
+
+    name = f"novel_{novel_numbers('tune')[0]}"
+    study = small_study(tmp_path, calibration, limit=1, objects=(name,), repeats=1)
+    run(study, tmp_path, progress=False)
+    (row,) = load_trials(tmp_path)
+    arms = row["result"]["arms"]
+    want = {"ours", "trivial", "depth_only"} | ({"open3d"} if open3d_available() else set())
+    assert set(arms) == want
+    for a in arms.values():
+        assert a["detected_strict"] in (0, 1) and a["ms"] is not None
+        assert len(a["strict_reasons"]) == 1 - a["detected_strict"]
+    assert row["result"]["detected_strict"] == arms["ours"]["detected_strict"]
+    text = write_report(tmp_path).read_text()
+    assert "Detectors side by side" in text and "| trivial (blob centroid" in text
+
+
+def test_object_sets_and_seeded_single_poses():
+    novel = plan("single", repeats=1, objects=["novel"])
+    assert novel and all(600 <= int(s.spec["object"][6:]) <= 699 for s in novel)
+    a, b = plan("single", 1, ["duck"], seed=1), plan("single", 1, ["duck"], seed=2)
+    xy = [tuple(s.spec["scene"]["objects"][0]["xy"]) for s in a + b]
+    assert len(set(xy)) == 10  # seeds 1 and 2: ten different poses
+    assert plan("single", 1, ["duck"])[0].key == "single-duck-p0/r0"  # seed 0 as before
+    multi = plan("multi", repeats=1, objects=["novel-tune"])
+    sep = [s for s in multi if not s.spec["occlusion"]]
+    assert all(o["name"].startswith("novel_") for s in sep for o in s.spec["scene"]["objects"])
+
+
 def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "x"
     for argv, field in [
         (["trials", "single", "--out", str(out), "--objects", "duck,unicorn"], "--objects"),
         (["trials", "single", "--out", str(out), "--limit", "-1"], "--limit"),
         (["trials", "multi", "--out", str(out), "--workers", "0"], "--workers"),
-        (["trials", "multi", "--out", str(out), "--objects", "duck"], "--objects"),
+        (["trials", "patterns", "--out", str(out), "--objects", "duck"], "--objects"),
+        (["trials", "single", "--out", str(out), "--objects", "novel_512"], "--objects"),
         (["trials", "multi", "--out", str(out), "--scheduler", "localhost:8786"], "--scheduler"),
         (["trials", "multi", "--out", str(out), "--calibration", str(tmp_path / "no.json")],
          "--calibration"),

@@ -339,7 +339,11 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", required=True, help="study folder (trials.db; a rerun resumes)")
     tr.add_argument("--limit", type=int, help="run at most the first N trials of the plan")
     tr.add_argument("--repeats", type=int, default=3, help="repeats per pose or scene [3]")
-    tr.add_argument("--objects", help="single: comma-separated library names [the 20 default]")
+    tr.add_argument(
+        "--objects",
+        help="single, multi: library, novel (random_urdfs 600-699), novel-tune (700-999), "
+        "all, or comma-separated names [single: the 20 default; multi: the library]",
+    )
     tr.add_argument("--seed", type=int, default=0, help="study seed [0]")
     tr.add_argument("--calibration", help="calibration.json (default: calibrate first)")
     tr.add_argument("--controllers", default="sipvs,ibvs,pbvs",

@@ -18,6 +18,24 @@ One calibration (made first, on the empty table, unless given; kept in
 ``DIR/calibration.json`` for a resume) serves the whole study; each worker keeps one
 rig and swaps each trial's objects in. Rows go to ``DIR/trials.db``
 (:mod:`camproj.trials.store`) through :func:`camproj.trials.runner.run`.
+
+**Arms** (issue #14). On the same blanked frame of every trial the study also runs the
+baselines of :mod:`camproj.perception.baselines` — ``trivial`` and, where Open3D is
+installed, ``open3d`` — and ``depth_only`` (our detector with the support plane from the
+depth, :func:`camproj.perception.support.detect_depth_only`, as recorded data gets it).
+Each arm's detections get patterns designed as ours are (:func:`camproj.feedback.design.
+design`, not projected: ``pattern_shown`` is whether one was placed) and are scored by
+both criteria (:func:`~camproj.eval.detection.score_scene`, the lenient one, and
+:func:`~camproj.eval.detection.score_scene_strict`), into ``result["arms"]``. The trial's
+``success`` stays ours under the lenient criterion, for continuity.
+
+**Objects and seeds.** ``objects`` is a list of names, or one set name of
+:data:`camproj.sim.library.OBJECT_SETS` (``library``, ``novel``, ``novel-tune``, ``all``).
+``seed`` 0 keeps the single study's fixed poses; another seed draws each object's five
+poses afresh (:func:`camproj.sim.generator.single_object_scene`), so seeds give disjoint
+scenes in both studies. A multi pool without a primitive tall enough to hide another
+(novel objects are meshes) draws its occluding pairs from the whole library and the rest
+of the scene from the pool.
 """
 
 from __future__ import annotations
@@ -31,7 +49,7 @@ from camproj.errors import InputError
 from camproj.perception.detect import DetectionParams
 from camproj.perception.figures import detections_dict, overlay
 from camproj.sim.generator import generate_scene, single_object_scene
-from camproj.sim.library import library_names
+from camproj.sim.library import OBJECT_SETS, known_name, library_names, object_set
 from camproj.sim.scene import Scene, parse_scene, scene_to_dict
 from camproj.trials.runner import Study, TrialSpec, WorkerState, study_context
 
@@ -72,23 +90,85 @@ def plan(
     if repeats < 1:
         raise InputError("--repeats", f"must be at least 1, got {repeats}")
     specs = []
-    if study == "single":
-        names = objects or list(SINGLE_OBJECTS)
-        unknown = sorted(set(names) - set(library_names()))
+    if objects is not None and len(objects) == 1 and objects[0] in OBJECT_SETS:
+        objects = object_set(objects[0])
+    if objects is not None:
+        unknown = sorted(n for n in set(objects) if not known_name(n))
         if unknown:
             raise InputError("--objects", f"not in the library: {', '.join(unknown)}")
+    if study == "single":
+        names = objects or list(SINGLE_OBJECTS)
         for name in names:
             for pose in range(N_POSES):
-                scene = single_object_scene(name, pose, n_poses=N_POSES)
+                scene = single_object_scene(name, pose, n_poses=N_POSES, seed=seed)
                 specs += [_spec(scene, r, object=name, pose=pose) for r in range(repeats)]
     elif study == "multi":
         for i in range(N_MULTI_SCENES):
             occ = i % 2 == 1
-            scene = generate_scene(seed * 100 + 1000 + i, kind="multi", occlusion=occ)
+            pool = objects
+            if occ and pool is not None and not _can_pair(pool):
+                pool = library_names() + list(pool)
+            scene = generate_scene(
+                seed * 100 + 1000 + i, kind="multi", occlusion=occ, object_names=pool
+            )
             specs += [_spec(scene, r, occlusion=occ) for r in range(repeats)]
     else:
         raise ValueError(f"unknown study {study!r}")
     return specs
+
+
+def _can_pair(pool: list[str]) -> bool:
+    from camproj.sim.generator import can_be_occluded, can_occlude
+
+    return any(can_occlude(n) for n in pool) and any(can_be_occluded(n) for n in pool)
+
+
+def mark_shown(dets: dict, numbers: list[int]) -> dict:
+    """``detections.json`` with each detection's ``pattern_shown``."""
+    for d in dets["objects"]:
+        d["pattern_shown"] = d["number"] in numbers
+    return dets
+
+
+def arm_scores(dets: dict, truth: dict) -> dict:
+    """One arm's tallies under both criteria."""
+    from camproj.eval.detection import score_scene, score_scene_strict
+
+    old, new = score_scene(dets, truth), score_scene_strict(dets, truth)
+    return {
+        "detected": old.detected,
+        "false_positives": len(old.false_positives),
+        "detected_strict": new.detected,
+        "false_positives_strict": len(new.false_positives),
+        "strict_reasons": [o.reason for o in new.objects if not o.detected],
+        "ms": dets.get("timing_ms", {}).get("total"),
+    }
+
+
+def baseline_arms(frame: object, cal: object, T_table_w: np.ndarray, truth: dict, name: str,
+                  params: DetectionParams | None = None) -> dict:  # fmt: skip
+    """The baselines and the depth-only path on ``frame``, each scored (module doc)."""
+    from camproj.feedback.bitmap import design_limits
+    from camproj.feedback.design import TableCoords, design
+    from camproj.frames import inv_T
+    from camproj.perception.baselines import detect_open3d, detect_trivial, open3d_available
+    from camproj.perception.detect import TablePlane
+    from camproj.perception.support import detect_depth_only
+
+    table = TablePlane.from_calibration(cal)
+    plane = TableCoords(inv_T(cal.T_w_table))
+    limits = design_limits(cal, frame.depth_m)
+    runs = {"trivial": lambda: detect_trivial(frame, table)}
+    if open3d_available():
+        runs["open3d"] = lambda: detect_open3d(frame, table)
+    runs["depth_only"] = lambda: detect_depth_only(frame, params)[0]
+    out = {}
+    for arm, run in runs.items():
+        det = run()
+        shown = [p.number for p in design(det.objects, plane, limits) if p.shown]
+        dets = mark_shown(detections_dict(det, name, T_table_w=T_table_w), shown)
+        out[arm] = arm_scores(dets, truth)
+    return out
 
 
 def detection_trial(state: WorkerState, spec: TrialSpec) -> dict:
@@ -104,9 +184,13 @@ def detection_trial(state: WorkerState, spec: TrialSpec) -> dict:
     params = DetectionParams(**p) if p else None
     shown = feedback_round(rig, state.calibration, NumberKeeper(), params)
     det = shown.detection
-    dets = detections_dict(det, scene.name, T_table_w=rig.truth.T_table_w())
+    T_table_w = rig.truth.T_table_w()
+    dets = mark_shown(detections_dict(det, scene.name, T_table_w=T_table_w), shown.numbers)
     truth = truth_dict(rig.truth)
     score = score_scene(dets, truth)
+    arms = {"ours": arm_scores(dets, truth)}
+    arms.update(baseline_arms(shown.frame, state.calibration, T_table_w, truth, scene.name,
+                              params))  # fmt: skip
     hulls = [h for _, h in shown_hulls(shown, rig.truth.T_table_w())]
     scores = score.to_dict()["objects"]
     for s, o in zip(scores, truth["objects"]):
@@ -128,6 +212,9 @@ def detection_trial(state: WorkerState, spec: TrialSpec) -> dict:
             "false_positives": len(score.false_positives),
             "patterns_shown": len(hulls),
             "overlapping_pairs": overlapping_pairs(hulls),
+            "detected_strict": arms["ours"]["detected_strict"],
+            "false_positives_strict": arms["ours"]["false_positives_strict"],
+            "arms": arms,
         },
         "timings": dict(det.timing_ms),
         "tally": (score.detected, len(scene.objects)),  # the progress bar counts objects

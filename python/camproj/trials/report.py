@@ -97,11 +97,74 @@ def detection_summary(study: str, rows: list[dict], runs: list[dict]) -> dict:
             k: block(v) for k, v in sorted(_group(rows, lambda r: r["spec"]["pose"]).items())
         }
     s["failure_reasons"] = failure_reasons(rows)
+    s["arms"] = arms_summary(rows)
+    if study == "multi":
+        s["arms_by_occlusion"] = {
+            k: arms_summary([r for r in rows if r["result"].get("occlusion") is v])
+            for k, v in (("no_occlusion", False), ("with_occlusion", True))
+        }
     det_ms = [r["timings"]["total"] for r in rows if "total" in r["timings"]]
     trial_ms = [r["timings"]["trial_ms"] for r in rows if "trial_ms" in r["timings"]]
     s["detection_ms_median"] = round(float(np.median(det_ms)), 1) if det_ms else None
     s["trial_ms_median"] = round(float(np.median(trial_ms)), 1) if trial_ms else None
     return s
+
+
+ARM_TITLES = {"ours": "ours", "trivial": "trivial (blob centroid, facing the camera)",
+              "open3d": "Open3D (plane, DBSCAN, oriented box)",
+              "depth_only": "ours, depth only (no projector calibration)"}  # fmt: skip
+
+
+def arms_summary(rows: list[dict]) -> dict:
+    """Per arm (ours, the baselines, the depth-only path; ``result["arms"]``), objects
+    detected and false positives under the lenient and the strict criterion."""
+    out: dict = {}
+    for r in rows:
+        n = r["result"].get("n_objects", 0)
+        for arm, a in r["result"].get("arms", {}).items():
+            t = out.setdefault(arm, {"trials": 0, "objects_tested": 0, "detected": 0,
+                                     "detected_strict": 0, "false_positives": 0,
+                                     "false_positives_strict": 0, "ms": [],
+                                     "strict_reasons": {}})  # fmt: skip
+            t["trials"] += 1
+            t["objects_tested"] += n
+            for k in ("detected", "detected_strict", "false_positives", "false_positives_strict"):
+                t[k] += a[k]
+            if a.get("ms") is not None:
+                t["ms"].append(a["ms"])
+            for why in a.get("strict_reasons", []):
+                key = (why or "?").split(" by ")[0]
+                t["strict_reasons"][key] = t["strict_reasons"].get(key, 0) + 1
+    for t in out.values():
+        n = t["objects_tested"]
+        t["rate"] = t["detected"] / n if n else None
+        t["rate_strict"] = t["detected_strict"] / n if n else None
+        t["ms_median"] = round(float(np.median(t["ms"])), 1) if t["ms"] else None
+        del t["ms"]
+    order = list(ARM_TITLES)
+    return dict(sorted(out.items(), key=lambda kv: order.index(kv[0]) if kv[0] in order else 99))
+
+
+def _arms_md(arms: dict, title: str = "") -> list[str]:
+    if not arms:
+        return []
+    lines = [
+        f"Detectors side by side{title} (same frames; lenient = the criterion above, "
+        "strict = eval/detection.py's score_scene_strict):",
+        "",
+        "| detector | objects | lenient | strict | false pos. (lenient / strict) "
+        "| detection ms (median) | strict failures |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for arm, t in arms.items():
+        why = ", ".join(f"{k} {v}" for k, v in sorted(t["strict_reasons"].items(),
+                                                       key=lambda kv: -kv[1]))  # fmt: skip
+        lines.append(
+            f"| {ARM_TITLES.get(arm, arm)} | {t['objects_tested']} | {_pct(t['rate'])} "
+            f"| {_pct(t['rate_strict'])} | {t['false_positives']} / "
+            f"{t['false_positives_strict']} | {t['ms_median']} | {why or '-'} |"
+        )
+    return lines + [""]
 
 
 # the studies issue's goals (beyond the seed's figures)
@@ -118,7 +181,10 @@ def _goal_line(label: str, rate: float | None, goal: float) -> str:
 
 
 def _detection_md(s: dict) -> list[str]:
-    lines = []
+    lines = _arms_md(s.get("arms", {}))
+    for key, label in (("no_occlusion", "no occlusion"), ("with_occlusion", "with occlusion")):
+        lines += _arms_md(s.get("arms_by_occlusion", {}).get(key, {}), f", {label}")
+    lines += ["Lenient criterion, ours:", ""] if lines else []
     if s["study"] == "multi":
         lines += [
             "| | objects tested | successful | success rate | seed (Table I) |",

@@ -41,7 +41,9 @@ STUDIES: dict[str, Callable[[object, Options], Study]] = {
     "single": lambda cal, o: detection_study(
         "single", cal, repeats=o.repeats, objects=o.objects, seed=o.seed
     ),
-    "multi": lambda cal, o: detection_study("multi", cal, repeats=o.repeats, seed=o.seed),
+    "multi": lambda cal, o: detection_study(
+        "multi", cal, repeats=o.repeats, objects=o.objects, seed=o.seed
+    ),
     "patterns": lambda cal, o: pattern_study(cal, seed=o.seed),
     "grasp": lambda cal, o: grasp_study(
         cal, scenes=o.scenes, starts=o.starts, controllers=o.controllers, seed=o.seed
@@ -72,8 +74,8 @@ def plan_study(name: str, options: Options) -> Study:
     """The study's trials, checked, without a calibration yet (planning is cheap)."""
     if name not in STUDIES:
         raise InputError("study", f"unknown study {name!r} (known: {', '.join(STUDIES)})")
-    if options.objects and name != "single":
-        raise InputError("--objects", f"only the single study takes it, not {name}")
+    if options.objects and name not in ("single", "multi"):
+        raise InputError("--objects", f"only the detection studies take it, not {name}")
     bad = [c for c in options.controllers if c not in CONTROLLERS]
     if bad or not options.controllers:
         raise InputError("--controllers", f"unknown {bad} (known: {', '.join(CONTROLLERS)})")

@@ -12,14 +12,15 @@ and evaluator serve all three.
   direction from p_π to the camera in the table plane. No saliency, no frame, no sides.
 - :func:`detect_open3d`: a geometric pipeline as a user would build it with Open3D
   (Zhou, Park and Koltun, "Open3D: A modern library for 3D data processing", 2018): the
-  cloud voxel-downsampled, the table found by ``segment_plane`` (RANSAC, Fischler and
-  Bolles 1981) and its inliers removed, the rest above the plane and inside the workspace
-  clustered by ``cluster_dbscan`` (Ester et al., KDD 1996), and per cluster its oriented
-  bounding box (``get_oriented_bounding_box``, PCA of the hull, robust: joggled): p_π the
-  box centre dropped onto the plane, w the box axis nearest the table plane that points
-  most nearly at the camera (the seed's Eq. 2 rule applied to the box's axes). Open3D is
-  the optional extra ``camproj[baselines]``; :func:`open3d_available` says whether it is
-  installed.
+  cloud cropped to the workspace box (the calibration's table frame, 5 cm below the
+  table to ``max_height_m`` above), voxel-downsampled, the table found by
+  ``segment_plane`` (RANSAC, Fischler and Bolles 1981) and its inliers removed, the rest
+  above the plane clustered by ``cluster_dbscan`` (Ester et al., KDD 1996), and per
+  cluster its oriented bounding box (``get_oriented_bounding_box``: PCA of the hull,
+  robust, i.e. joggled): p_π the box centre dropped onto the plane, w the box axis
+  nearest the table plane that points most nearly at the camera (the seed's Eq. 2 rule
+  applied to the box's axes). Open3D is the optional extra ``camproj[baselines]``;
+  :func:`open3d_available` says whether it is installed.
 
 Their parameters (:class:`TrivialParams`, :class:`Open3DParams`) were chosen on the
 tuning seeds only (docs/parameters.md).
@@ -89,10 +90,21 @@ def _cloud(frame: RGBDFrame, K: np.ndarray, stride: int = 1) -> tuple[np.ndarray
     return X, (v[ok] * W + u[ok])
 
 
+def _dot(X: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``X @ a`` for (N, 3) ``X`` column by column: a BLAS call on an (N, 3) array costs
+    hundreds of ms when its threads compete with other processes for the cores."""
+    return X[:, 0] * a[0] + X[:, 1] * a[1] + X[:, 2] * a[2]
+
+
+def _table_xyz(X: np.ndarray, table: TablePlane) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    T = np.asarray(table.T_w_table, float)
+    D = X - T[:3, 3]
+    return _dot(D, T[:3, 0]), _dot(D, T[:3, 1]), _dot(D, T[:3, 2])
+
+
 def _in_workspace(X: np.ndarray, table: TablePlane, wx: tuple, wy: tuple) -> np.ndarray:
-    T = table.T_w_table
-    P = (X - T[:3, 3]) @ T[:3, :3]
-    return (P[:, 0] >= wx[0]) & (P[:, 0] <= wx[1]) & (P[:, 1] >= wy[0]) & (P[:, 1] <= wy[1])
+    x, y, _ = _table_xyz(X, table)
+    return (x >= wx[0]) & (x <= wx[1]) & (y >= wy[0]) & (y <= wy[1])
 
 
 def _object(
@@ -156,7 +168,7 @@ def detect_trivial(
     K, plane = np.asarray(table.K, float), np.asarray(table.plane_w, float)
     n = plane[:3]
     X, idx = _cloud(frame, K)
-    h = X @ n + plane[3]
+    h = _dot(X, n) + plane[3]
     keep = (h > p.table_margin_m) & (h < p.max_height_m)
     keep &= _in_workspace(X, table, p.workspace_x_m, p.workspace_y_m)
     H, W = np.asarray(frame.depth_m).shape
@@ -165,18 +177,21 @@ def detect_trivial(
     count, lab = cv2.connectedComponents(mask.reshape(H, W), connectivity=8)
     where = np.zeros(H * W, np.int64)
     where[idx] = np.arange(len(idx))
-    flat = lab.reshape(-1)
+    pix = np.flatnonzero(lab.reshape(-1))
+    order = np.argsort(lab.reshape(-1)[pix], kind="stable")
+    pix = pix[order]
+    bounds = np.searchsorted(lab.reshape(-1)[pix], np.arange(1, count + 1))
     objs = []
-    for k in range(1, count):
-        pix = np.flatnonzero(flat == k)
-        if len(pix) < p.min_area_px:
+    for k in range(count - 1):
+        sel = pix[bounds[k] : bounds[k + 1]]
+        if len(sel) < p.min_area_px:
             continue
-        P = X[where[pix]]
+        P = X[where[sel]]
         c = P.mean(axis=0)
         p_pi = c - (c @ n + plane[3]) * n
-        vs, us = np.divmod(pix, W)
+        vs, us = np.divmod(sel, W)
         bbox = (int(us.min()), int(vs.min()), int(us.max()), int(vs.max()))
-        objs.append(_object(0, P, plane, p_pi, _to_camera(p_pi, n), len(pix), bbox))
+        objs.append(_object(0, P, plane, p_pi, _to_camera(p_pi, n), len(sel), bbox))
     objs = _number_left_to_right(objs, K)
     return BaselineDetection(objs, {"total": round(1e3 * (time.perf_counter() - t0), 3)})
 
@@ -192,6 +207,12 @@ def detect_open3d(
     t0 = time.perf_counter()
     K = np.asarray(table.K, float)
     X, _ = _cloud(frame, K)
+    # the region of interest, as an Open3D user crops it: the workspace box in the table
+    # frame, from 5 cm below the table to max_height_m above it
+    x, y, z = _table_xyz(X, table)
+    (x0, x1), (y0, y1) = p.workspace_x_m, p.workspace_y_m
+    roi = (z > -0.05) & (z < p.max_height_m) & (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+    X = X[roi]
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(X))
     pcd = pcd.voxel_down_sample(p.voxel_m)
     o3d.utility.random.seed(p.seed)
@@ -203,7 +224,7 @@ def detect_open3d(
     t1 = time.perf_counter()
     rest = pcd.select_by_index(inliers, invert=True)
     P = np.asarray(rest.points)
-    h = P @ plane[:3] + plane[3]
+    h = _dot(P, plane[:3]) + plane[3]
     keep = (h > p.min_height_m) & (h < p.max_height_m)
     keep &= _in_workspace(P, table, p.workspace_x_m, p.workspace_y_m)
     P = P[keep]

@@ -109,28 +109,63 @@ def fill_surface_holes(depth_m: np.ndarray, sp: SupportParams | None = None) -> 
     z = np.asarray(depth_m, dtype=np.float32).copy()
     hole = (z <= 0).astype(np.uint8)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(hole, connectivity=8)
+    if n <= 1:
+        return z
     H, W = z.shape
-    for k in range(1, n):
-        x0, y0, w, h, area = (int(v) for v in stats[k])
-        if area > sp.max_hole_px or x0 == 0 or y0 == 0 or x0 + w == W or y0 + h == H:
-            continue
-        u0, v0, u1, v1 = max(x0 - 2, 0), max(y0 - 2, 0), min(x0 + w + 2, W), min(y0 + h + 2, H)
-        m = (lab[v0:v1, u0:u1] == k).astype(np.uint8)
-        rim = (cv2.dilate(m, np.ones((5, 5), np.uint8)) > 0) & (m == 0) & (z[v0:v1, u0:u1] > 0)
-        vv, uu = np.nonzero(rim)
-        if len(vv) < 6:
-            continue
-        A = np.column_stack([uu, vv, np.ones_like(uu)]).astype(np.float64)
-        zr = z[v0:v1, u0:u1][rim].astype(np.float64)
-        coef, *_ = np.linalg.lstsq(A, zr, rcond=None)
-        keep = np.abs(A @ coef - zr) < 5 * sp.hole_fit_rms_m  # a stray speckle on the rim
-        if keep.sum() < max(6, 0.9 * len(zr)):
-            continue
-        coef, *_ = np.linalg.lstsq(A[keep], zr[keep], rcond=None)
-        if np.sqrt(np.mean((A[keep] @ coef - zr[keep]) ** 2)) > sp.hole_fit_rms_m:
-            continue
-        hv, hu = np.nonzero(m)
-        z[v0 + hv, u0 + hu] = (coef[0] * hu + coef[1] * hv + coef[2]).astype(np.float32)
+    x0, y0, w, h, area = (stats[:, k] for k in range(5))
+    ok = (area <= sp.max_hole_px) & (x0 > 0) & (y0 > 0) & (x0 + w < W) & (y0 + h < H)
+    ok[0] = False
+    # All holes at once (the same rule as one at a time, in a few passes over the image):
+    # each valid pixel within 2 px of a hole is on its rim; a pixel on two holes' rims is
+    # given to both (the largest and the smallest label of its 5x5 neighbourhood).
+    lab_ok = np.where(ok[lab], lab, 0).astype(np.int32)
+    k5 = np.ones((5, 5), np.uint8)
+    big = cv2.dilate(lab_ok.astype(np.float32), k5).astype(np.int64)
+    small = -cv2.dilate(np.where(lab_ok > 0, -lab_ok, -(n + 1)).astype(np.float32), k5)
+    small = np.where(small > n, 0, small).astype(np.int64)
+    valid = z > 0
+    vv, uu = np.nonzero(valid & (big > 0))
+    rim_lab = big[vv, uu]
+    two = small[vv, uu]
+    extra = (two > 0) & (two != rim_lab)
+    vv = np.concatenate([vv, vv[extra]])
+    uu = np.concatenate([uu, uu[extra]])
+    rim_lab = np.concatenate([rim_lab, two[extra]])
+    zr = z[vv, uu].astype(np.float64)
+    u, v = uu.astype(np.float64), vv.astype(np.float64)
+
+    def fit(keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per label, the least-squares plane z = a u + b v + c of its kept rim pixels
+        (normal equations from sums) and how many pixels it had."""
+        L = rim_lab[keep]
+        cols = (u[keep], v[keep], np.ones(int(keep.sum())))
+        M = np.zeros((n, 3, 3))
+        r = np.zeros((n, 3))
+        for i in range(3):
+            r[:, i] = np.bincount(L, cols[i] * zr[keep], minlength=n)
+            for j in range(i, 3):
+                M[:, i, j] = M[:, j, i] = np.bincount(L, cols[i] * cols[j], minlength=n)
+        count = M[:, 2, 2].copy()
+        good = count >= 6
+        good &= np.abs(np.linalg.det(np.where(good[:, None, None], M, np.eye(3)))) > 1e-9
+        coef = np.zeros((n, 3))
+        coef[good] = np.linalg.solve(M[good], r[good][:, :, None])[:, :, 0]
+        return np.where(good[:, None], coef, np.nan), count
+
+    every = np.ones(len(zr), bool)
+    coef, count = fit(every)
+    res = coef[rim_lab, 0] * u + coef[rim_lab, 1] * v + coef[rim_lab, 2] - zr
+    keep = np.abs(res) < 5 * sp.hole_fit_rms_m  # a stray speckle on the rim (nan: False)
+    coef2, kept = fit(keep)
+    res2 = coef2[rim_lab, 0] * u + coef2[rim_lab, 1] * v + coef2[rim_lab, 2] - zr
+    sq = np.bincount(rim_lab[keep], res2[keep] ** 2, minlength=n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = np.sqrt(sq / kept)
+    fill = ok & (count >= 6) & (kept >= np.maximum(6, 0.9 * count)) & (rms <= sp.hole_fit_rms_m)
+    fill &= np.all(np.isfinite(coef2), axis=1)
+    hv, hu = np.nonzero(fill[lab])
+    c = coef2[lab[hv, hu]]
+    z[hv, hu] = (c[:, 0] * hu + c[:, 1] * hv + c[:, 2]).astype(np.float32)
     return z
 
 
@@ -186,9 +221,24 @@ def detect_depth_only(
     fit: object = None,
 ) -> tuple[Detection, Support]:
     """Detection of one frame with the support plane from its depth (module docstring)."""
+    import time
+
     p = params or DetectionParams()
-    depth = fill_surface_holes(remove_flying_pixels(frame.depth_m, sp), sp)
+    t0 = time.perf_counter()
+    depth = remove_flying_pixels(frame.depth_m, sp)
+    t1 = time.perf_counter()
+    depth = fill_surface_holes(depth, sp)
+    t2 = time.perf_counter()
     support = fit_support(depth, frame.intrinsics.K, sp, fit)
+    t3 = time.perf_counter()
     p = replace(p, workspace_x_m=support.workspace_x_m, workspace_y_m=support.workspace_y_m)
     cleaned = RGBDFrame(rgb=frame.rgb, depth_m=depth, intrinsics=frame.intrinsics)
-    return detect(cleaned, support.table, p, kernels), support
+    det = detect(cleaned, support.table, p, kernels)
+    # the stages before detect(), beside its own (detections.json's timing_ms)
+    det.timing_ms.update(
+        flying_pixels=round(1e3 * (t1 - t0), 3),
+        hole_filling=round(1e3 * (t2 - t1), 3),
+        support_plane=round(1e3 * (t3 - t2), 3),
+        total_with_support=round(1e3 * (t3 - t0) + det.timing_ms["total"], 3),
+    )
+    return det, support

@@ -43,6 +43,11 @@ class DetectionParams:
     saliency_threshold: float = 0.15  # on the [0, 1] saliency map
     weight_tau: float = 0.5  # the threshold τ of p(M), a fraction of each map's maximum
     min_area_px: int = 150  # regions smaller than this (full-resolution pixels) are dropped
+    # Beyond the seed: objects whose footprint on the table (the convex hull of their points
+    # dropped onto π) is smaller than this are dropped, a size that does not shrink with
+    # distance as a pixel count does (a 242-pixel fragment beside a real mug; issue #14).
+    # The smallest library and novel footprints are 6 cm² (an upright glue stick) and 4 cm².
+    min_footprint_cm2: float = 3.0
     mahalanobis_T: float = 2.5  # the outlier threshold T of Sec. 3.4
     min_points: int = 30
     # Beyond the seed: take p_π and w from the minimum-area rectangle of the region's
@@ -50,6 +55,12 @@ class DetectionParams:
     # rule) instead of from the PCA of the visible surface, which tilts on tall or
     # obliquely seen boxes (the seed's Fig. 15 b failure). False: the seed's method.
     footprint_facing: bool = True
+    # Beyond the seed: a near-square footprint rectangle (sides within SQUARE_FOOTPRINT)
+    # faces the camera's direction only where the seen footprint is round — its hull's
+    # narrowest width at least this fraction of its widest, as the strict criterion's
+    # round objects (eval/detection.py) — and otherwise keeps the seed's w (Eq. 2 over
+    # the PCA axes): a square box or blob has sides, a can has none.
+    round_footprint_ratio: float = 0.9
     # Beyond the seed: each region split into the objects it holds by its points'
     # clusters on the table plane (perception/separate.py); None: the seed's regions.
     separation: SeparationParams | None = field(default_factory=SeparationParams)
@@ -76,6 +87,7 @@ class DetectedObject:
     # the region's points dropped onto the table plane, their convex hull (K, 3), camera
     # frame: the object's footprint as the depth map sees it
     footprint_w: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    footprint_area_m2: float = 0.0  # the area of footprint_w
 
     @property
     def T_w_o(self) -> np.ndarray:
@@ -176,9 +188,10 @@ def detect(
     t4 = time.perf_counter()
     objects = _objects(frames, labels, n, K)
     _add_footprints(objects, points, offsets, plane)
+    objects = _drop_small(objects, p.min_footprint_cm2)
     if p.footprint_facing:
         for o in objects:
-            _facing_from_footprint(o, plane)
+            _facing_from_footprint(o, plane, p.round_footprint_ratio)
     t5 = time.perf_counter()
     timing = {
         "preprocess": 1e3 * (t1 - t0),
@@ -218,16 +231,34 @@ def _add_footprints(
         on_plane = P - np.outer(P @ n + plane[3], n)
         uv = np.column_stack([on_plane @ e1, on_plane @ e2]).astype(np.float32)
         hull = cv2.convexHull(uv).reshape(-1, 2).astype(np.float64)
+        o.footprint_area_m2 = float(cv2.contourArea(hull.astype(np.float32)))
         o.footprint_w = np.outer(hull[:, 0], e1) + np.outer(hull[:, 1], e2) - plane[3] * n
+
+
+def _drop_small(objects: list[DetectedObject], min_cm2: float) -> list[DetectedObject]:
+    """Objects whose footprint is at least ``min_cm2`` (those without a footprint, fewer
+    than 3 points, go too), renumbered 1..m in their order."""
+    kept = [o for o in objects if o.footprint_area_m2 * 1e4 >= min_cm2]
+    for i, o in enumerate(kept, start=1):
+        o.number = i
+    return kept
 
 
 SQUARE_FOOTPRINT = 1.2  # footprint rectangles less elongated than this keep the PCA's w
 
 
-def _facing_from_footprint(o: DetectedObject, plane: np.ndarray) -> None:
+def _width_ratio(uv: np.ndarray) -> float:
+    """Narrowest over widest width of the (K, 2) points, over directions 2° apart."""
+    th = np.radians(np.arange(0.0, 180.0, 2.0))
+    widths = np.ptp(uv.astype(np.float64) @ np.stack([np.cos(th), np.sin(th)]), axis=0)
+    return float(widths.min() / max(widths.max(), 1e-12))
+
+
+def _facing_from_footprint(o: DetectedObject, plane: np.ndarray, round_ratio: float = 0.9) -> None:
     """p_π := the footprint rectangle's centre; w := the rectangle side normal chosen as
     Eq. (2) chooses between x_π1 and x_π2 (each signed toward the camera, then the one
-    nearer the camera's direction), unless the rectangle is nearly square; w' = N_π × w.
+    nearer the camera's direction), unless the rectangle is nearly square and the
+    footprint round (``round_ratio``: then w is the camera's direction); w' = N_π × w.
     The rectangle: perception/footprint.py (robust minimum width, not minimum area)."""
     if len(o.footprint_w) < 3:
         return
@@ -246,9 +277,14 @@ def _facing_from_footprint(o: DetectedObject, plane: np.ndarray) -> None:
     w = max(axes, key=lambda ax: float(ax @ to_cam))
     o.p_pi_w = p
     if max(rw, rh) < SQUARE_FOOTPRINT * max(min(rw, rh), 1e-6):
-        # a near-square footprint has no telling side: the side close to the camera's
-        # direction (Eq. 2's intent) is the one facing it, w = that direction itself
-        w = to_cam if np.linalg.norm(to_cam) > 0.5 else o.w_w
+        if _width_ratio(uv) >= round_ratio:
+            # a round footprint has no telling side: the side close to the camera's
+            # direction (Eq. 2's intent) is the one facing it, w = that direction itself
+            w = to_cam if np.linalg.norm(to_cam) > 0.5 else o.w_w
+        else:
+            # a near-square one has sides the rectangle of its seen part cannot tell
+            # apart from its diagonals: the seed's w (Eq. 2 over the PCA axes) instead
+            w = o.w_w
     o.w_w = w / np.linalg.norm(w)
     o.w_prime_w = np.cross(n, o.w_w)
 

@@ -192,9 +192,10 @@ def test_one_trial_of_each_arm_and_the_side_by_side_report(tmp_path, calibration
     want = {"ours", "trivial", "depth_only"} | ({"open3d"} if open3d_available() else set())
     assert set(arms) == want
     for a in arms.values():
-        assert a["detected_strict"] in (0, 1) and a["ms"] is not None
+        assert a["detected_strict"] in (0, 1) and "ms" not in a  # timings vary: not a result
         assert len(a["strict_reasons"]) == 1 - a["detected_strict"]
     assert row["result"]["detected_strict"] == arms["ours"]["detected_strict"]
+    assert all(row["timings"][f"arm_{k}_ms"] > 0 for k in arms)
     text = write_report(tmp_path).read_text()
     assert "Detectors side by side" in text and "| trivial (blob centroid" in text
 

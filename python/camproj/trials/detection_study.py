@@ -141,7 +141,6 @@ def arm_scores(dets: dict, truth: dict) -> dict:
         "detected_strict": new.detected,
         "false_positives_strict": len(new.false_positives),
         "strict_reasons": [o.reason for o in new.objects if not o.detected],
-        "ms": dets.get("timing_ms", {}).get("total"),
     }
 
 
@@ -168,6 +167,7 @@ def baseline_arms(frame: object, cal: object, T_table_w: np.ndarray, truth: dict
         shown = [p.number for p in design(det.objects, plane, limits) if p.shown]
         dets = mark_shown(detections_dict(det, name, T_table_w=T_table_w), shown)
         out[arm] = arm_scores(dets, truth)
+        out[arm]["ms"] = dets["timing_ms"].get("total")
     return out
 
 
@@ -188,9 +188,11 @@ def detection_trial(state: WorkerState, spec: TrialSpec) -> dict:
     dets = mark_shown(detections_dict(det, scene.name, T_table_w=T_table_w), shown.numbers)
     truth = truth_dict(rig.truth)
     score = score_scene(dets, truth)
-    arms = {"ours": arm_scores(dets, truth)}
+    arms = {"ours": {**arm_scores(dets, truth), "ms": det.timing_ms.get("total")}}
     arms.update(baseline_arms(shown.frame, state.calibration, T_table_w, truth, scene.name,
                               params))  # fmt: skip
+    # timings vary from run to run: kept with the trial's timings, not in its result
+    arm_ms = {f"arm_{k}_ms": a.pop("ms") for k, a in arms.items() if "ms" in a}
     hulls = [h for _, h in shown_hulls(shown, rig.truth.T_table_w())]
     scores = score.to_dict()["objects"]
     for s, o in zip(scores, truth["objects"]):
@@ -216,7 +218,7 @@ def detection_trial(state: WorkerState, spec: TrialSpec) -> dict:
             "false_positives_strict": arms["ours"]["false_positives_strict"],
             "arms": arms,
         },
-        "timings": dict(det.timing_ms),
+        "timings": {**det.timing_ms, **{k: v for k, v in arm_ms.items() if v is not None}},
         "tally": (score.detected, len(scene.objects)),  # the progress bar counts objects
     }
     if not score.success:

@@ -130,8 +130,11 @@ def arms_summary(rows: list[dict]) -> dict:
             t["objects_tested"] += n
             for k in ("detected", "detected_strict", "false_positives", "false_positives_strict"):
                 t[k] += a[k]
-            if a.get("ms") is not None:
-                t["ms"].append(a["ms"])
+            ms = r["timings"].get(
+                f"arm_{arm}_ms", r["timings"].get("total") if arm == "ours" else None
+            )
+            if ms is not None:
+                t["ms"].append(ms)
             for why in a.get("strict_reasons", []):
                 key = (why or "?").split(" by ")[0]
                 t["strict_reasons"][key] = t["strict_reasons"].get(key, 0) + 1

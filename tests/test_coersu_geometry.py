@@ -4,7 +4,7 @@
 import cv2
 import numpy as np
 import pytest
-from camproj.rig.interfaces import Intrinsics
+from camproj.rig.protocols import Intrinsics
 
 from camproj import _core
 from camproj.coersu import geometry as geo

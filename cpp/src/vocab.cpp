@@ -12,6 +12,8 @@
 
 namespace camproj::vocab {
 
+using plane::splitmix64_next;
+
 namespace {
 
 constexpr std::uint64_t kGolden = 0x9E3779B97F4A7C15ULL;

@@ -238,6 +238,40 @@ def cmd_check_scene(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_coersu(args: argparse.Namespace) -> int:
+    """``camproj coersu tune|train|classify|pick`` (seed 002; docs/coersu.md)."""
+    from camproj.app import coersu as ac
+
+    out = Path(args.out)
+    if args.action == "tune":
+        res = ac.run_tune(out, pop=args.pop, gens=args.gens, images=args.images, seed=args.seed)
+        print(json.dumps(res, indent=1))
+        return 0
+    params = ac.load_params(args.params)
+    if args.action == "train":
+        out.mkdir(parents=True, exist_ok=True)
+        store = ac.train_prototypes(params, seed=args.seed)
+        store.save(out / "prototypes.json")
+        print(f"wrote {out / 'prototypes.json'} ({len(store.names)} prototypes)")
+        return 0
+    scene = args.scene or str(ac.DEFAULT_SCENE)
+    ac.load_coersu_scene(scene)  # bad input exits 2 before any work
+    err = ac.parse_camera_error(args.camera_error)
+    if args.action == "pick":
+        target = ac.parse_target(args.target)
+    store = ac.load_store(args.prototypes, params)
+    if args.action == "classify":
+        res = ac.classify_scene(scene, out, store, params, err, args.seed)
+        for o in res["objects"]:
+            print(f"{o['label']:>9} at {o['centroid_px'][0]:.0f},{o['centroid_px'][1]:.0f} px")
+        return 0
+    res = ac.run_pick(scene, target, out, store, params, err, args.seed)
+    print(json.dumps({k: res[k] for k in ("success", "label", "true_label", "xy_error_m",
+                                          "yaw_error_deg", "frames", "failure")}))  # fmt: skip
+    print(f"wrote {out / 'pick.json'}")
+    return 0 if res["success"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="camproj",
@@ -361,6 +395,20 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="write DIR/report.md and plots from a study folder")
     rep.add_argument("dir", help="study folder (with trials.db)")
     rep.set_defaults(func=cmd_report)
+
+    cs = sub.add_parser("coersu", help="seed 002's COERSU system: tune, train, classify, pick")
+    cs.add_argument("action", choices=["tune", "train", "classify", "pick"])
+    cs.add_argument("--out", required=True, help="output directory")
+    cs.add_argument("--scene", help="COERSU scene JSON [scenes/coersu.json]")
+    cs.add_argument("--target", default="0", help="pick: class name or region index N [0]")
+    cs.add_argument("--camera-error", default="3,3", help="rough camera pose error CM,DEG [3,3]")
+    cs.add_argument("--params", help="segmentation params.json [the shipped tuned ones]")
+    cs.add_argument("--prototypes", help="prototypes.json of train [train first]")
+    cs.add_argument("--pop", type=int, default=20, help="tune: population [20]")
+    cs.add_argument("--gens", type=int, default=30, help="tune: generations [30]")
+    cs.add_argument("--images", type=int, default=10, help="tune: ground-truth views [10]")
+    cs.add_argument("--seed", type=int, default=0, help="seed (tuner, camera error) [0]")
+    cs.set_defaults(func=cmd_coersu)
 
     c = sub.add_parser("check-scene", help="validate a scene file (exit 2 with the field at fault)")
     c.add_argument("scene", help="scene JSON file")

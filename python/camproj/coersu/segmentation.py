@@ -67,6 +67,20 @@ DEFAULT_PARAMS: dict = {
     "grow_px": 1,
 }
 
+# The genetic tuner's result (python -m camproj.coersu.tune, seed 0, on the view seeds
+# 0-9; docs/coersu.md "Measured", docs/parameters.md): the pick's default.
+TUNED_PARAMS: dict = {
+    "zoom": 1,
+    "sigma_px": 0.73,
+    "edge_low": 96.0,
+    "edge_high": 288.0,
+    "color_tol": 5.2,
+    "min_area_px": 43,
+    "bg_tol": 21.0,
+    "sat_gate": 0.33,
+    "grow_px": 1,
+}
+
 EDGE_TOL_PX = 1  # Eq. 1's mismatch: an edge within 1 px (Chebyshev) of the other's matches
 
 

@@ -57,7 +57,10 @@ def load_views(folder: Path) -> tuple[list, list]:
     return images, truths
 
 
-def tune(images: list, truths: list, seed: int) -> tuple[ga.GAResult, float, float]:
+def tune(
+    images: list, truths: list, seed: int, population: int = ga.POPULATION,
+    generations: int = ga.GENERATIONS,
+) -> tuple[ga.GAResult, float, float]:  # fmt: skip
     """Run the tuner; returns (result, wall seconds, CPU seconds of this process)."""
 
     def error_of(c: np.ndarray) -> float:
@@ -67,7 +70,7 @@ def tune(images: list, truths: list, seed: int) -> tuple[ga.GAResult, float, flo
         return tuple(sorted(decode(c).items()))
 
     t0, c0 = time.perf_counter(), time.process_time()
-    res = ga.run_ga(error_of, GENES, seed, key=key)
+    res = ga.run_ga(error_of, GENES, seed, key=key, population=population, generations=generations)
     return res, time.perf_counter() - t0, time.process_time() - c0
 
 
@@ -104,14 +107,28 @@ def main(argv: list | None = None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    args.out.mkdir(parents=True, exist_ok=True)
-    res, seconds, cpu_seconds = tune(images, truths, args.seed)
+    report = run(images, truths, args.out, args.seed, test)
+    print(json.dumps(report, indent=1))
+    return 0
+
+
+def run(
+    images: list, truths: list, out: Path, seed: int = 0, test: tuple | None = None,
+    population: int = ga.POPULATION, generations: int = ga.GENERATIONS,
+) -> dict:  # fmt: skip
+    """Tune on (images, truths), write ``params.json``, ``ga_log.csv``, ``fitness.png``
+    into ``out``; with ``test`` (images, truths) the held-out errors too. The report."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    res, seconds, cpu_seconds = tune(images, truths, seed, population, generations)
     params = decode(res.best)
     report = {
         "params": params,
         "defaults": DEFAULT_PARAMS,
         "edge_tol_px": EDGE_TOL_PX,
-        "seed": args.seed,
+        "seed": seed,
+        "population": population,
+        "generations": generations,
         "views": len(images),
         "train_error": res.best_error,
         "train_error_defaults": segmentation_error(images, truths, DEFAULT_PARAMS),
@@ -126,14 +143,13 @@ def main(argv: list | None = None) -> int:
         report["test_error_reduction"] = round(
             1.0 - report["test_error"] / max(report["test_error_defaults"], 1), 4
         )
-    (args.out / "params.json").write_text(json.dumps(report, indent=1) + "\n")
-    with open(args.out / "ga_log.csv", "w", newline="") as f:
+    (out / "params.json").write_text(json.dumps(report, indent=1) + "\n")
+    with open(out / "ga_log.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(res.log[0]))
         w.writeheader()
         w.writerows(res.log)
-    plot_log(res.log, args.out / "fitness.png")
-    print(json.dumps(report, indent=1))
-    return 0
+    plot_log(res.log, out / "fitness.png")
+    return report
 
 
 if __name__ == "__main__":

@@ -212,6 +212,21 @@ class Gripper(Protocol):
         ...
 
 
+@runtime_checkable
+class TactileGripper(Gripper, Protocol):
+    """A :class:`Gripper` with fingertip tactile sensing and a settable grip force
+    (seed 002, Secs. 2.1, 3.7: touching the table and the target, grasping soft objects
+    without squeezing them). Optional: rigs without it serve the other systems."""
+
+    def finger_forces_n(self) -> np.ndarray:
+        """(2,) contact force on each finger, newtons (noisy, >= 0)."""
+        ...
+
+    def set_force_limit_n(self, force_n: float) -> None:
+        """The largest force each finger's drive applies, newtons."""
+        ...
+
+
 @dataclass(frozen=True)
 class Installation:
     """Where the rig stands: what a person measures once when setting it up.

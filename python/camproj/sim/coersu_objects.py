@@ -46,7 +46,7 @@ import pybullet as pb
 
 from camproj import _core
 from camproj.frames import quat_from_R, rot_z
-from camproj.rig.interfaces import Intrinsics
+from camproj.rig.protocols import Intrinsics
 from camproj.sim._quiet import quiet_fds
 from camproj.sim.render import TINY_PIXEL_OFFSET, _gl, projection_matrix, view_matrix
 from camproj.sim.rig_config import RigConfig, ViewConfig

@@ -306,3 +306,30 @@ class SimGripper:
     def finger_links(self) -> set[int]:
         """The gripper's finger links (a grasp touches only these)."""
         return set(FINGER_JOINTS)
+
+    # -- tactile sensing (the optional TactileGripper protocol) ---------------------------
+    tactile_noise_n = 0.05  # standard deviation of each finger's force reading
+
+    def finger_forces_n(self) -> np.ndarray:
+        """(2,) contact force on each finger, newtons: the sum of PyBullet's contact
+        normal forces on the finger link against anything but the arm, plus seeded
+        Gaussian noise (``tactile_noise_n``), clipped at 0. A force, not what touched."""
+        arm = self.arm
+        c = arm.world.client
+        rng = getattr(self, "_tactile_rng", None)
+        if rng is None:
+            rng = self._tactile_rng = np.random.default_rng([arm.world.scene.seed, 17])
+        out = np.zeros(2)
+        for i, link in enumerate(FINGER_JOINTS):
+            pts = pb.getContactPoints(bodyA=arm.uid, linkIndexA=link, physicsClientId=c)
+            out[i] = sum(p[9] for p in pts if p[2] != arm.uid)
+        return np.clip(out + rng.normal(0.0, self.tactile_noise_n, 2), 0.0, None)
+
+    def set_force_limit_n(self, force_n: float) -> None:
+        """The largest force each finger's drive applies, newtons (the grip force of a
+        closed grasp; 20 N by default)."""
+        if not (np.isfinite(force_n) and force_n > 0):
+            raise ValueError(f"force_n: must be > 0, got {force_n}")
+        arm = self.arm
+        arm.world.finger_force_n = float(force_n)
+        arm.world.hold_arm(arm.uid, arm.joint_positions(), arm._finger_m)

@@ -155,7 +155,7 @@ class SimWorld:
         )  # fmt: skip
         pb.setJointMotorControlArray(
             uid, list(FINGER_JOINTS), pb.POSITION_CONTROL, targetPositions=[finger_m] * 2,
-            forces=[20.0, 20.0], physicsClientId=c,
+            forces=[getattr(self, "finger_force_n", 20.0)] * 2, physicsClientId=c,
         )  # fmt: skip
 
     def _spawn(self, o: ObjectSpec) -> int:

@@ -1,0 +1,60 @@
+"""Grading of a COERSU pick against the simulator's truth (seed 002, Sec. 3.4-3.7): the
+only COERSU code that reads truth, and only through :class:`camproj.rig.truth.Truth`.
+
+:class:`PickGrader` snapshots the objects when the pick recognises its target and when
+it grasps (the pick's ``on_event`` hook), and at the end writes ``pick.json``'s truth
+fields: ``true_label`` (the object nearest to where the fingers went down),
+``xy_error_m`` (the tool centre point's horizontal distance to the true object's
+centre at the grasp), ``yaw_error_deg`` (the fingers' closing direction against the
+object's minor axis, folded to [0, 90]) and ``lifted`` (the object at least 5 cm above
+its resting height after the lift).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from camproj.rig.truth import Truth
+
+ELONGATED = ("banana", "cucumber", "eggplant", "spoon", "fork", "knife")
+LIFT_M = 0.05
+
+
+def _fold_axis(a_deg: float) -> float:
+    a = (a_deg + 90.0) % 180.0 - 90.0
+    return abs(a)
+
+
+class PickGrader:
+    """Truth snapshots of a pick, for its grade."""
+
+    def __init__(self, truth: Truth) -> None:
+        self.truth = truth
+        self.at_start = truth.objects()
+        self.at_grasp: list | None = None
+
+    def on_event(self, name: str, record: object) -> None:
+        if name == "grasp":
+            self.at_grasp = self.truth.objects()
+
+    def grade(self, record: object) -> dict:
+        """The truth fields of ``pick.json`` for a finished :class:`PickRecord`."""
+        out: dict = {"true_label": None, "xy_error_m": None, "yaw_error_deg": None}
+        out["lifted"] = False
+        if record.grasp_tool_pose is None or self.at_grasp is None or not self.at_grasp:
+            return out
+        T = np.asarray(record.grasp_tool_pose)
+        p = T[:3, 3]
+        near = min(
+            self.at_grasp, key=lambda o: np.linalg.norm(np.subtract(o["position_table"][:2], p[:2]))
+        )
+        out["true_label"] = near["name"]
+        out["xy_error_m"] = float(np.linalg.norm(np.subtract(near["position_table"][:2], p[:2])))
+        close_yaw = float(np.degrees(np.arctan2(T[1, 1], T[0, 1])))  # tool y: closing
+        if near["name"] in ELONGATED:
+            out["yaw_error_deg"] = _fold_axis(close_yaw - (near["yaw_deg"] + 90.0))
+        z0 = near["position_table"][2]
+        now = {o["uid"]: o for o in self.truth.objects()}
+        if near["uid"] in now:
+            out["lifted"] = bool(now[near["uid"]]["position_table"][2] > z0 + LIFT_M)
+        return out

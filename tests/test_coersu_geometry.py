@@ -4,12 +4,12 @@
 import cv2
 import numpy as np
 import pytest
-from camproj.rig.protocols import Intrinsics
 
 from camproj import _core
 from camproj.coersu import geometry as geo
 from camproj.coersu import orientation as ori
 from camproj.frames import look_at
+from camproj.rig.protocols import Intrinsics
 
 K = Intrinsics.from_hfov(640, 480, 62.0).K
 T_TRUE = look_at(np.array([0.0, -0.55, 0.80]), np.array([0.0, -0.12, 0.0]))

@@ -155,8 +155,30 @@ def cmd_grasp(args: argparse.Namespace) -> int:
     return 0 if result["success"] else 1
 
 
+def _coersu_trials(args: argparse.Namespace) -> int:
+    """The COERSU studies (seed 002), standalone for now (not yet on the runner's store):
+    ``coersu-recognition`` and ``coersu-pose`` run the recognition-and-yaw study,
+    ``coersu-pick`` the pick against the camera-pose error beside the open loop."""
+    out = Path(args.out)
+    if args.study == "coersu-pick":
+        from camproj.trials.coersu_pick_study import run as run_pick_study
+
+        levels = [0.0, 2.5, 5.0, 7.5, 10.0]
+        summary = run_pick_study(out, levels, args.repeats, first_seed=100 + 10 * args.seed)
+    else:
+        from camproj.app.coersu import TUNED_PARAMS
+        from camproj.trials.coersu_recognition import run as run_recognition
+
+        summary = run_recognition(out, dict(TUNED_PARAMS), args.seed)
+    print(json.dumps(summary, indent=1))
+    return 0
+
+
 def cmd_trials(args: argparse.Namespace) -> int:
     import os
+
+    if args.study.startswith("coersu-"):
+        return _coersu_trials(args)
 
     from camproj.trials.report import study_markdown
     from camproj.trials.studies import Options, run_named
@@ -366,7 +388,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5 (resumable)")
     tr.add_argument(
-        "study", choices=["single", "multi", "patterns", "grasp"],
+        "study",
+        choices=["single", "multi", "patterns", "grasp", "coersu-recognition", "coersu-pose",
+                 "coersu-pick"],
         help="single- or multi-object detection (Sec. 5.2), the patterns' placement, or "
         "grasping (Sec. 5.3)",
     )  # fmt: skip

@@ -321,9 +321,13 @@ def pick(
         # 3. the coarse position at the first height
         xy = cam.map_pixels(c, h_c)[0, :2]
         R.coarse_xy_m = xy.tolist()
+        # while servoing the fingers close across the line of sight, side by side in the
+        # image: closing towards the camera, the hand would hide them
+        to_cam = cam.centre[:2] - xy
+        sy = ori.fold_axis_deg(float(np.degrees(np.arctan2(to_cam[1], to_cam[0]))) + 90.0)
         z1, z2 = z_table + P.h1_m, z_table + P.h2_m
         g.set_opening(0.0)
-        if not tool.move(np.array([xy[0], xy[1], z1]), yaw):
+        if not tool.move(np.array([xy[0], xy[1], z1]), sy):
             R.failure = "coarse_position_out_of_reach"
             return R
         # 4. relative servoing at the two heights
@@ -331,12 +335,12 @@ def pick(
             P1 = np.array([xy[0], xy[1], z1])
             P2 = np.array([xy[0], xy[1], z2])
         else:
-            P1 = servo_at_height(rig, cam, tool, c, z1, yaw, P, R, "h1")
+            P1 = servo_at_height(rig, cam, tool, c, z1, sy, P, R, "h1")
             P2 = None
             if P1 is not None:
                 p = tool.position()
-                tool.move(np.array([p[0], p[1], z2]), yaw)
-                P2 = servo_at_height(rig, cam, tool, c, z2, yaw, P, R, "h2")
+                tool.move(np.array([p[0], p[1], z2]), sy)
+                P2 = servo_at_height(rig, cam, tool, c, z2, sy, P, R, "h2")
         if P1 is None or P2 is None:
             R.failure = "servo_not_converged"
             return R
@@ -345,9 +349,9 @@ def pick(
         al = {"attempt": attempt, "P1": P1.tolist(), "P2": P2.tolist(), "h_target_m": h_c,
               "d_m": corr["d"].tolist(), "alpha_deg": corr["alpha_deg"]}  # fmt: skip
         T = corr["target"]
-        tool.move(np.array([T[0], T[1], z2]), yaw)
+        tool.move(np.array([T[0], T[1], z2]), sy)
         # 6. verification by touch (closed fingers)
-        z_touch, _ = touch_down(tool, yaw, z_table - 0.02, P)
+        z_touch, _ = touch_down(tool, sy, z_table - 0.02, P)
         present = z_touch is not None and touched_target(z_touch, z_table, P.verify_threshold_m)
         R.verification.append(
             {"attempt": attempt, "touch_z_m": z_touch, "table_z_m": z_table,

@@ -401,5 +401,5 @@ def pick(
         if not R.success:
             R.failure = "nothing_held"
         return R
-    R.failure = "target_missing"
+    R.failure = "table_touched_every_attempt"  # the target seen but never touched
     return R

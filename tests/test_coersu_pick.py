@@ -94,3 +94,16 @@ def test_cli_bad_input_exits_2(tmp_path, capsys, argv, field):
     rc = main(["coersu", argv[0], "--out", str(tmp_path / "o"), *argv[1:]])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and field in err and len(err.splitlines()) == 1
+
+
+def test_cli_tune_writes_its_outputs(tmp_path):
+    out = tmp_path / "t"
+    assert (
+        main(["coersu", "tune", "--out", str(out), "--pop", "2", "--gens", "1", "--images", "1"])
+        == 0
+    )
+    rep = json.loads((out / "params.json").read_text())
+    assert rep["population"] == 2 and rep["generations"] == 1 and rep["views"] == 1
+    assert (out / "ga_log.csv").read_text().count("\n") == 2  # header, the one generation
+    for name in ("fitness.png", "fig5_view100.png"):
+        assert (out / name).stat().st_size > 0

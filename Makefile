@@ -17,7 +17,7 @@ CPP_FILES := $(filter %.cpp %.hpp,$(CORE_SOURCES)) \
 CTEST_DIR ?= build/ctest
 DEMO_OUT ?= out/demo
 
-.PHONY: all install demo test lint format ctest bench clean
+.PHONY: all install demo demo-coersu test lint format ctest bench clean
 all: install
 
 $(STAMP_SYS): packages-debian.txt scripts/install-system-deps.sh
@@ -45,6 +45,12 @@ install: $(STAMP_PKG)
 
 demo: install
 	$(VENV)/bin/camproj demo --out $(DEMO_OUT)
+
+# seed 002 (COERSU) on its default scene: train, classify, pick the egg
+demo-coersu: install
+	$(VENV)/bin/camproj coersu train --out $(DEMO_OUT)/coersu
+	$(VENV)/bin/camproj coersu classify --out $(DEMO_OUT)/coersu/classify --prototypes $(DEMO_OUT)/coersu/prototypes.json
+	$(VENV)/bin/camproj coersu pick --out $(DEMO_OUT)/coersu/pick --target egg --prototypes $(DEMO_OUT)/coersu/prototypes.json
 
 lint: install
 	$(VENV)/bin/ruff check python tests bench

@@ -168,8 +168,30 @@ def cmd_grasp(args: argparse.Namespace) -> int:
     return 0 if result["success"] else 1
 
 
+def _coersu_trials(args: argparse.Namespace) -> int:
+    """The COERSU studies (seed 002), standalone for now (not yet on the runner's store):
+    ``coersu-recognition`` and ``coersu-pose`` run the recognition-and-yaw study,
+    ``coersu-pick`` the pick against the camera-pose error beside the open loop."""
+    out = Path(args.out)
+    if args.study == "coersu-pick":
+        from camproj.trials.coersu_pick_study import run as run_pick_study
+
+        levels = [0.0, 2.5, 5.0, 7.5, 10.0]
+        summary = run_pick_study(out, levels, args.repeats, first_seed=100 + 10 * args.seed)
+    else:
+        from camproj.app.coersu import TUNED_PARAMS
+        from camproj.trials.coersu_recognition import run as run_recognition
+
+        summary = run_recognition(out, dict(TUNED_PARAMS), args.seed)
+    print(json.dumps(summary, indent=1))
+    return 0
+
+
 def cmd_trials(args: argparse.Namespace) -> int:
     import os
+
+    if args.study.startswith("coersu-"):
+        return _coersu_trials(args)
 
     from camproj.trials.report import study_markdown
     from camproj.trials.studies import Options, run_named
@@ -262,6 +284,40 @@ def _sensors_arg(parser: argparse.ArgumentParser) -> None:
         help="the simulated rig's sensor and actuator models (docs/rig.md): realistic "
         "(noise, distortion, latency, lag) or ideal (exact) [the scene's, else realistic]",
     )  # fmt: skip
+
+
+def cmd_coersu(args: argparse.Namespace) -> int:
+    """``camproj coersu tune|train|classify|pick`` (seed 002; docs/coersu.md)."""
+    from camproj.app import coersu as ac
+
+    out = Path(args.out)
+    if args.action == "tune":
+        res = ac.run_tune(out, pop=args.pop, gens=args.gens, images=args.images, seed=args.seed)
+        print(json.dumps(res, indent=1))
+        return 0
+    params = ac.load_params(args.params)
+    if args.action == "train":
+        out.mkdir(parents=True, exist_ok=True)
+        store = ac.train_prototypes(params, seed=args.seed)
+        store.save(out / "prototypes.json")
+        print(f"wrote {out / 'prototypes.json'} ({len(store.names)} prototypes)")
+        return 0
+    scene = args.scene or str(ac.DEFAULT_SCENE)
+    ac.load_coersu_scene(scene)  # bad input exits 2 before any work
+    err = ac.parse_camera_error(args.camera_error)
+    if args.action == "pick":
+        target = ac.parse_target(args.target)
+    store = ac.load_store(args.prototypes, params)
+    if args.action == "classify":
+        res = ac.classify_scene(scene, out, store, params, err, args.seed)
+        for o in res["objects"]:
+            print(f"{o['label']:>9} at {o['centroid_px'][0]:.0f},{o['centroid_px'][1]:.0f} px")
+        return 0
+    res = ac.run_pick(scene, target, out, store, params, err, args.seed)
+    print(json.dumps({k: res[k] for k in ("success", "label", "true_label", "xy_error_m",
+                                          "yaw_error_deg", "frames", "failure")}))  # fmt: skip
+    print(f"wrote {out / 'pick.json'}")
+    return 0 if res["success"] else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -376,7 +432,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5 (resumable)")
     tr.add_argument(
-        "study", choices=["single", "multi", "patterns", "grasp"],
+        "study",
+        choices=["single", "multi", "patterns", "grasp", "coersu-recognition", "coersu-pose",
+                 "coersu-pick"],
         help="single- or multi-object detection (Sec. 5.2), the patterns' placement, or "
         "grasping (Sec. 5.3)",
     )  # fmt: skip
@@ -422,6 +480,20 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="write DIR/report.md and plots from a study folder")
     rep.add_argument("dir", help="study folder (with trials.db)")
     rep.set_defaults(func=cmd_report)
+
+    cs = sub.add_parser("coersu", help="seed 002's COERSU system: tune, train, classify, pick")
+    cs.add_argument("action", choices=["tune", "train", "classify", "pick"])
+    cs.add_argument("--out", required=True, help="output directory")
+    cs.add_argument("--scene", help="COERSU scene JSON [scenes/coersu.json]")
+    cs.add_argument("--target", default="0", help="pick: class name or region index N [0]")
+    cs.add_argument("--camera-error", default="3,3", help="rough camera pose error CM,DEG [3,3]")
+    cs.add_argument("--params", help="segmentation params.json [the shipped tuned ones]")
+    cs.add_argument("--prototypes", help="prototypes.json of train [train first]")
+    cs.add_argument("--pop", type=int, default=20, help="tune: population [20]")
+    cs.add_argument("--gens", type=int, default=30, help="tune: generations [30]")
+    cs.add_argument("--images", type=int, default=10, help="tune: ground-truth views [10]")
+    cs.add_argument("--seed", type=int, default=0, help="seed (tuner, camera error) [0]")
+    cs.set_defaults(func=cmd_coersu)
 
     c = sub.add_parser("check-scene", help="validate a scene file (exit 2 with the field at fault)")
     c.add_argument("scene", help="scene JSON file")

@@ -77,7 +77,11 @@ DArray region_moments(const py::object& labels_o, int n, const py::object& rgb_o
   auto labels = require<std::int32_t>(labels_o, "labels", {-1, -1});
   const py::ssize_t H = labels.shape(0), W = labels.shape(1);
   auto rgb = require<std::uint8_t>(rgb_o, "rgb", {H, W, 3});
-  if (n < 0) throw py::value_error("n: must be >= 0, got " + std::to_string(n));
+  // before the (n, 17) allocation: labels lie in [0, n], more labels than pixels is absurd
+  if (n < 0 || n > H * W) {
+    throw py::value_error("n: must be in [0, H * W] = [0, " + std::to_string(H * W) + "], got " +
+                          std::to_string(n));
+  }
   DArray out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(coersu::kMomentColumns)});
   coersu::DMap out_m(out.mutable_data(), n, coersu::kMomentColumns);
   const coersu::ConstI32Map l(labels.data(), H, W);

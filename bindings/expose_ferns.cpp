@@ -5,6 +5,7 @@
 #include <pybind11/pybind11.h>
 
 #include <cstdint>
+#include <string>
 
 #include "camproj/ferns.hpp"
 #include "ndarray.hpp"
@@ -21,20 +22,25 @@ ConstI32Map i32_map(const py::array_t<std::int32_t, py::array::c_style>& a, py::
 }
 
 ferns::Model train(const py::object& tmpl_o, const py::object& kp_o, const py::object& pairs_o,
-                   const py::object& warps_o, int patch_radius, int box_radius, float prior,
+                   const py::object& warps_o, int patch_radius, int box_radius, double prior,
                    int background) {
   auto tmpl = require<std::uint8_t>(tmpl_o, "template", {-1, -1});
   auto kp = require<std::int32_t>(kp_o, "keypoints", {-1, 2});
   auto pairs = require<std::int32_t>(pairs_o, "pairs", {-1, -1, 4});
   auto warps = require<double>(warps_o, "warps", {-1, 2, 3});
   if (background < 0 || background > 255) throw py::value_error("background: must be in [0, 255]");
+  // a double here, checked before the narrowing to the kernel's float
+  if (!(prior > 0.0) || !(prior <= 1e30)) {
+    throw py::value_error("prior: must be in (0, 1e30], got " + std::to_string(prior));
+  }
   if (pairs.shape(0) < 1 || pairs.shape(1) < 1)
     throw py::value_error("pairs: M and S must be >= 1");
   const ConstI32Map pmap(pairs.data(), pairs.shape(0) * pairs.shape(1), 4);
   const Eigen::Map<const RowMajorD> wmap(warps.data(), warps.shape(0), 6);
   py::gil_scoped_release release;
   return ferns::train(u8_map(tmpl), i32_map(kp, 2), pmap, static_cast<int>(pairs.shape(1)), wmap,
-                      patch_radius, box_radius, prior, static_cast<std::uint8_t>(background));
+                      patch_radius, box_radius, static_cast<float>(prior),
+                      static_cast<std::uint8_t>(background));
 }
 
 py::dict classify(const ferns::Model& model, const py::object& im_o, const py::object& kp_o) {
@@ -100,7 +106,7 @@ void expose_ferns(py::module_& m) {
       });
   m.def("ferns_train", &train, py::arg("template"), py::arg("keypoints"), py::arg("pairs"),
         py::arg("warps"), py::kw_only(), py::arg("patch_radius") = 15, py::arg("box_radius") = 2,
-        py::arg("prior") = 1.0f, py::arg("background") = 0,
+        py::arg("prior") = 1.0, py::arg("background") = 0,
         "Train M ferns of S box-smoothed intensity comparisons (pairs: M x S x 4 int32) on "
         "the template's keypoints (C x 2 int32, x y) seen under the affine warps (W x 2 x 3).");
   m.def("ferns_classify", &classify, py::arg("model"), py::arg("image"), py::arg("keypoints"),

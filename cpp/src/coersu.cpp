@@ -196,8 +196,9 @@ int components8(const std::vector<std::uint8_t>& mask, Index h, Index w, std::ve
 
 void check_params(const SegmentParams& p) {
   auto finite_nonneg = [](double v, const char* name) {
-    if (!std::isfinite(v) || v < 0.0) {
-      fail(std::string(name) + ": must be finite and >= 0, got " + std::to_string(v));
+    // 1e9: its square (the hysteresis thresholds) and the value itself cast to float exactly
+    if (!std::isfinite(v) || v < 0.0 || v > 1e9) {
+      fail(std::string(name) + ": must be finite and in [0, 1e9], got " + std::to_string(v));
     }
   };
   if (p.zoom < 1 || p.zoom > 8) fail("zoom: must be in 1..8, got " + std::to_string(p.zoom));
@@ -454,7 +455,9 @@ long long edge_mismatch(const ConstU8Map& edges, const ConstU8Map& truth, int to
 
 void region_moments(const ConstI32Map& labels, int n, const ConstU8Map& rgb, DMap out) {
   const Index H = labels.rows(), W = labels.cols();
-  if (n < 0) fail("n: must be >= 0, got " + std::to_string(n));
+  if (n < 0 || n > H * W) {
+    fail("n: must be in [0, H * W] = [0, " + std::to_string(H * W) + "], got " + std::to_string(n));
+  }
   if (rgb.rows() != H || rgb.cols() != 3 * W) fail("rgb: must be H x W x 3 like labels");
   if (out.rows() != n || out.cols() != kMomentColumns) fail("out: must be n x 17");
   const std::size_t nn = static_cast<std::size_t>(n) + 1;

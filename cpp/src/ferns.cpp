@@ -29,8 +29,29 @@ inline std::int64_t box(const IntegralImage& S, int x, int y, int r) {
   return S(y + r + 1, x + r + 1) - S(y - r, x + r + 1) - S(y + r + 1, x - r) + S(y - r, x - r);
 }
 
-inline bool inside(int x, int y, int margin, Eigen::Index W, Eigen::Index H) {
+// in 64-bit (keypoints are any int32, margin up to 2 kMaxRadius): no overflow
+inline bool inside(std::int64_t x, std::int64_t y, std::int64_t margin, Eigen::Index W,
+                   Eigen::Index H) {
   return x - margin >= 0 && y - margin >= 0 && x + margin <= W - 1 && y + margin <= H - 1;
+}
+
+// the same test on a rounded double (a warped keypoint: any finite or non-finite value),
+// before any cast to int
+inline bool inside_d(double x, double y, int margin, Eigen::Index W, Eigen::Index H) {
+  return x - margin >= 0 && y - margin >= 0 && x + margin <= static_cast<double>(W - 1) &&
+         y + margin <= static_cast<double>(H - 1);
+}
+
+// bounds of the arguments: radii, image size, model size (counts and log_prob entries)
+constexpr int kMaxRadius = 1024;
+constexpr std::int64_t kMaxPixels = std::int64_t{1} << 26;
+constexpr std::int64_t kMaxModelEntries = std::int64_t{1} << 26;
+
+void check_image(const ConstU8Map& im, const char* name) {
+  if (static_cast<std::int64_t>(im.rows()) * im.cols() > kMaxPixels) {
+    throw std::invalid_argument(std::string(name) + ": at most 2^26 pixels, got " +
+                                std::to_string(im.rows()) + " x " + std::to_string(im.cols()));
+  }
 }
 
 // fern indices of a keypoint at (x, y); out[m]
@@ -47,12 +68,13 @@ inline void fern_indices(const IntegralImage& S, const std::int32_t* pairs, int 
   }
 }
 
-inline int round_half_up(double v) { return static_cast<int>(std::floor(v + 0.5)); }
+inline double round_half_up(double v) { return std::floor(v + 0.5); }
 
 }  // namespace
 
 RowMajorU8 warp(const ConstU8Map& T, const Eigen::Matrix<double, 2, 3>& A,
                 std::uint8_t background) {
+  check_image(T, "template");
   const double a = A(0, 0), b = A(0, 1), c = A(1, 0), d = A(1, 1);
   const double det = a * d - b * c;
   if (!(std::abs(det) > 1e-12) || !A.allFinite()) {
@@ -78,14 +100,15 @@ RowMajorU8 warp(const ConstU8Map& T, const Eigen::Matrix<double, 2, 3>& A,
       const double val =
           (((1.0 - fx) * (1.0 - fy)) * T(yi, xi) + (fx * (1.0 - fy)) * T(yi, xi + 1)) +
           ((1.0 - fx) * fy) * T(yi + 1, xi) + (fx * fy) * T(yi + 1, xi + 1);
-      out(v, u) = static_cast<std::uint8_t>(std::min(255, std::max(0, round_half_up(val))));
+      out(v, u) = static_cast<std::uint8_t>(std::min(255.0, std::max(0.0, round_half_up(val))));
     }
   }
   return out;
 }
 
 IntegralImage box_sums(const ConstU8Map& image, int r) {
-  if (r < 0) throw std::invalid_argument("box_radius: must be >= 0");
+  if (r < 0 || r > kMaxRadius) throw std::invalid_argument("box_radius: must be in [0, 1024]");
+  check_image(image, "image");
   const IntegralImage S = integral(image);
   IntegralImage B = IntegralImage::Zero(image.rows(), image.cols());
   for (Eigen::Index y = r; y + r < image.rows(); ++y)
@@ -101,8 +124,15 @@ Model train(const ConstU8Map& tmpl, const ConstI32Map& keypoints, const ConstI32
   if (pairs.cols() != 4 || pairs.rows() % depth != 0 || pairs.rows() == 0) {
     throw std::invalid_argument("pairs: expected (M*S) x 4 comparisons");
   }
-  if (patch_radius < 1) throw std::invalid_argument("patch_radius: must be >= 1");
-  if (box_radius < 0) throw std::invalid_argument("box_radius: must be >= 0");
+  if (patch_radius < 1 || patch_radius > kMaxRadius) {
+    throw std::invalid_argument("patch_radius: must be in [1, 1024], got " +
+                                std::to_string(patch_radius));
+  }
+  if (box_radius < 0 || box_radius > kMaxRadius) {
+    throw std::invalid_argument("box_radius: must be in [0, 1024], got " +
+                                std::to_string(box_radius));
+  }
+  check_image(tmpl, "template");
   if (!(prior > 0.0f) || !std::isfinite(prior)) throw std::invalid_argument("prior: must be > 0");
   if (keypoints.cols() != 2 || keypoints.rows() < 1) {
     throw std::invalid_argument("keypoints: expected C x 2 (x, y), C >= 1");
@@ -110,8 +140,15 @@ Model train(const ConstU8Map& tmpl, const ConstI32Map& keypoints, const ConstI32
   if (warps.cols() != 6 || warps.rows() < 1) {
     throw std::invalid_argument("warps: expected W x 2 x 3 affine maps");
   }
+  const std::int64_t entries = static_cast<std::int64_t>(pairs.rows() / depth) *
+                               (std::int64_t{1} << depth) * keypoints.rows();
+  if (entries > kMaxModelEntries) {
+    throw std::invalid_argument("pairs, keypoints: M * 2^S * C = " + std::to_string(entries) +
+                                " model entries, at most 2^26");
+  }
   for (Eigen::Index i = 0; i < pairs.size(); ++i) {
-    if (std::abs(pairs.data()[i]) > patch_radius) {
+    const std::int32_t o = pairs.data()[i];  // not std::abs: INT32_MIN
+    if (o < -patch_radius || o > patch_radius) {
       throw std::invalid_argument("pairs: offsets must lie in [-patch_radius, patch_radius]");
     }
   }
@@ -139,10 +176,11 @@ Model train(const ConstU8Map& tmpl, const ConstI32Map& keypoints, const ConstI32
     for (std::size_t c = 0; c < C; ++c) {
       const double kx = keypoints(static_cast<Eigen::Index>(c), 0);
       const double ky = keypoints(static_cast<Eigen::Index>(c), 1);
-      const int x = round_half_up((A(0, 0) * kx + A(0, 1) * ky) + A(0, 2));
-      const int y = round_half_up((A(1, 0) * kx + A(1, 1) * ky) + A(1, 2));
-      if (!inside(x, y, margin, im.cols(), im.rows())) continue;
-      fern_indices(S, m.pairs.data(), m.n_ferns, depth, x, y, box_radius, idx.data());
+      const double xd = round_half_up((A(0, 0) * kx + A(0, 1) * ky) + A(0, 2));
+      const double yd = round_half_up((A(1, 0) * kx + A(1, 1) * ky) + A(1, 2));
+      if (!inside_d(xd, yd, margin, im.cols(), im.rows())) continue;  // NaN, far away too
+      fern_indices(S, m.pairs.data(), m.n_ferns, depth, static_cast<int>(xd), static_cast<int>(yd),
+                   box_radius, idx.data());
       for (std::size_t f = 0; f < M; ++f)
         ++m.counts[(f * F + static_cast<std::size_t>(idx[f])) * C + c];
       ++m.class_samples[c];
@@ -165,6 +203,7 @@ Model train(const ConstU8Map& tmpl, const ConstI32Map& keypoints, const ConstI32
 std::vector<Match> classify(const Model& model, const ConstU8Map& image,
                             const ConstI32Map& keypoints) {
   if (keypoints.cols() != 2) throw std::invalid_argument("keypoints: expected Q x 2 (x, y)");
+  check_image(image, "image");
   const IntegralImage S = integral(image);
   const std::size_t F = std::size_t{1} << model.depth,
                     C = static_cast<std::size_t>(model.n_classes);

@@ -16,6 +16,28 @@ namespace {
 
 constexpr std::uint64_t kGolden = 0x9E3779B97F4A7C15ULL;
 
+// The tree's bounds (build and load): node ids are int32 and quantize() allocates
+// n x levels, so the full tree 1 + k + ... + k^L must have fewer than 2^31 nodes
+// (k = 10: L <= 9; k = 2: L <= 30); Lloyd steps are bounded so that a build ends.
+constexpr int kMaxIterations = 1000;
+
+// "" when k and L are within the bounds, else why not
+std::string tree_bounds_error(std::int64_t k, std::int64_t L) {
+  if (k < 2) return "branching: must be >= 2, got " + std::to_string(k);
+  if (L < 1) return "levels: must be >= 1, got " + std::to_string(L);
+  std::int64_t level = 1, total = 1;
+  for (std::int64_t l = 1; l <= L; ++l) {
+    level = level > (std::int64_t{1} << 31) / k ? std::int64_t{1} << 31 : level * k;  // saturate
+    total += level;
+    if (total >= (std::int64_t{1} << 31)) {
+      return "branching, levels: the full tree (branching^levels leaves, branching = " +
+             std::to_string(k) + ", levels = " + std::to_string(L) +
+             ") must have fewer than 2^31 nodes";
+    }
+  }
+  return "";
+}
+
 // sum_j (x_j - c_j)^2 in coordinate order, double arithmetic
 inline double dist2(const float* x, const double* c, int dim) {
   double s = 0.0;
@@ -130,9 +152,12 @@ struct Builder {
 }  // namespace
 
 Tree build_tree(const ConstDescMap& desc, const TreeParams& params) {
-  if (params.branching < 2) throw std::invalid_argument("branching: must be >= 2");
-  if (params.levels < 1) throw std::invalid_argument("levels: must be >= 1");
-  if (params.iterations < 0) throw std::invalid_argument("iterations: must be >= 0");
+  const std::string bad = tree_bounds_error(params.branching, params.levels);
+  if (!bad.empty()) throw std::invalid_argument(bad);
+  if (params.iterations < 0 || params.iterations > kMaxIterations) {
+    throw std::invalid_argument("iterations: must be in [0, " + std::to_string(kMaxIterations) +
+                                "], got " + std::to_string(params.iterations));
+  }
   if (desc.rows() < 1 || desc.cols() < 1) {
     throw std::invalid_argument("descriptors: must have at least one row and one column");
   }
@@ -299,17 +324,19 @@ struct Reader {
   T get(const char* what) {
     T v;
     if (!f.read(reinterpret_cast<char*>(&v), sizeof(T))) {
-      throw std::invalid_argument("vocabulary file " + path + ": truncated while reading " + what);
+      throw std::invalid_argument("path: vocabulary file " + path + ": truncated while reading " +
+                                  what);
     }
     return v;
   }
   void get_bytes(char* dst, std::size_t n, const char* what) {
     if (!f.read(dst, static_cast<std::streamsize>(n))) {
-      throw std::invalid_argument("vocabulary file " + path + ": truncated while reading " + what);
+      throw std::invalid_argument("path: vocabulary file " + path + ": truncated while reading " +
+                                  what);
     }
   }
   [[noreturn]] void fail(const std::string& why) const {
-    throw std::invalid_argument("vocabulary file " + path + ": " + why);
+    throw std::invalid_argument("path: vocabulary file " + path + ": " + why);
   }
 };
 
@@ -360,8 +387,11 @@ Database Database::load(const std::string& path) {
   t.branching = r.get<std::int32_t>("branching");
   t.levels = r.get<std::int32_t>("levels");
   const auto n_nodes = r.get<std::int64_t>("n_nodes");
-  if (t.dim < 1 || t.branching < 2 || t.levels < 1) r.fail("dim, branching or levels out of range");
-  if (n_nodes < 1 || n_nodes > size / (static_cast<std::int64_t>(t.dim) * 8 + 12)) {
+  if (t.dim < 1) r.fail("dim " + std::to_string(t.dim) + " out of range");
+  const std::string bad = tree_bounds_error(t.branching, t.levels);
+  if (!bad.empty()) r.fail(bad);
+  if (n_nodes < 1 || n_nodes >= (std::int64_t{1} << 31) ||
+      n_nodes > size / (static_cast<std::int64_t>(t.dim) * 8 + 12)) {
     r.fail("n_nodes " + std::to_string(n_nodes) + " does not fit the file size");
   }
   t.centres.resize(n_nodes, t.dim);

@@ -53,8 +53,8 @@ DEFAULTS = {
 def _check(p: dict) -> None:
     for key in ("sigma_px", "edge_low", "edge_high", "color_tol", "bg_tol"):
         v = float(p[key])
-        if not math.isfinite(v) or v < 0:
-            raise ValueError(f"{key}: must be finite and >= 0, got {v}")
+        if not math.isfinite(v) or v < 0 or v > 1e9:  # 1e9: squared, still a float32
+            raise ValueError(f"{key}: must be finite and in [0, 1e9], got {v}")
     if not 1 <= int(p["zoom"]) <= 8:
         raise ValueError(f"zoom: must be in 1..8, got {p['zoom']}")
     if float(p["sigma_px"]) > 10:
@@ -288,8 +288,8 @@ def region_moments(labels: np.ndarray, n: int, rgb: np.ndarray) -> np.ndarray:
     :data:`MOMENT_COLUMNS` (seed 002 Eqs. 2-5 and 7, perimeter, area, mean colour)."""
     _require(labels, "labels", np.int32, (-1, -1))
     _require(rgb, "rgb", np.uint8, (labels.shape[0], labels.shape[1], 3))
-    if n < 0:
-        raise ValueError(f"n: must be >= 0, got {n}")
+    if not 0 <= n <= labels.size:
+        raise ValueError(f"n: must be in [0, H * W] = [0, {labels.size}], got {n}")
     if labels.size and (labels.min() < 0 or labels.max() > n):
         raise ValueError("labels: a label outside [0, n]")
     out = np.zeros((n, len(MOMENT_COLUMNS)))

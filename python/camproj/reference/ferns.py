@@ -30,7 +30,9 @@ from camproj.reference._checks import require as _require
 def warp(template: np.ndarray, A: np.ndarray, background: int = 0) -> np.ndarray:
     """The template seen through the affine map A (template pixel -> image pixel), bilinear,
     ``background`` outside; values rounded as floor(v + 0.5)."""
-    T = _require(template, "template", np.uint8, 2).astype(np.float64)
+    T = _require(template, "template", np.uint8, 2)
+    _check_image(T, "template")
+    T = T.astype(np.float64)
     A = _require(A, "A", np.float64, (2, 3))
     a, b, c, d = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
     det = a * d - b * c
@@ -78,6 +80,16 @@ def _indices(S: np.ndarray, pairs: np.ndarray, x: np.ndarray, y: np.ndarray, r: 
         b2 = _box(S, x[:, None] + p[None, :, 2], y[:, None] + p[None, :, 3], r)
         f = (f << 1) | (b1 < b2)
     return f
+
+
+MAX_RADIUS = 1024  # patch_radius and box_radius, as the kernel
+MAX_PIXELS = 1 << 26  # template and image
+MAX_MODEL_ENTRIES = 1 << 26  # M * 2^S * C
+
+
+def _check_image(im: np.ndarray, name: str) -> None:
+    if im.shape[0] * im.shape[1] > MAX_PIXELS:
+        raise ValueError(f"{name}: at most 2^26 pixels, got {im.shape[0]} x {im.shape[1]}")
 
 
 def _inside(x: np.ndarray, y: np.ndarray, margin: int, W: int, H: int) -> np.ndarray:
@@ -138,9 +150,22 @@ def ferns_train(
     kp = _require(keypoints, "keypoints", np.int32, (-1, 2))
     pairs = _require(pairs, "pairs", np.int32, (-1, -1, 4))
     warps = _require(warps, "warps", np.float64, (-1, 2, 3))
-    if np.abs(pairs).max() > patch_radius:
-        raise ValueError("pairs: offsets must lie in [-patch_radius, patch_radius]")
+    if not 0 < prior <= 1e30:
+        raise ValueError(f"prior: must be in (0, 1e30], got {prior}")
     M, Sd = pairs.shape[:2]
+    if not 1 <= Sd <= 16:
+        raise ValueError("depth: must be in [1, 16]")
+    if M < 1 or kp.shape[0] < 1 or warps.shape[0] < 1:
+        raise ValueError("pairs, keypoints, warps: M, C and W must be >= 1")
+    if not 1 <= patch_radius <= MAX_RADIUS:
+        raise ValueError(f"patch_radius: must be in [1, {MAX_RADIUS}], got {patch_radius}")
+    if not 0 <= box_radius <= MAX_RADIUS:
+        raise ValueError(f"box_radius: must be in [0, {MAX_RADIUS}], got {box_radius}")
+    _check_image(T, "template")
+    if M * (1 << Sd) * kp.shape[0] > MAX_MODEL_ENTRIES:
+        raise ValueError("pairs, keypoints: M * 2^S * C model entries, at most 2^26")
+    if pairs.min() < -patch_radius or pairs.max() > patch_radius:  # not abs: INT32_MIN
+        raise ValueError("pairs: offsets must lie in [-patch_radius, patch_radius]")
     C, F = kp.shape[0], 1 << Sd
     H, W = T.shape
     counts = np.zeros((M, F, C), np.int64)
@@ -150,11 +175,13 @@ def ferns_train(
     for A in warps:
         im = warp(T, np.ascontiguousarray(A), background)
         S = _integral(im)
-        x = np.floor((A[0, 0] * kx + A[0, 1] * ky) + A[0, 2] + 0.5).astype(np.int64)
-        y = np.floor((A[1, 0] * kx + A[1, 1] * ky) + A[1, 2] + 0.5).astype(np.int64)
-        ok = _inside(x, y, margin, W, H)
+        with np.errstate(invalid="ignore", over="ignore"):  # tested as floats, cast if inside
+            xd = np.floor((A[0, 0] * kx + A[0, 1] * ky) + A[0, 2] + 0.5)
+            yd = np.floor((A[1, 0] * kx + A[1, 1] * ky) + A[1, 2] + 0.5)
+            ok = _inside(xd, yd, margin, W, H)
+        x, y = xd[ok].astype(np.int64), yd[ok].astype(np.int64)
         cls = np.nonzero(ok)[0]
-        f = _indices(S, pairs, x[ok], y[ok], box_radius)
+        f = _indices(S, pairs, x, y, box_radius)
         for m in range(M):
             np.add.at(counts[m], (f[:, m], cls), 1)
         samples[cls] += 1
@@ -167,6 +194,7 @@ def ferns_classify(model: FernsModel, image: np.ndarray, keypoints: np.ndarray) 
     float32 in fern order) and margin (best minus second) of each query keypoint."""
     im = _require(image, "image", np.uint8, 2)
     kp = _require(keypoints, "keypoints", np.int32, (-1, 2))
+    _check_image(im, "image")
     H, W = im.shape
     x, y = kp[:, 0].astype(np.int64), kp[:, 1].astype(np.int64)
     ok = _inside(x, y, model.patch_radius + model.box_radius, W, H)

@@ -29,6 +29,7 @@ from camproj.reference.plane import splitmix64
 
 _MASK64 = (1 << 64) - 1
 _GOLDEN = 0x9E3779B97F4A7C15
+MAX_ITERATIONS = 1000  # Lloyd steps per node, as the kernel
 
 
 def _dist2(X: np.ndarray, C: np.ndarray) -> np.ndarray:
@@ -85,8 +86,10 @@ class VocabTree:
             raise ValueError("branching: must be >= 2")
         if levels < 1:
             raise ValueError("levels: must be >= 1")
-        if iterations < 0:
-            raise ValueError("iterations: must be >= 0")
+        if sum(branching**level for level in range(min(levels, 31) + 1)) >= 2**31:
+            raise ValueError("branching, levels: the full tree must have fewer than 2^31 nodes")
+        if not 0 <= iterations <= MAX_ITERATIONS:
+            raise ValueError(f"iterations: must be in [0, {MAX_ITERATIONS}]")
         if X.shape[0] < 1 or X.shape[1] < 1 or not np.all(np.isfinite(X)):
             raise ValueError("descriptors: must be finite, at least one row and one column")
         Xd = X.astype(np.float64)

@@ -15,10 +15,14 @@ or raises ValueError / TypeError, and nothing else: no other exception, no crash
 
 from __future__ import annotations
 
+import atexit
 import math
+import shutil
+import tempfile
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -55,7 +59,8 @@ class RandomSource(Source):
 
 @dataclass
 class Arg:
-    """One argument: ``kind`` is 'array', 'int', 'float', 'pair' or 'object'."""
+    """One argument: ``kind`` is 'array', 'int', 'float', 'pair', 'object' or 'file' (the
+    path of a file the binding reads)."""
 
     value: object
     kind: str
@@ -544,6 +549,300 @@ def _separate(s: Source) -> Call:
     return Call("separate_regions", _core.separate_regions, args, 5, check)
 
 
+# ---- seed 003: vocabulary tree and ferns ----------------------------------------------
+
+_TMP: list[Path] = []  # one scratch folder per process, for the vocabulary files
+
+
+def _scratch() -> Path:
+    if not _TMP:
+        _TMP.append(Path(tempfile.mkdtemp(prefix="camproj-cases-")))
+        atexit.register(shutil.rmtree, _TMP[0], True)
+    return _TMP[0]
+
+
+def _descriptors(rng: np.random.Generator, n: int, dim: int) -> np.ndarray:
+    """Descriptors around three cluster centres (duplicates among them), float32."""
+    centres = rng.normal(scale=4.0, size=(3, dim))
+    X = centres[rng.integers(0, 3, size=n)] + rng.normal(size=(n, dim))
+    if n > 2:
+        X[rng.integers(0, n)] = X[0]
+    return X.astype(np.float32)
+
+
+def _check_tree(t: object, dim: int) -> None:
+    assert isinstance(t, _core.VocabTree)
+    n = t.n_nodes
+    assert t.dim == dim and n >= 1
+    _is(t.centres, (n, dim), np.float64)
+    for arr in (t.first, t.count, t.depth):
+        _is(arr, (n,), np.int32)
+
+
+def _vocab_tree(s: Source) -> Call:
+    rng = _rng(s)
+    dim = s.int(1, 8)
+
+    def build_and_quantize(
+        descriptors: object, queries: object, branching: int, levels: int, iterations: int,
+        seed: int,
+    ) -> object:  # fmt: skip
+        t = _core.VocabTree.build(
+            descriptors, branching=branching, levels=levels, iterations=iterations, seed=seed
+        )
+        return t, t.quantize(queries)
+
+    args = {
+        "descriptors": A(_descriptors(rng, s.int(1, 80), dim)),
+        "queries": A(_descriptors(rng, s.int(0, 10), dim)),
+        "branching": Arg(s.int(2, 5), "int"),
+        "levels": Arg(s.int(1, 4), "int"),
+        "iterations": Arg(s.int(0, 5), "int"),
+        "seed": Arg(s.int(0, 2**32), "int"),
+    }
+
+    def check(r: object, a: dict) -> None:
+        t, path = r
+        _check_tree(t, a["descriptors"].shape[1])
+        _is(path, (len(a["queries"]), t.levels), np.int32)
+        assert path.size == 0 or (path.min() >= -1 and path.max() < t.n_nodes)
+
+    return Call("VocabTree", build_and_quantize, args, 6, check)
+
+
+def _small_tree(rng: np.random.Generator, dim: int) -> object:
+    X = _descriptors(rng, 60, dim)
+    return _core.VocabTree.build(X, branching=3, levels=3, iterations=3, seed=int(rng.integers(9)))
+
+
+def _vocab_database(s: Source) -> Call:
+    rng = _rng(s)
+    dim = s.int(1, 6)
+
+    def add_finalize_query(
+        tree: object, doc_a: object, doc_b: object, doc_c: object, descriptors: object,
+        top_k: int, doc: int,
+    ) -> object:  # fmt: skip
+        db = _core.VocabDatabase(tree)
+        for d in (doc_a, doc_b, doc_c):
+            db.add(d)
+        db.finalize()
+        return db, db.query(descriptors, top_k=top_k), db.vector(descriptors), db.doc_vector(doc)
+
+    args = {
+        "tree": Arg(_small_tree(rng, dim), "object"),
+        "doc_a": A(_descriptors(rng, s.int(0, 30), dim)),
+        "doc_b": A(_descriptors(rng, s.int(0, 30), dim)),
+        "doc_c": A(_descriptors(rng, s.int(0, 30), dim)),
+        "descriptors": A(_descriptors(rng, s.int(0, 30), dim)),
+        "top_k": Arg(s.int(1, 5), "int"),
+        "doc": Arg(s.int(0, 2), "int"),
+    }
+
+    def check(r: object, a: dict) -> None:
+        db, (docs, dist), (nodes, vals), v = r
+        assert isinstance(db, _core.VocabDatabase) and db.n_docs == 3 and db.finalized
+        k = min(int(a["top_k"]), 3)
+        _is(docs, (k,), np.int32)
+        _is(dist, (k,), np.float64)
+        assert np.all((dist >= -1e-9) & (dist <= 2 + 1e-9)), dist
+        _is(nodes, (len(vals),), np.int32)
+        _is(vals, (len(nodes),), np.float64)
+        _is(v, (a["tree"].n_nodes,), np.float64)
+
+    return Call("VocabDatabase", add_finalize_query, args, 7, check)
+
+
+def _vocab_load(s: Source) -> Call:
+    rng = _rng(s)
+    dim = s.int(1, 6)
+    db = _core.VocabDatabase(_small_tree(rng, dim))
+    for _ in range(s.int(0, 3)):
+        db.add(_descriptors(rng, s.int(0, 20), dim))
+    db.finalize()
+    path = _scratch() / "valid.cpvocab"
+    db.save(str(path))
+
+    def load_and_query(path: object, descriptors: object) -> object:
+        loaded = _core.VocabDatabase.load(path)
+        return loaded, loaded.query(descriptors, top_k=3)
+
+    args = {"path": Arg(str(path), "file"), "descriptors": A(_descriptors(rng, 5, dim))}
+
+    def check(r: object, a: dict) -> None:
+        loaded, (docs, dist) = r
+        assert isinstance(loaded, _core.VocabDatabase) and loaded.finalized
+        _check_tree(loaded.tree, loaded.tree.dim)
+        _is(docs, (min(3, loaded.n_docs),), np.int32)
+        _is(dist, docs.shape, np.float64)
+
+    return Call("VocabDatabase.load", load_and_query, args, 2, check)
+
+
+def _template(rng: np.random.Generator, H: int, W: int) -> np.ndarray:
+    """Blocks of 4 x 4 grey levels with some noise: a texture ferns can tell apart."""
+    blocks = rng.integers(0, 256, size=(H // 4 + 1, W // 4 + 1))
+    im = np.kron(blocks, np.ones((4, 4)))[:H, :W] + rng.normal(scale=8.0, size=(H, W))
+    return np.clip(im, 0, 255).astype(np.uint8)
+
+
+def _ferns_args(s: Source, rng: np.random.Generator) -> dict:
+    H, W = _size(s, 8, 40)
+    r = s.int(1, 6)
+    C = s.int(1, 12)
+    warps = np.tile(np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), (s.int(1, 5), 1, 1))
+    warps[1:, :, :2] += rng.uniform(-0.15, 0.15, size=(len(warps) - 1, 2, 2))
+    warps[1:, :, 2] += rng.uniform(-3.0, 3.0, size=(len(warps) - 1, 2))
+    return {
+        "template": A(_template(rng, H, W)),
+        "keypoints": A(rng.integers(0, [W, H], size=(C, 2)).astype(np.int32)),
+        "pairs": A(rng.integers(-r, r + 1, size=(s.int(1, 8), s.int(1, 8), 4)).astype(np.int32)),
+        "warps": A(warps),
+        "patch_radius": Arg(r, "int"),
+        "box_radius": Arg(s.int(0, 2), "int"),
+        "prior": Arg(s.float_in(0.1, 2.0), "float"),
+        "background": Arg(s.int(0, 255), "int"),
+    }
+
+
+def _ferns_train(s: Source) -> Call:
+    args = _ferns_args(s, _rng(s))
+
+    def check(r: object, a: dict) -> None:  # every property of the FernsModel
+        M, S = a["pairs"].shape[:2]
+        C = len(a["keypoints"])
+        assert isinstance(r, _core.FernsModel)
+        assert (r.n_ferns, r.depth, r.n_classes) == (M, S, C)
+        assert (r.patch_radius, r.box_radius) == (a["patch_radius"], a["box_radius"])
+        _is(r.counts, (M, 2**S, C), np.int32)
+        _is(r.log_prob, (M, 2**S, C), np.float32)
+        _is(r.class_samples, (C,), np.int64)
+        _is(r.keypoints, (C, 2), np.int32)
+        assert np.all(r.counts.sum(axis=1) == r.class_samples[None, :])
+
+    return Call("ferns_train", _core.ferns_train, args, 4, check)
+
+
+def _ferns_classify(s: Source) -> Call:
+    rng = _rng(s)
+    a = {k: v.value for k, v in _ferns_args(s, rng).items()}
+    model = _core.ferns_train(a.pop("template"), a.pop("keypoints"), a.pop("pairs"),
+                              a.pop("warps"), **a)  # fmt: skip
+    H, W = _size(s, 1, 48)
+    Q = s.int(0, 10)
+    args = {
+        "model": Arg(model, "object"),
+        "image": A(_template(rng, H, W)),
+        "keypoints": A(rng.integers(-5, [W + 5, H + 5], size=(Q, 2)).astype(np.int32)),
+    }
+
+    def check(r: object, a: dict) -> None:
+        Q = len(a["keypoints"])
+        assert isinstance(r, dict)
+        _is(r["cls"], (Q,), np.int32)
+        _is(r["score"], (Q,), np.float32)
+        _is(r["margin"], (Q,), np.float32)
+        assert np.all((r["cls"] >= -1) & (r["cls"] < a["model"].n_classes))
+
+    return Call("ferns_classify", _core.ferns_classify, args, 3, check)
+
+
+def _ferns_warp(s: Source) -> Call:
+    rng = _rng(s)
+    H, W = _size(s, 0, 40)
+    A_ = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    A_[:, :2] += rng.uniform(-0.3, 0.3, size=(2, 2))
+    A_[:, 2] = rng.uniform(-5.0, 5.0, size=2)
+    args = {
+        "template": A(_template(rng, H, W)),
+        "A": A(A_),
+        "background": Arg(s.int(0, 255), "int"),
+    }
+    return Call("ferns_warp", _core.ferns_warp, args, 3,
+                lambda r, a: _is(r, a["template"].shape, np.uint8))  # fmt: skip
+
+
+# ---- seed 002: COERSU ---------------------------------------------------------------------
+
+
+def _coloured_scene(s: Source, rng: np.random.Generator, H: int, W: int) -> np.ndarray:
+    """A background colour with up to three coloured rectangles and some noise."""
+    im = np.empty((H, W, 3), np.float64)
+    im[:] = rng.integers(0, 256, size=3)
+    for _ in range(s.int(0, 3)):
+        y0, x0 = rng.integers(0, H), rng.integers(0, W)
+        im[y0 : y0 + rng.integers(1, H + 1), x0 : x0 + rng.integers(1, W + 1)] = rng.integers(
+            0, 256, size=3
+        )
+    im += rng.normal(scale=s.pick((0.0, 2.0, 10.0)), size=im.shape)
+    return np.clip(im, 0, 255).astype(np.uint8)
+
+
+def _coersu_segment(s: Source) -> Call:
+    rng = _rng(s)
+    zoom = s.int(1, 3)
+    H, W = _size(s, zoom, 40)
+    args = {
+        "rgb": A(_coloured_scene(s, rng, H, W)),
+        "zoom": Arg(zoom, "int"),
+        "sigma_px": Arg(s.float_in(0.0, 2.0), "float"),
+        "edge_low": Arg(s.float_in(0.0, 50.0), "float"),
+        "edge_high": Arg(s.float_in(0.0, 100.0), "float"),
+        "color_tol": Arg(s.float_in(0.0, 30.0), "float"),
+        "min_area_px": Arg(s.int(1, 60), "int"),
+        "bg_tol": Arg(s.float_in(0.0, 60.0), "float"),
+        "sat_gate": Arg(s.float_in(0.0, 1.0), "float"),
+        "grow_px": Arg(s.int(0, 4), "int"),
+    }
+
+    def check(r: object, a: dict) -> None:
+        H, W = a["rgb"].shape[:2]
+        assert isinstance(r, tuple) and len(r) == 3
+        labels, n, edges = r
+        _is(labels, (H, W), np.int32)
+        _is(edges, (H, W), np.uint8)
+        assert isinstance(n, int) and n >= 0
+        assert labels.min() >= 0 and labels.max() <= n
+
+    return Call("coersu_segment", _core.coersu_segment, args, 1, check)
+
+
+def _coersu_label_edges(s: Source) -> Call:
+    rng = _rng(s)
+    H, W = _size(s, 0, 40)
+    args = {"labels": A(rng.integers(0, s.int(1, 5), size=(H, W)).astype(np.int32))}
+    return Call("coersu_label_edges", _core.coersu_label_edges, args, 1,
+                lambda r, a: _is(r, a["labels"].shape, np.uint8))  # fmt: skip
+
+
+def _coersu_edge_mismatch(s: Source) -> Call:
+    rng = _rng(s)
+    H, W = _size(s, 0, 40)
+    args = {
+        "edges": A((rng.random((H, W)) < 0.2).astype(np.uint8)),
+        "truth": A((rng.random((H, W)) < 0.2).astype(np.uint8)),
+        "tol_px": Arg(s.int(0, 5), "int"),
+    }
+
+    def check(r: object, a: dict) -> None:
+        assert isinstance(r, int) and 0 <= r <= 2 * a["edges"].size
+
+    return Call("coersu_edge_mismatch", _core.coersu_edge_mismatch, args, 2, check)
+
+
+def _coersu_region_moments(s: Source) -> Call:
+    rng = _rng(s)
+    H, W = _size(s, 1, 40)
+    n = s.int(0, min(5, H * W))  # n <= H * W
+    args = {
+        "labels": A(rng.integers(0, n + 1, size=(H, W)).astype(np.int32)),
+        "n": Arg(n, "int"),
+        "rgb": A(_image(rng, (H, W, 3))),
+    }
+    return Call("coersu_region_moments", _core.coersu_region_moments, args, 3,
+                lambda r, a: _is(r, (a["n"], 17), np.float64))  # fmt: skip
+
+
 BUILDERS: dict[str, Callable[[Source], Call]] = {
     "composite_projector": _composite,
     "saliency": _saliency,
@@ -563,10 +862,22 @@ BUILDERS: dict[str, Callable[[Source], Call]] = {
     "PbvsVisp": _pbvs,
     "fit_support_plane": _plane_fit,
     "separate_regions": _separate,
+    "VocabTree": _vocab_tree,
+    "VocabDatabase": _vocab_database,
+    "VocabDatabase.load": _vocab_load,
+    "ferns_train": _ferns_train,
+    "ferns_classify": _ferns_classify,
+    "ferns_warp": _ferns_warp,
+    "coersu_segment": _coersu_segment,
+    "coersu_label_edges": _coersu_label_edges,
+    "coersu_edge_mismatch": _coersu_edge_mismatch,
+    "coersu_region_moments": _coersu_region_moments,
 }
 
-# the public names of camproj._core that the builders cover (build_info is a dict)
-COVERED = set(BUILDERS)
+# the public names of camproj._core that the builders cover (build_info is a dict): a
+# builder "Class.method" covers its class; FernsModel is made by ferns_train, whose check
+# reads every one of its properties
+COVERED = {name.split(".")[0] for name in BUILDERS} | {"FernsModel"}
 
 
 # ---------------------------------------------------------------------------------------
@@ -651,6 +962,37 @@ def _mutate_scalar(s: Source, kind: str, v: object) -> object:
     return s.pick(HUGE)
 
 
+def _mutate_file(s: Source, path: object) -> object:
+    """A vocabulary file (tests/core_cases.py's kind 'file') damaged the ways files get
+    damaged or forged: truncated, bytes overwritten, a header or node-table field set to an
+    extreme value, bytes appended; or a path that is no such file."""
+    if not isinstance(path, str) or not Path(path).is_file():
+        return s.pick((str(_scratch()), str(_scratch() / "missing.cpvocab"), None, 3))
+    data = bytearray(Path(path).read_bytes())
+    op = s.int(0, 5)
+    if op == 0:
+        data = data[: s.int(0, len(data) - 1)]
+    elif op == 1:
+        for _ in range(s.int(1, 4)):
+            data[s.int(0, len(data) - 1)] = s.int(0, 255)
+    elif op in (2, 3):  # a field: header (version, dim, branching, levels, n_nodes), table
+        dim, n_nodes = int.from_bytes(data[12:16], "little"), int.from_bytes(data[24:32], "little")
+        table = 32 + 8 * n_nodes * dim
+        fields = [(8, 4), (12, 4), (16, 4), (20, 4), (24, 8), (table + 12 * n_nodes, 8)]
+        if op == 3:  # first / count / depth of a node, or a document term
+            fields = [(table + 4 * s.int(0, 3 * n_nodes - 1), 4), (len(data) - 4, 4)]
+        at, size = s.pick(fields)
+        value = s.pick((0, 1, 2, 30, 31, 1000, 2**31 - 1, 2**31, 2**32 - 1, 2**63 - 1, 2**64 - 1))
+        data[at : at + size] = (value % 2 ** (8 * size)).to_bytes(size, "little")
+    elif op == 4:
+        data += bytes(s.int(1, 16))
+    else:
+        data = bytearray(b"")
+    bad = _scratch() / "damaged.cpvocab"
+    bad.write_bytes(bytes(data))
+    return str(bad)
+
+
 def mutate(s: Source, call: Call, max_mutations: int = 2) -> Call:
     """Break up to ``max_mutations`` arguments of ``call`` (none with some probability)."""
     names = list(call.args)
@@ -659,6 +1001,8 @@ def mutate(s: Source, call: Call, max_mutations: int = 2) -> Call:
         arg = call.args[name]
         if arg.kind == "array":
             v = _mutate_array(s, arg.value, arg.writable)
+        elif arg.kind == "file":
+            v = _mutate_file(s, arg.value)
         elif arg.kind == "object":
             v = s.pick((None, 1, "x", np.zeros(3), _core.SipvsGains()))
         else:

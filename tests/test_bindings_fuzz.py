@@ -175,3 +175,82 @@ def test_project_to_projector_twin_on_random_poses(data):
     np.testing.assert_array_equal(np.isnan(got), np.isnan(twin))
     ok = ~np.isnan(twin)
     np.testing.assert_allclose(got[ok], twin[ok], rtol=1e-9, atol=1e-9)
+
+
+# ---------------------------------------------------------------------------------------
+# the new families' findings (docs/reliability.md), each fixed in the kernel
+
+
+def test_vocab_tree_depth_and_size_are_bounded():
+    same = np.ones((50, 4), np.float32)  # k-means cannot split: one child keeps every point
+    with pytest.raises(ValueError, match="branching, levels"):  # was a stack overflow
+        _core.VocabTree.build(same, branching=2, levels=2**31 - 1)
+    with pytest.raises(ValueError, match="branching, levels"):
+        _core.VocabTree.build(same, branching=10, levels=10)
+    with pytest.raises(ValueError, match="iterations"):  # was hours
+        _core.VocabTree.build(same, iterations=2**31 - 1)
+    t = _core.VocabTree.build(same, branching=2, levels=30)
+    assert t.levels == 30 and t.n_nodes == 1 + 2 * 30  # the deepest tree k = 2 allows
+    with pytest.raises(ValueError, match="branching, levels"):
+        _core.VocabTree.build(same, branching=2, levels=31)
+
+
+def test_vocab_file_with_huge_levels_is_refused(tmp_path):
+    X = np.random.default_rng(0).normal(size=(40, 3)).astype(np.float32)
+    db = _core.VocabDatabase(_core.VocabTree.build(X, branching=3, levels=2))
+    db.add(X[:10])
+    db.finalize()
+    path = tmp_path / "v.cpvocab"
+    db.save(str(path))
+    data = bytearray(path.read_bytes())
+    data[20:24] = (2**31 - 1).to_bytes(4, "little")  # levels: quantize allocated n x levels
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="^path: .*branching, levels"):
+        _core.VocabDatabase.load(str(path))
+
+
+def _ferns_inputs():
+    rng = np.random.default_rng(0)
+    tmpl = rng.integers(0, 256, (32, 32), np.uint8)
+    kp = np.array([[16, 16], [10, 20]], np.int32)
+    pairs = rng.integers(-4, 5, (4, 5, 4)).astype(np.int32)
+    warps = np.array([[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]])
+    return tmpl, kp, pairs, warps
+
+
+@pytest.mark.parametrize("x", [-(2**31), 2**31 - 1])
+def test_ferns_keypoint_at_int32_limits_is_outside(x):
+    tmpl, kp, pairs, warps = _ferns_inputs()
+    model = _core.ferns_train(tmpl, kp, pairs, warps, patch_radius=4)
+    got = _core.ferns_classify(model, tmpl, np.array([[x, 5], [5, x], [16, 16]], np.int32))
+    np.testing.assert_array_equal(got["cls"][:2], [-1, -1])  # x - margin overflowed int
+    assert got["cls"][2] >= 0
+
+
+@pytest.mark.parametrize("t", [1e300, -1e300, 3e9, -3e9])
+def test_ferns_keypoint_warped_far_away_is_skipped(t):
+    tmpl, kp, pairs, warps = _ferns_inputs()
+    warps = np.concatenate([warps, [[[1.0, 0.0, t], [0.0, 1.0, 0.0]]]])
+    model = _core.ferns_train(tmpl, kp, pairs, warps, patch_radius=4)  # was an int cast UB
+    np.testing.assert_array_equal(model.class_samples, [1, 1])  # only the identity's
+
+
+def test_ferns_offsets_and_radii_out_of_range_are_refused():
+    tmpl, kp, pairs, warps = _ferns_inputs()
+    pairs[0, 0, 0] = -(2**31)  # std::abs(INT32_MIN) was UB and let it through
+    with pytest.raises(ValueError, match="pairs"):
+        _core.ferns_train(tmpl, kp, pairs, warps, patch_radius=4)
+    pairs[0, 0, 0] = 0
+    with pytest.raises(ValueError, match="patch_radius"):  # patch + box radius overflowed
+        _core.ferns_train(tmpl, kp, pairs, warps, patch_radius=2**31 - 1)
+    with pytest.raises(ValueError, match="pairs, keypoints"):  # M 2^S C entries: 2^16 2^11
+        _core.ferns_train(tmpl, np.zeros((2**11, 2), np.int32), np.zeros((1, 16, 4), np.int32),
+                          warps, patch_radius=4)  # fmt: skip
+
+
+def test_coersu_region_moments_n_is_bounded():
+    labels = np.zeros((4, 5), np.int32)
+    rgb = np.zeros((4, 5, 3), np.uint8)
+    with pytest.raises(ValueError, match="n: must be in"):  # was a 290 GB allocation
+        _core.coersu_region_moments(labels, 2**31 - 1, rgb)
+    assert _core.coersu_region_moments(labels, 20, rgb).shape == (20, 17)

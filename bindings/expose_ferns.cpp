@@ -4,6 +4,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <cmath>
 #include <cstdint>
 #include <string>
 
@@ -121,6 +122,10 @@ void expose_ferns(py::module_& m) {
         }
         Eigen::Matrix<double, 2, 3> Am;
         Am << A.at(0, 0), A.at(0, 1), A.at(0, 2), A.at(1, 0), A.at(1, 1), A.at(1, 2);
+        // the kernel's own check says "warps" (its name in training): here the map is A
+        if (!Am.allFinite() || !(std::abs(Am(0, 0) * Am(1, 1) - Am(0, 1) * Am(1, 0)) > 1e-12)) {
+          throw py::value_error("A: must be finite and invertible (|det| > 1e-12)");
+        }
         const RowMajorU8 w = ferns::warp(u8_map(tmpl), Am, static_cast<std::uint8_t>(background));
         py::array_t<std::uint8_t> out(
             {static_cast<py::ssize_t>(w.rows()), static_cast<py::ssize_t>(w.cols())});

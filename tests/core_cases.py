@@ -713,7 +713,7 @@ def _ferns_train(s: Source) -> Call:
         C = len(a["keypoints"])
         assert isinstance(r, _core.FernsModel)
         assert (r.n_ferns, r.depth, r.n_classes) == (M, S, C)
-        assert (r.patch_radius, r.box_radius) == (a["patch_radius"], a["box_radius"])
+        assert (r.patch_radius, r.box_radius) == (int(a["patch_radius"]), int(a["box_radius"]))
         _is(r.counts, (M, 2**S, C), np.int32)
         _is(r.log_prob, (M, 2**S, C), np.float32)
         _is(r.class_samples, (C,), np.int64)
@@ -840,7 +840,7 @@ def _coersu_region_moments(s: Source) -> Call:
         "rgb": A(_image(rng, (H, W, 3))),
     }
     return Call("coersu_region_moments", _core.coersu_region_moments, args, 3,
-                lambda r, a: _is(r, (a["n"], 17), np.float64))  # fmt: skip
+                lambda r, a: _is(r, (int(a["n"]), 17), np.float64))  # fmt: skip
 
 
 BUILDERS: dict[str, Callable[[Source], Call]] = {
@@ -906,6 +906,8 @@ def _mutate_ndarray(s: Source, a: np.ndarray) -> object:
         n = s.pick((0, 1, 2, 3, 5, a.shape[axis] + 1, max(a.shape[axis] - 1, 0)))
         shape = list(a.shape)
         shape[axis] = n
+        if math.prod(shape) > 2**24:  # an empty (0, 2**40) mutated again: keep it empty
+            shape[axis] = 0
         reps = np.resize(a, shape) if a.size else np.zeros(shape, a.dtype)
         return np.ascontiguousarray(reps)
     if op == 3:  # a non-contiguous view of the same shape
@@ -969,6 +971,8 @@ def _mutate_file(s: Source, path: object) -> object:
     if not isinstance(path, str) or not Path(path).is_file():
         return s.pick((str(_scratch()), str(_scratch() / "missing.cpvocab"), None, 3))
     data = bytearray(Path(path).read_bytes())
+    if len(data) < 32:  # damaged already (a second mutation): damage it once more
+        return s.pick((str(_scratch()), str(_scratch() / "missing.cpvocab"), None, 3))
     op = s.int(0, 5)
     if op == 0:
         data = data[: s.int(0, len(data) - 1)]
@@ -976,7 +980,8 @@ def _mutate_file(s: Source, path: object) -> object:
         for _ in range(s.int(1, 4)):
             data[s.int(0, len(data) - 1)] = s.int(0, 255)
     elif op in (2, 3):  # a field: header (version, dim, branching, levels, n_nodes), table
-        dim, n_nodes = int.from_bytes(data[12:16], "little"), int.from_bytes(data[24:32], "little")
+        dim = int.from_bytes(data[12:16], "little")
+        n_nodes = max(int.from_bytes(data[24:32], "little"), 1)  # damaged already: any value
         table = 32 + 8 * n_nodes * dim
         fields = [(8, 4), (12, 4), (16, 4), (20, 4), (24, 8), (table + 12 * n_nodes, 8)]
         if op == 3:  # first / count / depth of a node, or a document term

@@ -981,7 +981,7 @@ def _mutate_file(s: Source, path: object) -> object:
             data[s.int(0, len(data) - 1)] = s.int(0, 255)
     elif op in (2, 3):  # a field: header (version, dim, branching, levels, n_nodes), table
         dim = int.from_bytes(data[12:16], "little")
-        n_nodes = max(int.from_bytes(data[24:32], "little"), 1)  # damaged already: any value
+        n_nodes = min(max(int.from_bytes(data[24:32], "little"), 1), len(data))  # damaged?
         table = 32 + 8 * n_nodes * dim
         fields = [(8, 4), (12, 4), (16, 4), (20, 4), (24, 8), (table + 12 * n_nodes, 8)]
         if op == 3:  # first / count / depth of a node, or a document term

@@ -12,6 +12,10 @@
 
 namespace camproj::vocab {
 
+// the stream's generator lives in the plane kernels' namespace (moved there by the
+// coersu merge); the draws are the same
+using plane::splitmix64_next;
+
 namespace {
 
 constexpr std::uint64_t kGolden = 0x9E3779B97F4A7C15ULL;

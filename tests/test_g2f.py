@@ -136,7 +136,9 @@ def test_gross_setpoint_eqs_4_5():
     sp = gross.setpoint(poi, X_c[2], n_c, K, R_w_c, p_ee, R_w_ee, d_ee_c, 0.25)
     cam_w = p_ee + R_w_ee @ d_ee_c
     point_w = cam_w + R_w_c @ X_c
-    assert np.allclose(sp["p_w_m"], point_w - 0.25 * (R_w_c @ n_c))  # standoff along n
+    # standoff along n, toward the camera: the camera ends nearer than the point
+    assert np.allclose(sp["p_w_m"], point_w + 0.25 * (R_w_c @ n_c))
+    assert np.linalg.norm(sp["p_w_m"] - cam_w) < np.linalg.norm(point_w - cam_w)
     assert np.allclose(sp["R_w_c"][:, 2], -(R_w_c @ n_c))  # looking at the surface
     n_w = R_w_c @ n_c
     assert sp["yaw_rad"] == pytest.approx(np.arctan2(n_w[1], n_w[0]))

@@ -163,6 +163,8 @@ def cmd_trials(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise InputError("--workers", f"must be at least 1, got {args.workers}")
+    if args.study.startswith("g2f-"):
+        return _g2f_trials(args)
     if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://")):
         raise InputError("--scheduler", f"expected tcp://HOST:PORT, got {args.scheduler!r}")
     options = Options(
@@ -186,6 +188,24 @@ def cmd_trials(args: argparse.Namespace) -> int:
     print(study_markdown(Path(args.out), args.study))
     print(f"{stats.ran} trials run, {stats.skipped} already done, in {stats.elapsed_s:.1f} s "
           f"-> {Path(args.out) / 'trials.db'}")  # fmt: skip
+    return 0
+
+
+def _g2f_trials(args: argparse.Namespace) -> int:
+    """``camproj trials g2f-pick``: the seed-003 end-to-end study (trials/g2f_study.py)."""
+    from camproj.trials.g2f_study import g2f_pick_study
+    from camproj.trials.report import study_markdown
+    from camproj.trials.runner import run
+
+    if args.study != "g2f-pick":
+        raise InputError("study", f"{args.study} is not built yet (docs/g2f.md, what is left)")
+    study = g2f_pick_study(Path(args.out), objects=args.g2f_objects, starts=args.starts,
+                           seed=args.seed)  # fmt: skip
+    if args.limit:
+        study.specs = study.specs[: args.limit]
+    stats = run(study, Path(args.out), workers=args.workers or 1, command=_trials_command(args))
+    print(study_markdown(Path(args.out), args.study))
+    print(f"{stats.ran} trials run, {stats.skipped} already done, in {stats.elapsed_s:.1f} s")
     return 0
 
 
@@ -235,6 +255,26 @@ def cmd_check_scene(args: argparse.Namespace) -> int:
 
     scene = load_scene(args.scene)
     print(f"{args.scene}: ok ({scene.name}, {len(scene.objects)} objects)")
+    return 0
+
+
+def cmd_g2f(args: argparse.Namespace) -> int:
+    """Seed 003 (gross-to-fine stereo servoing): ``build-db`` and ``pick``."""
+    from camproj.app import g2f
+
+    if args.g2f_command == "build-db":
+        info = g2f.build_db(
+            Path(args.out), n_objects=args.objects, n_distractors=args.distractors, k=args.k,
+            levels=args.levels,
+        )  # fmt: skip
+        print(f"wrote {args.out}: {info['n_templates']} templates, {info['tree_nodes']} tree "
+              f"nodes, tree built in {info['tree_build_s']:.1f} s")  # fmt: skip
+        return 0
+    rec = g2f.pick(args.scene, Path(args.out), poi=args.poi, select=args.select,
+                   db_dir=Path(args.db) if args.db else None)  # fmt: skip
+    print(f"g2f pick: success={rec['success']} recognised={rec.get('recognised')} "
+          f"true_label={rec.get('true_label')} failure={rec.get('failure')} -> "
+          f"{Path(args.out) / 'g2f.json'}")  # fmt: skip
     return 0
 
 
@@ -332,7 +372,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5 (resumable)")
     tr.add_argument(
-        "study", choices=["single", "multi", "patterns", "grasp"],
+        "study", choices=["single", "multi", "patterns", "grasp", "g2f-stereo",
+                          "g2f-recognition", "g2f-pick"],
         help="single- or multi-object detection (Sec. 5.2), the patterns' placement, or "
         "grasping (Sec. 5.3)",
     )  # fmt: skip
@@ -346,6 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="grasp: control laws to compare [sipvs,ibvs,pbvs]")  # fmt: skip
     tr.add_argument("--scenes", type=int, default=10, help="grasp: generated scenes [10]")
     tr.add_argument("--starts", type=int, default=3, help="grasp: start poses per scene [3]")
+    tr.add_argument("--g2f-objects", type=int, default=4, help="g2f-pick: labelled boxes [4]")
     tr.add_argument("--workers", type=int, help="local worker processes [all cores]")
     tr.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask distributed scheduler")
     tr.set_defaults(func=cmd_trials)
@@ -361,6 +403,25 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="write DIR/report.md and plots from a study folder")
     rep.add_argument("dir", help="study folder (with trials.db)")
     rep.set_defaults(func=cmd_report)
+
+    gf = sub.add_parser("g2f", help="seed 003: gross-to-fine stereo servoing (docs/g2f.md)")
+    gsub = gf.add_subparsers(dest="g2f_command", required=True, metavar="G2F_COMMAND")
+    bd = gsub.add_parser("build-db", help="render templates, add distractors, build the tree")
+    bd.add_argument("--out", required=True, help="database folder")
+    bd.add_argument("--objects", type=int, default=4, help="labelled boxes [4]")
+    bd.add_argument("--distractors", type=int, default=100, help="distractor images [100]")
+    bd.add_argument("--k", type=int, default=10, help="tree branching [10]")
+    bd.add_argument("--levels", type=int, default=4, help="tree depth [4]")
+    pk = gsub.add_parser("pick", help="point at an object; gross motion, recognition, fine "
+                         "motion, grasp")  # fmt: skip
+    pk.add_argument("--scene", default=None,
+                    help="g2f scene JSON [camproj/scenes/g2f-default.json]")  # fmt: skip
+    sel_g = pk.add_mutually_exclusive_group(required=True)
+    sel_g.add_argument("--poi", help="U,V: the point of interest in the left image (px)")
+    sel_g.add_argument("--select", type=int, help="N: the N-th proposed object, left to right")
+    pk.add_argument("--db", help="database folder (default: build one into OUT/db)")
+    pk.add_argument("--out", required=True, help="output directory")
+    gf.set_defaults(func=cmd_g2f)
 
     c = sub.add_parser("check-scene", help="validate a scene file (exit 2 with the field at fault)")
     c.add_argument("scene", help="scene JSON file")

@@ -22,7 +22,8 @@ def setpoint(
 ) -> dict:
     """The gross setpoint (seed 003 Eqs. 4-5).
 
-    Eq. 5: p^t_w = R_c2w (e^t_c z^L_c - n*_c d^o_c), with e^t_c the selected pixel's offset
+    Eq. 5: p^t_w = R_c2w (e^t_c z^L_c - n*_c d^o_c) for a normal n*_c into the surface;
+    with n*_c out of it (toward the camera, as here) p^t_w = R_c2w (e^t_c z^L_c + n*_c d^o_c), with e^t_c the selected pixel's offset
     from the image centre in homogeneous coordinates. For p^t_w to be a displacement in
     metres, e^t_c must be normalised (K^{-1} applied): e = [(u_s - c_x)/f_x, (v_s - c_y)/f_y,
     1], so e z^L is the selected point in the camera frame, and p^t_w the displacement from
@@ -49,7 +50,9 @@ def setpoint(
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     e = np.array([(poi_px[0] - cx) / fx, (poi_px[1] - cy) / fy, 1.0])
     n_c = np.asarray(n_c, float) / np.linalg.norm(n_c)
-    p_t = R_w_c @ (e * z_L_m - n_c * standoff_m)
+    # the seed's "- n d" holds for a normal into the surface; n_c here points out of it,
+    # toward the camera (as the voting's prototypes do), so the standoff is "+ n d"
+    p_t = R_w_c @ (e * z_L_m + n_c * standoff_m)
     p_cam = np.asarray(p_w_ee_m, float) + np.asarray(R_w_ee, float) @ np.asarray(d_ee_c_m, float)
     n_w = R_w_c @ n_c
     yaw = float(np.arctan2(n_w[1], n_w[0]))

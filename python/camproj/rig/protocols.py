@@ -101,6 +101,21 @@ class RGBDCamera(Protocol):
 
 
 @runtime_checkable
+class StereoCamera(Protocol):
+    """A stereo pair on the arm's hand (seed 003): ``intrinsics`` (both cameras), the
+    nominal mount ``T_e_l`` (left camera in the hand frame) and extrinsics ``T_l_r``
+    (right camera in the left one), from calibration."""
+
+    intrinsics: Intrinsics
+    T_e_l: np.ndarray
+    T_l_r: np.ndarray
+
+    def capture(self) -> tuple[np.ndarray, np.ndarray]:
+        """(left, right) grey uint8 images taken together."""
+        ...
+
+
+@runtime_checkable
 class Projector(Protocol):
     intrinsics: Intrinsics
 

@@ -306,3 +306,34 @@ class SimGripper:
     def finger_links(self) -> set[int]:
         """The gripper's finger links (a grasp touches only these)."""
         return set(FINGER_JOINTS)
+
+
+class SimStereoCamera:
+    """A stereo pair on the arm's hand (seed 003 §IV: narrow baseline, grey, 320 x 240):
+    renders the left and right views at the true mount and extrinsics; reports only the
+    nominal ones (``T_e_l``, ``T_l_r``), as a calibration would."""
+
+    def __init__(
+        self, renderer: object, T_w_e_fn: object, intrinsics: Intrinsics,
+        true_T_e_l: np.ndarray, true_T_l_r: np.ndarray, *, nominal_T_e_l: np.ndarray,
+        nominal_T_l_r: np.ndarray,
+    ) -> None:  # fmt: skip
+        self.renderer = renderer
+        self._T_w_e = T_w_e_fn
+        self.intrinsics = intrinsics
+        self._T_e_l, self._T_l_r = true_T_e_l, true_T_l_r
+        self.T_e_l, self.T_l_r = nominal_T_e_l, nominal_T_l_r
+        self.frames_taken = 0
+
+    def true_T_w_l(self) -> np.ndarray:
+        return self._T_w_e() @ self._T_e_l
+
+    def capture(self) -> tuple[np.ndarray, np.ndarray]:
+        """(left, right) grey uint8 images."""
+        T_l = self.true_T_w_l()
+        out = []
+        for T in (T_l, T_l @ self._T_l_r):
+            rgb = self.renderer.render(T, self.intrinsics).rgb
+            out.append(np.ascontiguousarray(rgb.mean(axis=2).round().astype(np.uint8)))
+        self.frames_taken += 1
+        return out[0], out[1]

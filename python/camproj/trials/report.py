@@ -344,6 +344,10 @@ def write_report(folder: Path) -> Path:
                 from camproj.trials.grasp_study import grasp_md
 
                 lines += grasp_md(sel)
+            elif study == "g2f-pick":
+                from camproj.trials.g2f_study import g2f_pick_md
+
+                lines += g2f_pick_md(sel)
             else:  # a study the report has no table for yet: its outcome counts
                 ok = sum(r["success"] for r in sel)
                 lines.append(f"Successful trials: {ok} of {len(sel)} ({_pct(ok / len(sel))}).")
@@ -369,6 +373,10 @@ def study_markdown(folder: Path, study: str) -> str:
         from camproj.trials.grasp_study import grasp_md
 
         lines = grasp_md(rows) + ["", _throughput_md(throughput(runs, study))]
+    elif study == "g2f-pick":
+        from camproj.trials.g2f_study import g2f_pick_md
+
+        lines = g2f_pick_md(rows) + ["", _throughput_md(throughput(runs, study))]
     else:
         lines = [_throughput_md(throughput(runs, study))]
     return "\n".join([f"# {TITLES.get(study, study)}", ""] + lines) + "\n"

@@ -1,0 +1,420 @@
+"""The gross-to-fine pick (seed 003 §III), on the rig protocols only.
+
+:func:`run_pick` chains the domain functions of :mod:`camproj.g2f`: stereo SIFT matches,
+Eq. 3 depths and the filters (§III-A.1), normal voting, the gross setpoint (Eqs. 4-5) and
+its proportional approach, recognition (vocabulary tree, top-5 RANSAC, PCA retry;
+§III-B), ferns + homography fine motion Phase I / II with the field-of-view switching
+(Eqs. 6-12), then the approach along the gripper axis and the grasp.
+
+Camera twists become joint velocities each 30 ms frame (the seed's period) through the
+nominal hand-eye ``T_e_l`` and the arm's Jacobian by damped least squares. Frames:
+``w`` is the arm's reference frame (that of ``arm.hand_pose``), ``e`` the hand, ``l``
+the left camera, ``t`` the tool.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from camproj.g2f import fine, gross, normals, recognition, stereo
+from camproj.g2f.gross import rotation_log
+
+
+@dataclass
+class PickParams:
+    """Parameters of the pick (seconds, metres, degrees, pixels as named)."""
+
+    dt_s: float = 0.03  # frame period (seed §IV: 30 ms)
+    damping: float = 0.05  # damped least squares lambda
+    standoff_m: float = 0.22  # d^o_c of Eq. 5 (the templates' viewpoint distance)
+    gross_tol_m: float = 0.003
+    gross_tol_deg: float = 1.0
+    gross_max_s: float = 12.0
+    k_v_gross: float = 1.5
+    k_w_gross: float = 1.5
+    fine_max_frames: int = 300
+    k_v_fine: float = 0.6
+    k_w_fine: float = 0.6
+    switch_px: float = 20.0  # FOV switching bound
+    fov_switching: bool = True
+    phase1_px: float = 12.0  # Phase I until the centroid is this close to the centre
+    done_px: float = 1.5
+    done_log: float = 0.004
+    done_deg: float = 0.5
+    min_matches: int = 10
+    pca_retries: int = 2
+    pregrasp_back_m: float = 0.06
+
+
+def _split(T_l_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R_s, T_s) of Eq. 2, X_R = R_s X_L + T_s, from the right camera's pose in the left."""
+    R = T_l_r[:3, :3].T
+    return R, -R @ T_l_r[:3, 3]
+
+
+def camera_to_joint_velocities(
+    twist_c_w: np.ndarray, T_w_e: np.ndarray, T_e_l: np.ndarray, J: np.ndarray, damping: float
+) -> np.ndarray:
+    """Joint velocities for the left camera's twist [v_w, w_w] (F_w): the hand origin's
+    velocity v_e = v_c + w x (p_e - p_c), the same w, then qdot = J^T (J J^T + lambda^2
+    I)^{-1} [v_e; w] (damped least squares)."""
+    v, w = twist_c_w[:3], twist_c_w[3:]
+    p_e = T_w_e[:3, 3]
+    p_c = (T_w_e @ T_e_l)[:3, 3]
+    x = np.concatenate([v + np.cross(w, p_e - p_c), w])
+    return J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), x)
+
+
+class Session:
+    """The rig's devices with the control helpers the phases share; ``log`` collects the
+    servo rows and ``frames`` the stereo pairs kept for the figures."""
+
+    def __init__(self, stereo_cam: object, arm: object, gripper: object, p: PickParams):
+        self.cam, self.arm, self.gripper, self.p = stereo_cam, arm, gripper, p
+        self.K = stereo_cam.intrinsics.K
+        self.R_s, self.T_s = _split(stereo_cam.T_l_r)
+        self.log: list[dict] = []
+        self.frames: dict[str, tuple] = {}
+
+    def T_w_l(self) -> np.ndarray:
+        return self.arm.hand_pose() @ self.cam.T_e_l
+
+    def apply(self, twist_c_w: np.ndarray) -> None:
+        qdot = camera_to_joint_velocities(
+            twist_c_w, self.arm.hand_pose(), self.cam.T_e_l, self.arm.jacobian(), self.p.damping
+        )
+        self.arm.command_joint_velocities(qdot, self.p.dt_s)
+
+    def servo_camera_to(self, p_w: np.ndarray, R_w: np.ndarray, max_s: float, tag: str) -> dict:
+        """Proportional approach of the camera to (p_w, R_w) on the encoders (seed
+        §III-A.2), saturated; stops within the tolerances or after ``max_s``."""
+        p = self.p
+        n = int(max_s / p.dt_s)
+        err_m = err_deg = np.inf
+        for k in range(n):
+            T = self.T_w_l()
+            err_m = float(np.linalg.norm(p_w - T[:3, 3]))
+            err_deg = float(np.degrees(np.linalg.norm(rotation_log(R_w @ T[:3, :3].T))))
+            self.log.append({"phase": tag, "t_s": k * p.dt_s, "err_m": err_m, "err_deg": err_deg})
+            if err_m < p.gross_tol_m and err_deg < p.gross_tol_deg:
+                break
+            self.apply(
+                gross.approach_twist(T[:3, 3], T[:3, :3], p_w, R_w, p.k_v_gross, p.k_w_gross)
+            )
+        self.arm.stop()
+        return {"error_m": err_m, "error_deg": err_deg, "converged": err_m < 3 * p.gross_tol_m}
+
+    def servo_hand_to(self, T_w_e_goal: np.ndarray, max_s: float, tag: str) -> dict:
+        T_e_l = self.cam.T_e_l
+        T = T_w_e_goal @ T_e_l
+        return self.servo_camera_to(T[:3, 3], T[:3, :3], max_s, tag)
+
+    def stereo_cloud(self, left: np.ndarray, right: np.ndarray, poi_px: np.ndarray) -> dict:
+        """SIFT on both images, matches under the epipolar constraint of the nominal
+        calibration, then :func:`stereo.object_cloud` around ``poi_px``."""
+        uvL, dL = stereo.sift_features(left)
+        uvR, dR = stereo.sift_features(right)
+        F = stereo.fundamental(self.K, self.K, self.R_s, self.T_s)
+        P = stereo.match_stereo(dL, dR, uvL, uvR, F)
+        out = {"n_sift_left": len(uvL), "n_sift_right": len(uvR), "n_matches": len(P),
+               "uv_L": uvL[P[:, 0]] if len(P) else np.zeros((0, 2)),
+               "uv_R": uvR[P[:, 1]] if len(P) else np.zeros((0, 2)),
+               "uv_all": uvL, "des_all": dL}  # fmt: skip
+        if len(P) < 5:
+            out["cloud"] = None
+            return out
+        out["cloud"] = stereo.object_cloud(
+            out["uv_L"], out["uv_R"], self.K, self.K, self.R_s, self.T_s, np.asarray(poi_px)
+        )
+        return out
+
+
+def propose_objects(
+    sess: Session, left: np.ndarray, right: np.ndarray, min_points: int = 12
+) -> list[tuple[np.ndarray, int]]:
+    """Object proposals for ``--select N``: the depth-ratio-kept stereo points grouped by
+    single linkage (4 cm in 3-D), groups of at least ``min_points``, ordered left to right
+    in the image. Returns a list of (median pixel, n points)."""
+    uvL, dL = stereo.sift_features(left)
+    uvR, dR = stereo.sift_features(right)
+    F = stereo.fundamental(sess.K, sess.K, sess.R_s, sess.T_s)
+    P = stereo.match_stereo(dL, dR, uvL, uvR, F)
+    if len(P) < min_points:
+        return []
+    mL, mR = stereo.normalised(sess.K, uvL[P[:, 0]]), stereo.normalised(sess.K, uvR[P[:, 1]])
+    z, _, ratio, res = stereo.stereo_depth(mL, mR, sess.R_s, sess.T_s)
+    ok = stereo.depth_ratio_inliers(ratio, residual=res * sess.K[0, 0]) & (z > 0)
+    X, uv = (mL * z[:, None])[ok], uvL[P[ok, 0]]
+    # drop the supports: points on the dominant horizontal plane's height are not objects
+    lab = -np.ones(len(X), int)
+    cur = 0
+    for i in range(len(X)):
+        if lab[i] >= 0:
+            continue
+        stack, lab[i] = [i], cur
+        while stack:
+            j = stack.pop()
+            near = np.nonzero((lab < 0) & (np.linalg.norm(X - X[j], axis=1) < 0.04))[0]
+            lab[near] = cur
+            stack.extend(near.tolist())
+        cur += 1
+    groups = [np.nonzero(lab == g)[0] for g in range(cur)]
+    groups = [g for g in groups if len(g) >= min_points]
+    props = [(np.median(uv[g], axis=0), len(g)) for g in groups]
+    return sorted(props, key=lambda pn: pn[0][0])
+
+
+def run_pick(
+    stereo_cam: object,
+    arm: object,
+    gripper: object,
+    db: recognition.TemplateDatabase,
+    template_meta: list[dict],
+    poi_px: np.ndarray | None = None,
+    select: int | None = None,
+    params: PickParams | None = None,
+    on_stage: object = None,
+) -> dict:
+    """The whole pick. ``template_meta[i]`` holds template i's ``grasp_c_m`` (the grasp
+    point in the template camera's frame, from the database). Returns the record of
+    every stage (see docs/g2f.md); ``failure`` names the stage that stopped it.
+    ``on_stage(name)``, if given, is called at the end of the gross and fine motions (an
+    evaluator's hook; the pick does not use it)."""
+    p = params or PickParams()
+    s = Session(stereo_cam, arm, gripper, p)
+    rec: dict = {"failure": None, "timings_ms": {}, "servo_log": s.log, "_frames": s.frames}
+    gripper.set_opening(0.08)
+    left, right = stereo_cam.capture()
+    s.frames["start"] = (left, right)
+    if poi_px is None:
+        props = propose_objects(s, left, right)
+        rec["proposals"] = [[float(u), float(v), int(n)] for (u, v), n in props]
+        if select is None or not 0 <= select < len(props):
+            rec["failure"] = f"select: {len(props)} objects proposed, asked for {select}"
+            return rec
+        poi_px = props[select][0]
+    poi_px = np.asarray(poi_px, float)
+    rec["poi_px"] = poi_px.tolist()
+
+    # ---- gross motion (§III-A) ------------------------------------------------------
+    t0 = time.perf_counter()
+    sc = s.stereo_cloud(left, right, poi_px)
+    cl = sc["cloud"]
+    g = {"n_matches": sc["n_matches"], "n_sift_left": sc["n_sift_left"]}
+    rec["gross"] = g
+    if cl is None or len(cl["X_L_m"]) < 5:
+        rec["failure"] = "gross: fewer than 5 stereo points near the point of interest"
+        return rec
+    T_w_l = s.T_w_l()
+    X_w = cl["X_L_m"] @ T_w_l[:3, :3].T + T_w_l[:3, 3]
+    protos = normals.prototype_normals(T_w_l[:3, :3])
+    vote = normals.vote_normal(X_w, protos)
+    n_c = T_w_l[:3, :3].T @ vote["normal"]
+    T_w_e = arm.hand_pose()
+    sp = gross.setpoint(
+        poi_px, float(cl["poi_L_m"][2]), n_c, s.K, T_w_l[:3, :3], T_w_e[:3, 3], T_w_e[:3, :3],
+        stereo_cam.T_e_l[:3, 3], p.standoff_m,
+    )  # fmt: skip
+    rec["timings_ms"]["gross_vision"] = 1e3 * (time.perf_counter() - t0)
+    g.update(
+        points_L_m=cl["X_L_m"].tolist(),
+        depth_ratio_kept=int(cl["ratio_ok"].sum()),
+        inliers=int(cl["keep"].sum()),
+        poi_L_m=cl["poi_L_m"].tolist(),
+        votes=vote["votes"].tolist(),
+        prototype=int(vote["index"]),
+        prototypes_w=protos.tolist(),
+        setpoint_p_w_m=sp["p_w_m"].tolist(),
+        setpoint_R_w_c=sp["R_w_c"].tolist(),
+        yaw_deg=float(np.degrees(sp["yaw_rad"])),
+        pitch_deg=float(np.degrees(sp["pitch_rad"])),
+    )
+    mv = s.servo_camera_to(sp["p_w_m"], sp["R_w_c"], p.gross_max_s, "gross")
+    g["end_error_m"], g["end_error_deg"] = mv["error_m"], mv["error_deg"]
+    if on_stage is not None:
+        on_stage("gross_end")
+
+    # ---- recognition (§III-B) -------------------------------------------------------
+    rcg = {"attempts": []}
+    rec["recognition"] = rcg
+    centre = np.array([s.K[0, 2], s.K[1, 2]])
+    result = None
+    for attempt in range(p.pca_retries + 1):
+        left, right = stereo_cam.capture()
+        s.frames[f"recognition{attempt}"] = (left, right)
+        t0 = time.perf_counter()
+        sc = s.stereo_cloud(left, right, centre)
+        cl = sc["cloud"]
+        uv, des = sc["uv_all"], sc["des_all"]
+        if cl is not None and cl["keep"].sum() >= 5:  # the stereo segment (seed §III-B)
+            box = sc["uv_L"][cl["keep"]]
+            lo, hi = box.min(axis=0) - 20, box.max(axis=0) + 20
+            inside = np.all((uv >= lo) & (uv <= hi), axis=1)
+            uv, des = uv[inside], des[inside]
+        r = db.recognise(uv, des) if len(des) else {"label": -1, "template": -1, "inliers": 0,
+                                                      "candidates": np.zeros(0, int),
+                                                      "candidate_inliers": np.zeros(0, int),
+                                                      "distances": np.zeros(0)}  # fmt: skip
+        rcg["attempts"].append({
+            "top5": np.asarray(r["candidates"]).tolist(),
+            "top5_labels": [int(db.templates[int(d)].label) for d in r["candidates"]],
+            "scores": np.asarray(r["distances"]).tolist(),
+            "inliers": np.asarray(r["candidate_inliers"]).tolist(),
+            "label": int(r["label"]), "template": int(r["template"]),
+            "ms": 1e3 * (time.perf_counter() - t0), "n_query": int(len(des)),
+        })  # fmt: skip
+        if r["label"] >= 0:
+            result = r
+            break
+        if attempt == p.pca_retries or cl is None or cl["keep"].sum() < 5:
+            break
+        T_w_l = s.T_w_l()
+        pca = recognition.pca_reorientation(cl["X_L_m"], T_w_l[:3, :3], T_w_l[:3, 3], p.standoff_m)
+        s.servo_camera_to(pca["p_w_m"], pca["R_w_c"], p.gross_max_s, f"pca{attempt}")
+    rcg["retries"] = len(rcg["attempts"]) - 1
+    if result is None:
+        rec["failure"] = "recognition: no template verified"
+        rec["recognised"] = -1
+        return rec
+    rec["recognised"] = int(result["label"])
+    rec["template"] = int(result["template"])
+
+    # ---- fine motion (§III-B.1, Eqs. 6-12) -----------------------------------------
+    tpl = db.templates[rec["template"]]
+    t0 = time.perf_counter()
+    matcher = fine.FernsMatcher.train(tpl.image)
+    rec["timings_ms"]["ferns_train"] = 1e3 * (time.perf_counter() - t0)
+    fr = fine_motion(s, matcher)
+    rec["fine"] = fr
+    if on_stage is not None:
+        on_stage("fine_end")
+    if not fr["converged"]:
+        rec["failure"] = f"fine: {fr['stop']}"
+    # ---- approach along the gripper axis and grasp ---------------------------------
+    grasp = approach_and_grasp(s, np.asarray(template_meta[rec["template"]]["grasp_c_m"]))
+    rec["grasp"] = grasp
+    return rec
+
+
+def fine_motion(s: Session, matcher: fine.FernsMatcher) -> dict:
+    """Phase I (Eq. 7) then Phase II (Eqs. 8-12) each 30 ms frame, ferns matches on both
+    images, the homography decomposed and the solution chosen by the stereo third view."""
+    p = s.p
+    phase = "P-I"
+    stop, converged, lost = "frame budget spent", False, 0
+    per_frame_ms = []
+    choices = {"stereo": 0, "frames": 0}
+    for k in range(p.fine_max_frames):
+        left, right = s.cam.capture()
+        if k % 4 == 0:
+            s.frames.setdefault("gif", []).append(left)
+        t0 = time.perf_counter()
+        mL = matcher.match(left)
+        row = {"phase": phase, "t_s": k * p.dt_s, "n_matches": len(mL["uv"])}
+        if len(mL["uv"]) < p.min_matches:
+            lost += 1
+            row["lost"] = 1
+            s.log.append(row)
+            s.arm.stop()
+            if lost >= 5:
+                stop = "features lost"
+                break
+            continue
+        h = fine.find_homography(mL["uv_template"], mL["uv"])
+        if h["G"] is None or h["inliers"].sum() < p.min_matches:
+            lost += 1
+            row["lost"] = 1
+            s.log.append(row)
+            s.arm.stop()
+            if lost >= 5:
+                stop = "homography lost"
+                break
+            continue
+        inl = h["inliers"]
+        uv, uvt = mL["uv"][inl], mL["uv_template"][inl]
+        T_w_l = s.T_w_l()
+        R_w_c = T_w_l[:3, :3]
+        centroid_px = float(np.linalg.norm(uv.mean(axis=0) - [s.K[0, 2], s.K[1, 2]]))
+        row.update(inliers=int(inl.sum()), centroid_px=centroid_px)
+        if phase == "P-I" and centroid_px > p.phase1_px:
+            tw = fine.phase1_twist(uv, s.K, R_w_c, p.k_v_fine)
+        else:
+            phase = "P-II"
+            row["phase"] = phase
+            sols = fine.decompose(h["G"], s.K, uvt)
+            mR = matcher.match(right)
+            common = {c: i for i, c in enumerate(mR["cls"])}
+            clsL = mL["cls"][inl]
+            pairs = [(i, common[c]) for i, c in enumerate(clsL) if c in common]
+            if len(sols) > 1 and len(pairs) >= 4:
+                a = np.array(pairs)
+                idx, _ = fine.choose_by_stereo(sols, uvt[a[:, 0]], mR["uv"][a[:, 1]], s.K, s.K,
+                                               s.R_s, s.T_s)  # fmt: skip
+                choices["stereo"] += 1
+            else:
+                idx = fine.choose_by_cheirality(sols, uvt, s.K)
+            idx = max(idx, 0)
+            choices["frames"] += 1
+            sol = sols[idx]
+            out = fine.phase2_twist(sol, uv, uvt, s.K, R_w_c, p.k_v_fine, p.k_w_fine,
+                                    p.switch_px if p.fov_switching else np.inf)  # fmt: skip
+            tw = out["twist"]
+            i0 = int(np.argmin(np.linalg.norm(uv - [s.K[0, 2], s.K[1, 2]], axis=1)))
+            Ki = np.linalg.inv(s.K)
+            lz = fine.log_depth_ratio(sol, Ki @ [*uv[i0], 1.0], Ki @ [*uvt[i0], 1.0])
+            rot_deg = float(np.degrees(np.linalg.norm(rotation_log(sol["R"]))))
+            row.update(error_px=out["error_px"], log_Z_Zstar=lz, rotation_deg=rot_deg,
+                       rotating=bool(out["rotating"]))  # fmt: skip
+            if out["error_px"] < p.done_px and abs(lz) < p.done_log and rot_deg < p.done_deg:
+                converged, stop = True, "converged"
+                per_frame_ms.append(1e3 * (time.perf_counter() - t0))
+                s.log.append(row)
+                break
+        s.apply(tw)
+        per_frame_ms.append(1e3 * (time.perf_counter() - t0))
+        s.log.append(row)
+        if k == 0:
+            s.frames["fine_first"] = (left, right)
+    s.arm.stop()
+    s.frames["fine_last"] = s.cam.capture()
+    return {
+        "converged": converged, "stop": stop, "frames": k + 1, "lost_frames": lost,
+        "features_stayed_in_view": lost == 0,
+        "per_frame_ms_median": float(np.median(per_frame_ms)) if per_frame_ms else None,
+        "stereo_choices": choices,
+    }  # fmt: skip
+
+
+def approach_and_grasp(s: Session, grasp_c_m: np.ndarray) -> dict:
+    """From the template viewpoint: the tool to ``pregrasp_back_m`` before the grasp point
+    on the approach (gripper) axis, then onto it, close the fingers, lift 10 cm."""
+    T_w_e = s.arm.hand_pose()
+    T_w_l = T_w_e @ s.cam.T_e_l
+    g_w = T_w_l[:3, :3] @ grasp_c_m + T_w_l[:3, 3]
+    T_e_t = s.gripper.tool_in_hand()
+    z_w = T_w_e[:3, :3] @ T_e_t[:3, 2]  # the approach axis
+    R = T_w_e[:3, :3]
+
+    def hand_goal(tool_w: np.ndarray) -> np.ndarray:
+        G = np.eye(4)
+        G[:3, :3] = R
+        G[:3, 3] = tool_w - R @ T_e_t[:3, 3]
+        return G
+
+    out = {"grasp_w_m": g_w.tolist()}
+    s.gripper.set_opening(0.08)
+    out["pregrasp"] = s.servo_hand_to(hand_goal(g_w - z_w * s.p.pregrasp_back_m), 6.0, "pregrasp")
+    out["approach"] = s.servo_hand_to(hand_goal(g_w), 6.0, "approach")
+    s.gripper.set_opening(0.0)
+    for _ in range(30):
+        s.arm.stop()
+        s.arm.command_joint_velocities(np.zeros(7), s.p.dt_s)
+    out["closed_opening_m"] = float(s.gripper.opening_m())
+    lift = hand_goal(g_w)
+    lift[2, 3] += 0.10
+    out["lift"] = s.servo_hand_to(lift, 6.0, "lift")
+    out["opening_after_lift_m"] = float(s.gripper.opening_m())
+    return out

@@ -1,0 +1,76 @@
+"""Seed 003 on the simulated rig: the rig's stereo head, the joint-velocity mapping, the
+CLI's bad input, and one end-to-end pick on the shipped default scene."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from camproj.g2f.pick import camera_to_joint_velocities
+
+
+def test_camera_twist_to_joints_reproduces_the_twist():
+    rng = np.random.default_rng(0)
+    J = rng.normal(size=(6, 7))
+    T_w_e = np.eye(4)
+    T_w_e[:3, 3] = [0.3, 0.1, 0.9]
+    T_e_l = np.eye(4)
+    T_e_l[:3, 3] = [0.06, -0.03, 0.03]
+    tw = np.array([0.05, -0.02, 0.01, 0.1, -0.2, 0.05])
+    qdot = camera_to_joint_velocities(tw, T_w_e, T_e_l, J, damping=1e-6)
+    x = J @ qdot  # hand origin twist
+    # the camera's velocity from the hand's: v_c = v_e + w x (p_c - p_e)
+    v_c = x[:3] + np.cross(x[3:], T_e_l[:3, 3])
+    assert np.allclose(x[3:], tw[3:], atol=1e-9) and np.allclose(v_c, tw[:3], atol=1e-9)
+
+
+def test_the_rig_reports_nominal_calibration_and_draws_seeded_errors():
+    from camproj.sim.g2f_rig import Errors, nominal_T_l_r, stereo_mount
+
+    a, b = Errors().draw(5), Errors().draw(5)
+    assert np.array_equal(a["joint_offsets_rad"], b["joint_offsets_rad"])
+    assert not np.allclose(a["dT_handeye"], np.eye(4))
+    assert np.allclose(nominal_T_l_r()[:3, 3], [0.06, 0, 0])
+    assert np.allclose(np.linalg.det(stereo_mount()[:3, :3]), 1.0)
+
+
+@pytest.mark.parametrize(
+    "args, field",
+    [
+        (["--poi", "400,10"], "--poi"),
+        (["--poi", "a,b"], "--poi"),
+        (["--poi", "10,10", "--scene", "/nonexistent.json"], "--scene"),
+    ],
+)
+def test_pick_bad_input_exits_2_with_one_line(tmp_path, args, field):
+    out = tmp_path / "never"
+    proc = subprocess.run(
+        [sys.executable, "-m", "camproj.cli", "g2f", "pick", "--out", str(out), *args],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0]
+    assert not out.exists()
+
+
+def test_end_to_end_pick_on_the_default_scene(tmp_path):
+    from camproj.app.g2f import build_db, pick
+
+    db = tmp_path / "db"
+    info = build_db(db, n_objects=4, n_distractors=20, levels=3)
+    assert info["n_templates"] == 4 * 4 + 20
+    rec = pick(None, tmp_path / "pick", select=0, db_dir=db)
+    saved = json.loads((tmp_path / "pick" / "g2f.json").read_text())
+    assert saved["success"] == rec["success"]
+    for key in ("recognised", "true_label", "gross", "recognition", "features_stayed_in_view"):
+        assert key in saved
+    assert rec["gross"]["inliers"] >= 5
+    assert rec["recognised"] == rec["true_label"], rec.get("failure")
+    assert rec["final_translation_error_m"] < 0.02
+    assert rec["success"], rec.get("failure")
+    assert (tmp_path / "pick" / "servo.csv").is_file()

@@ -35,15 +35,15 @@ class PickParams:
     gross_max_s: float = 12.0
     k_v_gross: float = 1.5
     k_w_gross: float = 1.5
-    fine_max_frames: int = 300
+    fine_max_frames: int = 200
     k_v_fine: float = 0.6
     k_w_fine: float = 0.6
     switch_px: float = 20.0  # FOV switching bound
     fov_switching: bool = True
     phase1_px: float = 12.0  # Phase I until the centroid is this close to the centre
-    done_px: float = 1.5
-    done_log: float = 0.004
-    done_deg: float = 0.5
+    done_px: float = 2.5  # medians over the last 10 Phase II frames
+    done_log: float = 0.01
+    done_deg: float = 1.5
     min_matches: int = 10
     pca_retries: int = 2
     pregrasp_back_m: float = 0.06
@@ -307,6 +307,7 @@ def fine_motion(s: Session, matcher: fine.FernsMatcher) -> dict:
     stop, converged, lost = "frame budget spent", False, 0
     per_frame_ms = []
     choices = {"stereo": 0, "frames": 0}
+    hist: list = []
     for k in range(p.fine_max_frames):
         left, right = s.cam.capture()
         if k % 4 == 0:
@@ -368,7 +369,14 @@ def fine_motion(s: Session, matcher: fine.FernsMatcher) -> dict:
             rot_deg = float(np.degrees(np.linalg.norm(rotation_log(sol["R"]))))
             row.update(error_px=out["error_px"], log_Z_Zstar=lz, rotation_deg=rot_deg,
                        rotating=bool(out["rotating"]))  # fmt: skip
-            if out["error_px"] < p.done_px and abs(lz) < p.done_log and rot_deg < p.done_deg:
+            hist.append((out["error_px"], abs(lz), rot_deg))
+            med = np.median(np.array(hist[-10:]), axis=0)
+            if (
+                len(hist) >= 10
+                and med[0] < p.done_px
+                and med[1] < p.done_log
+                and med[2] < p.done_deg
+            ):
                 converged, stop = True, "converged"
                 per_frame_ms.append(1e3 * (time.perf_counter() - t0))
                 s.log.append(row)
@@ -406,8 +414,8 @@ def approach_and_grasp(s: Session, grasp_c_m: np.ndarray) -> dict:
 
     out = {"grasp_w_m": g_w.tolist()}
     s.gripper.set_opening(0.08)
-    out["pregrasp"] = s.servo_hand_to(hand_goal(g_w - z_w * s.p.pregrasp_back_m), 6.0, "pregrasp")
-    out["approach"] = s.servo_hand_to(hand_goal(g_w), 6.0, "approach")
+    out["pregrasp"] = joint_move(s, hand_goal(g_w - z_w * s.p.pregrasp_back_m), "pregrasp")
+    out["approach"] = joint_move(s, hand_goal(g_w), "approach")
     s.gripper.set_opening(0.0)
     for _ in range(30):
         s.arm.stop()
@@ -415,6 +423,27 @@ def approach_and_grasp(s: Session, grasp_c_m: np.ndarray) -> dict:
     out["closed_opening_m"] = float(s.gripper.opening_m())
     lift = hand_goal(g_w)
     lift[2, 3] += 0.10
-    out["lift"] = s.servo_hand_to(lift, 6.0, "lift")
+    out["lift"] = joint_move(s, lift, "lift")
     out["opening_after_lift_m"] = float(s.gripper.opening_m())
     return out
+
+
+def joint_move(s: Session, T_w_e_goal: np.ndarray, tag: str, speed_rad_s: float = 0.5) -> dict:
+    """The arm's inverse kinematics for the hand goal, then a straight joint-space motion
+    to it at most ``speed_rad_s`` per joint, each 30 ms frame."""
+    q_goal = s.arm.inverse_kinematics(T_w_e_goal, seeds=[s.arm.joint_positions()])
+    if q_goal is None:
+        return {"ik": False, "error_m": None, "converged": False}
+    for k in range(int(8.0 / s.p.dt_s)):
+        dq = q_goal - s.arm.joint_positions()
+        if np.max(np.abs(dq)) < 2e-3:
+            break
+        qdot = np.clip(dq / 0.15, -speed_rad_s, speed_rad_s)
+        s.arm.command_joint_velocities(qdot, s.p.dt_s)
+        T = s.arm.hand_pose()
+        s.log.append({"phase": tag, "t_s": k * s.p.dt_s,
+                      "err_m": float(np.linalg.norm(T[:3, 3] - T_w_e_goal[:3, 3]))})  # fmt: skip
+    s.arm.stop()
+    T = s.arm.hand_pose()
+    err = float(np.linalg.norm(T[:3, 3] - T_w_e_goal[:3, 3]))
+    return {"ik": True, "error_m": err, "converged": err < 0.005}

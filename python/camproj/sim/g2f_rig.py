@@ -34,17 +34,17 @@ import pybullet as pb
 import pybullet_data
 
 from camproj.frames import inv_T, look_at, make_T, quat_from_R
-from camproj.g2f.gross import rotation_exp
+from camproj.g2f.gross import rotation_exp, rotation_log
 from camproj.g2f.synthetic import textured_template
 from camproj.rig.protocols import Intrinsics
 from camproj.sim.devices import SimArm, SimGripper, SimStereoCamera
 from camproj.sim.render import Renderer
 from camproj.sim.world import ARM_JOINTS, FINGER_JOINTS, HAND_LINK, SimWorld
 
-BASE_HEIGHT_M = 0.50
+BASE_HEIGHT_M = 0.70  # at the armrest, where a WMRA is fixed to the side frame
 SUPPORTS_M = {"high": 0.75, "low": 0.45, "floor": 0.0}
 # support centre (x, y) in the world frame and its top's size
-SUPPORT_XY = {"high": (0.62, 0.0), "low": (0.0, 0.62), "floor": (0.0, -0.60)}
+SUPPORT_XY = {"high": (0.52, 0.0), "low": (0.0, 0.55), "floor": (0.0, -0.50)}
 SUPPORT_SIZE = (0.5, 0.5)
 BOX_SIZE_M = (0.06, 0.05, 0.15)  # x (front width), y (depth), z (height) when upright
 STEREO_PX = (320, 240)
@@ -303,6 +303,35 @@ class G2FArm(SimArm):
     def jacobian(self) -> np.ndarray:
         return self.model.jacobian(self.joint_positions(), self._finger_m)
 
+    def inverse_kinematics(
+        self, T_a_e: np.ndarray, seeds: list[np.ndarray] | None = None, roomiest: bool = False
+    ) -> np.ndarray | None:
+        """Encoder-space joints whose model pose reaches ``T_a_e`` within 5 mm and 1°:
+        PyBullet's IK on the arm's model (not the true arm), from each of ``seeds``
+        (default: the present reading), the first solution inside the limits."""
+        m = self.model
+        for seed in seeds if seeds is not None else [self.joint_positions()]:
+            q = np.asarray(seed, float)
+            for _ in range(3):
+                m.set(q, self._finger_m)
+                q = np.array(
+                    pb.calculateInverseKinematics(
+                        m.uid, HAND_LINK, T_a_e[:3, 3].tolist(), list(quat_from_R(T_a_e[:3, :3])),
+                        lowerLimits=self.lower_rad.tolist(), upperLimits=self.upper_rad.tolist(),
+                        jointRanges=(self.upper_rad - self.lower_rad).tolist(),
+                        restPoses=list(q), maxNumIterations=200, physicsClientId=m.client,
+                    )[:7]
+                )  # fmt: skip
+            if np.any(q < self.lower_rad) or np.any(q > self.upper_rad):
+                continue
+            m.set(q, self._finger_m)
+            got = m.hand_pose()
+            if np.linalg.norm(got[:3, 3] - T_a_e[:3, 3]) <= 0.005 and (
+                np.degrees(np.linalg.norm(rotation_log(got[:3, :3].T @ T_a_e[:3, :3]))) <= 1.0
+            ):
+                return q
+        return None
+
     def true_hand_pose(self) -> np.ndarray:
         return self.world.link_pose(self.uid, HAND_LINK)
 
@@ -426,8 +455,8 @@ class G2FRig:
         self.arm.move_to(self.start_configuration(scene.start))
 
     def start_configuration(self, k: int) -> np.ndarray:
-        """Start pose ``k`` (a real WMRA's taught home poses): the left camera 0.42 m back
-        from the target support's centre toward the arm and 0.30 m above it (0.55 m for
+        """Start pose ``k`` (a real WMRA's taught home poses): the left camera 0.34 m back
+        from the target support's centre toward the arm and 0.22 m above it (0.5 m for
         the floor), looking at a point 8 cm above the support's centre; k = 1, 2 turn the
         back-off direction 10° either way about the vertical. Encoder-space joints."""
         o = self.world.scene.objects[self.world.scene.target]
@@ -437,7 +466,7 @@ class G2FRig:
         d = centre[:2] / np.linalg.norm(centre[:2])
         a = np.radians((0.0, 10.0, -10.0)[k % 3])
         dd = np.array([np.cos(a) * d[0] - np.sin(a) * d[1], np.sin(a) * d[0] + np.cos(a) * d[1]])
-        eye = centre - np.array([*dd * 0.42, 0.0]) + [0, 0, 0.30 if top > 0 else 0.55]
+        eye = centre - np.array([*dd * 0.34, 0.0]) + [0, 0, 0.22 if top > 0 else 0.5]
         T_w_e = look_at(eye, centre, up=(0.0, 0.0, 1.0)) @ inv_T(stereo_mount())
         home = np.array([0, -0.3, 0, -2.0, 0, 1.9, 0.8])
         q = self.arm.inverse_kinematics(T_w_e, seeds=[home, *self.arm.ik_seeds(12)])

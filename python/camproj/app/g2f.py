@@ -21,6 +21,14 @@ from camproj.errors import InputError
 from camproj.g2f import recognition, stereo, synthetic
 from camproj.g2f.pick import PickParams, run_pick
 
+
+def _labels() -> None:
+    """Give the simulator the procedural label textures (camproj.g2f.synthetic)."""
+    from camproj.sim import g2f_rig
+
+    g2f_rig.LABELS["fn"] = synthetic.textured_template
+
+
 DB_TREE = "vocab.bin"
 DB_TEMPLATES = "templates.npz"
 DB_META = "db.json"
@@ -41,6 +49,7 @@ def build_db(out: Path, n_objects: int = 4, n_distractors: int = 100, k: int = 1
     if k < 2 or levels < 1:
         raise InputError("--k/--levels", f"need k >= 2 and levels >= 1, got {k}, {levels}")
     out.mkdir(parents=True, exist_ok=True)
+    _labels()
     t0 = time.perf_counter()
     views = render_templates(list(range(n_objects)), standoff_m)
     rng = np.random.default_rng([seed, 16])
@@ -146,6 +155,7 @@ def pick(scene_path: str | Path, out: Path, poi: str | None = None, select: int 
     p = params or PickParams(standoff_m=info["standoff_m"])
     snaps: dict = {}
     t0 = time.perf_counter()
+    _labels()
     with G2FRig(scene) as rig:
         truth = rig.truth
         n_obj = truth.n_objects()

@@ -34,8 +34,6 @@ import pybullet as pb
 import pybullet_data
 
 from camproj.frames import inv_T, look_at, make_T, quat_from_R
-from camproj.g2f.gross import rotation_exp, rotation_log
-from camproj.g2f.synthetic import textured_template
 from camproj.rig.protocols import Intrinsics
 from camproj.sim.devices import SimArm, SimGripper, SimStereoCamera
 from camproj.sim.render import Renderer
@@ -140,10 +138,30 @@ class G2FScene:
         )  # fmt: skip
 
 
+def rotation_exp(w: np.ndarray) -> np.ndarray:
+    """Rodrigues: the rotation of axis-angle ``w`` (rad)."""
+    import cv2 as _cv2
+
+    return _cv2.Rodrigues(np.asarray(w, float).reshape(3, 1))[0]
+
+
+def rotation_log(R: np.ndarray) -> np.ndarray:
+    """The axis-angle (rad) of rotation ``R``."""
+    return cv2.Rodrigues(np.asarray(R, float))[0].ravel()
+
+
 def face_texture(label: int, face: int) -> np.ndarray:
     """The grey label of face ``face`` of object ``label`` (a 320 x 240 procedural
-    texture; distinct seeds per object and face)."""
-    return textured_template(1000 + 10 * label + face)
+    texture; distinct seeds per object and face), from the texture source the rig was
+    given (:data:`LABELS`)."""
+    if LABELS["fn"] is None:
+        raise RuntimeError("set camproj.sim.g2f_rig.LABELS['fn'] (a seed -> texture function)")
+    return LABELS["fn"](1000 + 10 * label + face)
+
+
+# The procedural label generator (camproj.g2f.synthetic.textured_template, set by the
+# session that opens the rig: the simulator does not import the domain packages)
+LABELS: dict = {"fn": None}
 
 
 def _atlas_png(label: int) -> str:

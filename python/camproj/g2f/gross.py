@@ -27,7 +27,8 @@ def setpoint(
     d^o_c), with e^t_c the selected pixel's offset from the image centre in homogeneous
     coordinates. For p^t_w to be a displacement in metres, e^t_c must be normalised
     (K^{-1} applied): e = [(u_s - c_x)/f_x, (v_s - c_y)/f_y, 1], so e z^L is the
-    selected point in the camera frame, and p^t_w the displacement from the camera to the point standing ``standoff_m`` off the surface along the normal
+    selected point in the camera frame, and p^t_w the displacement from the camera to the
+    point standing ``standoff_m`` off the surface along the normal
     (n*_c pointing out of the surface, toward the camera). Eq. 4: p*_w = p^t_w + p^ee_w +
     R_ee2w d^c_ee, the camera's world position p^ee_w + R_ee2w d^c_ee plus that
     displacement: the world position the camera is to reach. Yaw and pitch of the normal:

@@ -96,4 +96,9 @@ def g2f_pick_md(rows: list[dict]) -> list[str]:
     rate = ok / n if n else 0.0
     verdict = "met" if rate >= 0.9 else f"missed by {100 * (0.9 - rate):.1f} points"
     lines += ["", f"End-to-end success {ok}/{n} ({100 * rate:.1f} %); goal >= 90 %: {verdict}."]
+    reasons: dict = {}
+    for r in rows:
+        if not r["success"]:
+            reasons[r.get("failure_reason")] = reasons.get(r.get("failure_reason"), 0) + 1
+    lines += ["", f"Failure reasons: {reasons or 'none'}."]
     return lines

@@ -474,8 +474,8 @@ class G2FRig:
 
     def start_configuration(self, k: int) -> np.ndarray:
         """Start pose ``k`` (a real WMRA's taught home poses): the left camera 0.34 m back
-        from the target support's centre toward the arm and 0.22 m above it (0.5 m for
-        the floor), looking at a point 8 cm above the support's centre; k = 1, 2 turn the
+        from the target support's centre toward the arm and 0.22 m above it (the floor: 0.25 m
+        back, 0.35 m above), looking at a point 8 cm above the support's centre; k = 1, 2 turn the
         back-off direction 10° either way about the vertical. Encoder-space joints."""
         o = self.world.scene.objects[self.world.scene.target]
         cx, cy = SUPPORT_XY[o.support]
@@ -484,10 +484,11 @@ class G2FRig:
         d = centre[:2] / np.linalg.norm(centre[:2])
         a = np.radians((0.0, 10.0, -10.0)[k % 3])
         dd = np.array([np.cos(a) * d[0] - np.sin(a) * d[1], np.sin(a) * d[0] + np.cos(a) * d[1]])
-        eye = centre - np.array([*dd * 0.34, 0.0]) + [0, 0, 0.22 if top > 0 else 0.5]
+        back, up = (0.34, 0.22) if top > 0 else (0.25, 0.35)
+        eye = centre - np.array([*dd * back, 0.0]) + [0, 0, up]
         T_w_e = look_at(eye, centre, up=(0.0, 0.0, 1.0)) @ inv_T(stereo_mount())
         home = np.array([0, -0.3, 0, -2.0, 0, 1.9, 0.8])
-        q = self.arm.inverse_kinematics(T_w_e, seeds=[home, *self.arm.ik_seeds(12)])
+        q = self.arm.inverse_kinematics(T_w_e, seeds=[home, *self.arm.ik_seeds(24)])
         return q if q is not None else home
 
     def wait(self, duration_s: float) -> None:

@@ -12,6 +12,8 @@
 
 namespace camproj::vocab {
 
+// the stream's generator lives in the plane kernels' namespace (moved there by the
+// coersu merge); the draws are the same
 using plane::splitmix64_next;
 
 namespace {

@@ -237,7 +237,7 @@ def _g2f_trials(args: argparse.Namespace) -> int:
 
     if args.study != "g2f-pick":
         raise InputError("study", f"{args.study} is not built yet (docs/g2f.md, what is left)")
-    study = g2f_pick_study(Path(args.out), objects=args.g2f_objects, starts=args.starts,
+    study = g2f_pick_study(Path(args.out), objects=args.g2f_objects, starts=args.g2f_starts,
                            seed=args.seed)  # fmt: skip
     if args.limit:
         study.specs = study.specs[: args.limit]
@@ -474,11 +474,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument(
         "study",
         choices=["single", "multi", "patterns", "grasp", "coersu-recognition", "coersu-pose",
-                 "coersu-pick"],
-
-
-        "study", choices=["single", "multi", "patterns", "grasp", "g2f-stereo",
-                          "g2f-recognition", "g2f-pick"],
+                 "coersu-pick", "g2f-stereo", "g2f-recognition", "g2f-pick"],
         help="single- or multi-object detection (Sec. 5.2), the patterns' placement, or "
         "grasping (Sec. 5.3)",
     )  # fmt: skip
@@ -507,10 +503,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument(
         "--clutter", action="store_true", help="grasp: scenes with an occluding pair (2-8 mm apart)"
     )
-
-
-    tr.add_argument("--starts", type=int, default=3, help="grasp: start poses per scene [3]")
     tr.add_argument("--g2f-objects", type=int, default=4, help="g2f-pick: labelled boxes [4]")
+    tr.add_argument("--g2f-starts", type=int, default=1, help="g2f-pick: start poses [1]")
     tr.add_argument("--workers", type=int, help="local worker processes [all cores]")
     tr.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask distributed scheduler")
     _sensors_arg(tr)
@@ -542,7 +536,6 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--images", type=int, default=10, help="tune: ground-truth views [10]")
     cs.add_argument("--seed", type=int, default=0, help="seed (tuner, camera error) [0]")
     cs.set_defaults(func=cmd_coersu)
-
 
     gf = sub.add_parser("g2f", help="seed 003: gross-to-fine stereo servoing (docs/g2f.md)")
     gsub = gf.add_subparsers(dest="g2f_command", required=True, metavar="G2F_COMMAND")

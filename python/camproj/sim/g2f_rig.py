@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import cv2
@@ -37,6 +37,7 @@ from camproj.frames import inv_T, look_at, make_T, quat_from_R
 from camproj.rig.protocols import Intrinsics
 from camproj.sim.devices import SimArm, SimGripper, SimStereoCamera
 from camproj.sim.render import Renderer
+from camproj.sim.rig_config import RigConfig
 from camproj.sim.world import ARM_JOINTS, FINGER_JOINTS, HAND_LINK, SimWorld
 
 BASE_HEIGHT_M = 0.70  # at the armrest, where a WMRA is fixed to the side frame
@@ -365,6 +366,13 @@ class G2FWorld:
     def __init__(self, scene: G2FScene, renderer: str | None = None) -> None:
         self.scene = scene
         self.version = 0
+        self.steps_total = 0  # SimWorld.step's clock and hooks (the sensor models' histories)
+        self.step_hooks: list = []
+        # what SimArm reads of a world's rig configuration: the arm's mounting, and ideal
+        # sensor models (this rig injects its own, documented errors: G2FErrors)
+        self.rig = replace(
+            RigConfig(), arm_base_table=(0.0, 0.0, BASE_HEIGHT_M), arm_base_yaw_deg=0.0
+        ).with_sensors("ideal")
         self.client = c = pb.connect(pb.DIRECT)
         pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
         pb.setGravity(0, 0, -9.81, physicsClientId=c)

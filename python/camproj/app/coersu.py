@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
 import cv2
@@ -75,17 +76,39 @@ def train_prototypes(
     return store
 
 
+def _finite(v: int | float) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond the float range
+        return False
+
+
 def load_params(path: str | None) -> dict:
     if path is None:
         return dict(TUNED_PARAMS)
+    """A segmentation params file: ``{"params": {...}}`` (as ``tune`` writes it) or the
+    params object itself, every key of ``TUNED_PARAMS`` with a value of its type (an
+    integer where the tuned value is one, else a finite number)."""
+    src = str(path)
     try:
-        d = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError("--params", f"cannot read {path}: {exc}") from None
-    p = d.get("params", d)
-    missing = [k for k in TUNED_PARAMS if k not in p]
-    if missing:
-        raise InputError("--params", f"missing {missing[0]!r}")
+        d = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputError("--params", f"cannot read: {exc.strerror or exc}", src) from None
+    except UnicodeDecodeError as exc:
+        raise InputError("--params", f"not UTF-8 text: {exc.reason}", src) from None
+    except json.JSONDecodeError as exc:
+        raise InputError("--params", f"not valid JSON: {exc.msg}, line {exc.lineno}", src) from None
+    p = d.get("params", d) if isinstance(d, dict) else d
+    if not isinstance(p, dict):
+        raise InputError("params", f"expected an object, got {type(p).__name__}", src)
+    for k, tuned in TUNED_PARAMS.items():
+        if k not in p:
+            raise InputError(f"params.{k}", "missing key", src)
+        v = p[k]
+        kind = int if isinstance(tuned, int) else (int, float)
+        if isinstance(v, bool) or not isinstance(v, kind) or not _finite(v):
+            want = "an integer" if kind is int else "a finite number"
+            raise InputError(f"params.{k}", f"expected {want}, got {v!r}", src)
     return {k: p[k] for k in TUNED_PARAMS}
 
 

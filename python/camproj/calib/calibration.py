@@ -223,9 +223,11 @@ class Calibration:
         """Read a calibration file; raises :class:`InputError` for a malformed one."""
         source = str(path)
         try:
-            text = Path(path).read_text()
+            text = Path(path).read_text(encoding="utf-8")
         except OSError as e:
             raise InputError("(file)", f"cannot read: {e.strerror or e}", source) from e
+        except UnicodeDecodeError as e:
+            raise InputError("(file)", f"not UTF-8 text: {e.reason}", source) from e
         try:
             data = json.loads(text)
         except json.JSONDecodeError as e:
@@ -235,7 +237,12 @@ class Calibration:
 
 # -- parsing helpers -------------------------------------------------------------------
 def _is_number(v: object) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond the float range
+        return False
 
 
 def _get(data: dict, key: str, source: str | None) -> object:
@@ -255,7 +262,7 @@ def _array(data: dict, key: str, shape: tuple[int, ...], source: str | None) -> 
     v = _get(data, key, source)
     try:
         a = np.array(v, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         a = None
     if a is None or a.shape != shape or _has_non_numbers(v):
         want = " x ".join(str(s) for s in shape)

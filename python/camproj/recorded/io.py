@@ -16,7 +16,9 @@ naming the file and field before anything is written:
 from __future__ import annotations
 
 import json
+import math
 import re
+import zlib
 from pathlib import Path
 
 import cv2
@@ -29,6 +31,44 @@ INTRINSICS_KEYS = ("width", "height", "fx", "fy", "cx", "cy")
 INTRINSICS_FIT_MAX_RMS_PX = 0.5  # an organized cloud farther than this from a pinhole is refused
 MIN_FIT_POINTS = 100
 FRAME_RE = re.compile(r"^(\d+)_rgb\.png$")
+MAX_SIDE_PX = 1 << 15  # a larger image side in intrinsics.json is a corrupt file
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _finite(v: int | float) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond the float range
+        return False
+
+
+def check_png(path: str | Path, field: str) -> None:
+    """Refuse a file that is not a whole PNG (its signature, every chunk's length and
+    CRC, an IEND at the end) before the decoder sees it: libpng would otherwise print
+    its own complaint on standard error beside ours, or decode part of an image."""
+    src = str(path)
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise InputError(field, f"cannot read: {e.strerror or e}", src) from e
+    if not data.startswith(PNG_SIGNATURE):
+        raise InputError(field, "not a PNG file (no PNG signature)", src)
+    at = len(PNG_SIGNATURE)
+    while True:
+        if at + 12 > len(data):
+            raise InputError(field, f"truncated PNG (ends at byte {len(data)}, no IEND)", src)
+        n = int.from_bytes(data[at : at + 4], "big")
+        kind = data[at + 4 : at + 8]
+        end = at + 8 + n
+        if end + 4 > len(data):
+            name = kind.decode("latin-1")
+            raise InputError(field, f"truncated PNG (its {name!r} chunk runs past the end)", src)
+        if zlib.crc32(data[at + 4 : end]) != int.from_bytes(data[end : end + 4], "big"):
+            name = kind.decode("latin-1")
+            raise InputError(field, f"corrupt PNG (CRC error in its {name!r} chunk)", src)
+        if kind == b"IEND":
+            return
+        at = end + 4
 
 
 def load_intrinsics(path: str | Path) -> Intrinsics:
@@ -46,11 +86,13 @@ def load_intrinsics(path: str | Path) -> Intrinsics:
         if key not in data:
             raise InputError(key, "missing key", src)
         v = data[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
             raise InputError(key, f"expected a finite number, got {v!r}", src)
     for key in ("width", "height"):
-        if int(data[key]) != data[key] or data[key] <= 0:
-            raise InputError(key, f"expected a positive integer, got {data[key]!r}", src)
+        if int(data[key]) != data[key] or not 0 < data[key] <= MAX_SIDE_PX:
+            raise InputError(
+                key, f"expected a positive integer <= {MAX_SIDE_PX}, got {data[key]!r}", src
+            )
     for key in ("fx", "fy"):
         if data[key] <= 0:
             raise InputError(key, f"must be > 0, got {data[key]!r}", src)
@@ -70,7 +112,10 @@ def _check_size(width: int, height: int, field: str, src: str) -> None:
 
 def read_rgb(path: str | Path, field: str = "--rgb") -> np.ndarray:
     """An 8-bit colour PNG (RGB or RGBA; alpha dropped) as (H, W, 3) uint8 RGB."""
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if Path(path).is_file() else None
+    if not Path(path).is_file():
+        raise InputError(field, "no such file", str(path))
+    check_png(path, field)
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if img is None:
         raise InputError(field, "not a readable image", str(path))
     if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] not in (3, 4):
@@ -83,7 +128,10 @@ def read_rgb(path: str | Path, field: str = "--rgb") -> np.ndarray:
 
 def read_depth_mm(path: str | Path, field: str = "--depth") -> np.ndarray:
     """A 16-bit single-channel millimetre PNG as (H, W) float32 metres (0 = no reading)."""
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if Path(path).is_file() else None
+    if not Path(path).is_file():
+        raise InputError(field, "no such file", str(path))
+    check_png(path, field)
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if img is None:
         raise InputError(field, "not a readable image", str(path))
     if img.dtype != np.uint16 or img.ndim != 2:
@@ -202,6 +250,57 @@ def fit_intrinsics(points: np.ndarray) -> tuple[Intrinsics, float]:
     return Intrinsics(W, H, float(fx), float(fy), float(cx), float(cy)), rms
 
 
+PCD_KEYS = ("FIELDS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "POINTS", "DATA")
+PCD_ENCODINGS = ("ascii", "binary", "binary_compressed")
+
+
+def _check_pcd_header(path: str | Path) -> int:
+    """The PCD header's own consistency, which pypcd4 does not check (it defaults a
+    missing DATA, zips FIELDS with SIZE/TYPE/COUNT of other lengths and ignores
+    POINTS): each key once, as many SIZE, TYPE and COUNT entries as FIELDS, WIDTH x
+    HEIGHT = POINTS, a known DATA. Returns POINTS."""
+    src = str(path)
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    lines = head.split(b"\n")
+    header: dict[str, list[str]] = {}
+    for raw in lines[:-1]:
+        line = raw.decode("ascii", "replace").strip()
+        if not line or line.startswith("#"):
+            continue
+        key, *vals = line.split()
+        if key in header:
+            raise InputError("--pcd", f"header: {key} appears twice", src)
+        header[key] = vals
+        if key == "DATA":
+            break
+    else:
+        raise InputError("--pcd", "header: no DATA line (not a PCD file?)", src)
+    for key in PCD_KEYS:
+        if key not in header:
+            raise InputError("--pcd", f"header: no {key} line", src)
+    n = len(header["FIELDS"])
+    for key in ("SIZE", "TYPE", "COUNT"):
+        if len(header[key]) != n:
+            raise InputError(
+                "--pcd", f"header: {len(header[key])} {key} entries for {n} FIELDS", src
+            )
+    dims = {}
+    for key in ("WIDTH", "HEIGHT", "POINTS"):
+        v = header[key]
+        if len(v) != 1 or not v[0].isdigit():
+            raise InputError("--pcd", f"header: {key} must be one integer >= 0, got {v}", src)
+        dims[key] = int(v[0])
+    if dims["WIDTH"] * dims["HEIGHT"] != dims["POINTS"]:
+        raise InputError(
+            "--pcd", f"header: WIDTH {dims['WIDTH']} x HEIGHT {dims['HEIGHT']} is not "
+            f"POINTS {dims['POINTS']}", src,
+        )  # fmt: skip
+    if header["DATA"] not in ([e] for e in PCD_ENCODINGS):
+        raise InputError("--pcd", f"header: DATA must be one of {PCD_ENCODINGS}", src)
+    return dims["POINTS"]
+
+
 def load_pcd(path: str | Path) -> RGBDFrame:
     """An organized PCD cloud with colour as a frame: depth = z (NaN or z <= 0: hole)."""
     from pypcd4 import PointCloud
@@ -209,6 +308,7 @@ def load_pcd(path: str | Path) -> RGBDFrame:
     src = str(path)
     if not Path(path).is_file():
         raise InputError("--pcd", "no such file", src)
+    points = _check_pcd_header(path)
     try:
         pc = PointCloud.from_path(path)
         data = pc.pc_data
@@ -222,6 +322,11 @@ def load_pcd(path: str | Path) -> RGBDFrame:
     colour = next((f for f in ("rgb", "rgba") if f in fields), None)
     if colour is None:
         raise InputError("--pcd", f"no rgb or rgba field (fields: {' '.join(fields)})", src)
+    if len(data) != points:
+        raise InputError("--pcd", f"POINTS {points} but {len(data)} points of data", src)
+    for f in ("x", "y", "z", colour):
+        if data[f].ndim != 1:
+            raise InputError("--pcd", f"COUNT of {f!r} must be 1", src)
     H, W = int(meta.height), int(meta.width)
     if H < 2 or W < 2 or H * W != len(data):
         raise InputError("--pcd", f"not an organized cloud (width {W}, height {H})", src)

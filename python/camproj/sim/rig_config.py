@@ -11,6 +11,7 @@ camera opposite them, beyond the workspace; the person at the right of the table
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -125,17 +126,28 @@ VIEW_KEYS = {"position_table", "target_table", "hfov_deg", "resolution_px"}
 LIGHTING_KEYS = {"room_gain", "projector_irradiance", "projector_black_level"}
 
 
+def _finite(v: int | float) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond the float range
+        return False
+
+
 def _vec3(value: object, field_name: str, source: str | None) -> tuple[float, float, float]:
     ok = isinstance(value, (list, tuple)) and len(value) == 3
-    ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    ok = ok and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and _finite(v) for v in value
+    )
     if not ok:
-        raise SceneError(field_name, "expected three numbers [x, y, z] in metres", source)
+        raise SceneError(field_name, "expected three finite numbers [x, y, z] in metres", source)
     return tuple(float(v) for v in value)  # type: ignore[return-value]
 
 
 def _positive(value: object, field_name: str, source: str | None) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
         raise SceneError(field_name, "expected a positive number", source)
+    if not _finite(value):
+        raise SceneError(field_name, f"expected a finite number, got {value!r}", source)
     return float(value)
 
 

@@ -81,7 +81,12 @@ _SIZE_KEYS = {
 
 # --------------------------------------------------------------------------------------
 def _is_number(v: object) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond the float range
+        return False
 
 
 def _numbers(v: object, n: int) -> bool:

@@ -30,6 +30,7 @@ from typing import Sequence
 import numpy as np
 
 from camproj import _core
+from camproj.reference import coersu as reference_coersu
 
 
 @dataclass(frozen=True)
@@ -55,17 +56,7 @@ GENES: tuple[Gene, ...] = (
 )
 
 # The kernel's own defaults: the untuned baseline the tuner is measured against.
-DEFAULT_PARAMS: dict = {
-    "zoom": 1,
-    "sigma_px": 1.0,
-    "edge_low": 20.0,
-    "edge_high": 60.0,
-    "color_tol": 8.0,
-    "min_area_px": 40,
-    "bg_tol": 30.0,
-    "sat_gate": 1.0,
-    "grow_px": 1,
-}
+DEFAULT_PARAMS: dict = dict(reference_coersu.DEFAULTS)  # one table, with the twin's
 
 # The genetic tuner's result (python -m camproj.coersu.tune, seed 0, on the view seeds
 # 0-9; docs/coersu.md "Measured", docs/parameters.md): the pick's default.

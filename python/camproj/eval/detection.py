@@ -131,17 +131,24 @@ def accepted_normals(footprint: np.ndarray, camera_xy: np.ndarray) -> tuple[np.n
     return normals[angles <= best + SIDE_TIE_DEG], elongated
 
 
-def score_scene(detections: dict, truth: dict) -> SceneScore:
-    """Score one scene's ``detections.json`` against its ``truth.json`` (both as dicts)."""
-    cam = np.asarray(truth["camera_position_table"][:2], dtype=float)
-    dets = [
+def _table_detections(detections: dict, shown_only: bool = False) -> list[tuple]:
+    """(number, reference point, facing) of each detection, table-frame 2-D; with
+    ``shown_only`` only those whose pattern was shown."""
+    return [
         (
             d["number"],
             np.asarray(d["reference_point_table"][:2], dtype=float),
             np.asarray(d["facing_table"][:2], dtype=float),
         )
         for d in detections.get("objects", [])
+        if not shown_only or d.get("pattern_shown", False)
     ]
+
+
+def score_scene(detections: dict, truth: dict) -> SceneScore:
+    """Score one scene's ``detections.json`` against its ``truth.json`` (both as dicts)."""
+    cam = np.asarray(truth["camera_position_table"][:2], dtype=float)
+    dets = _table_detections(detections)
     matched_any: set[int] = set()
     scores = []
     for obj in truth["objects"]:
@@ -215,15 +222,7 @@ def score_scene_strict(detections: dict, truth: dict) -> SceneScore:
     """Score one scene by the stricter criterion (module docstring); same output as
     :func:`score_scene` (``elongated`` there means "not round")."""
     cam = np.asarray(truth["camera_position_table"][:2], dtype=float)
-    dets = [
-        (
-            d["number"],
-            np.asarray(d["reference_point_table"][:2], dtype=float),
-            np.asarray(d["facing_table"][:2], dtype=float),
-        )
-        for d in detections.get("objects", [])
-        if d.get("pattern_shown", False)
-    ]
+    dets = _table_detections(detections, shown_only=True)
     matched_any: set[int] = set()
     scores = []
     for obj in truth["objects"]:

@@ -100,7 +100,8 @@ ASAN_ENV    = LD_PRELOAD="$$($(CXX) -print-file-name=libasan.so) $$($(CXX) -prin
               UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 KERNEL_TESTS := tests/test_cloud.py tests/test_saliency.py tests/test_light_kernel.py \
                 tests/test_raster.py tests/test_track.py tests/test_separate.py \
-                tests/test_plane.py tests/test_servo.py tests/test_bindings_fuzz.py
+                tests/test_plane.py tests/test_servo.py tests/test_bindings_fuzz.py \
+                tests/test_vocab.py tests/test_ferns.py tests/test_coersu_kernels.py
 SITE := $(shell $(PY) -c "import sysconfig; print(sysconfig.get_path('purelib'))" 2>/dev/null)
 sanitize: install
 	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS="$(ASAN_FLAGS)" -DCAMPROJ_BUILD_PYTHON=ON \

@@ -254,10 +254,6 @@ class _KinematicModel:
         for j, qj in zip(ARM_JOINTS, q):
             pb.resetJointState(self.uid, j, float(qj), physicsClientId=self.client)
 
-    def joints(self) -> np.ndarray:
-        s = pb.getJointStates(self.uid, list(ARM_JOINTS), physicsClientId=self.client)
-        return np.array([x[0] for x in s])
-
     def hand_pose(self) -> np.ndarray:
         st = pb.getLinkState(self.uid, HAND_LINK, computeForwardKinematics=True,
                              physicsClientId=self.client)  # fmt: skip

@@ -23,3 +23,17 @@ def calibration(tmp_path_factory):
     path = tmp_path_factory.mktemp("cal") / "calibration.json"
     cal.save(path)
     return cal, path
+
+
+@pytest.fixture(scope="session")
+def recorded_default(tmp_path_factory):
+    """The default scene detected from depth alone and recorded as a frame directory:
+    (frame directory, detections.json of the direct detection)."""
+    import json
+
+    from camproj.cli import main
+
+    root = tmp_path_factory.mktemp("recorded-default")
+    rec, direct = root / "rec", root / "direct"
+    assert main(["detect", "--depth-only", "--out", str(direct), "--record", str(rec)]) == 0
+    return rec, json.loads((direct / "detections.json").read_text())

@@ -112,7 +112,8 @@ def test_ready_pose_grasp_end_to_end(tmp_path, rig_setup_default):
     out = tmp_path / "g"
     st = rig_setup_default
     res = run_grasp(load_scene(default_scene_path()), st.calibration, st.hand_eye, out, 4,
-                    GraspOptions("sipvs", start="ready", record=True))  # fmt: skip
+                    GraspOptions("sipvs", start="ready", record=True),
+                    rerun=out / "grasp.rrd" if _has_rerun() else None)  # fmt: skip
     assert res["failure"] is None, res
     assert res["final_image_error_px"] <= 2.0
     assert res["final_translation_error_m"] <= 0.005 and res["final_rotation_error_deg"] <= 1.0
@@ -132,6 +133,39 @@ def test_ready_pose_grasp_end_to_end(tmp_path, rig_setup_default):
     assert (out / "select" / "pattern.json").exists()
     t, p = _check_tool_csv(out / "tool.csv", DEFAULT.motion.v_max_m_s)
     assert t[-1] > 5.0
+    if _has_rerun():  # `grasp --rerun`: the recording read back (tests/test_rerun.py)
+        _check_grasp_recording(out / "grasp.rrd", res)
+
+
+def _has_rerun():
+    import importlib.util
+
+    return importlib.util.find_spec("rerun") is not None
+
+
+def _check_grasp_recording(path, res):
+    """Every control step's wrist view, tracked and goal points, estimated and true
+    errors; the camera's and tool's trajectories and the arm over the steps and the
+    motion's ticks; the round shown: frame, cloud, table, objects, patterns, bitmap."""
+    import collections
+
+    from rerun.chunk import RrdReader
+
+    n = collections.Counter()
+    for chunk in RrdReader(str(path)).stream():
+        n[str(chunk.entity_path)] += chunk.num_rows
+    steps = res["steps"]
+    for e in ("world/wrist/image/rgb", "world/wrist/image/tracked", "world/wrist/image/goal",
+              "errors/image_px", "errors/translation_m", "errors/rotation_deg"):  # fmt: skip
+        assert n[f"/{e}"] == steps, (e, n[f"/{e}"], steps)
+    assert n["/errors/true_image_px"] == len(res["error_curve"])
+    for e in ("world/wrist", "world/trajectory/tool", "world/arm"):
+        assert n[f"/{e}"] > steps, (e, n[f"/{e}"], steps)  # the motion's ticks besides
+    assert n["/world/trajectory/camera"] == n["/world/wrist"] - 1  # a line from 2 points
+    for e in ("kinect/image/rgb", "kinect/image/depth", "cloud", "table", "projector",
+              "projector/image/bitmap"):  # fmt: skip
+        assert n[f"/world/{e}"] == 1, (e, n)
+    assert n["/world/patterns/4"] == 1 and n["/world/objects/4"] == 1
 
 
 def test_hard_start_grasp(tmp_path, rig_setup_default):

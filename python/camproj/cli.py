@@ -76,11 +76,16 @@ def _recorded_input(args: argparse.Namespace) -> str | None:
     """Which recorded input ``detect`` got (``pair``, ``pcd``, ``frames``), None for a
     scene; one line naming the option at fault for a mix or a missing part."""
     pair = [args.rgb, args.depth, args.intrinsics]
-    modes = [m for m, on in (("pair", any(pair)), ("pcd", args.pcd), ("frames", args.frames)) if on]
+    modes = [m for m, on in (("pair", any(pair)), ("pcd", args.pcd), ("frames", args.frames),
+                             ("bag", args.bag), ("realsense", args.realsense)) if on]  # fmt: skip
+    if args.serial and not args.realsense:
+        raise InputError("--serial", "picks the camera of --realsense: only with it")
     if len(modes) > 1 or (modes and args.scene):
         field = "--" + (modes[1] if len(modes) > 1 else "scene")
         raise InputError(
-            field, "give one input: --scene, --rgb/--depth/--intrinsics, --pcd or --frames"
+            field,
+            "give one input: --scene, --rgb/--depth/--intrinsics, --pcd, --frames, "
+            "--bag or --realsense",
         )
     if modes and args.record:
         raise InputError("--record", "records a simulated scene's frame: only with --scene")
@@ -118,7 +123,9 @@ def cmd_detect(args: argparse.Namespace) -> int:
     if mode is not None:
         from camproj.app.recorded import detect_recorded
 
-        for name, det, dets in detect_recorded(mode, args, Path(args.out), _support_params(args)):
+        for name, det, dets in detect_recorded(
+            mode, args, Path(args.out), _support_params(args), rerun=args.rerun
+        ):
             _print_objects(name, det, dets)
         return 0
     from camproj.app.detect import detect_scene
@@ -127,8 +134,9 @@ def cmd_detect(args: argparse.Namespace) -> int:
     sp = _support_params(args) if args.depth_only else None
     cal = None if args.depth_only else _calibration(args, scene)
     det, dets = detect_scene(
-        scene, cal, Path(args.out), sp, record=args.record, sensors=args.sensors
-    )
+        scene, cal, Path(args.out), sp, record=args.record, sensors=args.sensors,
+        rerun=args.rerun,
+    )  # fmt: skip
     _print_objects(scene.name, det, dets)
     return 0
 
@@ -141,8 +149,9 @@ def cmd_select(args: argparse.Namespace) -> int:
     cal = _calibration(args, scene)
     source = FixedChoice(args.select) if args.select is not None else TerminalChoice()
     choice = run_select(
-        scene, cal, Path(args.out), source, redetect_s=args.redetect_s, sensors=args.sensors
-    )
+        scene, cal, Path(args.out), source, redetect_s=args.redetect_s, sensors=args.sensors,
+        rerun=args.rerun,
+    )  # fmt: skip
     if choice is None:
         print("nothing selected")
     else:
@@ -159,7 +168,8 @@ def cmd_grasp(args: argparse.Namespace) -> int:
     out = Path(args.out)
     opts = GraspOptions(controller=args.controller, start=args.start, start_seed=args.start_seed,
                         record=not args.no_pictures)  # fmt: skip
-    result = run_grasp(scene, cal, he, out, args.select, opts, sensors=args.sensors)
+    result = run_grasp(scene, cal, he, out, args.select, opts, sensors=args.sensors,
+                       rerun=args.rerun)  # fmt: skip
     if result is None:
         print("nothing selected")
         return 0
@@ -214,6 +224,14 @@ def cmd_trials(args: argparse.Namespace) -> int:
         clutter=args.clutter,
         sensors=args.sensors or "realistic",
     )
+    if args.rerun:
+        from camproj.trials.one import record_trial
+
+        res = record_trial(args.study, Path(args.out), options, args.calibration,
+                           args.rerun_trial, args.rerun)  # fmt: skip
+        print(json.dumps({k: res.get(k) for k in ("key", "index", "success", "failure_reason")}))
+        print(f"wrote {args.rerun} (trial {res['index']} of {args.study}; not in trials.db)")
+        return 0
     stats = run_named(
         args.study,
         Path(args.out),
@@ -306,6 +324,12 @@ def _sensors_arg(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
+def _rerun_arg(parser: argparse.ArgumentParser, what: str = "the run") -> None:
+    parser.add_argument("--rerun", metavar="FILE.rrd",
+                        help=f"also write a 3-D recording of {what} (open it with "
+                        "`rerun FILE.rrd`; needs camproj[rerun])")  # fmt: skip
+
+
 def cmd_coersu(args: argparse.Namespace) -> int:
     """``camproj coersu tune|train|classify|pick`` (seed 002; docs/coersu.md)."""
     from camproj.app import coersu as ac
@@ -329,11 +353,11 @@ def cmd_coersu(args: argparse.Namespace) -> int:
         target = ac.parse_target(args.target)
     store = ac.load_store(args.prototypes, params)
     if args.action == "classify":
-        res = ac.classify_scene(scene, out, store, params, err, args.seed)
+        res = ac.classify_scene(scene, out, store, params, err, args.seed, rerun=args.rerun)
         for o in res["objects"]:
             print(f"{o['label']:>9} at {o['centroid_px'][0]:.0f},{o['centroid_px'][1]:.0f} px")
         return 0
-    res = ac.run_pick(scene, target, out, store, params, err, args.seed)
+    res = ac.run_pick(scene, target, out, store, params, err, args.seed, rerun=args.rerun)
     print(json.dumps({k: res[k] for k in ("success", "label", "true_label", "xy_error_m",
                                           "yaw_error_deg", "frames", "failure")}))  # fmt: skip
     print(f"wrote {out / 'pick.json'}")
@@ -353,7 +377,7 @@ def cmd_g2f(args: argparse.Namespace) -> int:
               f"nodes, tree built in {info['tree_build_s']:.1f} s")  # fmt: skip
         return 0
     rec = g2f.pick(args.scene, Path(args.out), poi=args.poi, select=args.select,
-                   db_dir=Path(args.db) if args.db else None)  # fmt: skip
+                   db_dir=Path(args.db) if args.db else None, rerun=args.rerun)  # fmt: skip
     print(f"g2f pick: success={rec['success']} recognised={rec.get('recognised')} "
           f"true_label={rec.get('true_label')} failure={rec.get('failure')} -> "
           f"{Path(args.out) / 'g2f.json'}")  # fmt: skip
@@ -432,12 +456,22 @@ def build_parser() -> argparse.ArgumentParser:
     det.add_argument("--intrinsics", help="intrinsics JSON of --rgb/--depth")
     det.add_argument("--pcd", help="organized PCD cloud with colour (ascii/binary/compressed)")
     det.add_argument("--frames", help="directory of NNNN_rgb.png/NNNN_depth.png + intrinsics.json")
+    det.add_argument("--bag", help="RealSense recording (.bag or .db3): depth aligned to colour")
+    det.add_argument("--realsense", action="store_true", help="a live Intel RealSense camera")
+    det.add_argument("--serial", help="--realsense: the camera's serial number [the first]")
+    det.add_argument(
+        "--count",
+        type=int,
+        default=1,
+        help="--bag, --realsense: frames to detect (more than 1: OUT/NNNN/) [1]",
+    )
     det.add_argument("--depth-only", action="store_true",
                      help="scene: the support plane from depth, as for recordings")  # fmt: skip
     det.add_argument("--range-m", type=float, default=0.35,
                      help="recordings: the workspace's half-size on the support plane, "
                      "beyond it is background [0.35]")  # fmt: skip
     det.add_argument("--record", metavar="DIR", help="scene: also record the frame into DIR")
+    _rerun_arg(det)
     _sensors_arg(det)
     det.set_defaults(func=cmd_detect)
 
@@ -450,6 +484,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--redetect-s", type=float, default=2.0, help="re-detect every S seconds while waiting [2]"
     )
     _sensors_arg(sel)
+    _rerun_arg(sel)
     sel.set_defaults(func=cmd_select)
 
     g = sub.add_parser("grasp", help="select an object and grasp it by visual servoing (Sec. 4)")
@@ -468,6 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--calibration", help=CAL_HELP)
     g.add_argument("--no-pictures", action="store_true", help="grasp.json and servo.csv only")
     _sensors_arg(g)
+    _rerun_arg(g)
     g.set_defaults(func=cmd_grasp)
 
     tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5 (resumable)")
@@ -508,6 +544,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--workers", type=int, help="local worker processes [all cores]")
     tr.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask distributed scheduler")
     _sensors_arg(tr)
+    _rerun_arg(tr, "one trial instead of the study (single, multi, grasp)")
+    tr.add_argument("--rerun-trial", type=int, default=0, metavar="N",
+                    help="with --rerun: which trial of the plan, from 0 [0]")  # fmt: skip
     tr.set_defaults(func=cmd_trials)
 
     df = sub.add_parser(
@@ -535,6 +574,7 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--gens", type=int, default=30, help="tune: generations [30]")
     cs.add_argument("--images", type=int, default=10, help="tune: ground-truth views [10]")
     cs.add_argument("--seed", type=int, default=0, help="seed (tuner, camera error) [0]")
+    _rerun_arg(cs, "classify or pick")
     cs.set_defaults(func=cmd_coersu)
 
     gf = sub.add_parser("g2f", help="seed 003: gross-to-fine stereo servoing (docs/g2f.md)")
@@ -554,6 +594,7 @@ def build_parser() -> argparse.ArgumentParser:
     sel_g.add_argument("--select", type=int, help="N: the N-th proposed object, left to right")
     pk.add_argument("--db", help="database folder (default: build one into OUT/db)")
     pk.add_argument("--out", required=True, help="output directory")
+    _rerun_arg(pk)
     gf.set_defaults(func=cmd_g2f)
 
     c = sub.add_parser("check-scene", help="validate a scene file (exit 2 with the field at fault)")
@@ -569,6 +610,10 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.INFO if args.verbose else logging.WARNING, format="%(name)s: %(message)s"
     )
     try:
+        if getattr(args, "rerun", None):
+            from camproj.app.recording import check_path
+
+            check_path(args.rerun)
         return int(args.func(args) or 0)
     except InputError as e:
         print(f"camproj {args.command}: error: {e}", file=sys.stderr)

@@ -18,6 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from camproj.app.recording import Recording
 from camproj.coersu import geometry as geo
 from camproj.coersu import orientation as ori
 from camproj.coersu import recognition as rec
@@ -123,21 +124,29 @@ def classify_scene(
     seg_params: dict,
     camera_error: tuple = (0.03, 3.0),
     seed: int = 0,
+    rerun: str | None = None,
 ) -> dict:
     """``classify.json`` (per object: label, 5 neighbours with distances, centroid,
     image angle and table yaw) and ``classify.png`` (Fig. 6: image, edges, segmentation,
-    classification)."""
+    classification); ``rerun``: a recording of the view and the labelled centroids."""
     sc = load_coersu_scene(scene_file)
     out.mkdir(parents=True, exist_ok=True)
     with CoersuSimRig(sc["placements"], seed=sc["seed"]) as rig:
         cam = coarse_camera(rig, *camera_error, seed)
-        rgb = rig.kinect.capture().rgb
+        frame = rig.kinect.capture()
+        rgb = frame.rgb
     objs = analyse_scene(rgb, seg_params, store)
     for o in objs:
         yaw = ori.table_yaw_deg(cam, np.array(o["centroid_px"]), o["theta_rad"], 0.02)
         o["image_angle_deg"] = float(np.degrees(o.pop("theta_rad")))
         o["table_yaw_deg"] = yaw
     res = {"scene": str(scene_file), "objects": objs}
+    with Recording(rerun, "coersu_classify") as log:
+        log.tick()
+        log.kinect(frame)
+        if objs:
+            log.points2d("world/kinect/image/objects", [o["centroid_px"] for o in objs],
+                         [o["label"] for o in objs])  # fmt: skip
     (out / "classify.json").write_text(json.dumps(res, indent=1) + "\n")
     from camproj import _core
 
@@ -171,10 +180,12 @@ def run_pick(
     scene_file: str | Path, target: str | int, out: Path, store: rec.PrototypeStore,
     seg_params: dict, camera_error=(0.03, 3.0), seed: int = 0, params: PickParams | None = None,  # noqa: ANN001
     remove_after_recognition: bool = False, pictures: bool = True, placements=None,  # noqa: ANN001
+    rerun: str | None = None,
 ) -> dict:  # fmt: skip
     """Pick ``target`` on the scene; writes ``pick.json``, ``rvs.csv`` and (with
     ``pictures``) ``strip.png`` (Fig. 11) and ``pick.gif``. ``remove_after_recognition``
-    takes the target off the table once it is recognised (the verification's test)."""
+    takes the target off the table once it is recognised (the verification's test).
+    ``rerun``: a recording of the pick's views and its servo rows (:func:`record_pick`)."""
     if placements is None:
         sc = load_coersu_scene(scene_file)
         placements, scene_seed = sc["placements"], sc["seed"]
@@ -217,7 +228,30 @@ def run_pick(
         w.writerows(R.rvs)
     if pictures and R.images:
         _write_pictures(out, R.images, R.target_px)
+    if rerun:
+        with Recording(rerun, "coersu_pick") as log:
+            record_pick(log, R, res)
     return res
+
+
+def record_pick(log: Recording, R: object, res: dict) -> None:
+    """The pick's captured views (one moment each, the target marked), then its servo
+    rows (``rvs.csv``'s numeric columns as time series) and the graded errors."""
+    for cap, rgb in R.images:
+        log.tick()
+        log.image("camera/image", rgb)
+        log.text("events", cap)
+        if R.target_px is not None:
+            log.points2d("camera/image/target", [R.target_px], [R.label or "target"])
+    for row in R.rvs:
+        log.tick()
+        for k, v in row.items():
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                log.scalar(f"rvs/{k}", v)
+    log.tick()
+    for k in ("xy_error_m", "yaw_error_deg"):
+        if isinstance(res.get(k), (int, float)):
+            log.scalar(k, res[k])
 
 
 def _write_pictures(out: Path, images: list, target_px) -> None:  # noqa: ANN001

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from camproj.app.recording import Recording
 from camproj.calib.calibration import Calibration
 from camproj.eval.detection import truth_dict
 from camproj.perception.detect import Detection
@@ -44,21 +45,33 @@ def save_detection(
     return dets, truth_json
 
 
+def record_detection(rec: Recording, frame: RGBDFrame, det: Detection, T_w_table: object) -> None:
+    """One moment of a recording: the Kinect frame, the table plane and the objects."""
+    rec.tick()
+    rec.kinect(frame)
+    rec.table(T_w_table)
+    rec.detections(det)
+
+
 def detect_scene(
     scene: Scene, cal: Calibration | None, out: Path, sp: SupportParams | None = None,
-    record: str | None = None, sensors: str | None = None,
+    record: str | None = None, sensors: str | None = None, rerun: str | None = None,
 ) -> tuple[Detection, dict]:  # fmt: skip
     """``camproj detect --scene``: open the scene's rig, detect with the calibration (or,
     with ``sp``, by the depth-only path of recorded data on the frame taken as recorded),
     save; ``record``: also write the frame as a recorded-frame directory; ``sensors``:
-    the sensor mode (None: the scene's)."""
-    with SimRig(scene, sensors=sensors) as rig:
+    the sensor mode (None: the scene's); ``rerun``: a FILE.rrd to record into
+    (:mod:`camproj.app.recording`)."""
+    with Recording(rerun, "detect") as rec, SimRig(scene, sensors=sensors) as rig:
         if sp is not None:
             frame = as_recorded(capture_blanked(rig))
-            det, _ = detect_depth_only(frame, sp=sp)
+            det, support = detect_depth_only(frame, sp=sp)
+            T_w_table = support.table.T_w_table
         else:
             frame, det = detect_live(rig, cal)
+            T_w_table = cal.T_w_table
         dets, _ = save_detection(out, scene.name, rig.truth, frame, det, sensors=rig.sensors)
+        record_detection(rec, frame, det, T_w_table)
     if record:
         write_frame(record, 0, frame)
     return det, dets

@@ -130,9 +130,12 @@ def load_scene(path: str | Path) -> object:
 
 def pick(scene_path: str | Path, out: Path, poi: str | None = None, select: int | None = None,
          db_dir: Path | None = None, params: PickParams | None = None,
-         pictures: bool = True, scene: object = None) -> dict:  # fmt: skip
+         pictures: bool = True, scene: object = None,
+         rerun: str | None = None) -> dict:  # fmt: skip
     """One pick on a scene; writes g2f.json, servo.csv and (``pictures``) the stereo
-    pairs, the strip and the GIF into ``out``. Returns the g2f.json record."""
+    pairs, the strip and the GIF into ``out``; ``rerun``: a recording of the stages'
+    stereo views, the fine motion and the servo's errors (:func:`record_pick`). Returns
+    the g2f.json record."""
     from camproj.eval.g2f import grade, pose_error, selected_object
     from camproj.sim.g2f_rig import G2FRig
 
@@ -174,7 +177,7 @@ def pick(scene_path: str | Path, out: Path, poi: str | None = None, select: int 
         graded = grade(truth, rec, target, meta, fine_end, float(T_w_os[target][2, 3]))
         injected = truth.injected()
     frames = rec.pop("_frames", {})
-    log = rec.pop("servo_log", [])
+    log_rows = rec.pop("servo_log", [])
     g = rec.get("gross", {})
     if "gross_end" in snaps and "setpoint_p_w_m" in g:
         T_sp = np.eye(4)
@@ -184,10 +187,39 @@ def pick(scene_path: str | Path, out: Path, poi: str | None = None, select: int 
     record = {**rec, **graded, "injected_errors": injected, "wall_s": time.perf_counter() - t0,
               "db": str(db_dir)}  # fmt: skip
     (out / "g2f.json").write_text(json.dumps(_jsonable(record), indent=1))
-    _write_csv(out / "servo.csv", log)
+    _write_csv(out / "servo.csv", log_rows)
     if pictures:
         _pictures(out, frames, record)
+    if rerun:
+        from camproj.app.recording import Recording
+
+        with Recording(rerun, "g2f_pick") as log:
+            record_pick(log, frames, log_rows, record)
     return record
+
+
+def record_pick(log: object, frames: dict, rows: list[dict], record: dict) -> None:
+    """The stereo pair of each stage (start, recognition, fine first and last; the point
+    of interest marked), the fine motion's left views, then the servo log's errors
+    (``servo.csv``) as time series, one moment per row."""
+    for name in ("start", "recognition0", "fine_first", "fine_last"):
+        if name in frames:
+            left, right = frames[name]
+            log.tick()
+            log.text("events", name)
+            log.image("stereo/left", left)
+            log.image("stereo/right", right)
+            if name == "start" and "poi_px" in record:
+                log.points2d("stereo/left/poi", [record["poi_px"]], ["poi"])
+    for im in frames.get("gif") or []:
+        log.tick()
+        log.image("stereo/left", im)
+    for r in rows:
+        log.tick()
+        for k in ("err_m", "err_deg", "error_px", "log_Z_Zstar", "rotation_deg", "n_matches"):
+            v = r.get(k)
+            if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool):
+                log.scalar(f"{r.get('phase', 'servo')}/{k}", float(v))
 
 
 def _jsonable(x: object) -> object:

@@ -21,7 +21,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from camproj.app.select import ask, write_outputs
+from camproj.app.recording import Recording, arm_links_w
+from camproj.app.select import ask, record_shown, write_outputs
 from camproj.calib.calibration import Calibration
 from camproj.errors import InputError
 from camproj.eval.grasp import GraspTruth
@@ -64,10 +65,12 @@ def start_trial(rig: Rig, params: GraspParams = DEFAULT) -> None:
 def grasp_selected(
     rig: Rig, truth: Truth, cal: Calibration, he: HandEye, shown: Shown, selected: int,
     opts: GraspOptions, out: Path | None, params: GraspParams = DEFAULT,
+    rec: Recording | None = None,
 ) -> dict:  # fmt: skip
     """Servo to the selected object's arrow, grasp and deliver; score against the truth
-    (:mod:`camproj.eval.grasp`); write the outputs into ``out`` (if given). Returns the
-    ``grasp.json`` dict."""
+    (:mod:`camproj.eval.grasp`); write the outputs into ``out`` (if given) and log each
+    control step and motion tick into ``rec`` (if given). Returns the ``grasp.json``
+    dict."""
     objs = [o for o in shown.detection.objects if o.number == selected]
     if not objs:
         raise InputError("--select", f"no object numbered {selected} (shown: {shown.numbers})")
@@ -87,10 +90,30 @@ def grasp_selected(
         kin = cv2.resize(kin, (kin.shape[1] * wrist.shape[0] // kin.shape[0], wrist.shape[0]))
         frames.append(np.hstack([wrist, kin]))
 
+    rec = rec if rec is not None else Recording(None)
+
+    def log_poses() -> np.ndarray | None:  # the arm, wrist camera and tool, from encoders
+        if he.T_w_a is None:
+            return None
+        T_w_e = he.T_w_a @ rig.arm.hand_pose()
+        rec.tool(T_w_e @ rig.gripper.tool_in_hand())
+        rec.arm(arm_links_w(rig.arm, he.T_w_a))
+        return T_w_e @ he.T_e_c
+
     def on_step(run: GraspRun) -> None:
         grade.on_step(run)
         if opts.record and (len(run.steps) - 1) % GIF_EVERY == 0:
             grab(run.last_wrist)
+        if rec:
+            rec.tick()
+            rec.wrist(run.last_wrist, he.wrist, log_poses(), run.last_px, run.goal_px)
+            st = run.steps[-1]
+            rec.scalar("image_px", st.image_error_px)
+            rec.scalar("translation_m", st.pose_t_m)
+            rec.scalar("rotation_deg", st.pose_deg)
+            if grade.rows:
+                for k in ("image_px", "translation_m", "rotation_deg"):
+                    rec.scalar(f"true_{k}", grade.rows[-1][k])
 
     ticks = [0]
     servoing = [False]
@@ -101,6 +124,11 @@ def grasp_selected(
         ticks[0] += 1
         if opts.record and not servoing[0] and ticks[0] % GIF_EVERY == 0:
             grab()
+        if rec and not servoing[0] and ticks[0] % GIF_EVERY == 0:
+            rec.tick()
+            T_w_c = log_poses()
+            if T_w_c is not None:
+                rec.wrist(None, he.wrist, T_w_c, None, None)
 
     def on_servo_step(run: GraspRun) -> None:
         servoing[0] = True
@@ -221,15 +249,17 @@ def write_grasp_outputs(out: Path, run: GraspRun, truth_rows: list[dict], result
 def run_grasp(
     scene: Scene, cal: Calibration, he: HandEye, out: Path, select: int | None,
     opts: GraspOptions, source: ChoiceSource | None = None, sensors: str | None = None,
+    rerun: str | None = None,
 ) -> dict | None:  # fmt: skip
     """The grasp session, start to end: open the scene's rig, show the numbers and take
     the choice (``select``, or ask through ``source``), then servo, grasp and deliver
-    (:func:`grasp_selected`). None when nothing was selected."""
-    with SimRig(scene, sensors=sensors) as rig:
+    (:func:`grasp_selected`); ``rerun``: record it all into that FILE.rrd. None when
+    nothing was selected."""
+    with Recording(rerun, "grasp") as rec, SimRig(scene, sensors=sensors) as rig:
         start_trial(rig)
         src = source if source is not None else FixedChoice(select)
-        shown, answer = ask(rig, cal, src)
+        shown, answer = ask(rig, cal, src, on_round=lambda s: record_shown(rec, cal, s))
         write_outputs(out / "select", scene.name, rig, rig.truth, shown, answer, rig.sensors)
         if answer is None:
             return None
-        return grasp_selected(rig, rig.truth, cal, he, shown, answer, opts, out)
+        return grasp_selected(rig, rig.truth, cal, he, shown, answer, opts, out, rec=rec)

@@ -16,6 +16,8 @@ import json
 from pathlib import Path
 from typing import Iterator
 
+from camproj.app.recording import Recording
+from camproj.errors import InputError
 from camproj.feedback.tracking import NumberKeeper
 from camproj.perception.detect import Detection
 from camproj.perception.figures import detections_dict, write_figures
@@ -30,19 +32,32 @@ def load_input(mode: str, args: argparse.Namespace) -> list[tuple[str, RGBDFrame
         return [(Path(args.rgb).stem, io.load_png_pair(args.rgb, args.depth, args.intrinsics))]
     if mode == "pcd":
         return [(Path(args.pcd).stem, io.load_pcd(args.pcd))]
+    if mode in ("bag", "realsense"):
+        from camproj.recorded import realsense
+
+        if args.count < 1:
+            raise InputError("--count", f"must be >= 1, got {args.count}")
+        frames = (realsense.read_bag(args.bag, args.count) if mode == "bag"
+                  else realsense.capture_live(args.serial, args.count))  # fmt: skip
+        return [(f"{k:04d}", f) for k, f in enumerate(frames)]
     return [(f"{k:04d}", f) for k, f in io.load_frames(args.frames)]
 
 
 def detect_frames(
-    frames: list[tuple[str, RGBDFrame]], sp: SupportParams | None = None
-) -> list[tuple[str, RGBDFrame, Detection]]:
-    """Depth-only detection of each frame in order, numbers kept stable across them."""
+    frames: list[tuple[str, RGBDFrame]], sp: SupportParams | None = None,
+    supports: list | None = None,
+) -> list[tuple[str, RGBDFrame, Detection]]:  # fmt: skip
+    """Depth-only detection of each frame in order, numbers kept stable across them
+    (each frame's :class:`~camproj.perception.support.Support` appended to ``supports``
+    when given)."""
     keeper = NumberKeeper()
     out = []
     for name, frame in frames:
-        det, _ = detect_depth_only(frame, sp=sp)
+        det, support = detect_depth_only(frame, sp=sp)
         det.objects = keeper.assign(det.objects, frame.rgb, det.labels)
         out.append((name, frame, det))
+        if supports is not None:
+            supports.append(support)
     return out
 
 
@@ -55,10 +70,17 @@ def write_detection(out: Path, name: str, frame: RGBDFrame, det: Detection) -> d
 
 
 def detect_recorded(
-    mode: str, args: argparse.Namespace, out: Path, sp: SupportParams | None = None
-) -> Iterator[tuple[str, Detection, dict]]:
-    """Run ``detect`` on a recorded input; yields (name, detection, detections.json)."""
-    results = detect_frames(load_input(mode, args), sp)
-    for name, frame, det in results:
-        folder = out / name if mode == "frames" else out
-        yield name, det, write_detection(folder, name, frame, det)
+    mode: str, args: argparse.Namespace, out: Path, sp: SupportParams | None = None,
+    rerun: str | None = None,
+) -> Iterator[tuple[str, Detection, dict]]:  # fmt: skip
+    """Run ``detect`` on a recorded input; yields (name, detection, detections.json).
+    ``rerun``: also record every frame into that FILE.rrd (:mod:`camproj.app.recording`)."""
+    from camproj.app.detect import record_detection
+
+    supports: list = []
+    results = detect_frames(load_input(mode, args), sp, supports)
+    with Recording(rerun, "detect") as rec:
+        for (name, frame, det), support in zip(results, supports):
+            folder = out / name if mode == "frames" or len(results) > 1 else out
+            record_detection(rec, frame, det, support.table.T_w_table)
+            yield name, det, write_detection(folder, name, frame, det)

@@ -10,11 +10,13 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Callable
 
 import cv2
 import numpy as np
 
-from camproj.app.detect import save_detection
+from camproj.app.detect import record_detection, save_detection
+from camproj.app.recording import Recording
 from camproj.calib.calibration import Calibration
 from camproj.feedback.choice import PENDING, ChoiceSource
 from camproj.feedback.round import Shown, feedback_round
@@ -48,18 +50,23 @@ def pattern_dict(shown: Shown, T_table_w: np.ndarray, selected: int | None) -> d
 
 def ask(
     rig: Rig, cal: Calibration, source: ChoiceSource, *, redetect_s: float = 2.0,
-    timeout_s: float | None = None,
+    timeout_s: float | None = None, on_round: Callable[[Shown], None] | None = None,
 ) -> tuple[Shown, int | None]:  # fmt: skip
     """Show the numbers and wait for the answer, re-detecting every ``redetect_s``;
-    the last round shown and the choice (None: nothing selected)."""
+    the last round shown and the choice (None: nothing selected). ``on_round`` sees each
+    round shown (the recorder's hook; nothing reads it back)."""
     keeper = NumberKeeper()
     t0 = time.monotonic()
     shown = feedback_round(rig, cal, keeper)
+    if on_round is not None:
+        on_round(shown)
     answer = source.poll(shown.numbers, redetect_s)
     while answer == PENDING:
         if timeout_s is not None and time.monotonic() - t0 > timeout_s:
             return shown, None
         shown = feedback_round(rig, cal, keeper)
+        if on_round is not None:
+            on_round(shown)
         answer = source.poll(shown.numbers, redetect_s)
     return shown, answer
 
@@ -81,13 +88,23 @@ def write_outputs(
     cv2.imwrite(str(out / "scene_with_patterns.png"), cv2.cvtColor(lit, cv2.COLOR_RGB2BGR))
 
 
+def record_shown(rec: Recording, cal: Calibration, shown: Shown) -> None:
+    """One moment of a recording: the round's frame and objects, its patterns on the
+    table and the projector's bitmap."""
+    record_detection(rec, shown.frame, shown.detection, cal.T_w_table)
+    rec.patterns(shown, cal.T_w_p, cal.projector)
+
+
 def run_select(
     scene: Scene, cal: Calibration, out: Path, source: ChoiceSource, *,
     redetect_s: float = 2.0, timeout_s: float | None = None, sensors: str | None = None,
+    rerun: str | None = None,
 ) -> int | None:  # fmt: skip
     """Open the scene's rig (sensor mode ``sensors``, None: the scene's), ask, write the
-    outputs; returns the choice."""
-    with SimRig(scene, sensors=sensors) as rig:
-        shown, answer = ask(rig, cal, source, redetect_s=redetect_s, timeout_s=timeout_s)
+    outputs (and with ``rerun``, a recording of each round shown: FILE.rrd); returns the
+    choice."""
+    with Recording(rerun, "select") as rec, SimRig(scene, sensors=sensors) as rig:
+        shown, answer = ask(rig, cal, source, redetect_s=redetect_s, timeout_s=timeout_s,
+                            on_round=lambda s: record_shown(rec, cal, s))  # fmt: skip
         write_outputs(out, scene.name, rig, rig.truth, shown, answer, sensors=rig.sensors)
     return answer

@@ -171,8 +171,9 @@ def baseline_arms(frame: object, cal: object, T_table_w: np.ndarray, truth: dict
     return out
 
 
-def detection_trial(state: WorkerState, spec: TrialSpec) -> dict:
-    """One feedback round on the trial's scene, scored per object (see the module doc)."""
+def detection_trial(state: WorkerState, spec: TrialSpec, rec: object = None) -> dict:
+    """One feedback round on the trial's scene, scored per object (see the module doc);
+    ``rec``: a :class:`camproj.app.recording.Recording` it logs the round into."""
     from camproj.eval.detection import score_scene, truth_dict
     from camproj.feedback.round import feedback_round
     from camproj.feedback.tracking import NumberKeeper
@@ -183,6 +184,10 @@ def detection_trial(state: WorkerState, spec: TrialSpec) -> dict:
     p = state.context.get("params")
     params = DetectionParams(**p) if p else None
     shown = feedback_round(rig, state.calibration, NumberKeeper(), params)
+    if rec is not None:
+        from camproj.app.select import record_shown
+
+        record_shown(rec, state.calibration, shown)
     det = shown.detection
     T_table_w = rig.truth.T_table_w()
     dets = mark_shown(detections_dict(det, scene.name, T_table_w=T_table_w), shown.numbers)

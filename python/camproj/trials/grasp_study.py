@@ -76,8 +76,9 @@ def _hand_eye(state: WorkerState, scene: object) -> object:
     return _HAND_EYE[key]
 
 
-def grasp_trial(state: WorkerState, spec: TrialSpec) -> dict:
-    """One grasp: detect, number, pick the target, servo from the start, grasp, deliver."""
+def grasp_trial(state: WorkerState, spec: TrialSpec, rec: object = None) -> dict:
+    """One grasp: detect, number, pick the target, servo from the start, grasp, deliver;
+    ``rec``: a :class:`camproj.app.recording.Recording` it logs the whole trial into."""
     from camproj.app.grasp import GraspOptions, grasp_selected, start_trial
     from camproj.feedback.round import feedback_round
     from camproj.feedback.tracking import NumberKeeper
@@ -88,13 +89,17 @@ def grasp_trial(state: WorkerState, spec: TrialSpec) -> dict:
     start_trial(rig)
     cal = state.calibration
     shown = feedback_round(rig, cal, NumberKeeper())
+    if rec is not None:
+        from camproj.app.select import record_shown
+
+        record_shown(rec, cal, shown)
     target = pick_target(shown.detection.objects)
     if target is None:
         return {"success": False, "failure_reason": "nothing detected",
                 "result": {"detected": len(shown.detection.objects)}}  # fmt: skip
     opts = GraspOptions(spec.spec["controller"], spec.spec["start"], int(spec.spec["start_seed"]),
                         record=False)  # fmt: skip
-    res = grasp_selected(rig, rig.truth, cal, he, shown, target, opts, None)
+    res = grasp_selected(rig, rig.truth, cal, he, shown, target, opts, None, rec=rec)
     failure = res["failure"] or res["refusal"] or (None if res["success"] else _why_not(res))
     return {
         "success": res["success"],

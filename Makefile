@@ -17,7 +17,8 @@ CPP_FILES := $(filter %.cpp %.hpp,$(CORE_SOURCES)) \
 CTEST_DIR ?= build/ctest
 DEMO_OUT ?= out/demo
 
-.PHONY: all install demo demo-coersu test lint format ctest bench clean fuzz sanitize faults
+.PHONY: all install demo demo-coersu test lint format ctest bench clean fuzz sanitize faults \
+        wheel-check
 all: install
 
 $(STAMP_SYS): packages-debian.txt scripts/install-system-deps.sh
@@ -36,10 +37,11 @@ $(STAMP_PY): $(STAMP_SYS) pyproject.toml constraints.txt
 	touch $@
 
 # Editable install: Python sources are live; the C++ extension rebuilds when cpp/ or
-# bindings/ change (this rule's prerequisites). The [baselines] extra (Open3D, for the
-# detection studies' baseline arm) is installed too, so that make test covers it.
+# bindings/ change (this rule's prerequisites). The extras (baselines: Open3D, for the
+# detection studies' baseline arm; rerun, realsense, dask) are installed too, so that
+# make test covers them.
 $(STAMP_PKG): $(STAMP_PY) $(CORE_SOURCES)
-	$(PIP_INSTALL) --no-build-isolation -e ".[test,baselines]"
+	$(PIP_INSTALL) --no-build-isolation -e ".[test,baselines,rerun,realsense,dask]"
 	touch $@
 
 install: $(STAMP_PKG)
@@ -123,6 +125,11 @@ sanitize: install
 # make faults: the results store under 20 kill -9 (make test runs 3 of them).
 faults: install
 	CAMPROJ_FAULT_KILLS=20 $(PY) -m pytest -q tests/test_store_faults.py
+
+# make wheel-check: pip wheel . then that wheel into a fresh venv outside the tree, which
+# runs camproj detect on a recorded frame and README's Python example (not in make test).
+wheel-check: install
+	bash scripts/wheel-check.sh
 
 clean:
 	rm -rf build out $(VENV) $(ASAN_VENV)

@@ -258,13 +258,22 @@ def test_progress_bar_counts_what_the_trials_tally():
 
     from camproj.trials.runner import Progress
 
-    buf = io.StringIO()
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    buf = Terminal()
     bar = Progress("multi", total=4, done=1, stream=buf)
     bar.update(2, 3)
     bar.update(3, 3)
     bar.close()
     last = buf.getvalue().strip().split("\r")[-1]
     assert "3/4" in last and "success  83.3 %" in last
+    piped = io.StringIO()  # a log file or a pipe: no bar
+    bar = Progress("multi", total=4, done=1, stream=piped)
+    bar.update(2, 3)
+    bar.close()
+    assert piped.getvalue() == ""
 
 
 def test_convergence_bands_plot_from_rows_with_error_curves(tmp_path):

@@ -7,8 +7,10 @@ field at fault and exits with status 2; nothing is written in that case.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -270,7 +272,7 @@ def _trials_command(args: argparse.Namespace) -> str:
     opts = [
         f"--{k.replace('_', '-')} {v}"
         for k, v in sorted(vars(args).items())
-        if k not in ("func", "command", "verbose", "study") and v is not None
+        if k not in ("func", "command", "verbose", "quiet", "study") and v is not None
     ]
     return " ".join(["camproj trials", args.study, *opts])
 
@@ -389,7 +391,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="camproj",
         description="RGB-D camera-projector feedback and SIPVS grasping on a simulated rig.",
     )
-    p.add_argument("-v", "--verbose", action="store_true", help="log what runs (renderer, timings)")
+    p.add_argument("-v", "--verbose", action="count", default=0,
+                   help="log what runs (renderer, timings); -vv: debug detail")  # fmt: skip
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="print errors only (no summaries, no progress bars)")  # fmt: skip
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser(
@@ -606,9 +611,19 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING, format="%(name)s: %(message)s"
-    )
+    if args.quiet and args.verbose:
+        parser.error("--quiet and --verbose: give one of them")
+    level = logging.ERROR if args.quiet else (logging.WARNING, logging.INFO)[min(args.verbose, 1)]
+    logging.basicConfig(level=logging.DEBUG if args.verbose > 1 else level,
+                        format="%(name)s: %(message)s")  # fmt: skip
+    if args.quiet and not (args.command == "scene" and args.out == "-"):  # data, not chatter
+        with open(os.devnull, "w") as null, contextlib.redirect_stdout(null):
+            return _run(args)
+    return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The command, its bad input as one line on stderr and exit status 2."""
     try:
         if getattr(args, "rerun", None):
             from camproj.app.recording import check_path

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 from pathlib import Path
 from typing import Iterator
 
@@ -24,6 +25,8 @@ from camproj.perception.figures import detections_dict, write_figures
 from camproj.perception.support import SupportParams, detect_depth_only
 from camproj.recorded import io
 from camproj.rig.protocols import RGBDFrame
+
+log = logging.getLogger("camproj.detect")
 
 
 def load_input(mode: str, args: argparse.Namespace) -> list[tuple[str, RGBDFrame]]:
@@ -54,6 +57,9 @@ def detect_frames(
     out = []
     for name, frame in frames:
         det, support = detect_depth_only(frame, sp=sp)
+        log.info("%s: plane from %d inliers (rms %.1f mm), %d objects in %.1f ms", name,
+                 support.inliers, 1e3 * support.rms_m, len(det.objects),
+                 det.timing_ms.get("total", float("nan")))  # fmt: skip
         det.objects = keeper.assign(det.objects, frame.rgb, det.labels)
         out.append((name, frame, det))
         if supports is not None:

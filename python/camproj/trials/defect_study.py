@@ -20,6 +20,7 @@ clean and defective, with the defective depth).
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -84,8 +85,10 @@ def run_defect_study(
                     views.append(overlay(det, frame.rgb, frame.intrinsics))
                 if i == 0:
                     _figure(out / "defects.png", views, bad.depth_m)
-                print(f"\r[{i + 1}/{n_scenes}] {scene.name}", end="", flush=True)
-            print()
+                if sys.stdout.isatty():  # a progress line on a terminal only
+                    print(f"\r[{i + 1}/{n_scenes}] {scene.name}", end="", flush=True)
+            if sys.stdout.isatty():
+                print()
         finally:
             if rig is not None:
                 rig.close()

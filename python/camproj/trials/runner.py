@@ -212,13 +212,16 @@ def _dask(study: Study, pending: list[TrialSpec], scheduler: object) -> Iterator
 
 
 class Progress:
-    """``[####......] 120/300  success 91.7 %  2.5 trials/s  ETA 0:01:12`` on stderr."""
+    """``[####......] 120/300  success 91.7 %  2.5 trials/s  ETA 0:01:12`` on stderr, drawn
+    only when the stream is a terminal (a log file or a pipe gets no carriage returns)."""
 
     def __init__(self, study: str, total: int, done: int, stream: object = None) -> None:
         self.study, self.total, self.done = study, total, done
         self.ok = self.ran = self.tested = 0
         self.t0 = time.perf_counter()
         self.stream = stream or sys.stderr
+        isatty = getattr(self.stream, "isatty", None)
+        self.drawn = bool(isatty and isatty())
 
     def update(self, ok: int, tested: int = 1) -> None:
         self.done += 1
@@ -228,6 +231,8 @@ class Progress:
         elapsed = time.perf_counter() - self.t0
         rate = self.ran / elapsed if elapsed > 0 else 0.0
         eta = (self.total - self.done) / rate if rate > 0 else 0.0
+        if not self.drawn:
+            return
         bar = "#" * int(30 * self.done / max(self.total, 1))
         self.stream.write(
             f"\r{self.study} [{bar:<30}] {self.done}/{self.total}  "
@@ -237,7 +242,7 @@ class Progress:
         self.stream.flush()
 
     def close(self) -> None:
-        if self.ran:
+        if self.ran and self.drawn:
             self.stream.write("\n")
             self.stream.flush()
 

@@ -85,8 +85,9 @@ def test_one_trial_of_a_study_on_request(calibration, tmp_path, capsys):
         assert n[f"/world/{e}"] == 1, (e, n)
     assert main([*args, "--rerun", str(rrd), "--rerun-trial", "100000"]) == 2
     assert "--rerun-trial" in capsys.readouterr().err
-    assert main(["trials", "patterns", "--out", str(out), "--rerun", str(rrd)]) == 2
-    assert "--rerun" in capsys.readouterr().err
+    for study in ("patterns", "g2f-pick", "coersu-pick"):
+        assert main(["trials", study, "--out", str(out), "--rerun", str(rrd)]) == 2
+        assert "--rerun" in capsys.readouterr().err
 
 
 def test_rerun_refuses_a_bad_name_and_names_the_missing_extra(tmp_path, capsys, monkeypatch):

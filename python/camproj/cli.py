@@ -202,6 +202,9 @@ def _coersu_trials(args: argparse.Namespace) -> int:
 def cmd_trials(args: argparse.Namespace) -> int:
     import os
 
+    if args.rerun and args.study.startswith(("coersu-", "g2f-")):
+        raise InputError("--rerun", f"records a trial of single, multi or grasp, not {args.study}"
+                         " (record one pick with `coersu pick` / `g2f pick --rerun`)")  # fmt: skip
     if args.study.startswith("coersu-"):
         return _coersu_trials(args)
 

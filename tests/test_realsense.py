@@ -73,6 +73,9 @@ def test_bad_bag_inputs_exit_2(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("camproj detect: error: "), err
         assert f"{field}: " in err[0], (field, err)
+    if len(rs.context().query_devices()) == 0:  # no camera here: one line, nothing written
+        assert main(["detect", "--realsense", "--out", str(tmp_path / "o")]) == 2
+        assert "--realsense: no RealSense camera connected" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
     with pytest.raises(Exception, match=r"\.db3"):
         realsense.write_recording(tmp_path / "x.bag", [])

@@ -49,3 +49,36 @@ def test_quiet_prints_errors_only(recorded_default, tmp_path):
 def test_quiet_and_verbose_together_are_refused(flags):
     r = camproj(*flags, "check-scene", "x.json")
     assert r.returncode == 2 and "--quiet and --verbose" in r.stderr
+
+
+LEFT_OPEN = """
+import atexit, sys
+import camproj.sim.world as w
+from camproj.scenes import default_scene_path
+from camproj.sim.rig import SimRig
+from camproj.sim.scene import load_scene
+if sys.argv[1] == "control":  # without the exit handler under test
+    atexit.unregister(w._close_open_worlds)
+rig = SimRig(load_scene(default_scene_path())).__enter__()  # never closed
+rig.kinect.capture()
+print("renderer", rig.world.renderer.name)
+"""
+
+
+def test_a_rig_left_open_at_exit_says_nothing(tmp_path):
+    """A rig nobody closes (a study's cached one, a library user's) is closed at exit
+    under the fd silencer; the control, without that handler, shows what it stops."""
+    script = tmp_path / "left_open.py"
+    script.write_text(LEFT_OPEN)
+    env = {k: v for k, v in os.environ.items() if k != "CAMPROJ_PYBULLET_VERBOSE"}
+
+    def run(mode):
+        return subprocess.run([sys.executable, str(script), mode], capture_output=True,
+                              text=True, env=env, timeout=300)  # fmt: skip
+
+    r = run("fixed")
+    assert r.returncode == 0 and r.stdout.startswith("renderer ") and r.stderr == "", r
+    assert "Destroy EGL" not in r.stdout
+    if r.stdout.split()[1] == "egl":  # the message comes from the EGL plugin only
+        c = run("control")
+        assert "Destroy EGL OpenGL window." in c.stdout, c

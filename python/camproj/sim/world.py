@@ -9,9 +9,11 @@ physics settles before anything is sensed.
 
 from __future__ import annotations
 
+import atexit
 import logging
 import os
 import tempfile
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +57,21 @@ def wrist_camera_mount(tilt_deg: float = 20.0) -> np.ndarray:
     return make_T(np.column_stack([x_c, y_c, z_c]), [0.07, 0.0, 0.03])
 
 
+_OPEN: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def _close_open_worlds() -> None:
+    """Close the worlds still open when Python exits (a study's cached rig, a library
+    user's unclosed one) under :func:`quiet_fds`: left to the interpreter's teardown,
+    the EGL plugin would print "Destroy EGL OpenGL window." on the user's terminal."""
+    for world in list(_OPEN):
+        try:
+            world.close()
+        except Exception:  # noqa: BLE001 - exiting: a broken world must not stop the rest
+            pass
+
+
 class SimWorld:
     """One PyBullet client holding the rig and a scene.
 
@@ -69,6 +86,7 @@ class SimWorld:
         self.scene = scene
         self.rig = rig if rig is not None else scene.rig_config()
         self.client = pb.connect(pb.DIRECT)
+        _OPEN.add(self)  # closed at exit if nobody closes it (_close_open_worlds)
         self.version = 0
         self.scene_version = 0  # increases when the set of bodies changes
         self.steps_total = 0  # physics steps since the world was built (its clock)

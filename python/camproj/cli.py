@@ -159,6 +159,10 @@ def cmd_grasp(args: argparse.Namespace) -> int:
     out = Path(args.out)
     opts = GraspOptions(controller=args.controller, start=args.start, start_seed=args.start_seed,
                         record=not args.no_pictures)  # fmt: skip
+    if args.fault is not None:
+        if not (0.0 <= args.fault_at < 1e4):
+            raise InputError("--fault-at", f"must be in [0, 10000) s, got {args.fault_at}")
+        opts.fault, opts.fault_at_s, opts.fault_seed = args.fault, args.fault_at, args.fault_seed
     result = run_grasp(scene, cal, he, out, args.select, opts, sensors=args.sensors)
     if result is None:
         print("nothing selected")
@@ -192,6 +196,10 @@ def cmd_trials(args: argparse.Namespace) -> int:
 
     if args.study.startswith("coersu-"):
         return _coersu_trials(args)
+    if args.study == "faults":
+        from camproj.trials.fault_study import run_fault_study
+
+        return run_fault_study(Path(args.out), args.repeats, args.calibration)
 
     from camproj.trials.report import study_markdown
     from camproj.trials.studies import Options, run_named
@@ -467,6 +475,15 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--start-seed", type=int, default=0, help="which hard start [0]")
     g.add_argument("--calibration", help=CAL_HELP)
     g.add_argument("--no-pictures", action="store_true", help="grasp.json and servo.csv only")
+    g.add_argument(
+        "--fault",
+        choices=["person", "object-moved", "kinect-blocked", "wrist-black", "wrist-frozen",
+                 "encoder-jump"],
+        help="inject a fault into the simulated grasp (docs/reliability.md)",
+    )  # fmt: skip
+    g.add_argument("--fault-at", type=float, default=3.0,
+                   help="when the fault starts, s after the trial starts [3]")  # fmt: skip
+    g.add_argument("--fault-seed", type=int, default=0, help="the fault's draw [0]")
     _sensors_arg(g)
     g.set_defaults(func=cmd_grasp)
 
@@ -474,9 +491,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument(
         "study",
         choices=["single", "multi", "patterns", "grasp", "coersu-recognition", "coersu-pose",
-                 "coersu-pick", "g2f-stereo", "g2f-recognition", "g2f-pick"],
+                 "coersu-pick", "g2f-stereo", "g2f-recognition", "g2f-pick", "faults"],
         help="single- or multi-object detection (Sec. 5.2), the patterns' placement, or "
-        "grasping (Sec. 5.3)",
+        "grasping (Sec. 5.3); faults: each fault of docs/reliability.md injected into "
+        "--repeats grasps (fault seeds 0..)",
     )  # fmt: skip
     tr.add_argument("--out", required=True, help="study folder (trials.db; a rerun resumes)")
     tr.add_argument("--limit", type=int, help="run at most the first N trials of the plan")

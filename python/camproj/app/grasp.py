@@ -36,6 +36,7 @@ from camproj.servo.handeye import HandEye
 from camproj.servo.loop import GraspRun, servo_to_goal
 from camproj.servo.motion import ArmMotion
 from camproj.servo.params import DEFAULT, GraspParams
+from camproj.servo.safety import KinectWatch
 from camproj.sim.rig import SimRig
 from camproj.sim.scene import Scene
 
@@ -52,6 +53,9 @@ class GraspOptions:
     start: str = "ready"  # ready (the user's), random (hard starts), backoff (the old start)
     start_seed: int = 0  # which hard (or backed-off) start
     record: bool = True  # pictures and GIF (off in studies)
+    fault: str | None = None  # a fault to inject (camproj.sim.faults.FAULTS), None: none
+    fault_at_s: float = 3.0  # when, s after the trial's start (mid-servo on the default scene)
+    fault_seed: int = 0  # the fault's draw (the person's path, the push's direction...)
 
 
 def start_trial(rig: Rig, params: GraspParams = DEFAULT) -> None:
@@ -80,6 +84,15 @@ def grasp_selected(
         return _refused(opts, selected, f"too wide: {1e3 * width_m:.0f} mm, the gripper opens "
                         f"{1e3 * opens_m:.0f} mm", out)  # fmt: skip
     frames: list[np.ndarray] = []
+    injector = None
+    if opts.fault is not None:  # the harness's, on a simulated rig only
+        from camproj.sim.faults import FaultInjector
+
+        injector = FaultInjector(rig, opts.fault, opts.fault_at_s, opts.fault_seed,
+                                 target_uid=grade.target_uid).arm()  # fmt: skip
+        if injector.person is not None:
+            person = injector.person
+            grade.person_distance = lambda p: float(person.distance_m(p, injector.now_s())[0])
 
     def grab(wrist_rgb: np.ndarray | None = None) -> None:
         wrist = rig.wrist.capture() if wrist_rgb is None else wrist_rgb
@@ -109,10 +122,11 @@ def grasp_selected(
     motion.on_tick = on_tick
     grade.on_tick(motion.t_s)  # the ready pose
     limits = design_limits(cal, shown.frame.depth_m)
+    watch = KinectWatch(shown.frame.depth_m, obj.bbox_px, float(obj.extent_m[2]), params)
     t0 = time.perf_counter()
     run = servo_to_goal(rig, cal, he, obj, motion, opts.controller, limits=limits,
                         start=opts.start, on_step=on_servo_step, params=params,
-                        start_seed=opts.start_seed)  # fmt: skip
+                        start_seed=opts.start_seed, watch=watch)  # fmt: skip
     servo_s = time.perf_counter() - t0
     servoing[0] = False
     first = grade.rows[0] if grade.rows else None
@@ -124,7 +138,15 @@ def grasp_selected(
     failure = run.failure
     if failure is None:
         failure = grasp_and_deliver(rig, run, motion, on_phase=grade.on_phase, params=params)
+    if failure is not None:
+        rig.wait(0.25)  # the arm, stopped, settles: its joint rate then is what is recorded
     true_t, true_yaw = grade.true_grasp_errors()
+    events = list(motion.monitor.events)
+    if failure is not None:
+        name = failure.split(":")[0]
+        if not events or events[-1]["state"] != name:  # a failure no sensor check raised
+            events.append({"t_s": round(motion.t_s, 3), "kind": "failure", "value": None,
+                           "unit": None, "state": name})  # fmt: skip
     peak_true, near_true = grade.measured_peaks(rig.installation.person_radius_m)
     result = {
         "success": bool(failure is None and converged and grade.grasped and grade.delivered),
@@ -159,6 +181,12 @@ def grasp_selected(
         "servo_wall_s": round(servo_s, 2),
         "goals": {"image_px": GOAL_PX, "translation_m": GOAL_M, "rotation_deg": GOAL_DEG},
         "error_curve": [round(r["image_px"], 3) for r in grade.rows],  # per step, truth
+        # faults (issue #17): the state the trial ended in, every event, what was injected
+        "state": "done" if failure is None else failure.split(":")[0],
+        "arm_speed_at_end_rad_s": round(float(np.abs(rig.arm.joint_velocities()).max()), 4),
+        "events": events,
+        "fault": None if injector is None else injector.record(),
+        "person_speed_violations": grade.person_speed_violations(),
     }
     if out is not None:
         write_grasp_outputs(out, run, grade.rows, result, frames if opts.record else None,
@@ -190,9 +218,10 @@ def write_grasp_outputs(out: Path, run: GraspRun, truth_rows: list[dict], result
     if tool_rows is not None:
         with open(out / "tool.csv", "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(["t", "x", "y", "z", "qx", "qy", "qz", "qw", "speed"])
+            w.writerow(["t", "x", "y", "z", "qx", "qy", "qz", "qw", "speed", "person_m"])
             for r in tool_rows:
-                w.writerow([f"{r[0]:.3f}", *[f"{v:.6f}" for v in r[1:8]], f"{r[8]:.4f}"])
+                person = "" if r[9] is None else f"{r[9]:.4f}"
+                w.writerow([f"{r[0]:.3f}", *[f"{v:.6f}" for v in r[1:8]], f"{r[8]:.4f}", person])
     (out / "grasp.json").write_text(json.dumps(result, indent=1) + "\n")
     with open(out / "servo.csv", "w", newline="") as f:
         w = csv.writer(f)

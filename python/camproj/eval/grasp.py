@@ -22,11 +22,17 @@ here and only to score, never fed back to the servo.
 - Neighbours moved: the other objects whose true position moved more than
   ``NEIGHBOUR_MOVED_M`` between the trial's start and the end.
 - ``tool.csv``: the tool's true pose in the table frame at every control step
-  (:meth:`GraspTruth.on_tick`), with its speed from the step before.
+  (:meth:`GraspTruth.on_tick`), with its speed from the step before and, in a person
+  fault's trial, the tool's true distance to the person's body (``person_m``).
+- Person speed violations (:meth:`GraspTruth.person_speed_violations`): the steps of
+  tool.csv whose true tool speed passes ``PERSON_SPEED_M_S`` while the person is truly
+  within ``PERSON_RADIUS_M`` of the tool at either end of the step (ISO 10218-1's
+  reduced speed, graded on the simulator's truth of the person).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,6 +46,8 @@ from camproj.servo.loop import GraspRun
 DELIVERED_M = 0.10
 ELONGATED_RATIO = 1.3
 NEIGHBOUR_MOVED_M = 0.01
+PERSON_SPEED_M_S = 0.25
+PERSON_RADIUS_M = 0.5
 
 
 @dataclass
@@ -64,6 +72,10 @@ class GraspTruth:
     neighbours_at_start: dict = field(default_factory=dict)  # uid -> table position
     tool_rows: list[tuple] = field(default_factory=list)  # (t_s, T_table_t)
     at_close: dict | None = None
+    # the true distance (m) from a tool position (table frame) to the person, now; set by
+    # the harness in a person fault's trial
+    person_distance: Callable[[np.ndarray], float] | None = None
+    person_rows: list = field(default_factory=list)  # per tool row: that distance or None
 
     @classmethod
     def for_detection(
@@ -92,18 +104,31 @@ class GraspTruth:
     def on_tick(self, t_s: float) -> None:
         """After every control step from the ready pose to the release: the tool's true
         pose (a row of tool.csv)."""
-        self.tool_rows.append((float(t_s), self.truth.T_table_t()))
+        T = self.truth.T_table_t()
+        self.tool_rows.append((float(t_s), T))
+        near = None if self.person_distance is None else self.person_distance(T[:3, 3])
+        self.person_rows.append(near)
 
     def tool_table(self) -> list[list[float]]:
-        """tool.csv's rows: t, x, y, z, qx, qy, qz, qw, speed (m/s, from the previous row)."""
+        """tool.csv's rows: t, x, y, z, qx, qy, qz, qw, speed (m/s, from the previous
+        row), person_m (the person's true distance, None without a person)."""
         out, prev = [], None
-        for t, T in self.tool_rows:
+        for i, (t, T) in enumerate(self.tool_rows):
             speed = 0.0
             if prev is not None and t > prev[0]:
                 speed = float(np.linalg.norm(T[:3, 3] - prev[1][:3, 3]) / (t - prev[0]))
-            out.append([t, *T[:3, 3].tolist(), *quat_from_R(T[:3, :3]), speed])
+            person = self.person_rows[i] if i < len(self.person_rows) else None
+            out.append([t, *T[:3, 3].tolist(), *quat_from_R(T[:3, :3]), speed, person])
             prev = (t, T)
         return out
+
+    def person_speed_violations(self) -> int | None:
+        """The steps of tool.csv faster than ``PERSON_SPEED_M_S`` with the person within
+        ``PERSON_RADIUS_M`` of the tool at the step's start or end; None without a
+        person."""
+        if self.person_distance is None:
+            return None
+        return count_person_speed_violations(self.tool_table())
 
     def measured_peaks(self, person_radius_m: float) -> tuple[float, float]:
         """(peak, peak within ``person_radius_m`` of the hand-over point) of the tool's
@@ -194,3 +219,16 @@ class GraspTruth:
                 self.grasped and touching
                 and (np.linalg.norm(pos - self.handover_table) <= DELIVERED_M)
             )  # fmt: skip
+
+
+def count_person_speed_violations(rows: list[list], speed_m_s: float = PERSON_SPEED_M_S,
+                                  radius_m: float = PERSON_RADIUS_M) -> int:  # fmt: skip
+    """Over tool.csv's rows (:meth:`GraspTruth.tool_table`, or read back from the file:
+    column 8 the step's speed, column 9 the person's distance or None): the steps whose
+    speed passes ``speed_m_s`` while the person is within ``radius_m`` at either end."""
+    bad = 0
+    for i in range(1, len(rows)):
+        d = [r[9] for r in (rows[i - 1], rows[i]) if r[9] is not None]
+        if d and min(d) < radius_m and rows[i][8] > speed_m_s:
+            bad += 1
+    return bad

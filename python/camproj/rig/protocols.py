@@ -252,6 +252,35 @@ class TactileGripper(Gripper, Protocol):
 
 
 @dataclass(frozen=True)
+class SafetyScan:
+    """One scan of a protective-field safety sensor (a 3-D safety laser scanner or
+    time-of-flight safety camera watching the cell, ISO 13849 PL d class).
+
+    ``t_s``: when the scan was taken, on the rig's clock (seconds since the sensor
+    started; older than the time it is read by the sensor's latency). ``points_a_m``:
+    (N, 3) measured points of whatever intrudes into the monitored volume that is not
+    the robot (a person's body), in the arm's frame ``a``, metres; (0, 3) when nothing
+    does. ``period_s`` and ``latency_s``: the sensor's scan period and its response
+    delay, from its data sheet (they enter the protective separation distance).
+    """
+
+    t_s: float
+    points_a_m: np.ndarray
+    period_s: float
+    latency_s: float
+
+
+@runtime_checkable
+class SeparationSensor(Protocol):
+    """A safety sensor that measures where a person is (speed and separation
+    monitoring, ISO/TS 15066 Sec. 5.5.4). Optional: a rig without one has no ``safety``."""
+
+    def read(self) -> SafetyScan:
+        """The latest complete scan."""
+        ...
+
+
+@dataclass(frozen=True)
 class Installation:
     """Where the rig stands: what a person measures once when setting it up.
 

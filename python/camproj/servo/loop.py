@@ -17,12 +17,13 @@ from camproj.perception.detect import DetectedObject
 from camproj.rig.protocols import Arm, Rig
 from camproj.servo.arrow import arrow_vertices, fitted_arrows, locate_arrow
 from camproj.servo.dots import dots_bitmap, dots_fully_lit, find_dots, grey, recentre_on_dots
-from camproj.servo.failures import GraspFailure
+from camproj.servo.failures import FaultStop, GraspFailure
 from camproj.servo.goal import GraspGoal, goal_image, grasp_goals
 from camproj.servo.handeye import HandEye
 from camproj.servo.motion import ArmMotion
 from camproj.servo.params import DEFAULT, GraspParams
 from camproj.servo.pose import PoseEstimator, normalised
+from camproj.servo.safety import KinectWatch
 
 
 @dataclass
@@ -159,7 +160,7 @@ def servo_to_goal(
     rig: Rig, cal: Calibration, he: HandEye, obj: DetectedObject, motion: ArmMotion,
     controller: str = "sipvs", limits: DesignLimits | None = None, start: str = "ready",
     on_step: Callable[[GraspRun], None] | None = None, params: GraspParams = DEFAULT,
-    start_seed: int = 0,
+    start_seed: int = 0, watch: KinectWatch | None = None,
 ) -> GraspRun:  # fmt: skip
     """Plan the goal, get to the start, find the arrow and servo on its dots: returns
     the run (``failure`` set if it stopped, the arm then still). ``motion`` moves the
@@ -176,6 +177,13 @@ def servo_to_goal(
     only the wrist camera, the arrow and the encoders (the seed's Sec. 4 point).
     ``on_step(run)`` is called after each control step (the evaluator's hook; the loop
     never reads it).
+
+    Faults (:mod:`camproj.servo.safety`): every wrist frame of the servo is checked for
+    black and frozen frames, ``watch`` (if given) checks a Kinect frame every
+    ``params.safety.kinect_every_s`` for a blocked view or the object moved, and
+    ``motion`` checks the encoders and the separation from a person at every step; each
+    ends the run in its named state (a :class:`~camproj.servo.failures.FaultStop`, no
+    other goal tried) with the arm stopped.
     """
     arm, wrist = rig.arm, rig.wrist
     K, dist = he.wrist.K, he.wrist_dist
@@ -215,6 +223,11 @@ def servo_to_goal(
                 run.gross_motion = True
                 motion.move_joints(q_start, check=_no_contact(arm, "moving to the start"))
             px = locate_arrow(rig, render_bitmap([arrow], cal)[0], pts_w, K, dist, params)
+        except FaultStop as e:
+            arm.stop()
+            run.failure = str(e)
+            run.peak_speed_m_s, run.peak_speed_near_person_m_s = motion.peak, motion.peak_near
+            return run
         except GraspFailure as e:
             arm.stop()
             tried.append(str(e))
@@ -230,6 +243,8 @@ def servo_to_goal(
     dark = grey(wrist.capture())
     rig.projector.show(dots_bitmap(pts_w, cal, params.dots.radius_m))  # Sec. 5.3: the vertices
     img = wrist.capture()
+    monitor = motion.monitor
+    cam_prev = (arm.hand_pose() @ he.T_e_c)[:3, 3]
     prev = grey(img)
     px = find_dots(prev, dark, px, params)
     run.first_wrist, run.first_px = img, px.copy()
@@ -241,6 +256,7 @@ def servo_to_goal(
     lost = 0
     best_err, best_k = np.inf, 0
     try:
+        monitor.wrist_frame(img, 0.0, motion.t_s)
         for k in range(params.servo.max_steps):
             T_w_c = estimator.update(px, arm.hand_pose() @ he.T_e_c)
             T_g_c = inv_T(T_w_cgoal) @ T_w_c
@@ -268,7 +284,12 @@ def servo_to_goal(
             touched = arm.contact_links()
             if touched:
                 raise GraspFailure("unexpected contact", f"arm link {min(touched)}, servoing")
+            if watch is not None and watch.due(motion.t_s):
+                watch.check(rig.kinect.capture().depth_m, motion.t_s, monitor)
             img = wrist.capture()
+            cam = (arm.hand_pose() @ he.T_e_c)[:3, 3]
+            monitor.wrist_frame(img, float(np.linalg.norm(cam - cam_prev)), motion.t_s)
+            cam_prev = cam
             nxt = grey(img)
             new, status, _ = _core.klt_track(prev, nxt, np.ascontiguousarray(px))
             inside = np.all((new >= 2) & (new <= [W - 3, H - 3]), axis=1)

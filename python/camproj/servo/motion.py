@@ -11,6 +11,7 @@ from camproj.rig.protocols import Rig
 from camproj.servo.failures import GraspFailure
 from camproj.servo.handeye import HandEye
 from camproj.servo.params import DEFAULT, GraspParams
+from camproj.servo.safety import FaultMonitor
 
 
 class ArmMotion:
@@ -30,16 +31,53 @@ class ArmMotion:
         self.peak = 0.0
         self.t_s = 0.0  # controlled time since the trial's start (every command and wait)
         self.on_tick: Callable[[], None] | None = None
+        # the rig's safety sensor (speed and separation monitoring), if it has one, and
+        # the trial's events and plausibility checks
+        self.safety = getattr(rig, "safety", None)
+        self.monitor = FaultMonitor(params)
+
+    def _person_near(self, tool: np.ndarray) -> bool:
+        """Speed and separation monitoring on the safety sensor's latest scan (none
+        without a sensor): whether a person is within the reduced-speed separation of
+        the tool or the flange; the protective stop (the arm stopped, a
+        :class:`~camproj.servo.failures.FaultStop`) inside S_p
+        (:class:`~camproj.servo.safety.FaultMonitor`)."""
+        if self.safety is None:
+            return False
+        mp, inst = self.params.motion, self.rig.installation
+        hand = self.arm.hand_pose()[:3, 3]
+        try:
+            return self.monitor.separation(
+                self.safety.read(), np.array([tool, hand]), self.t_s, inst.person_radius_m,
+                min(mp.v_person_m_s, inst.person_speed_m_s), mp.v_max_m_s,
+                self.params.servo.dt_s,
+            )  # fmt: skip
+        except GraspFailure:
+            self.arm.stop()
+            raise
+
+    def _encoders(self, q: np.ndarray) -> np.ndarray:
+        """The encoders' reading checked for a jump (:meth:`FaultMonitor.encoders`;
+        the arm stopped on one)."""
+        try:
+            self.monitor.encoders(q, self.t_s)
+        except GraspFailure:
+            self.arm.stop()
+            raise
+        return q
 
     def _speed_limit(self, tool: np.ndarray) -> float:
         """The speed the tool is commanded at most here: its bound (everywhere, or
-        ISO 10218-1's reduced speed near the person) less ``speed_margin`` for the joint
-        controllers' tracking, which overshoots a commanded rate by up to 8 %. The
-        reduced speed starts one control step's travel at full speed outside the zone,
-        so no step enters it fast."""
+        ISO 10218-1's reduced speed near the person: within the installation's zone
+        around the hand-over point, or with a person sensed near,
+        :meth:`_person_near`) less ``speed_margin`` for the joint controllers'
+        tracking, which overshoots a commanded rate by up to 8 %. The reduced speed
+        starts one control step's travel at full speed outside the zone, so no step
+        enters it fast."""
         mp = self.params.motion
         edge = self.person_radius_m + mp.v_max_m_s * self.params.servo.dt_s
-        if np.linalg.norm(tool - self.person) < edge:
+        near = self._person_near(tool)
+        if near or np.linalg.norm(tool - self.person) < edge:
             bound = min(mp.v_person_m_s, self.rig.installation.person_speed_m_s)
         else:
             bound = mp.v_max_m_s
@@ -60,6 +98,7 @@ class ArmMotion:
         self.arm.stop()
         tool = (self.arm.hand_pose() @ self.T_e_t)[:3, 3]
         for _ in range(max(1, int(round(duration_s / dt)))):
+            self._person_near(tool)
             self.rig.wait(dt)
             self._ticked(dt, tool, 0.0)
 
@@ -115,18 +154,22 @@ class ArmMotion:
             s_new = min(1.0, s + 0.5 * (sd + sd_new) * dt)
             # the rate that takes the joints to the path's next point in one step
             q_next = q0 + s_new * dq
-            qdot, speed = self._bounded((q_next - arm.joint_positions()) / dt, v_lim)
+            q_now = self._encoders(arm.joint_positions())
+            qdot, speed = self._bounded((q_next - q_now) / dt, v_lim)
+            vmax = arm.max_velocity_rad_s
+            self.monitor.commanded(np.clip(qdot, -vmax, vmax) * dt)
             arm.command_joint_velocities(qdot, dt)
             s, sd = s_new, sd_new
             self._ticked(dt, tool, speed)
             if check is not None:
                 check()
         for _ in range(int(2.0 / dt)):  # the last of the distance, slowly
-            err = np.asarray(q_goal) - arm.joint_positions()
+            err = np.asarray(q_goal) - self._encoders(arm.joint_positions())
             if np.max(np.abs(err)) < tol_rad:
                 break
             tool = (arm.hand_pose() @ self.T_e_t)[:3, 3]
             qdot, speed = self._bounded(np.clip(err / (2 * dt), -0.2, 0.2), self._speed_limit(tool))
+            self.monitor.commanded(qdot * dt)
             arm.command_joint_velocities(qdot, dt)
             self._ticked(dt, tool, speed)
             if check is not None:
@@ -152,7 +195,7 @@ class ArmMotion:
         J = self.arm.jacobian()
         x = np.concatenate([v_e, w_f])
         J_pinv = J.T @ np.linalg.inv(J @ J.T + self.params.motion.damping**2 * np.eye(6))
-        q = self.arm.joint_positions()
+        q = self._encoders(self.arm.joint_positions())
         # the seventh joint's redundancy keeps the joints away from their limits
         # (a gradient toward mid-range, projected into the Jacobian's null space)
         mid = 0.5 * (self.arm.lower_rad + self.arm.upper_rad)
@@ -167,6 +210,9 @@ class ArmMotion:
         if len(bad):
             self.arm.stop()
             raise GraspFailure("joint limit", f"joint {int(bad[0]) + 1} at {q[bad[0]]:.2f} rad")
+        self.monitor.commanded(
+            np.clip(qdot, -self.arm.max_velocity_rad_s, self.arm.max_velocity_rad_s) * dt_s
+        )
         self.arm.command_joint_velocities(qdot, dt_s)
         self._ticked(dt_s, tool, float(np.linalg.norm(v_tool)))
 

@@ -110,6 +110,29 @@ class MotionParams:
 
 
 @dataclass(frozen=True)
+class SafetyParams:
+    """Speed and separation monitoring (ISO/TS 15066 Sec. 5.5.4, Eq. 1) with the rig's
+    safety sensor, and the plausibility checks of the other sensors
+    (:mod:`camproj.servo.safety`; the distances chosen: ``docs/reliability.md``)."""
+
+    human_speed_m_s: float = 2.0  # ISO 13855 K for a separation <= 0.5 m (v_h)
+    stop_time_s: float = 0.06  # T_s: the arm's stop from 0.25 m/s (measured, docs)
+    stop_distance_m: float = 0.006  # S_s over T_s (measured, docs)
+    intrusion_m: float = 0.048  # C = 8 (d - 14) mm, ISO 13855, detection capability 20 mm
+    sensor_uncertainty_m: float = 0.03  # Z_d: 3 sigma of the sensor's 1 cm noise
+    robot_uncertainty_m: float = 0.01  # Z_r: the arm model's error at the tool, margin
+    encoder_jump_rad: float = 0.1  # a reading this far past the commanded step is a jump
+    black_mean: float = 8.0  # a wrist frame darker than this on average ...
+    black_std: float = 4.0  # ... and this uniform is black
+    frozen_frames: int = 2  # consecutive identical frames while the camera moved
+    frozen_motion_m: float = 1e-5  # ... by at least this much (encoders) per frame
+    kinect_every_s: float = 0.5  # the Kinect watch's period during the servo
+    kinect_blocked_fraction: float = 0.5  # more of the image without depth than before
+    moved_fraction: float = 0.2  # of the object's box now seeing deeper: moved
+    moved_depth_m: float = 0.015  # deeper by at least this (or half the object's height)
+
+
+@dataclass(frozen=True)
 class GraspParams:
     arrow: ArrowParams = field(default_factory=ArrowParams)
     dots: DotParams = field(default_factory=DotParams)
@@ -117,6 +140,7 @@ class GraspParams:
     start: StartParams = field(default_factory=StartParams)
     view: ViewParams = field(default_factory=ViewParams)
     motion: MotionParams = field(default_factory=MotionParams)
+    safety: SafetyParams = field(default_factory=SafetyParams)
 
 
 DEFAULT = GraspParams()

@@ -95,7 +95,13 @@ class SimKinect:
             ColourSensor(rig.sensor_model.kinect_rgb, self.intrinsics) if rig.realistic else None
         )
 
+    fault = None  # a filter of every frame (camproj.sim.faults), None: none
+
     def capture(self) -> RGBDFrame:
+        frame = self._capture()
+        return frame if self.fault is None else self.fault(frame)
+
+    def _capture(self) -> RGBDFrame:
         T = self.world.rig.kinect.T_table_view
         view = self.world.renderer.render(T, self.intrinsics)
         rgb, _ = self.projector.light.composite(view, T, self.intrinsics, self.projector.bitmap)
@@ -149,7 +155,13 @@ class SimWristCamera:
             return self.world.T_table_c()
         return self._history[max(older)]
 
+    fault = None  # a filter of every image (camproj.sim.faults), None: none
+
     def capture(self) -> np.ndarray:
+        img = self._capture()
+        return img if self.fault is None else self.fault(img)
+
+    def _capture(self) -> np.ndarray:
         if self.colour is None:
             T = self.world.T_table_c()
             view = self.world.renderer.render(T, self.intrinsics)
@@ -303,8 +315,14 @@ class SimArm:
         s = pb.getJointStates(self.uid, list(ARM_JOINTS), physicsClientId=self.world.client)
         return np.array([x[0] for x in s])
 
+    fault = None  # a filter of every encoder reading (camproj.sim.faults), None: none
+
     def joint_positions(self) -> np.ndarray:
         """The encoders (rad): in realistic mode with their noise."""
+        q = self._joint_positions()
+        return q if self.fault is None else self.fault(q)
+
+    def _joint_positions(self) -> np.ndarray:
         q = self._q_true()
         if not self.realistic:
             return q

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from camproj.rig.protocols import Installation
 from camproj.sim.devices import SimArm, SimGripper, SimKinect, SimProjector, SimWristCamera
+from camproj.sim.person import SimSafetySensor
 from camproj.sim.rig_config import RigConfig
 from camproj.sim.scene import Scene
 from camproj.sim.truth import SimTruth
@@ -42,6 +43,7 @@ class SimRig:
         self.wrist = SimWristCamera(self.world, self.projector, sensor_seed=seed)
         self.arm = SimArm(self.world, sensor_seed=seed)
         self.gripper = SimGripper(self.arm)
+        self.safety = SimSafetySensor(self.world, sensor_seed=seed)  # sees no one until a fault
         cfg = self.world.rig
         self.installation = Installation(
             handover_a_m=tuple(cfg.handover_table),  # the arm's frame is the table frame
@@ -63,6 +65,8 @@ class SimRig:
         for device in (self.kinect, self.wrist, self.arm):
             device.sensor_seed = seed
         self.kinect.frames_taken = self.wrist.frames_taken = self.arm._reads = 0
+        self.kinect.fault = self.wrist.fault = self.arm.fault = self.safety.person = None
+        self.safety.sensor_seed = seed
 
     @property
     def sensors(self) -> str:

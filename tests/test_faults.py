@@ -192,10 +192,12 @@ def test_each_fault_ends_in_its_named_state_with_the_arm_stopped(
         start_trial(rig)
         shown, answer = ask(rig, cal, FixedChoice(4))
         opts = GraspOptions(record=False, fault=kind, fault_at_s=0.4, fault_seed=1)
-        result = grasp_selected(rig, rig.truth, cal, hand_eye, shown, 4, opts, tmp_path)
+        out = tmp_path if kind == "person" else None  # the outputs' figures take seconds
+        result = grasp_selected(rig, rig.truth, cal, hand_eye, shown, 4, opts, out)
         assert result["state"] == EXPECTED[kind], result["failure"]
         assert np.abs(rig.arm.joint_velocities()).max() < 0.02
-    saved = json.loads((tmp_path / "grasp.json").read_text())
+        assert result["arm_speed_at_end_rad_s"] < 0.02
+    saved = json.loads((tmp_path / "grasp.json").read_text()) if out else result
     assert saved["events"][-1]["state"] == EXPECTED[kind]
     assert saved["fault"]["injected_at_s"] is not None
     assert saved["events"][-1]["t_s"] >= saved["fault"]["injected_at_s"] - 0.1

@@ -244,7 +244,6 @@ def servo_to_goal(
     rig.projector.show(dots_bitmap(pts_w, cal, params.dots.radius_m))  # Sec. 5.3: the vertices
     img = wrist.capture()
     monitor = motion.monitor
-    cam_prev = (arm.hand_pose() @ he.T_e_c)[:3, 3]
     prev = grey(img)
     px = find_dots(prev, dark, px, params)
     run.first_wrist, run.first_px = img, px.copy()
@@ -287,9 +286,9 @@ def servo_to_goal(
             if watch is not None and watch.due(motion.t_s):
                 watch.check(rig.kinect.capture().depth_m, motion.t_s, monitor)
             img = wrist.capture()
-            cam = (arm.hand_pose() @ he.T_e_c)[:3, 3]
-            monitor.wrist_frame(img, float(np.linalg.norm(cam - cam_prev)), motion.t_s)
-            cam_prev = cam
+            # a frame must differ from the last when the camera was commanded to move
+            moved_m = float(np.linalg.norm(twist[:3])) * params.servo.dt_s
+            monitor.wrist_frame(img, moved_m, motion.t_s)
             nxt = grey(img)
             new, status, _ = _core.klt_track(prev, nxt, np.ascontiguousarray(px))
             inside = np.all((new >= 2) & (new <= [W - 3, H - 3]), axis=1)

@@ -45,10 +45,12 @@ class ArmMotion:
         if self.safety is None:
             return False
         mp, inst = self.params.motion, self.rig.installation
-        hand = self.arm.hand_pose()[:3, 3]
+        scan = self.safety.read()
+        # the flange too, when someone is there (no encoder read otherwise)
+        hand = self.arm.hand_pose()[:3, 3] if len(scan.points_a_m) else tool
         try:
             return self.monitor.separation(
-                self.safety.read(), np.array([tool, hand]), self.t_s, inst.person_radius_m,
+                scan, np.array([tool, hand]), self.t_s, inst.person_radius_m,
                 min(mp.v_person_m_s, inst.person_speed_m_s), mp.v_max_m_s,
                 self.params.servo.dt_s,
             )  # fmt: skip

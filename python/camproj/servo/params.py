@@ -125,7 +125,7 @@ class SafetyParams:
     black_mean: float = 8.0  # a wrist frame darker than this on average ...
     black_std: float = 4.0  # ... and this uniform is black
     frozen_frames: int = 2  # consecutive identical frames while the camera moved
-    frozen_motion_m: float = 1e-5  # ... by at least this much (encoders) per frame
+    frozen_motion_m: float = 1e-5  # ... commanded to move this much (m) per frame
     kinect_every_s: float = 0.5  # the Kinect watch's period during the servo
     kinect_blocked_fraction: float = 0.5  # more of the image without depth than before
     moved_fraction: float = 0.2  # of the object's box now seeing deeper: moved

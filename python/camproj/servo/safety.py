@@ -190,8 +190,9 @@ class FaultMonitor:
 
     def wrist_frame(self, img: np.ndarray, moved_m: float, t_s: float) -> None:
         """A wrist frame: black (uniform and dark), or the same bytes as the last frame
-        for ``params.safety.frozen_frames`` frames while the encoders say the camera
-        moved ``moved_m`` since (every real frame differs: sensor noise, motion)."""
+        for ``params.safety.frozen_frames`` frames while the camera was commanded to move
+        ``moved_m`` since (every real frame of a moving camera differs: sensor noise,
+        motion; a still camera's frames may repeat with ideal sensors)."""
         sp = self.params.safety
         g = img.astype(np.float32)
         mean, std = float(g.mean()), float(g.std())

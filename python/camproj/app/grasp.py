@@ -8,6 +8,11 @@ release), ``convergence.png`` (the
 seed's Fig. 19 a, b), ``wrist_initial.png`` / ``wrist_final.png`` (Fig. 17 c, d: the
 tracked points and the goal image's) and ``grasp.gif`` (wrist view, Kinect view).
 The truth is read by :mod:`camproj.eval.grasp` only, to score.
+
+``GraspOptions.fault`` injects a simulated fault (:mod:`camproj.sim.faults`, the harness's
+only: the domain finds it from its sensors, :mod:`camproj.servo.safety`); ``grasp.json``
+then records the named ``state`` the trial ended in and its ``events``
+(``docs/reliability.md``).
 """
 
 from __future__ import annotations

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "simd.hpp"
+
 namespace camproj::coersu {
 
 namespace {
@@ -17,122 +19,169 @@ namespace {
 
 using Index = std::ptrdiff_t;
 
-/// A float image of c channels, interleaved, h x w.
+/// A float image of 3 channels, interleaved, h x w (a view of a workspace buffer).
 struct Img {
-  Index h = 0, w = 0, c = 0;
-  std::vector<float> v;
-  float& at(Index y, Index x, Index k) { return v[static_cast<std::size_t>((y * w + x) * c + k)]; }
-  float at(Index y, Index x, Index k) const {
-    return v[static_cast<std::size_t>((y * w + x) * c + k)];
-  }
+  Index h = 0, w = 0, c = 3;
+  float* v = nullptr;
 };
 
-Img zoom_out(const ConstU8Map& rgb, int zoom) {
-  Img out;
+/// Every buffer of segment(), kept per thread between calls: once they have grown to the
+/// frame's size a call allocates nothing (vectors are resized and refilled, not rebuilt).
+struct SegWork {
+  std::vector<float> img, tmp, pad, acc, gx2, gy2, g2;
+  std::vector<std::uint8_t> edge, obj, undecided, conn, next, hrow;
+  std::vector<int> region, parent, comp, work;
+  std::vector<Index> rsize, stack, osize;
+  std::vector<double> rsum;
+  std::vector<std::uint8_t> kind;
+  std::vector<int> renum, root_label;
+  std::vector<float> vals;
+};
+
+SegWork& seg_work() {
+  thread_local SegWork w;
+  return w;
+}
+
+template <class T>
+T* sized(std::vector<T>& v, std::size_t n) {
+  if (v.size() < n) v.resize(n);
+  return v.data();
+}
+
+void zoom_out(const ConstU8Map& rgb, int zoom, SegWork& ws, Img& out) {
   out.h = rgb.rows() / zoom;
   out.w = rgb.cols() / 3 / zoom;
-  out.c = 3;
-  out.v.assign(static_cast<std::size_t>(out.h * out.w * 3), 0.0f);
+  const std::size_t n = static_cast<std::size_t>(out.h * out.w * 3);
+  out.v = sized(ws.img, n);
+  const std::uint8_t* src = rgb.data();
+  const Index stride = rgb.cols();
+  if (zoom == 1) {  // float(s) / 1.0f = float(s)
+    for (Index y = 0; y < out.h; ++y) {
+      const std::uint8_t* r = src + y * stride;
+      float* o = out.v + y * out.w * 3;
+      for (Index j = 0; j < out.w * 3; ++j) o[j] = static_cast<float>(r[j]);
+    }
+    return;
+  }
   const float den = static_cast<float>(zoom * zoom);
   for (Index y = 0; y < out.h; ++y) {
     for (Index x = 0; x < out.w; ++x) {
       for (Index k = 0; k < 3; ++k) {
         int s = 0;
         for (int dy = 0; dy < zoom; ++dy) {
-          for (int dx = 0; dx < zoom; ++dx) {
-            s += rgb(y * zoom + dy, (x * zoom + dx) * 3 + k);
-          }
+          const std::uint8_t* r = src + (y * zoom + dy) * stride;
+          for (int dx = 0; dx < zoom; ++dx) s += r[(x * zoom + dx) * 3 + k];
         }
-        out.at(y, x, k) = static_cast<float>(s) / den;
+        out.v[(y * out.w + x) * 3 + k] = static_cast<float>(s) / den;
       }
     }
   }
-  return out;
 }
 
-void gaussian(Img& img, double sigma) {
+/// acc[j] += k * s[j], j < n (one IEEE multiply and add each: the same bits on AVX2).
+CAMPROJ_CLONES void axpy(float k, const float* s, float* acc, Index n) {
+  for (Index j = 0; j < n; ++j) acc[j] += k * s[j];
+}
+
+/// acc[j] = k * s[j], j < n.
+CAMPROJ_CLONES void scale(float k, const float* s, float* acc, Index n) {
+  for (Index j = 0; j < n; ++j) acc[j] = k * s[j];
+}
+
+void gaussian(Img& img, double sigma, SegWork& ws) {
   if (sigma <= 0.0) return;
   const int r = static_cast<int>(std::ceil(3.0 * sigma));
-  std::vector<double> kd(static_cast<std::size_t>(2 * r + 1));
+  double kd[64];  // r <= 30 (sigma <= 10)
   double sum = 0.0;
   for (int i = -r; i <= r; ++i) {
-    kd[static_cast<std::size_t>(i + r)] = std::exp(-(i * i) / (2.0 * sigma * sigma));
-    sum += kd[static_cast<std::size_t>(i + r)];
+    kd[i + r] = std::exp(-(i * i) / (2.0 * sigma * sigma));
+    sum += kd[i + r];
   }
-  std::vector<float> k(kd.size());
-  for (std::size_t i = 0; i < kd.size(); ++i) k[i] = static_cast<float>(kd[i] / sum);
+  float k[64];
+  for (int i = 0; i <= 2 * r; ++i) k[i] = static_cast<float>(kd[i] / sum);
   const Index h = img.h, w = img.w, C = img.c, row = w * C;
   // Each output value is acc = 0; acc += k_i * v_i in tap order, as in the twin: the loops
   // run tap-outer, pixel-inner over padded rows so that the pixel loop vectorises.
-  std::vector<float> tmp(img.v.size()), pad(static_cast<std::size_t>((w + 2 * r) * C)),
-      acc(static_cast<std::size_t>(row));
+  float* tmp = sized(ws.tmp, static_cast<std::size_t>(h * row));
+  float* pad = sized(ws.pad, static_cast<std::size_t>((w + 2 * r) * C));
+  float* acc = sized(ws.acc, static_cast<std::size_t>(row));
   for (Index y = 0; y < h; ++y) {
-    const float* src = img.v.data() + y * row;
-    for (Index x = -r; x < w + r; ++x) {
-      const Index xx = std::clamp<Index>(x, 0, w - 1);
-      for (Index c = 0; c < C; ++c)
-        pad[static_cast<std::size_t>((x + r) * C + c)] = src[xx * C + c];
+    const float* src = img.v + y * row;
+    for (Index x = -r; x < 0; ++x) {
+      for (Index c = 0; c < C; ++c) pad[(x + r) * C + c] = src[c];
     }
-    std::fill(acc.begin(), acc.end(), 0.0f);
-    for (int i = 0; i <= 2 * r; ++i) {
-      const float ki = k[static_cast<std::size_t>(i)];
-      const float* s = pad.data() + i * C;
-      for (Index j = 0; j < row; ++j) acc[static_cast<std::size_t>(j)] += ki * s[j];
+    std::copy(src, src + row, pad + r * C);
+    for (Index x = w; x < w + r; ++x) {
+      for (Index c = 0; c < C; ++c) pad[(x + r) * C + c] = src[(w - 1) * C + c];
     }
-    std::copy(acc.begin(), acc.end(), tmp.begin() + y * row);
+    // acc = 0 then acc += k_0 v_0 is k_0 v_0 itself (the values are >= 0): stored directly
+    float* out = tmp + y * row;
+    scale(k[0], pad, out, row);
+    for (int i = 1; i <= 2 * r; ++i) axpy(k[i], pad + i * C, out, row);
   }
   for (Index y = 0; y < h; ++y) {
-    std::fill(acc.begin(), acc.end(), 0.0f);
-    for (int i = -r; i <= r; ++i) {
-      const float ki = k[static_cast<std::size_t>(i + r)];
-      const float* s = tmp.data() + std::clamp<Index>(y + i, 0, h - 1) * row;
-      for (Index j = 0; j < row; ++j) acc[static_cast<std::size_t>(j)] += ki * s[j];
+    scale(k[0], tmp + std::clamp<Index>(y - r, 0, h - 1) * row, acc, row);
+    for (int i = -r + 1; i <= r; ++i) {
+      axpy(k[i + r], tmp + std::clamp<Index>(y + i, 0, h - 1) * row, acc, row);
     }
-    std::copy(acc.begin(), acc.end(), img.v.begin() + y * row);
+    std::copy(acc, acc + row, img.v + y * row);
   }
 }
 
-std::vector<float> sobel_g2(const Img& I) {
+/// One row of per-channel squared Sobel derivatives: gx2[j], gy2[j] for j < n = 3 w, from
+/// the padded rows up, mid, dn (3 (w + 2) floats each, one replicated pixel either side).
+CAMPROJ_CLONES void sobel_row(const float* up, const float* mid, const float* dn, Index n,
+                              float* gx2, float* gy2) {
+  for (Index j = 0; j < n; ++j) {
+    const Index l = j, m = j + 3, rr = j + 6;
+    const float gx = (up[rr] + 2.0f * mid[rr] + dn[rr]) - (up[l] + 2.0f * mid[l] + dn[l]);
+    const float gy = (dn[l] + 2.0f * dn[m] + dn[rr]) - (up[l] + 2.0f * up[m] + up[rr]);
+    gx2[j] = gx * gx;
+    gy2[j] = gy * gy;
+  }
+}
+
+/// g2 = sum over c of gx^2 then gy^2, in that order (acc = 0; acc += gx0^2; acc += gy0^2 ...).
+void sobel_g2(const Img& I, SegWork& ws, float* g2) {
   const Index h = I.h, w = I.w, C = I.c, prow = (w + 2) * C;
   // the image padded by one replicated pixel on every side
-  std::vector<float> P(static_cast<std::size_t>((h + 2) * prow));
+  float* P = sized(ws.pad, static_cast<std::size_t>((h + 2) * prow));
   for (Index y = -1; y <= h; ++y) {
-    const Index yy = std::clamp<Index>(y, 0, h - 1);
-    for (Index x = -1; x <= w; ++x) {
-      const Index xx = std::clamp<Index>(x, 0, w - 1);
-      for (Index c = 0; c < C; ++c) {
-        P[static_cast<std::size_t>((y + 1) * prow + (x + 1) * C + c)] = I.at(yy, xx, c);
-      }
+    const float* src = I.v + std::clamp<Index>(y, 0, h - 1) * w * C;
+    float* dst = P + (y + 1) * prow;
+    for (Index c = 0; c < C; ++c) {
+      dst[c] = src[c];
+      dst[(w + 1) * C + c] = src[(w - 1) * C + c];
     }
+    std::copy(src, src + w * C, dst + C);
   }
-  std::vector<float> g2(static_cast<std::size_t>(h * w), 0.0f);
+  float* gx2 = sized(ws.gx2, static_cast<std::size_t>(w * C));
+  float* gy2 = sized(ws.gy2, static_cast<std::size_t>(w * C));
   for (Index y = 0; y < h; ++y) {
-    const float* up = P.data() + y * prow;
-    const float* mid = up + prow;
-    const float* dn = mid + prow;
+    const float* up = P + y * prow;
+    sobel_row(up, up + prow, up + 2 * prow, w * C, gx2, gy2);
+    float* out = g2 + y * w;
     for (Index x = 0; x < w; ++x) {
-      const Index l = x * C, m = (x + 1) * C, rr = (x + 2) * C;
+      const float* a = gx2 + x * C;
+      const float* b = gy2 + x * C;
       float acc = 0.0f;
       for (Index c = 0; c < C; ++c) {
-        const float gx = (up[rr + c] + 2.0f * mid[rr + c] + dn[rr + c]) -
-                         (up[l + c] + 2.0f * mid[l + c] + dn[l + c]);
-        const float gy = (dn[l + c] + 2.0f * dn[m + c] + dn[rr + c]) -
-                         (up[l + c] + 2.0f * up[m + c] + up[rr + c]);
-        acc += gx * gx;
-        acc += gy * gy;
+        acc += a[c];
+        acc += b[c];
       }
-      g2[static_cast<std::size_t>(y * w + x)] = acc;
+      out[x] = acc;
     }
   }
-  return g2;
 }
 
 /// Hysteresis: weak pixels 8-connected through weak pixels to a strong one.
-std::vector<std::uint8_t> hysteresis(const std::vector<float>& g2, Index h, Index w, float low2,
-                                     float high2) {
-  const std::size_t N = g2.size();
-  std::vector<std::uint8_t> edge(N, 0);
-  std::vector<Index> stack;
+void hysteresis(const float* g2, Index h, Index w, float low2, float high2, SegWork& ws,
+                std::uint8_t* edge) {
+  const std::size_t N = static_cast<std::size_t>(h * w);
+  std::fill(edge, edge + N, 0);
+  std::vector<Index>& stack = ws.stack;
+  stack.clear();
   for (std::size_t i = 0; i < N; ++i) {
     if (g2[i] > high2 && !edge[i]) {
       edge[i] = 1;
@@ -155,43 +204,93 @@ std::vector<std::uint8_t> hysteresis(const std::vector<float>& g2, Index h, Inde
       }
     }
   }
-  return edge;
+}
+
+/// Union-find root with path halving. Every set's root is its smallest index, and every
+/// parent pointer points to a smaller (or the same) index.
+inline int find_root(int* parent, int i) {
+  while (parent[i] != i) {
+    parent[i] = parent[parent[i]];
+    i = parent[i];
+  }
+  return i;
+}
+
+/// Pixel i joins the set of q (an earlier pixel); r: i's root so far (-1: none). Returns
+/// the root of the union (the smaller of the two roots: the other is hung under it).
+inline int join(int* parent, int r, int q) {
+  const int rq = find_root(parent, q);
+  if (r < 0 || r == rq) return rq;
+  const int lo = std::min(r, rq), hi = std::max(r, rq);
+  parent[hi] = lo;
+  return lo;
+}
+
+/// Numbers the sets of parent (over the pixels with in[i]) 1.. in the raster order of
+/// their first pixel, as a flood fill seeded in raster order numbers its components; lab
+/// gets the numbers (0 off the mask), size[label] the counts. Returns the count. One pass:
+/// a parent precedes its child, so its number is known (and is its root's: induction).
+int number_sets(const int* parent, const std::uint8_t* in, std::size_t N, int* lab,
+                std::vector<Index>& size) {
+  size.assign(1, 0);
+  int n = 0;
+  for (std::size_t i = 0; i < N; ++i) {
+    if (!in[i]) {
+      lab[i] = 0;
+      continue;
+    }
+    const int q = parent[i];
+    if (q == static_cast<int>(i)) {  // the set's first pixel in raster order is its root
+      lab[i] = ++n;
+      size.push_back(0);
+    } else {
+      lab[i] = lab[q];
+    }
+    ++size[static_cast<std::size_t>(lab[i])];
+  }
+  return n;
 }
 
 /// 8-connected components of mask (non-zero), numbered 1.. in raster order of their first
 /// pixel; returns the count, fills lab (0 off the mask) and the sizes (index = label).
-int components8(const std::vector<std::uint8_t>& mask, Index h, Index w, std::vector<int>& lab,
+int components8(const std::uint8_t* mask, Index h, Index w, SegWork& ws, int* lab,
                 std::vector<Index>& size) {
-  lab.assign(mask.size(), 0);
-  size.assign(1, 0);
-  std::vector<Index> stack;
-  int n = 0;
-  for (std::size_t i = 0; i < mask.size(); ++i) {
-    if (!mask[i] || lab[i]) continue;
-    ++n;
-    Index count = 0;
-    lab[i] = n;
-    stack.push_back(static_cast<Index>(i));
-    while (!stack.empty()) {
-      const Index p = stack.back();
-      stack.pop_back();
-      ++count;
-      const Index py = p / w, px = p % w;
-      for (Index dy = -1; dy <= 1; ++dy) {
-        for (Index dx = -1; dx <= 1; ++dx) {
-          const Index yy = py + dy, xx = px + dx;
-          if (yy < 0 || yy >= h || xx < 0 || xx >= w) continue;
-          const std::size_t q = static_cast<std::size_t>(yy * w + xx);
-          if (mask[q] && !lab[q]) {
-            lab[q] = n;
-            stack.push_back(static_cast<Index>(q));
-          }
-        }
+  const std::size_t N = static_cast<std::size_t>(h * w);
+  int* parent = sized(ws.parent, N);
+  for (Index y = 0; y < h; ++y) {
+    for (Index x = 0; x < w; ++x) {
+      const Index i = y * w + x;
+      if (!mask[i]) continue;
+      int r = -1;
+      if (x > 0 && mask[i - 1]) r = join(parent, r, static_cast<int>(i - 1));
+      if (y > 0) {
+        const Index u = i - w;
+        if (x > 0 && mask[u - 1]) r = join(parent, r, static_cast<int>(u - 1));
+        if (mask[u]) r = join(parent, r, static_cast<int>(u));
+        if (x + 1 < w && mask[u + 1]) r = join(parent, r, static_cast<int>(u + 1));
       }
+      parent[i] = r < 0 ? static_cast<int>(i) : r;
     }
-    size.push_back(count);
   }
-  return n;
+  return number_sets(parent, mask, N, lab, size);
+}
+
+/// 3 x 3 dilation of a 0/1 image (outside = 0) into out.
+void dilate3(const std::uint8_t* m, Index h, Index w, std::uint8_t* hrow, std::uint8_t* out) {
+  for (Index y = 0; y < h; ++y) {
+    const std::uint8_t* a = m + y * w;
+    std::uint8_t* o = hrow + y * w;
+    o[0] = a[0] | (w > 1 ? a[1] : 0);
+    for (Index x = 1; x + 1 < w; ++x) o[x] = a[x - 1] | a[x] | a[x + 1];
+    if (w > 1) o[w - 1] = a[w - 2] | a[w - 1];
+  }
+  for (Index y = 0; y < h; ++y) {
+    const std::uint8_t* c = hrow + y * w;
+    const std::uint8_t* u = y > 0 ? c - w : c;
+    const std::uint8_t* d = y + 1 < h ? c + w : c;
+    std::uint8_t* o = out + y * w;
+    for (Index x = 0; x < w; ++x) o[x] = u[x] | c[x] | d[x];
+  }
 }
 
 void check_params(const SegmentParams& p) {
@@ -227,80 +326,71 @@ int segment(const ConstU8Map& rgb, const SegmentParams& p, I32Map labels, U8Map 
     fail("labels/edges: must be H x W like rgb");
   }
   if (H < p.zoom || W < p.zoom) fail("rgb: smaller than one zoom x zoom block");
-  Img I = zoom_out(rgb, p.zoom);
-  gaussian(I, p.sigma_px);
+  SegWork& ws = seg_work();
+  Img I;
+  zoom_out(rgb, p.zoom, ws, I);
+  gaussian(I, p.sigma_px, ws);
   const Index h = I.h, w = I.w;
   const std::size_t N = static_cast<std::size_t>(h * w);
   const double lo = std::min(p.edge_low, p.edge_high);
-  const std::vector<std::uint8_t> E = hysteresis(sobel_g2(I), h, w, static_cast<float>(lo * lo),
-                                                 static_cast<float>(p.edge_high * p.edge_high));
+  float* g2 = sized(ws.g2, N);
+  sobel_g2(I, ws, g2);
+  std::uint8_t* E = sized(ws.edge, N);
+  hysteresis(g2, h, w, static_cast<float>(lo * lo), static_cast<float>(p.edge_high * p.edge_high),
+             ws, E);
 
-  // 5. region growing over the non-edge pixels (4-neighbours, colour step <= color_tol)
+  // 5. region growing over the non-edge pixels (4-neighbours, colour step <= color_tol):
+  // the components of the join relation, by union-find over the left and upper
+  // neighbours (the same components as a flood fill), numbered in the raster order of
+  // their first pixel as the flood fill seeded in raster order numbers them
   const float tol = static_cast<float>(p.color_tol);
+  const float* V = I.v;
   auto joins = [&](Index a, Index b) {
-    for (Index c = 0; c < 3; ++c) {
-      if (std::fabs(I.v[static_cast<std::size_t>(a * 3 + c)] -
-                    I.v[static_cast<std::size_t>(b * 3 + c)]) > tol) {
-        return false;
-      }
-    }
-    return true;
+    return std::fabs(V[a * 3] - V[b * 3]) <= tol && std::fabs(V[a * 3 + 1] - V[b * 3 + 1]) <= tol &&
+           std::fabs(V[a * 3 + 2] - V[b * 3 + 2]) <= tol;
   };
-  std::vector<int> region(N, 0);
-  std::vector<Index> rsize(1, 0);
-  std::vector<double> rsum(3, 0.0);  // per region (index = label) R, G, B sums
-  std::vector<Index> stack;
-  int nr = 0;
-  for (std::size_t i = 0; i < N; ++i) {
-    if (E[i] || region[i]) continue;
-    ++nr;
-    region[i] = nr;
-    stack.push_back(static_cast<Index>(i));
-    Index count = 0;
-    while (!stack.empty()) {
-      const Index q = stack.back();
-      stack.pop_back();
-      ++count;
-      const Index qy = q / w, qx = q % w;
-      const Index nb[4][2] = {{qy, qx + 1}, {qy + 1, qx}, {qy, qx - 1}, {qy - 1, qx}};
-      for (const auto& yx : nb) {
-        if (yx[0] < 0 || yx[0] >= h || yx[1] < 0 || yx[1] >= w) continue;
-        const Index r = yx[0] * w + yx[1];
-        const std::size_t rs = static_cast<std::size_t>(r);
-        if (!E[rs] && !region[rs] && joins(q, r)) {
-          region[rs] = nr;
-          stack.push_back(r);
-        }
-      }
+  int* parent = sized(ws.parent, N);
+  std::uint8_t* inside = sized(ws.undecided, N);  // not an edge (reused below)
+  for (std::size_t i = 0; i < N; ++i) inside[i] = !E[i];
+  for (Index y = 0; y < h; ++y) {
+    for (Index x = 0; x < w; ++x) {
+      const Index i = y * w + x;
+      if (!inside[i]) continue;
+      int r = -1;
+      if (x > 0 && inside[i - 1] && joins(i, i - 1)) r = join(parent, r, static_cast<int>(i - 1));
+      if (y > 0 && inside[i - w] && joins(i, i - w)) r = join(parent, r, static_cast<int>(i - w));
+      parent[i] = r < 0 ? static_cast<int>(i) : r;
     }
-    rsize.push_back(count);
   }
+  int* region = sized(ws.region, N);
+  std::vector<Index>& rsize = ws.rsize;
+  const int nr = number_sets(parent, inside, N, region, rsize);
+  std::vector<double>& rsum = ws.rsum;  // per region (index = label) R, G, B sums
   rsum.assign(static_cast<std::size_t>(3 * (nr + 1)), 0.0);
   for (std::size_t i = 0; i < N; ++i) {  // raster-order sums, as the twin's bincount
     if (!region[i]) continue;
-    for (std::size_t c = 0; c < 3; ++c) {
-      rsum[static_cast<std::size_t>(region[i]) * 3 + c] += static_cast<double>(I.v[i * 3 + c]);
-    }
+    double* rs = rsum.data() + static_cast<std::size_t>(region[i]) * 3;
+    for (std::size_t c = 0; c < 3; ++c) rs[c] += static_cast<double>(V[i * 3 + c]);
   }
 
   // 6. the background colour: lower median of the outermost ring, per channel
-  std::vector<Index> ring;
-  for (Index y = 0; y < h; ++y) {
-    for (Index x = 0; x < w; ++x) {
-      if (y == 0 || y == h - 1 || x == 0 || x == w - 1) ring.push_back(y * w + x);
-    }
-  }
   double bref[3];
+  std::vector<float>& vals = ws.vals;
   for (Index c = 0; c < 3; ++c) {
-    std::vector<float> vals;
-    vals.reserve(ring.size());
-    for (Index q : ring) vals.push_back(I.v[static_cast<std::size_t>(q * 3 + c)]);
+    vals.clear();
+    for (Index y = 0; y < h; ++y) {
+      for (Index x = 0; x < w; ++x) {
+        if (y == 0 || y == h - 1 || x == 0 || x == w - 1) vals.push_back(V[(y * w + x) * 3 + c]);
+        if (y > 0 && y < h - 1 && x == 0 && w > 2) x = w - 2;  // skip the inner pixels
+      }
+    }
     const std::size_t mid = (vals.size() - 1) / 2;
     std::nth_element(vals.begin(), vals.begin() + static_cast<Index>(mid), vals.end());
     bref[c] = static_cast<double>(vals[mid]);
   }
   // per region: 0 undecided (small), 1 background, 2 object seed
-  std::vector<std::uint8_t> kind(static_cast<std::size_t>(nr + 1), 0);
+  std::vector<std::uint8_t>& kind = ws.kind;
+  kind.assign(static_cast<std::size_t>(nr + 1), 0);
   for (int r = 1; r <= nr; ++r) {
     const Index a = rsize[static_cast<std::size_t>(r)];
     if (a < p.min_area_px) continue;
@@ -317,36 +407,26 @@ int segment(const ConstU8Map& rgb, const SegmentParams& p, I32Map labels, U8Map 
   }
 
   // 7. edge absorption: geodesic dilation of the object seeds into undecided pixels
-  std::vector<std::uint8_t> obj(N, 0), undecided(N, 0);
+  std::uint8_t* obj = sized(ws.obj, N);
+  std::uint8_t* undecided = inside;
   for (std::size_t i = 0; i < N; ++i) {
     const std::uint8_t k = E[i] ? 0 : kind[static_cast<std::size_t>(region[i])];
     obj[i] = k == 2;
     undecided[i] = k == 0;
   }
-  // one step: every undecided pixel with an 8-neighbour in m joins m; false if none did
-  auto grow_once = [&](std::vector<std::uint8_t>& m) {
-    std::vector<std::uint8_t> next = m;
-    bool changed = false;
-    for (Index y = 0; y < h; ++y) {
-      for (Index x = 0; x < w; ++x) {
-        const std::size_t i = static_cast<std::size_t>(y * w + x);
-        if (m[i] || !undecided[i]) continue;
-        bool hit = false;
-        for (Index dy = -1; dy <= 1 && !hit; ++dy) {
-          for (Index dx = -1; dx <= 1 && !hit; ++dx) {
-            const Index yy = y + dy, xx = x + dx;
-            if (yy < 0 || yy >= h || xx < 0 || xx >= w) continue;
-            hit = m[static_cast<std::size_t>(yy * w + xx)] != 0;
-          }
-        }
-        if (hit) {
-          next[i] = 1;
-          changed = true;
-        }
-      }
+  // one step: every undecided pixel with an 8-neighbour in m joins m, i.e.
+  // m | (undecided & dilate3x3(m)); false if none did
+  std::uint8_t* hrow = sized(ws.hrow, N);
+  std::uint8_t* dil = sized(ws.next, N);
+  auto grow_once = [&](std::uint8_t* m) {
+    dilate3(m, h, w, hrow, dil);
+    std::uint8_t changed = 0;
+    for (std::size_t i = 0; i < N; ++i) {
+      const std::uint8_t add = static_cast<std::uint8_t>(undecided[i] & dil[i] & (m[i] ^ 1));
+      changed |= add;
+      m[i] |= add;
     }
-    m.swap(next);
-    return changed;
+    return changed != 0;
   };
   for (int step = 0; step < p.grow_px; ++step) {
     if (!grow_once(obj)) break;
@@ -355,32 +435,41 @@ int segment(const ConstU8Map& rgb, const SegmentParams& p, I32Map labels, U8Map 
   // 8. objects: the object pixels, connected through one more absorption step (pieces of
   // one object that an edge band of up to two pixels still parts are one object), of at
   // least min_area_px object pixels, numbered in the raster order of their first pixel
-  std::vector<std::uint8_t> conn = obj;
+  std::uint8_t* conn = sized(ws.conn, N);
+  std::copy(obj, obj + N, conn);
   grow_once(conn);
-  std::vector<int> comp;
+  int* comp = sized(ws.comp, N);
   std::vector<Index> csize;
-  const int nc = components8(conn, h, w, comp, csize);
-  std::vector<Index> osize(static_cast<std::size_t>(nc + 1), 0);
+  csize.swap(ws.osize);
+  const int nc = components8(conn, h, w, ws, comp, csize);
+  std::vector<Index>& osize = csize;
+  osize.assign(static_cast<std::size_t>(nc + 1), 0);
   for (std::size_t i = 0; i < N; ++i) {
     if (obj[i]) ++osize[static_cast<std::size_t>(comp[i])];
   }
-  std::vector<int> renum(static_cast<std::size_t>(nc + 1), -1);
+  std::vector<int>& renum = ws.renum;
+  renum.assign(static_cast<std::size_t>(nc + 1), -1);
   int n = 0;
   for (std::size_t i = 0; i < N; ++i) {
     if (!obj[i]) continue;
     const std::size_t c = static_cast<std::size_t>(comp[i]);
     if (renum[c] < 0) renum[c] = osize[c] >= p.min_area_px ? ++n : 0;
   }
-  std::vector<int> work(N, 0);
+  int* work = sized(ws.work, N);
   for (std::size_t i = 0; i < N; ++i) {
-    if (obj[i]) work[i] = renum[static_cast<std::size_t>(comp[i])];
+    work[i] = obj[i] ? renum[static_cast<std::size_t>(comp[i])] : 0;
   }
+  csize.swap(ws.osize);
+  std::int32_t* L = labels.data();
   for (Index y = 0; y < H; ++y) {
     const Index yy = std::min<Index>(y / p.zoom, h - 1);
-    for (Index x = 0; x < W; ++x) {
-      const Index xx = std::min<Index>(x / p.zoom, w - 1);
-      labels(y, x) = work[static_cast<std::size_t>(yy * w + xx)];
+    const int* src = work + yy * w;
+    std::int32_t* dst = L + y * W;
+    if (p.zoom == 1 && W == w) {
+      std::copy(src, src + W, dst);
+      continue;
     }
+    for (Index x = 0; x < W; ++x) dst[x] = src[std::min<Index>(x / p.zoom, w - 1)];
   }
   label_edges(ConstI32Map(labels.data(), H, W), edges);
   return n;
@@ -389,40 +478,50 @@ int segment(const ConstU8Map& rgb, const SegmentParams& p, I32Map labels, U8Map 
 void label_edges(const ConstI32Map& labels, U8Map edges) {
   const Index H = labels.rows(), W = labels.cols();
   if (edges.rows() != H || edges.cols() != W) fail("edges: must have the labels' shape");
+  const std::int32_t* L = labels.data();
+  std::uint8_t* out = edges.data();
   for (Index y = 0; y < H; ++y) {
-    for (Index x = 0; x < W; ++x) {
-      const std::int32_t l = labels(y, x);
-      const bool e = (x + 1 < W && labels(y, x + 1) != l) || (x > 0 && labels(y, x - 1) != l) ||
-                     (y + 1 < H && labels(y + 1, x) != l) || (y > 0 && labels(y - 1, x) != l);
-      edges(y, x) = e ? 1 : 0;
+    const std::int32_t* c = L + y * W;
+    const std::int32_t* u = y > 0 ? c - W : c;      // a missing neighbour reads the pixel
+    const std::int32_t* d = y + 1 < H ? c + W : c;  // itself: no label change
+    std::uint8_t* o = out + y * W;
+    o[0] = (W > 1 && c[1] != c[0]) || u[0] != c[0] || d[0] != c[0];
+    for (Index x = 1; x + 1 < W; ++x) {
+      const std::int32_t l = c[x];
+      o[x] = (c[x + 1] != l) | (c[x - 1] != l) | (d[x] != l) | (u[x] != l);
     }
+    if (W > 1) o[W - 1] = c[W - 2] != c[W - 1] || u[W - 1] != c[W - 1] || d[W - 1] != c[W - 1];
   }
 }
 
 namespace {
 
-/// Square dilation of a 0/1 image by radius r (separable max), borders outside = 0.
-std::vector<std::uint8_t> dilate(const ConstU8Map& a, int r) {
+/// Square dilation of a 0/1 image by radius r (separable max), borders outside = 0, into a
+/// per-thread buffer (slot 0 or 1), returned.
+const std::uint8_t* dilate(const ConstU8Map& a, int r, int slot) {
+  thread_local std::vector<std::uint8_t> bufs[3];
   const Index H = a.rows(), W = a.cols();
-  std::vector<std::uint8_t> row(static_cast<std::size_t>(H * W), 0), out(row.size(), 0);
+  const std::size_t N = static_cast<std::size_t>(H * W);
+  std::uint8_t* row = sized(bufs[2], N);
+  std::uint8_t* out = sized(bufs[slot], N);
+  const std::uint8_t* src = a.data();
   for (Index y = 0; y < H; ++y) {
-    // running count of non-zero pixels over the window [x - r, x + r]
-    Index cnt = 0;
-    for (Index x = 0; x < std::min<Index>(r, W); ++x) cnt += a(y, x) != 0;
-    for (Index x = 0; x < W; ++x) {
-      if (x + r < W) cnt += a(y, x + r) != 0;
-      if (x - r - 1 >= 0) cnt -= a(y, x - r - 1) != 0;
-      row[static_cast<std::size_t>(y * W + x)] = cnt > 0;
+    const std::uint8_t* s = src + y * W;
+    std::uint8_t* o = row + y * W;
+    for (Index x = 0; x < W; ++x) o[x] = s[x] != 0;
+    // o[x] = any of s[x - r .. x + r] (inside the row)
+    for (int d = 1; d <= r && d < W; ++d) {
+      for (Index x = 0; x + d < W; ++x) o[x] |= s[x + d] != 0;
+      for (Index x = d; x < W; ++x) o[x] |= s[x - d] != 0;
     }
   }
-  for (Index x = 0; x < W; ++x) {
-    Index cnt = 0;
-    for (Index y = 0; y < std::min<Index>(r, H); ++y)
-      cnt += row[static_cast<std::size_t>(y * W + x)];
-    for (Index y = 0; y < H; ++y) {
-      if (y + r < H) cnt += row[static_cast<std::size_t>((y + r) * W + x)];
-      if (y - r - 1 >= 0) cnt -= row[static_cast<std::size_t>((y - r - 1) * W + x)];
-      out[static_cast<std::size_t>(y * W + x)] = cnt > 0;
+  for (Index y = 0; y < H; ++y) {
+    std::uint8_t* o = out + y * W;
+    const Index y0 = std::max<Index>(0, y - r), y1 = std::min<Index>(H - 1, y + r);
+    std::copy(row + y0 * W, row + y0 * W + W, o);
+    for (Index yy = y0 + 1; yy <= y1; ++yy) {
+      const std::uint8_t* q = row + yy * W;
+      for (Index x = 0; x < W; ++x) o[x] |= q[x];
     }
   }
   return out;
@@ -443,12 +542,16 @@ long long edge_mismatch(const ConstU8Map& edges, const ConstU8Map& truth, int to
     }
     return err;
   }
-  const std::vector<std::uint8_t> dt = dilate(truth, tol_px), dp = dilate(edges, tol_px);
+  const std::uint8_t* dt = dilate(truth, tol_px, 0);
+  const std::uint8_t* dp = dilate(edges, tol_px, 1);
+  const std::uint8_t* e = edges.data();
+  const std::uint8_t* t = truth.data();
   for (Index y = 0; y < H; ++y) {
-    for (Index x = 0; x < W; ++x) {
-      const std::size_t i = static_cast<std::size_t>(y * W + x);
-      err += (edges(y, x) != 0 && !dt[i]) + (truth(y, x) != 0 && !dp[i]);
+    int row = 0;  // per row: a sum the compiler vectorises
+    for (Index x = y * W; x < (y + 1) * W; ++x) {
+      row += ((e[x] != 0) & (dt[x] == 0)) + ((t[x] != 0) & (dp[x] == 0));
     }
+    err += row;
   }
   return err;
 }

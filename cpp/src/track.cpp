@@ -4,6 +4,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -34,6 +35,40 @@ struct Points {
   std::vector<double> x, y;
 };
 
+/// Buffers of arrow_features kept per thread between calls: a call allocates nothing once
+/// they have grown to the frame's size (the accumulator is zeroed, not reallocated).
+struct ArrowWork {
+  Points P;
+  std::vector<double> ct, st;
+  std::vector<std::int32_t> acc;     // T x R votes
+  std::vector<std::int32_t> rowmax;  // per theta row: its largest count
+  std::vector<char> dirty;           // rows whose maximum may have dropped
+  std::vector<int> cells;            // one pixel's T flat cells
+  std::vector<char> alive;
+  std::vector<int> band_idx, bin, assigned[3];
+  std::vector<double> t;
+  std::vector<char> occ;
+};
+
+ArrowWork& arrow_work() {
+  thread_local ArrowWork w;
+  return w;
+}
+
+/// The T flat accumulator cells of pixel (x, y): row k, column (int)(x cos + y sin + 0.5 + D)
+/// (the sum in that order, as the header states; vectorised, the same IEEE operations).
+CAMPROJ_CLONES void pixel_cells(double x, double y, const double* ct, const double* st, int T,
+                                int R, double Dd, int* out) {
+  for (int k = 0; k < T; ++k) out[k] = k * R + static_cast<int>(x * ct[k] + y * st[k] + 0.5 + Dd);
+}
+
+/// Largest value of a[0..n).
+CAMPROJ_CLONES std::int32_t max_of(const std::int32_t* a, int n) {
+  std::int32_t m = std::numeric_limits<std::int32_t>::min();
+  for (int i = 0; i < n; ++i) m = std::max(m, a[i]);
+  return m;
+}
+
 /// Total least squares over the pixels idx; false when fewer than 2.
 bool fit_tls(const Points& P, const std::vector<int>& idx, Line& L) {
   if (idx.size() < 2) return false;
@@ -59,16 +94,15 @@ bool fit_tls(const Points& P, const std::vector<int>& idx, Line& L) {
   return true;
 }
 
-std::vector<int> in_band(const Points& P, const std::vector<char>& alive, const Line& L,
-                         double band) {
-  std::vector<int> out;
+void in_band(const Points& P, const std::vector<char>& alive, const Line& L, double band,
+             std::vector<int>& out) {
+  out.clear();
   const int N = static_cast<int>(P.x.size());
   for (int i = 0; i < N; ++i) {
     if (alive[i] && std::abs(L.n.x() * P.x[i] + L.n.y() * P.y[i] - L.rho) <= band) {
       out.push_back(i);
     }
   }
-  return out;
 }
 
 struct Segment {
@@ -77,7 +111,7 @@ struct Segment {
 };
 
 /// Least-squares intersection of the lines; false when near-parallel.
-bool intersect(const std::vector<Line>& lines, Eigen::Vector2d& a) {
+bool intersect(const std::array<Line, 3>& lines, Eigen::Vector2d& a) {
   Eigen::Matrix2d M = Eigen::Matrix2d::Zero();
   Eigen::Vector2d r = Eigen::Vector2d::Zero();
   for (const Line& L : lines) {
@@ -120,12 +154,31 @@ ArrowFeatures arrow_features(const std::uint8_t* diff, int H, int W, const Arrow
   if (p.max_gap < 0) fail("max_gap must be >= 0");
   if (p.theta_bins < 8 || p.theta_bins > 3600) fail("theta_bins must be in [8, 3600]");
 
-  // mask pixels, raster order
-  Points P;
+  ArrowWork& w = arrow_work();
+  // mask pixels, raster order (16 pixels at a time skipped while none reaches thr)
+  Points& P = w.P;
+  P.x.clear();
+  P.y.clear();
   const std::uint8_t thr = static_cast<std::uint8_t>(p.threshold);
   for (int y = 0; y < H; ++y) {
     const std::uint8_t* row = diff + static_cast<std::ptrdiff_t>(y) * W;
-    for (int x = 0; x < W; ++x) {
+    int x = 0;
+#if CAMPROJ_SSE2
+    const __m128i vt = _mm_set1_epi8(static_cast<char>(thr));
+    for (; x + 16 <= W; x += 16) {
+      const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x));
+      // v >= thr  <=>  max(v, thr) == v (unsigned bytes)
+      unsigned bits =
+          static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_max_epu8(v, vt), v)));
+      while (bits) {
+        const int b = __builtin_ctz(bits);
+        P.x.push_back(x + b);
+        P.y.push_back(y);
+        bits &= bits - 1;
+      }
+    }
+#endif
+    for (; x < W; ++x) {
       if (row[x] >= thr) {
         P.x.push_back(x);
         P.y.push_back(y);
@@ -137,66 +190,98 @@ ArrowFeatures arrow_features(const std::uint8_t* diff, int H, int W, const Arrow
   constexpr int kMaxPixels = 200000;
   if (N > kMaxPixels) return failed("too many pixels above the threshold");
 
-  // Hough accumulator
+  // Hough accumulator, with each theta row's maximum kept: a peak search reads the T row
+  // maxima and rescans only the rows where a removal lowered a cell that held its row's
+  // maximum (the first maximum in (theta, rho) raster order, as a full scan finds it)
   const int T = p.theta_bins;
   const int D = static_cast<int>(std::ceil(std::hypot(static_cast<double>(W), H)));
   const int R = 2 * D + 1;
-  std::vector<double> ct(T), st(T);
+  const double Dd = D;
+  std::vector<double>& ct = w.ct;
+  std::vector<double>& st = w.st;
+  ct.resize(T);
+  st.resize(T);
   for (int k = 0; k < T; ++k) {
     const double th = k * kPi / T;
     ct[k] = std::cos(th);
     st[k] = std::sin(th);
   }
-  std::vector<std::int32_t> acc(static_cast<std::size_t>(T) * R, 0);
-  auto vote = [&](int i, std::int32_t s) {
-    const double x = P.x[i], y = P.y[i];
-    std::int32_t* a = acc.data();
-    for (int k = 0; k < T; ++k, a += R) {
-      // x cos + y sin + 0.5 + D > 0: the truncation is the floor
-      a[static_cast<int>(x * ct[k] + y * st[k] + 0.5 + D)] += s;
+  std::vector<std::int32_t>& acc = w.acc;
+  acc.assign(static_cast<std::size_t>(T) * R, 0);
+  w.rowmax.resize(T);
+  w.dirty.assign(T, 1);
+  w.cells.resize(T);
+  int* cells = w.cells.data();
+  std::int32_t* A = acc.data();
+  for (int i = 0; i < N; ++i) {
+    // x cos + y sin + 0.5 + D > 0: the truncation is the floor
+    pixel_cells(P.x[i], P.y[i], ct.data(), st.data(), T, R, Dd, cells);
+    for (int k = 0; k < T; ++k) ++A[cells[k]];
+  }
+  auto unvote = [&](int i) {
+    pixel_cells(P.x[i], P.y[i], ct.data(), st.data(), T, R, Dd, cells);
+    for (int k = 0; k < T; ++k) {
+      std::int32_t& a = A[cells[k]];
+      if (a == w.rowmax[k]) w.dirty[k] = 1;
+      --a;
     }
   };
-  for (int i = 0; i < N; ++i) vote(i, 1);
-  std::vector<char> alive(N, 1);
+  auto peak = [&]() {
+    for (int k = 0; k < T; ++k) {
+      if (!w.dirty[k]) continue;
+      w.rowmax[k] = max_of(A + static_cast<std::ptrdiff_t>(k) * R, R);
+      w.dirty[k] = 0;
+    }
+    const int k =
+        static_cast<int>(std::max_element(w.rowmax.begin(), w.rowmax.end()) - w.rowmax.begin());
+    const std::int32_t* row = A + static_cast<std::ptrdiff_t>(k) * R;
+    return k * R + static_cast<int>(std::find(row, row + R, w.rowmax[k]) - row);
+  };
+  std::vector<char>& alive = w.alive;
+  alive.assign(N, 1);
 
   std::vector<Segment> segs;
+  segs.reserve(3);
+  std::vector<int>& band_idx = w.band_idx;
   for (int attempt = 0; attempt < 9 && segs.size() < 3; ++attempt) {
-    const auto it = std::max_element(acc.begin(), acc.end());
-    if (*it < p.min_votes) break;
-    const auto flat = static_cast<int>(it - acc.begin());
+    const int flat = peak();
+    if (A[flat] < p.min_votes) break;
     const int k = flat / R;
     Line L;
     L.n = {ct[k], st[k]};
     L.dir = {-st[k], ct[k]};
     L.rho = flat % R - D;
-    std::vector<int> band_idx = in_band(P, alive, L, p.band);
+    in_band(P, alive, L, p.band, band_idx);
     for (int r = 0; r < 2; ++r) {
       if (!fit_tls(P, band_idx, L)) break;
-      band_idx = in_band(P, alive, L, p.band);
+      in_band(P, alive, L, p.band, band_idx);
     }
     if (band_idx.empty()) {  // cannot happen for a peak of >= 2 votes; guard the loop
-      band_idx = in_band(P, alive, Line{{0, 0}, {-st[k], ct[k]}, {ct[k], st[k]}, L.rho}, 0.5);
+      in_band(P, alive, Line{{0, 0}, {-st[k], ct[k]}, {ct[k], st[k]}, L.rho}, 0.5, band_idx);
       for (int i : band_idx) {
-        vote(i, -1);
+        unvote(i);
         alive[i] = 0;
       }
       continue;
     }
     // longest run of occupied unit bins along the line
-    std::vector<double> t(band_idx.size());
+    std::vector<double>& t = w.t;
+    t.resize(band_idx.size());
     double tmin = std::numeric_limits<double>::infinity();
     for (std::size_t j = 0; j < band_idx.size(); ++j) {
       const int i = band_idx[j];
       t[j] = L.dir.x() * (P.x[i] - L.c.x()) + L.dir.y() * (P.y[i] - L.c.y());
       tmin = std::min(tmin, t[j]);
     }
-    std::vector<int> bin(band_idx.size());
+    std::vector<int>& bin = w.bin;
+    bin.resize(band_idx.size());
     int nb = 0;
     for (std::size_t j = 0; j < t.size(); ++j) {
       bin[j] = static_cast<int>(std::floor(t[j] - tmin));
       nb = std::max(nb, bin[j] + 1);
     }
-    std::vector<char> occ(nb, 0);
+    std::vector<char>& occ = w.occ;
+    occ.assign(nb, 0);
     for (int b : bin) occ[b] = 1;
     int best_s = -1, best_e = -1, run_s = -1, last = -1;
     for (int b = 0; b < nb; ++b) {
@@ -218,7 +303,7 @@ ArrowFeatures arrow_features(const std::uint8_t* diff, int H, int W, const Arrow
     for (std::size_t j = 0; j < band_idx.size(); ++j) {
       if (bin[j] < best_s || bin[j] > best_e) continue;
       const int i = band_idx[j];
-      vote(i, -1);
+      unvote(i);
       alive[i] = 0;
       t0 = std::min(t0, t[j]);
       t1 = std::max(t1, t[j]);
@@ -230,7 +315,7 @@ ArrowFeatures arrow_features(const std::uint8_t* diff, int H, int W, const Arrow
     return failed("found " + std::to_string(segs.size()) + " line segments, need 3");
   }
 
-  std::vector<Line> lines = {segs[0].line, segs[1].line, segs[2].line};
+  std::array<Line, 3> lines = {segs[0].line, segs[1].line, segs[2].line};
   Eigen::Vector2d a;
   if (!intersect(lines, a)) return failed("no intersection: the lines are near-parallel");
   for (const Line& L : lines) {
@@ -259,7 +344,8 @@ ArrowFeatures arrow_features(const std::uint8_t* diff, int H, int W, const Arrow
   }
   if (!(phi_min > 1e-3)) return failed("two segments overlap");
   const double r_ex = std::min(p.band / std::sin(0.5 * phi_min), 0.4 * len_min);
-  std::vector<int> assigned[3];
+  std::vector<int>(&assigned)[3] = w.assigned;
+  for (auto& v : assigned) v.clear();
   for (int i = 0; i < N; ++i) {
     const double px = P.x[i] - a.x(), py = P.y[i] - a.y();
     if (px * px + py * py < r_ex * r_ex) continue;

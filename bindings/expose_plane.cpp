@@ -48,9 +48,30 @@ py::dict fit_support_plane(const py::object& depth_o, const py::object& K_o, int
   return out;
 }
 
+py::array_t<float> remove_flying_pixels(const py::object& depth_o, float support_abs_m,
+                                        float support_rel, int min_support) {
+  auto depth = require<float>(depth_o, "depth_m", {-1, -1});
+  const auto H = depth.shape(0), W = depth.shape(1);
+  py::array_t<float> out({H, W});
+  const ConstFMap dmap(depth.data(), H, W);
+  FMap omap(out.mutable_data(), H, W);
+  {
+    py::gil_scoped_release release;
+    plane::remove_flying_pixels(dmap, support_abs_m, support_rel, min_support, omap);
+  }
+  return out;
+}
+
 }  // namespace
 
 void expose_plane(py::module_& m) {
+  m.def("remove_flying_pixels", &remove_flying_pixels, py::arg("depth_m"), py::kw_only(),
+        py::arg("support_abs_m") = 0.006f, py::arg("support_rel") = 0.01f,
+        py::arg("min_support") = 2,
+        "depth_m (float32 metres, 0 = hole) with its flying and speckle pixels set to 0: a "
+        "reading with a neighbour that disagrees with it (by more than max(support_abs_m, "
+        "support_rel z)) and fewer than min_support agreeing neighbours. Non-finite or "
+        "non-positive readings come out 0.");
   m.def("fit_support_plane", &fit_support_plane, py::arg("depth_m"), py::arg("K"), py::kw_only(),
         py::arg("stride_px") = 8, py::arg("iterations") = 100, py::arg("inlier_m") = 0.01,
         py::arg("max_normal_y") = -0.5, py::arg("refine_iterations") = 2, py::arg("seed") = 0,

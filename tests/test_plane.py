@@ -93,3 +93,31 @@ def test_bad_input_raises(fit):
         fit(depth, K, inlier_m=float("nan"))
     with pytest.raises(ValueError, match="K"):
         fit(depth, np.zeros((3, 3)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("min_support", [0, 2, 5])
+def test_flying_pixel_filter_equals_the_twin(seed, min_support):
+    z = ref.defective_table_depth(seed)
+    kw = dict(support_abs_m=0.006, support_rel=0.01, min_support=min_support)
+    a = _core.remove_flying_pixels(z, **kw)
+    b = ref.remove_flying_pixels(z, **kw)
+    assert a.dtype == np.float32 and np.array_equal(a, b)  # bit for bit: same float32 ops
+    dropped = np.count_nonzero(z > 0) - np.count_nonzero(a)
+    if min_support == 0:  # every reading has >= 0 agreeing neighbours: none is dropped
+        assert dropped == 0
+    else:
+        assert 0 < dropped < z.size // 20
+
+
+@pytest.mark.parametrize("kernel", [_core.remove_flying_pixels, ref.remove_flying_pixels])
+def test_flying_pixel_filter_rejects_bad_input(kernel):
+    z = np.ones((8, 8), np.float32)
+    with pytest.raises(TypeError, match="depth_m"):
+        kernel(z.astype(np.float64))
+    with pytest.raises(ValueError, match="depth_m"):
+        kernel(np.ones((2, 8, 8), np.float32))
+    with pytest.raises(ValueError, match="min_support"):
+        kernel(z, min_support=9)
+    with pytest.raises(ValueError, match="support_abs_m"):
+        kernel(z, support_abs_m=float("nan"))

@@ -4,10 +4,13 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "simd.hpp"
 
 namespace camproj::plane {
 
@@ -184,6 +187,75 @@ PlaneFit fit_support_plane(const ConstFMap& depth, const Eigen::Matrix3d& K,
     fit.rms_m = std::sqrt(std::max(eig.eigenvalues()[0], 0.0));
   }
   return fit;
+}
+
+namespace {
+
+/// One row of the flying-pixel filter over the zero-padded readings: up, mid, dn are the
+/// padded rows (W + 2 floats, mid[x + 1] the pixel x), out the row's W outputs; tol,
+/// support, against: W-long scratch rows. Neighbour by neighbour over the whole row, so
+/// that every loop vectorises (comparisons and one subtraction each: the same bits).
+CAMPROJ_CLONES void flying_row(const float* up, const float* mid, const float* dn, int W,
+                               float abs_m, float rel, int min_support, float* tol,
+                               std::int32_t* support, std::int32_t* against, float* out) {
+  const float* c = mid + 1;
+  for (int x = 0; x < W; ++x) {
+    tol[x] = std::max(abs_m, rel * c[x]);
+    support[x] = 0;
+    against[x] = 0;
+  }
+  const float* nbs[8] = {up, up + 1, up + 2, mid, mid + 2, dn, dn + 1, dn + 2};
+  for (const float* nb : nbs) {
+    for (int x = 0; x < W; ++x) {
+      const std::int32_t on = nb[x] > 0.0f;
+      const std::int32_t agree = std::fabs(nb[x] - c[x]) <= tol[x];
+      support[x] += on & agree;
+      against[x] |= on & (agree ^ 1);
+    }
+  }
+  for (int x = 0; x < W; ++x) {
+    const bool keep = c[x] > 0.0f && (support[x] >= min_support || against[x] == 0);
+    out[x] = keep ? c[x] : 0.0f;
+  }
+}
+
+}  // namespace
+
+void remove_flying_pixels(const ConstFMap& depth_m, float support_abs_m, float support_rel,
+                          int min_support, FMap out) {
+  const Eigen::Index H = depth_m.rows(), W = depth_m.cols();
+  if (out.rows() != H || out.cols() != W) {
+    throw std::invalid_argument("out: must have depth_m's shape");
+  }
+  if (!(std::isfinite(support_abs_m) && support_abs_m >= 0.0f)) {
+    throw std::invalid_argument("support_abs_m: must be finite and >= 0");
+  }
+  if (!(std::isfinite(support_rel) && support_rel >= 0.0f)) {
+    throw std::invalid_argument("support_rel: must be finite and >= 0");
+  }
+  if (min_support < 0 || min_support > 8)
+    throw std::invalid_argument("min_support: must be in [0, 8]");
+  if (H == 0 || W == 0) return;
+  thread_local std::vector<float> pad, tol;
+  thread_local std::vector<std::int32_t> support, against;
+  const Eigen::Index P = W + 2;
+  tol.resize(static_cast<std::size_t>(W));
+  support.resize(static_cast<std::size_t>(W));
+  against.resize(static_cast<std::size_t>(W));
+  pad.assign(static_cast<std::size_t>((H + 2) * P), 0.0f);
+  for (Eigen::Index y = 0; y < H; ++y) {
+    const float* src = depth_m.data() + y * W;
+    float* dst = pad.data() + (y + 1) * P + 1;
+    for (Eigen::Index x = 0; x < W; ++x) {
+      const float z = src[x];
+      dst[x] = (std::isfinite(z) && z > 0.0f) ? z : 0.0f;
+    }
+  }
+  for (Eigen::Index y = 0; y < H; ++y) {
+    const float* up = pad.data() + y * P;
+    flying_row(up, up + P, up + 2 * P, static_cast<int>(W), support_abs_m, support_rel, min_support,
+               tol.data(), support.data(), against.data(), out.data() + y * W);
+  }
 }
 
 }  // namespace camproj::plane

@@ -75,4 +75,19 @@ int adaptive_iterations(double inlier_fraction, double confidence, int cap);
 PlaneFit fit_support_plane(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
                            const PlaneFitParams& params);
 
+/// The flying-pixel and speckle filter of the depth-only path (camproj.perception.support,
+/// step 1; docs/recorded.md): before a plane is fitted to a recorded depth map, readings
+/// that sit on no surface are dropped. In float32, with z' = z where z is finite and > 0
+/// (a reading) and 0 elsewhere (a hole, also outside the image):
+///   tol = max(float(support_abs_m), float(support_rel) * z'),
+///   for each of the 8 neighbours n with z'(n) > 0: it agrees when |z'(n) - z'| <= tol;
+///   out = z' when z' > 0 and (at least min_support neighbours agree, or none disagrees),
+///   else 0.
+/// A flying pixel, mixed between a near border and the surface behind, agrees with neither
+/// side; a lone reading among holes disagrees with nothing and stays. out may not alias
+/// depth_m. Throws std::invalid_argument on a shape mismatch, tolerances that are not
+/// finite and >= 0, or min_support outside [0, 8]. Buffers are kept per thread.
+void remove_flying_pixels(const ConstFMap& depth_m, float support_abs_m, float support_rel,
+                          int min_support, FMap out);
+
 }  // namespace camproj::plane

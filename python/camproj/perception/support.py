@@ -71,26 +71,19 @@ class Support:
     rms_m: float
 
 
-_NEIGHBOURS = [(dv, du) for dv in (-1, 0, 1) for du in (-1, 0, 1) if (dv, du) != (0, 0)]
+def remove_flying_pixels(
+    depth_m: np.ndarray, sp: SupportParams | None = None, kernel: object = None
+) -> np.ndarray:
+    """``depth_m`` (float32 m, 0 = hole) with the flying and speckle pixels set to 0.
 
-
-def remove_flying_pixels(depth_m: np.ndarray, sp: SupportParams | None = None) -> np.ndarray:
-    """``depth_m`` (float32 m, 0 = hole) with the flying and speckle pixels set to 0."""
+    ``kernel``: ``camproj._core.remove_flying_pixels`` (default; cpp/include/camproj/plane.hpp)
+    or its numpy twin ``camproj.reference.plane.remove_flying_pixels``."""
     sp = sp or SupportParams()
-    z = np.asarray(depth_m, dtype=np.float32)
-    valid = np.isfinite(z) & (z > 0)
-    zc = np.where(valid, z, 0.0).astype(np.float32)
-    pad = np.pad(zc, 1)
-    tol = np.maximum(np.float32(sp.support_abs_m), np.float32(sp.support_rel) * zc)
-    H, W = z.shape
-    support = np.zeros(z.shape, np.int8)
-    against = np.zeros(z.shape, bool)
-    for dv, du in _NEIGHBOURS:
-        nb = pad[1 + dv : 1 + dv + H, 1 + du : 1 + du + W]
-        agree = np.abs(nb - zc) <= tol
-        support += (nb > 0) & agree
-        against |= (nb > 0) & ~agree
-    return np.where(valid & ((support >= sp.min_support) | ~against), zc, 0.0).astype(np.float32)
+    kernel = kernel or _core.remove_flying_pixels
+    z = np.ascontiguousarray(depth_m, dtype=np.float32)
+    return kernel(
+        z, support_abs_m=sp.support_abs_m, support_rel=sp.support_rel, min_support=sp.min_support
+    )
 
 
 def fill_surface_holes(depth_m: np.ndarray, sp: SupportParams | None = None) -> np.ndarray:

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from camproj.reference._checks import require as _require
-from camproj.reference.cloud import _pinhole
+from camproj.reference.cloud import _pinhole, make_table_scene
 
 _MASK64 = (1 << 64) - 1
 
@@ -142,3 +142,82 @@ def fit_support_plane(
         plane = np.append(nn, dd)
         out.update(plane=plane, inliers=len(inl), rms_m=float(np.sqrt(max(w[0], 0.0))))
     return out
+
+
+_NEIGHBOURS = [(dv, du) for dv in (-1, 0, 1) for du in (-1, 0, 1) if (dv, du) != (0, 0)]
+
+
+def remove_flying_pixels(
+    depth_m: np.ndarray,
+    *,
+    support_abs_m: float = 0.006,
+    support_rel: float = 0.01,
+    min_support: int = 2,
+) -> np.ndarray:
+    """Numpy twin of ``camproj._core.remove_flying_pixels`` (cpp/include/camproj/plane.hpp).
+
+    The flying-pixel and speckle filter of the depth-only path (docs/recorded.md, step 1):
+    a reading with a neighbour that disagrees with it and fewer than ``min_support`` of its
+    8 neighbours on its surface is dropped.
+
+    Parameters
+    ----------
+    depth_m : (H, W) float32 array
+        Depth in metres; 0, negative or non-finite: no reading.
+    support_abs_m, support_rel : float
+        Two readings agree when they differ by at most max(support_abs_m, support_rel z)
+        (float32, z the centre reading).
+    min_support : int
+        Agreeing neighbours that keep a reading which some neighbour disagrees with.
+
+    Returns
+    -------
+    (H, W) float32 array
+        The readings kept, 0 elsewhere; equal to the C++ kernel bit for bit (the same
+        float32 operations).
+
+    References
+    ----------
+    The seed's Sec. 3.3 detector needs clean depth; the rule is this project's own for
+    recorded Kinect frames (docs/recorded.md, "The support plane from depth alone").
+    """
+    z = _require(depth_m, "depth_m", np.float32, 2)
+    if not (math.isfinite(support_abs_m) and support_abs_m >= 0):
+        raise ValueError("support_abs_m: must be finite and >= 0")
+    if not (math.isfinite(support_rel) and support_rel >= 0):
+        raise ValueError("support_rel: must be finite and >= 0")
+    if not 0 <= min_support <= 8:
+        raise ValueError("min_support: must be in [0, 8]")
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(z) & (z > 0)
+    zc = np.where(valid, z, 0.0).astype(np.float32)
+    pad = np.pad(zc, 1)
+    tol = np.maximum(np.float32(support_abs_m), np.float32(support_rel) * zc)
+    H, W = z.shape
+    support = np.zeros(z.shape, np.int8)
+    against = np.zeros(z.shape, bool)
+    for dv, du in _NEIGHBOURS:
+        nb = pad[1 + dv : 1 + dv + H, 1 + du : 1 + du + W]
+        agree = np.abs(nb - zc) <= tol
+        support += (nb > 0) & agree
+        against |= (nb > 0) & ~agree
+    return np.where(valid & ((support >= min_support) | ~against), zc, 0.0).astype(np.float32)
+
+
+def defective_table_depth(seed: int = 0) -> np.ndarray:
+    """The synthetic table of ``camproj.reference.cloud.make_table_scene(seed=seed)`` with
+    a recorded frame's defects (float32 metres): mixed returns at depth edges, speckle,
+    holes, NaN and negative readings, whole-millimetre rounding. Test and bench input."""
+    sc = make_table_scene(seed=seed)
+    rng = np.random.default_rng(seed)
+    z = sc.depth_m.copy()
+    near = np.zeros_like(z, bool)
+    near[:, 1:] = (z[:, :-1] - z[:, 1:]) > 0.04
+    mixed = near & (rng.random(z.shape) < 0.7)
+    z[mixed] = (z[mixed] * rng.uniform(0.1, 0.9, int(mixed.sum()))).astype(np.float32)
+    speck = rng.random(z.shape) < 0.002
+    z[speck] = rng.uniform(0.5, 4.0, int(speck.sum()))
+    z[rng.random(z.shape) < 0.01] = 0.0
+    z[rng.random(z.shape) < 0.001] = np.nan
+    z[rng.random(z.shape) < 0.001] = -1.0
+    return (np.round(z * 1000) / 1000).astype(np.float32)

@@ -21,6 +21,13 @@ from harness import Case, cv2, entry
 
 from camproj import _core
 
+try:
+    import open3d
+except ImportError:  # the [baselines] extra is optional
+    open3d = None
+
+from entries_plane import depth_cloud  # noqa: E402
+
 
 def _one_opencv_thread() -> str:
     """cv::setNumThreads(1) in the C++ OpenCV that _core links; returns a note."""
@@ -86,6 +93,26 @@ def _preprocess_and_segment() -> Case:
         return _opencv_segment(mask, bg)
 
     labels, n = cpp()
+    peers = {}
+    if open3d is not None:
+        # Open3D's clustering of the same foreground: the points of the saliency mask's
+        # pixels with an object disparity, cluster_dbscan at 1.2 cm / 8 points (the
+        # baseline detector's), the cloud built in the call
+        _, _, bg0 = ref.preprocess_disparity(*args)
+        k = bg0.shape[0] // mask.shape[0]
+        fg = np.repeat(np.repeat(mask != 0, k, axis=0), k, axis=1) & (bg0 > 0)
+        depth_fg = np.where(fg, sc.depth_m, 0.0).astype(np.float32)
+
+        def dbscan():
+            P = depth_cloud(depth_fg, sc.K)
+            pcd = open3d.geometry.PointCloud(open3d.utility.Vector3dVector(P))
+            return np.asarray(pcd.cluster_dbscan(0.012, 8))
+
+        peers["open3d"] = dbscan
+        n_o3d = int(dbscan().max(initial=-1)) + 1
+        note += (
+            f"; open3d: cluster_dbscan of the {int(fg.sum())} foreground points, {n_o3d} clusters"
+        )
     if cv2 is not None:
         peer_labels, peer_n = peer()
         assert peer_n == n and np.array_equal(peer_labels, labels), "peer disagrees with C++"
@@ -93,7 +120,9 @@ def _preprocess_and_segment() -> Case:
         cpp=cpp,
         reference=reference,
         peer=peer if cv2 is not None else None,
+        peers=peers,
         note=f"{n} regions; peer: numpy + cv2.connectedComponentsWithStats; {note}",
+        input_bytes=sc.depth_m.nbytes + mask.nbytes,
     )
 
 
@@ -131,12 +160,26 @@ def _object_frames() -> Case:
     points = np.ascontiguousarray(np.concatenate(chunks))
     offsets = np.arange(0, 2000 * 6, 2000, dtype=np.int64)
     plane = sc.plane
+    peers = {}
+    if open3d is not None:
+        # Open3D's oriented bounding box per region (PCA of the hull, robust): the frame a
+        # user would take; without the Mahalanobis outlier step ours has
+        def boxes():
+            return [
+                open3d.geometry.PointCloud(
+                    open3d.utility.Vector3dVector(c.astype(np.float64))
+                ).get_oriented_bounding_box(robust=True)
+                for c in chunks
+            ]
+
+        peers["open3d"] = boxes
     return Case(
         cpp=lambda: _core.object_frames(points, offsets, plane),
         reference=lambda: ref.object_frames(points, offsets, plane),
         peer=None,  # OpenCV has no Mahalanobis / PCA object-frame kernel (cv2.PCACompute
         # would cover one step of six); the twin is the numpy-only version
-        note="peer null (no OpenCV equivalent; the reference is numpy-only)",
+        peers=peers,
+        note="no OpenCV equivalent; open3d: get_oriented_bounding_box(robust) per region",
     )
 
 
@@ -152,4 +195,5 @@ def _region_points() -> Case:
         reference=lambda: ref.region_points(sc.depth_m, sc.K, labels, n),
         peer=None,  # no OpenCV equivalent (cv2.rgbd is contrib-only)
         note=f"{n} regions, {len(points)} points; peer null",
+        input_bytes=sc.depth_m.nbytes + labels.nbytes,
     )

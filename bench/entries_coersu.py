@@ -88,6 +88,7 @@ def _segment_fitness() -> Case:
         reference=reference,
         peer=lambda: _peer(rgb, truth),
         note=f"{n} objects, error {err} px (peer's {_peer(rgb, truth)}); {note}",
+        input_bytes=rgb.nbytes + truth.nbytes,
     )
 
 
@@ -114,4 +115,5 @@ def _moments() -> Case:
         reference=lambda: ref.region_moments(labels, 8, rgb),
         peer=peer,
         note=f"8 labels, {int((labels > 0).sum())} px; {note}",
+        input_bytes=labels.nbytes + rgb.nbytes,
     )

@@ -25,4 +25,5 @@ def _composite_projector() -> Case:
         reference=lambda: ref.composite_projector(*args, out=out, irradiance_out=irr),
         peer=None,  # OpenCV has no projector-light / shadow-map compositing
         note="no OpenCV equivalent (peer null)",
+        input_bytes=sum(a.nbytes for a in args if isinstance(a, np.ndarray)) + bitmap.nbytes,
     )

@@ -123,7 +123,8 @@ def _pattern_bitmap() -> Case:
             "; peer: cv2.projectPoints + cv2.line LINE_AA, thickness rounded, 1/16 px "
             "endpoints (not the same coverage rule)"
         )
-    return Case(cpp=cpp, reference=reference, peer=peer, note=note)
+    # the call zeroes and draws the bitmap: its bytes are the floor (the inputs are tiny)
+    return Case(cpp=cpp, reference=reference, peer=peer, note=note, input_bytes=bitmap.nbytes)
 
 
 @entry("project_to_projector_1000")

@@ -105,4 +105,5 @@ def _saliency() -> Case:
         reference=lambda: ref.saliency(rgb, disp),
         peer=None if cv2 is None else (lambda: opencv_saliency(rgb, disp)),
         note="peer: cv2.pyrDown/filter2D/resize/dilate + numpy",
+        input_bytes=rgb.nbytes + disp.nbytes,
     )

@@ -45,4 +45,5 @@ def _separate_regions() -> Case:
         reference=lambda: rsep.separate_regions(*args),
         peer=None,  # OpenCV has no such step (cv2.connectedComponents covers the grid only)
         note=f"3 regions -> {m} objects, {int((labels > 0).sum())} px; peer null; {note}",
+        input_bytes=depth.nbytes + labels.nbytes,
     )

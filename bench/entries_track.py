@@ -71,6 +71,7 @@ def _arrow_features() -> Case:
         reference=lambda: ref.arrow_features(diff),
         peer=(lambda: _hough_peer(diff)) if cv2 is not None else None,
         note=note + "; peer: cv2.HoughLinesP, 3 longest, LS vertex",
+        input_bytes=diff.nbytes,
     )
 
 
@@ -108,4 +109,5 @@ def _klt_4_points() -> Case:
         reference=lambda: ref.klt_track(prev, nxt, pts),
         peer=peer if cv2 is not None else None,
         note=note + "; peer: cv2.calcOpticalFlowPyrLK",
+        input_bytes=prev.nbytes + nxt.nbytes,
     )

@@ -22,9 +22,11 @@ for _var in (
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Callable, Dict  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 try:
     import cv2  # noqa: E402
@@ -47,6 +49,12 @@ class Case:
     reference: Callable[[], object]
     peer: Callable[[], object] | None = None
     note: str = ""
+    #: more peers a user would pick, by library ("open3d", "opencv-contrib"): timed in the
+    #: same run on the same inputs; ``peer`` is the OpenCV-Python one
+    peers: Dict[str, Callable[[], object]] = field(default_factory=dict)
+    #: bytes of input one call reads (a per-frame kernel's frame buffers): the floor is the
+    #: time to stream them once at the copy rate measured in the same run; None: no floor
+    input_bytes: int | None = None
 
 
 ENTRIES: Dict[str, Callable[[], Case]] = {}
@@ -74,3 +82,17 @@ def time_ms(fn: Callable[[], object], repeat: int, warmup: int = 2) -> float:
         fn()
         times.append((time.perf_counter() - t0) * 1e3)
     return statistics.median(times)
+
+
+FRAME_BYTES = 640 * 480 * 4  # one 640x480 float32 frame (a depth map), 1.2 MB
+
+
+def copy_rate_bytes_per_ms(repeat: int = 201, nbytes: int = FRAME_BYTES) -> float:
+    """The machine's streaming rate in this run: bytes per ms of a copy of a frame-sized
+    buffer (``np.copyto``, a memcpy: it reads each byte once and writes it once), the
+    median of ``repeat`` copies after warm-up. A kernel that reads ``input_bytes`` cannot
+    take less than ``input_bytes`` / this rate (it has to read its input at least once);
+    the copy's own writes make the floor slightly generous (a kernel writes outputs too)."""
+    src = np.ones(nbytes, np.uint8)
+    dst = np.empty_like(src)
+    return nbytes / time_ms(lambda: np.copyto(dst, src), repeat, warmup=20)

@@ -111,15 +111,23 @@ def fill_surface_holes(depth_m: np.ndarray, sp: SupportParams | None = None) -> 
     # All holes at once (the same rule as one at a time, in a few passes over the image):
     # each valid pixel within 2 px of a hole is on its rim; a pixel on two holes' rims is
     # given to both (the largest and the smallest label of its 5x5 neighbourhood).
-    lab_ok = np.where(ok[lab], lab, 0).astype(np.int32)
+    # The label images are built from the hole pixels alone (a few percent of the frame)
+    # and read back only at the rim pixels: the full-frame passes are the hole mask, its
+    # components, two 5x5 dilations and the rim mask (labels < 2^24: exact in float32).
+    holes = np.flatnonzero(hole)
+    hole_lab = lab.reshape(-1)[holes]
+    ids = np.arange(n, dtype=np.float32)
+    lab_okf = np.zeros(H * W, np.float32)
+    lab_okf[holes] = np.where(ok, ids, 0)[hole_lab]
+    neg = np.full(H * W, -(n + 1), np.float32)
+    neg[holes] = np.where(ok, -ids, -(n + 1))[hole_lab]
     k5 = np.ones((5, 5), np.uint8)
-    big = cv2.dilate(lab_ok.astype(np.float32), k5).astype(np.int64)
-    small = -cv2.dilate(np.where(lab_ok > 0, -lab_ok, -(n + 1)).astype(np.float32), k5)
-    small = np.where(small > n, 0, small).astype(np.int64)
-    valid = z > 0
-    vv, uu = np.nonzero(valid & (big > 0))
-    rim_lab = big[vv, uu]
-    two = small[vv, uu]
+    big = cv2.dilate(lab_okf.reshape(H, W), k5)
+    small = cv2.dilate(neg.reshape(H, W), k5)
+    vv, uu = np.nonzero((z > 0) & (big > 0))
+    rim_lab = big[vv, uu].astype(np.int64)
+    two = -small[vv, uu]
+    two = np.where(two > n, 0, two).astype(np.int64)
     extra = (two > 0) & (two != rim_lab)
     vv = np.concatenate([vv, vv[extra]])
     uu = np.concatenate([uu, uu[extra]])
@@ -156,7 +164,8 @@ def fill_surface_holes(depth_m: np.ndarray, sp: SupportParams | None = None) -> 
         rms = np.sqrt(sq / kept)
     fill = ok & (count >= 6) & (kept >= np.maximum(6, 0.9 * count)) & (rms <= sp.hole_fit_rms_m)
     fill &= np.all(np.isfinite(coef2), axis=1)
-    hv, hu = np.nonzero(fill[lab])
+    filled = holes[fill[hole_lab]]
+    hv, hu = filled // W, filled % W
     c = coef2[lab[hv, hu]]
     z[hv, hu] = (c[:, 0] * hu + c[:, 1] * hv + c[:, 2]).astype(np.float32)
     return z

@@ -240,8 +240,8 @@ ArrowFeatures arrow_features(const std::uint8_t* diff, int H, int W, const Arrow
   std::vector<char>& alive = w.alive;
   alive.assign(N, 1);
 
-  std::vector<Segment> segs;
-  segs.reserve(3);
+  thread_local std::vector<Segment> segs;  // with the workspace: kept between calls
+  segs.clear();
   std::vector<int>& band_idx = w.band_idx;
   for (int attempt = 0; attempt < 9 && segs.size() < 3; ++attempt) {
     const int flat = peak();

@@ -127,3 +127,28 @@ def test_objects_touching_in_the_image_are_separated(cal):
         assert not _score(rig, merged).success
     finally:
         rig.close()
+
+
+def test_hull_candidates_keep_the_convex_hull():
+    """detect's footprint hull from the Akl-Toussaint candidates is cv2's hull of all
+    points: the same vertices in the same order (random, skewed, tied and collinear sets)."""
+    import cv2
+
+    from camproj.perception.detect import _hull_candidates
+
+    rng = np.random.default_rng(0)
+    for t in range(40):
+        n = int(rng.integers(3, 5000))
+        if t % 4 == 0:
+            uv = rng.normal(size=(n, 2))
+        elif t % 4 == 1:
+            uv = rng.uniform(-1, 1, (n, 2)) @ rng.normal(size=(2, 2))
+        elif t % 4 == 2:
+            uv = np.round(rng.uniform(0, 0.1, (n, 2)), 3)
+        else:
+            uv = np.column_stack([np.linspace(0, 1, n), 2 * np.linspace(0, 1, n)])
+        uv = uv.astype(np.float32)
+        cand = _hull_candidates(uv)
+        assert np.array_equal(cv2.convexHull(uv), cv2.convexHull(cand))
+        if t % 4 == 0 and n > 1000:
+            assert len(cand) < n // 2  # most interior points are dropped

@@ -230,9 +230,31 @@ def _add_footprints(
             continue
         on_plane = P - np.outer(P @ n + plane[3], n)
         uv = np.column_stack([on_plane @ e1, on_plane @ e2]).astype(np.float32)
-        hull = cv2.convexHull(uv).reshape(-1, 2).astype(np.float64)
+        hull = cv2.convexHull(_hull_candidates(uv)).reshape(-1, 2).astype(np.float64)
         o.footprint_area_m2 = float(cv2.contourArea(hull.astype(np.float32)))
         o.footprint_w = np.outer(hull[:, 0], e1) + np.outer(hull[:, 1], e2) - plane[3] * n
+
+
+def _hull_candidates(uv: np.ndarray) -> np.ndarray:
+    """The points of ``uv`` (K, 2) that may be convex-hull vertices: those not strictly
+    inside the quadrilateral of its extreme points (least and greatest u, v, u + v and
+    u - v: Akl and Toussaint, "A fast convex hull algorithm", Inf. Process. Lett. 1978).
+    A point strictly inside a polygon of hull points is no hull vertex, so the hull of the
+    rest is the hull of all; cv2.convexHull sorts its input, so its output is the same."""
+    if len(uv) < 64:
+        return uv
+    p = uv.astype(np.float64)
+    keys = (p[:, 0], p[:, 0] + p[:, 1], p[:, 1], p[:, 1] - p[:, 0])
+    # the extremes in the directions (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0), (1, 1),
+    # (0, 1), (-1, 1): a convex polygon, counter-clockwise (u right, v up)
+    idx = [int(np.argmin(k)) for k in keys] + [int(np.argmax(k)) for k in keys]
+    poly = p[idx]
+    inside = np.ones(len(p), bool)
+    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+        if np.array_equal(a, b):
+            continue
+        inside &= (b[0] - a[0]) * (p[:, 1] - a[1]) - (b[1] - a[1]) * (p[:, 0] - a[0]) > 1e-12
+    return uv if inside.all() else uv[~inside]
 
 
 def _drop_small(objects: list[DetectedObject], min_cm2: float) -> list[DetectedObject]:

@@ -84,6 +84,24 @@ def time_ms(fn: Callable[[], object], repeat: int, warmup: int = 2) -> float:
     return statistics.median(times)
 
 
+def time_interleaved_ms(
+    fns: Dict[str, Callable[[], object]], repeat: int, warmup: int = 2
+) -> Dict[str, float]:
+    """Median wall time in ms of each of ``fns``, timed in turn: round r times every
+    callable once before round r + 1 starts, so that a change of the machine's load (a
+    shared machine) falls on all of them alike and their ratios stay comparable."""
+    for fn in fns.values():
+        for _ in range(warmup):
+            fn()
+    times: Dict[str, list] = {k: [] for k in fns}
+    for _ in range(repeat):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[k].append((time.perf_counter() - t0) * 1e3)
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
 FRAME_BYTES = 640 * 480 * 4  # one 640x480 float32 frame (a depth map), 1.2 MB
 
 

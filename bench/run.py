@@ -3,7 +3,9 @@
     python bench/run.py [--json FILE] [--repeat N] [--only SUBSTRING]
 
 Every entry builds its inputs once; then, in this one process and on one thread, each
-implementation is warmed up and timed ``--repeat`` times, and the median is reported.
+implementation is warmed up and timed ``--repeat`` times, in turn (one run of each per
+round, so that the load of a shared machine falls on all alike), and the median is
+reported.
 ``ratio`` = reference_ms / cpp_ms. ``peer_ms`` is an OpenCV-Python equivalent, or null
 where OpenCV has none; ``peers_ms`` holds every peer timed in the run (OpenCV, Open3D,
 OpenCV-contrib), ``vs_peer`` = the fastest peer's ms / cpp_ms (> 1: ours is faster).
@@ -24,7 +26,12 @@ from typing import List
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
-from harness import ENTRIES, copy_rate_bytes_per_ms, cv2, time_ms  # noqa: E402  (sets one thread before numpy)
+from harness import (  # noqa: E402  (sets one thread before numpy)
+    ENTRIES,
+    copy_rate_bytes_per_ms,
+    cv2,
+    time_interleaved_ms,
+)
 
 from camproj import _core  # noqa: E402
 
@@ -37,11 +44,14 @@ def run(names: List[str], repeat: int, rate: float) -> List[dict]:
     rows = []
     for name in names:
         case = ENTRIES[name]()
-        cpp_ms = time_ms(case.cpp, repeat)
-        ref_ms = time_ms(case.reference, repeat)
-        peer_ms = time_ms(case.peer, repeat) if case.peer is not None else None
-        peers = {} if peer_ms is None else {"opencv": round(peer_ms, 4)}
-        peers.update({k: round(time_ms(f, repeat), 4) for k, f in case.peers.items()})
+        fns = {"cpp": case.cpp, "reference": case.reference}
+        if case.peer is not None:
+            fns["opencv"] = case.peer
+        fns.update(case.peers)
+        ms = time_interleaved_ms(fns, repeat)
+        cpp_ms, ref_ms = ms.pop("cpp"), ms.pop("reference")
+        peer_ms = ms.get("opencv")
+        peers = {k: round(v, 4) for k, v in ms.items()}
         floor_ms = None if case.input_bytes is None else case.input_bytes / rate
         rows.append(
             {

@@ -100,10 +100,25 @@ def _saliency() -> Case:
     cylinder on a beige table; object-only disparity): 9-level pyramids, 48 centre-surround
     feature maps, N(.), the seed §2.2 weights; outputs at 160x120."""
     rgb, disp = ref.synthetic_table_scene(480, 640, seed=0)
+    peers = {}
+    note = "peer: cv2.pyrDown/filter2D/resize/dilate + numpy"
+    if cv2 is not None and hasattr(cv2, "saliency"):
+        # opencv-contrib's own static saliency models on the same frame (colour only: they
+        # have no depth channel): spectral residual (Hou and Zhang, CVPR 2007) and fine
+        # grained (Montabone and Soto, 2010)
+        bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+        sr = cv2.saliency.StaticSaliencySpectralResidual_create()
+        fg = cv2.saliency.StaticSaliencyFineGrained_create()
+        peers["contrib_spectral_residual"] = lambda: sr.computeSaliency(bgr)
+        peers["contrib_fine_grained"] = lambda: fg.computeSaliency(bgr)
+        note += "; contrib: cv2.saliency spectral residual, fine grained (colour only)"
+    else:
+        note += "; cv2.saliency absent (opencv-contrib-python-headless not installed)"
     return Case(
         cpp=lambda: _core.saliency(rgb, disp),
         reference=lambda: ref.saliency(rgb, disp),
         peer=None if cv2 is None else (lambda: opencv_saliency(rgb, disp)),
-        note="peer: cv2.pyrDown/filter2D/resize/dilate + numpy",
+        peers=peers,
+        note=note,
         input_bytes=rgb.nbytes + disp.nbytes,
     )

@@ -523,6 +523,19 @@ def _plane_fit(s: Source) -> Call:
     return Call("fit_support_plane", _core.fit_support_plane, args, 2, check)
 
 
+def _flying(s: Source) -> Call:
+    rng = _rng(s)
+    H, W = _size(s, 1, 40)
+    args = {
+        "depth_m": A(_depth(s, rng, H, W)),
+        "support_abs_m": Arg(s.float_in(0.0, 0.05), "float"),
+        "support_rel": Arg(s.float_in(0.0, 0.1), "float"),
+        "min_support": Arg(s.int(0, 8), "int"),
+    }
+    return Call("remove_flying_pixels", _core.remove_flying_pixels, args, 1,
+                lambda r, a: _is(r, a["depth_m"].shape, np.float32))  # fmt: skip
+
+
 def _separate(s: Source) -> Call:
     rng = _rng(s)
     H, W = _size(s, 1, 32)
@@ -861,6 +874,7 @@ BUILDERS: dict[str, Callable[[Source], Call]] = {
     "IbvsVisp": _ibvs,
     "PbvsVisp": _pbvs,
     "fit_support_plane": _plane_fit,
+    "remove_flying_pixels": _flying,
     "separate_regions": _separate,
     "VocabTree": _vocab_tree,
     "VocabDatabase": _vocab_database,

@@ -71,26 +71,19 @@ class Support:
     rms_m: float
 
 
-_NEIGHBOURS = [(dv, du) for dv in (-1, 0, 1) for du in (-1, 0, 1) if (dv, du) != (0, 0)]
+def remove_flying_pixels(
+    depth_m: np.ndarray, sp: SupportParams | None = None, kernel: object = None
+) -> np.ndarray:
+    """``depth_m`` (float32 m, 0 = hole) with the flying and speckle pixels set to 0.
 
-
-def remove_flying_pixels(depth_m: np.ndarray, sp: SupportParams | None = None) -> np.ndarray:
-    """``depth_m`` (float32 m, 0 = hole) with the flying and speckle pixels set to 0."""
+    ``kernel``: ``camproj._core.remove_flying_pixels`` (default; cpp/include/camproj/plane.hpp)
+    or its numpy twin ``camproj.reference.plane.remove_flying_pixels``."""
     sp = sp or SupportParams()
-    z = np.asarray(depth_m, dtype=np.float32)
-    valid = np.isfinite(z) & (z > 0)
-    zc = np.where(valid, z, 0.0).astype(np.float32)
-    pad = np.pad(zc, 1)
-    tol = np.maximum(np.float32(sp.support_abs_m), np.float32(sp.support_rel) * zc)
-    H, W = z.shape
-    support = np.zeros(z.shape, np.int8)
-    against = np.zeros(z.shape, bool)
-    for dv, du in _NEIGHBOURS:
-        nb = pad[1 + dv : 1 + dv + H, 1 + du : 1 + du + W]
-        agree = np.abs(nb - zc) <= tol
-        support += (nb > 0) & agree
-        against |= (nb > 0) & ~agree
-    return np.where(valid & ((support >= sp.min_support) | ~against), zc, 0.0).astype(np.float32)
+    kernel = kernel or _core.remove_flying_pixels
+    z = np.ascontiguousarray(depth_m, dtype=np.float32)
+    return kernel(
+        z, support_abs_m=sp.support_abs_m, support_rel=sp.support_rel, min_support=sp.min_support
+    )
 
 
 def fill_surface_holes(depth_m: np.ndarray, sp: SupportParams | None = None) -> np.ndarray:
@@ -118,15 +111,23 @@ def fill_surface_holes(depth_m: np.ndarray, sp: SupportParams | None = None) -> 
     # All holes at once (the same rule as one at a time, in a few passes over the image):
     # each valid pixel within 2 px of a hole is on its rim; a pixel on two holes' rims is
     # given to both (the largest and the smallest label of its 5x5 neighbourhood).
-    lab_ok = np.where(ok[lab], lab, 0).astype(np.int32)
+    # The label images are built from the hole pixels alone (a few percent of the frame)
+    # and read back only at the rim pixels: the full-frame passes are the hole mask, its
+    # components, two 5x5 dilations and the rim mask (labels < 2^24: exact in float32).
+    holes = np.flatnonzero(hole)
+    hole_lab = lab.reshape(-1)[holes]
+    ids = np.arange(n, dtype=np.float32)
+    lab_okf = np.zeros(H * W, np.float32)
+    lab_okf[holes] = np.where(ok, ids, 0)[hole_lab]
+    neg = np.full(H * W, -(n + 1), np.float32)
+    neg[holes] = np.where(ok, -ids, -(n + 1))[hole_lab]
     k5 = np.ones((5, 5), np.uint8)
-    big = cv2.dilate(lab_ok.astype(np.float32), k5).astype(np.int64)
-    small = -cv2.dilate(np.where(lab_ok > 0, -lab_ok, -(n + 1)).astype(np.float32), k5)
-    small = np.where(small > n, 0, small).astype(np.int64)
-    valid = z > 0
-    vv, uu = np.nonzero(valid & (big > 0))
-    rim_lab = big[vv, uu]
-    two = small[vv, uu]
+    big = cv2.dilate(lab_okf.reshape(H, W), k5)
+    small = cv2.dilate(neg.reshape(H, W), k5)
+    vv, uu = np.nonzero((z > 0) & (big > 0))
+    rim_lab = big[vv, uu].astype(np.int64)
+    two = -small[vv, uu]
+    two = np.where(two > n, 0, two).astype(np.int64)
     extra = (two > 0) & (two != rim_lab)
     vv = np.concatenate([vv, vv[extra]])
     uu = np.concatenate([uu, uu[extra]])
@@ -163,7 +164,8 @@ def fill_surface_holes(depth_m: np.ndarray, sp: SupportParams | None = None) -> 
         rms = np.sqrt(sq / kept)
     fill = ok & (count >= 6) & (kept >= np.maximum(6, 0.9 * count)) & (rms <= sp.hole_fit_rms_m)
     fill &= np.all(np.isfinite(coef2), axis=1)
-    hv, hu = np.nonzero(fill[lab])
+    filled = holes[fill[hole_lab]]
+    hv, hu = filled // W, filled % W
     c = coef2[lab[hv, hu]]
     z[hv, hu] = (c[:, 0] * hu + c[:, 1] * hv + c[:, 2]).astype(np.float32)
     return z

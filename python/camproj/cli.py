@@ -169,21 +169,27 @@ def cmd_grasp(args: argparse.Namespace) -> int:
 
 
 def _coersu_trials(args: argparse.Namespace) -> int:
-    """The COERSU studies (seed 002), standalone for now (not yet on the runner's store):
-    ``coersu-recognition`` and ``coersu-pose`` run the recognition-and-yaw study,
-    ``coersu-pick`` the pick against the camera-pose error beside the open loop."""
+    """The COERSU studies (seed 002) on the runner (trials/coersu_studies.py): resumable
+    rows in ``DIR/trials.db``; ``--repeats`` is the pick study's seeds per level."""
+    from camproj.app.coersu import TUNED_PARAMS
+    from camproj.trials import coersu_studies as cs
+    from camproj.trials.report import study_markdown
+    from camproj.trials.runner import run
+
     out = Path(args.out)
+    if args.repeats < 1:
+        raise InputError("--repeats", f"must be 1 or more, got {args.repeats}")
+    build = {"coersu-recognition": cs.recognition_study, "coersu-pose": cs.pose_study}
     if args.study == "coersu-pick":
-        from camproj.trials.coersu_pick_study import run as run_pick_study
-
-        levels = [0.0, 2.5, 5.0, 7.5, 10.0]
-        summary = run_pick_study(out, levels, args.repeats, first_seed=100 + 10 * args.seed)
+        study = cs.pick_study(out, dict(TUNED_PARAMS), args.seed, seeds=args.repeats)
     else:
-        from camproj.app.coersu import TUNED_PARAMS
-        from camproj.trials.coersu_recognition import run as run_recognition
-
-        summary = run_recognition(out, dict(TUNED_PARAMS), args.seed)
-    print(json.dumps(summary, indent=1))
+        study = build[args.study](out, dict(TUNED_PARAMS), args.seed)
+    if args.limit is not None:
+        study.specs = study.specs[: args.limit]
+    stats = run(study, out, workers=args.workers or 1, command=_trials_command(args))
+    print(study_markdown(out, args.study))
+    print(f"{stats.ran} trials run, {stats.skipped} already done, in {stats.elapsed_s:.1f} s "
+          f"-> {out / 'trials.db'}")  # fmt: skip
     return 0
 
 

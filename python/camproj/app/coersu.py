@@ -21,8 +21,8 @@ import numpy as np
 from camproj.coersu import geometry as geo
 from camproj.coersu import orientation as ori
 from camproj.coersu import recognition as rec
-from camproj.coersu.pick import PickParams, analyse_scene, pick
-from camproj.coersu.segmentation import TUNED_PARAMS
+from camproj.coersu.pick import PickParams, analyse_scene, largest_object_features, pick
+from camproj.coersu.segmentation import TUNED_PARAMS, segment_objects
 from camproj.errors import InputError
 from camproj.eval.coersu import PickGrader
 from camproj.sim import coersu_objects as co
@@ -63,14 +63,9 @@ def train_prototypes(
             for _ in range(poses):
                 xy = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.2, 0.2)))
                 rig.set_objects([(name, xy, float(rng.uniform(-180, 180)))])
-                rgb = rig.kinect.capture().rgb
-                from camproj import _core
-
-                labels, n, _ = _core.coersu_segment(rgb, **seg_params)
-                if n == 0:
-                    continue
-                f = rec.region_features(labels, n, rgb)
-                samples.append((name, f[int(np.argmax(f[:, 1]))]))
+                f = largest_object_features(rig.kinect.capture().rgb, seg_params)
+                if f is not None:
+                    samples.append((name, f))
     store = rec.train(samples)
     store.weights = rec.fit_weights(store)
     return store
@@ -139,9 +134,7 @@ def classify_scene(
         o["table_yaw_deg"] = yaw
     res = {"scene": str(scene_file), "objects": objs}
     (out / "classify.json").write_text(json.dumps(res, indent=1) + "\n")
-    from camproj import _core
-
-    labels, n, edges = _core.coersu_segment(rgb, **seg_params)
+    labels, n, edges = segment_objects(rgb, seg_params)
     seg = (
         np.random.default_rng(0).integers(60, 255, (n + 1, 3)) * (np.arange(n + 1) > 0)[:, None]
     ).astype(np.uint8)[labels]
@@ -171,10 +164,16 @@ def run_pick(
     scene_file: str | Path, target: str | int, out: Path, store: rec.PrototypeStore,
     seg_params: dict, camera_error=(0.03, 3.0), seed: int = 0, params: PickParams | None = None,  # noqa: ANN001
     remove_after_recognition: bool = False, pictures: bool = True, placements=None,  # noqa: ANN001
+    disturb: str | None = None, disturb_m: float = 0.08,
 ) -> dict:  # fmt: skip
     """Pick ``target`` on the scene; writes ``pick.json``, ``rvs.csv`` and (with
     ``pictures``) ``strip.png`` (Fig. 11) and ``pick.gif``. ``remove_after_recognition``
-    takes the target off the table once it is recognised (the verification's test)."""
+    takes the target off the table once it is recognised (the verification's test);
+    ``disturb`` "removed" does the same, "moved" slides it ``disturb_m`` away."""
+    if remove_after_recognition:
+        disturb = "removed"
+    if disturb not in (None, "removed", "moved"):
+        raise InputError("disturb", f"expected removed or moved, got {disturb!r}")
     if placements is None:
         sc = load_coersu_scene(scene_file)
         placements, scene_seed = sc["placements"], sc["seed"]
@@ -186,10 +185,12 @@ def run_pick(
         grader = PickGrader(rig.truth)
 
         def on_event(name: str, R: object) -> None:
-            if name == "recognised" and remove_after_recognition:
+            if name == "recognised" and disturb:
                 same = [o for o in rig.truth.objects() if o["name"] == R.label]
-                if same:
+                if same and disturb == "removed":
                     rig.remove_object(same[0]["index"])
+                elif same:
+                    rig.move_object(same[0]["index"], disturb_m, seed)
             grader.on_event(name, R)
 
         R = pick(rig, cam, store, seg_params, target, params, on_event)
@@ -207,6 +208,7 @@ def run_pick(
         "table_z_m": R.table_z_m,
         "coarse_xy_m": R.coarse_xy_m,
         "finger_yaw_deg": R.finger_yaw_deg,
+        "disturb": disturb,
         "camera_error": {"m": camera_error[0], "deg": camera_error[1], "seed": seed},
     }
     (out / "pick.json").write_text(json.dumps(res, indent=1, default=float) + "\n")

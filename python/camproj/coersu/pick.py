@@ -56,6 +56,7 @@ from camproj import _core
 from camproj.coersu import geometry as geo
 from camproj.coersu import orientation as ori
 from camproj.coersu import recognition as rec
+from camproj.coersu.segmentation import segment_objects
 from camproj.coersu.verify import touched_target
 from camproj.frames import inv_T
 from camproj.rig.protocols import Rig
@@ -120,10 +121,21 @@ def tooltip_centroid(rgb: np.ndarray, min_px: int = 15) -> np.ndarray | None:
     return np.array([xs.mean(), ys.mean()])
 
 
+def largest_object_features(rgb: np.ndarray, seg_params: dict) -> np.ndarray | None:
+    """The features (:data:`camproj.coersu.recognition.FEATURES`) of the largest object
+    of the image (a training view: one object on the table), or None."""
+    labels, n, _ = segment_objects(rgb, seg_params)
+    if n == 0:
+        return None
+    f = rec.region_features(labels, n, rgb)
+    return f[int(np.argmax(f[:, 1]))]
+
+
 def analyse_scene(rgb: np.ndarray, seg_params: dict, store: rec.PrototypeStore) -> list:
-    """Per segmented object: label, the 5 neighbours, centroid px, image angle (rad)
+    """Per segmented object (:func:`camproj.coersu.segmentation.segment_objects`: the
+    kernel's regions, grouped): label, the 5 neighbours, centroid px, image angle (rad)
     and features (Sec. 3.2, Eq. 7)."""
-    labels, n, _ = _core.coersu_segment(rgb, **seg_params)
+    labels, n, _ = segment_objects(rgb, seg_params)
     out = []
     if n == 0:
         return out
@@ -276,8 +288,8 @@ def pick(
     target: str | int, params: PickParams | None = None, on_event: Callable | None = None,
 ) -> PickRecord:  # fmt: skip
     """The whole pick (see the module's docstring); ``cam.table_z_m`` is replaced by the
-    touched table. ``on_event(name, record)`` is called at "recognised" and "grasp"
-    (an evaluator's hook; the pick does not depend on it)."""
+    touched table. ``on_event(name, record)`` is called at "recognised", "grasp", "hold_start"
+    and "hold_end" (an evaluator's hook; the pick does not depend on it)."""
     P = params or PickParams()
     R = PickRecord()
     tool = ArmTool(rig.arm, rig.gripper)
@@ -391,10 +403,14 @@ def pick(
             tool.cartesian_step(np.array([0, 0, P.touch_speed_m_s * 2]), ArmTool.R_down(yaw), 0.01)
             peak = max(peak, float(np.max(g.finger_forces_n())))
         rig.arm.stop()
+        if on_event:
+            on_event("hold_start", R)
         for _ in range(int(P.hold_s / 0.1)):
             rig.wait(0.1)
             peak = max(peak, float(np.max(g.finger_forces_n())))
         R.peak_grip_force_n = peak
+        if on_event:
+            on_event("hold_end", R)
         R.images.append(("lifted", rig.kinect.capture().rgb))
         R.frames += 1
         R.success = g.opening_m() > 0.004  # something is held between the fingers

@@ -17,7 +17,7 @@ kiwi       ellipsoid 0.035 x 0.028 x 0.025 (semi-axes)           0.07, 0.056  0.
 eggplant   ellipsoid 0.08 x 0.035 x 0.032, green stem capsule    0.20, 0.07   0.30
 capsicum   ellipsoid 0.045 x 0.042 x 0.038, green stem           0.09, 0.084  0.16
 mug        cylinder r 0.04 h 0.095, box handle                   0.105, 0.08  0.30
-plate      cylinder r 0.10 h 0.012                               0.20, 0.20   0.40
+plate      disc mesh r 0.10 h 0.012 (flat-shaded top)              0.20, 0.20   0.40
 spoon      handle box 0.12 x 0.012 x 0.004, bowl ellipsoid       0.17, 0.036  0.04
 fork       handle box 0.11 x 0.012, neck, 4 tines 0.035 x 0.004  0.17, 0.026  0.04
 knife      handle box 0.09 x 0.018 x 0.012, blade 0.11 x 0.02    0.20, 0.02   0.06
@@ -68,8 +68,9 @@ class Part:
     """One primitive of a compound object, in the object's frame (z up, origin on the
     table below the object's centre)."""
 
-    kind: str  # "box", "capsule", "cylinder", "ellipsoid"
-    size: tuple  # box: half extents; capsule/cylinder: (radius, length); ellipsoid: semi-axes
+    kind: str  # "box", "capsule", "cylinder", "ellipsoid", "disc"
+    size: tuple  # box: half extents; capsule/cylinder: (radius, length); ellipsoid: semi-axes;
+    # disc: (radius, radius, half height)
     pos: tuple
     rgba: tuple
     yaw_deg: float = 0.0
@@ -164,7 +165,7 @@ OBJECTS: dict[str, CoersuObject] = {
     ),
     "plate": CoersuObject(
         "plate",
-        (Part("cylinder", (0.10, 0.012), (0, 0, 0.006), (0.94, 0.94, 0.92, 1.0)),),
+        (Part("disc", (0.10, 0.10, 0.006), (0, 0, 0.006), (0.94, 0.94, 0.92, 1.0)),),
         0.40,
         (0.20, 0.20, 0.012),
     ),
@@ -228,6 +229,46 @@ def _ellipsoid_obj(n_lat: int = 16, n_lon: int = 32) -> str:
     return str(path)
 
 
+def _disc_obj(n_seg: int = 48) -> str:
+    """Path of a unit disc OBJ mesh (radius 1, z from -1 to 1; scaled per part): flat
+    top and bottom faces with their own vertical normals, and a side with radial ones.
+    PyBullet's cylinder primitive shares vertex normals between its top and its side,
+    so its top renders with a shading seam across it (a white plate came out as two
+    halves of different grey, one of which the segmentation took for the table)."""
+    path = Path(tempfile.gettempdir()) / "camproj-assets" / f"unit-disc-{n_seg}.obj"
+    if not path.exists():
+        v, vn, f = [], [], []
+        ring = [(math.cos(2 * math.pi * j / n_seg), math.sin(2 * math.pi * j / n_seg))
+                for j in range(n_seg)]  # fmt: skip
+        for z in (1.0, -1.0):  # the caps: a centre and a ring, normal +-z
+            c = len(v) + 1
+            v.append((0.0, 0.0, z))
+            v += [(x, y, z) for x, y in ring]
+            vn.append((0.0, 0.0, z))
+            n = len(vn)
+            for j in range(n_seg):
+                a, b = c + 1 + j, c + 1 + (j + 1) % n_seg
+                f.append((c, a, b) if z > 0 else (c, b, a))
+                f[-1] = tuple((i, n) for i in f[-1])
+        top = len(v) + 1
+        v += [(x, y, 1.0) for x, y in ring] + [(x, y, -1.0) for x, y in ring]
+        n0 = len(vn) + 1
+        vn += [(x, y, 0.0) for x, y in ring]
+        for j in range(n_seg):
+            k = (j + 1) % n_seg
+            a, b, c2, d = top + j, top + k, top + n_seg + j, top + n_seg + k
+            f.append(((a, n0 + j), (c2, n0 + j), (d, n0 + k)))
+            f.append(((a, n0 + j), (d, n0 + k), (b, n0 + k)))
+        lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v]
+        lines += [f"vn {x:.6f} {y:.6f} {z:.6f}" for x, y, z in vn]
+        lines += ["f " + " ".join(f"{i}//{n}" for i, n in face) for face in f]
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text("\n".join(lines) + "\n")
+        os.replace(tmp, path)
+    return str(path)
+
+
 def _shape_args(parts: tuple) -> dict:
     types, radii, lengths, halves, files, scales, pos, orn, rgba = ([] for _ in range(9))
     for p in parts:
@@ -236,13 +277,13 @@ def _shape_args(parts: tuple) -> dict:
             R = R @ np.array([[0, 0, 1], [0, 1, 0], [-1, 0, 0]], float)  # local z -> x
         types.append(
             {"box": pb.GEOM_BOX, "capsule": pb.GEOM_CAPSULE, "cylinder": pb.GEOM_CYLINDER,
-             "ellipsoid": pb.GEOM_MESH}[p.kind]
+             "ellipsoid": pb.GEOM_MESH, "disc": pb.GEOM_MESH}[p.kind]
         )  # fmt: skip
         radii.append(p.size[0] if p.kind in ("capsule", "cylinder") else 0.0)
         lengths.append(p.size[1] if p.kind in ("capsule", "cylinder") else 0.0)
         halves.append(list(p.size) if p.kind == "box" else [0.0, 0.0, 0.0])
-        files.append(_ellipsoid_obj() if p.kind == "ellipsoid" else "")
-        scales.append(list(p.size) if p.kind == "ellipsoid" else [1.0, 1.0, 1.0])
+        files.append({"ellipsoid": _ellipsoid_obj, "disc": _disc_obj}.get(p.kind, str)())
+        scales.append(list(p.size) if p.kind in ("ellipsoid", "disc") else [1.0, 1.0, 1.0])
         pos.append(list(p.pos))
         orn.append(list(quat_from_R(R)))
         rgba.append(list(p.rgba))

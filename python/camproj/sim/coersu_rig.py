@@ -151,6 +151,36 @@ class CoersuSimRig(SimRig):
         self.world.scene_version += 1
         self.world.version += 1
 
+    def move_object(self, index: int, distance_m: float, seed: int = 0) -> list:
+        """Slide object ``index`` ``distance_m`` along the table, in the first of 12 seeded
+        directions that keeps it on the table's seen area and 12 cm from the others (a
+        person moving it after recognition: the verification study's disturbance);
+        returns its new (x, y)."""
+        w = self.world
+        uid = w.object_uids[index]
+        pos, orn = pb.getBasePositionAndOrientation(uid, physicsClientId=w.client)
+        others = [
+            pb.getBasePositionAndOrientation(u, physicsClientId=w.client)[0][:2]
+            for u in w.object_uids if u != uid and u not in self.truth.removed
+        ]  # fmt: skip
+        a0 = np.random.default_rng([seed, 41]).uniform(0, 2 * np.pi)
+        for k in range(12):
+            a = a0 + k * np.pi / 6
+            xy = np.array(pos[:2]) + distance_m * np.array([np.cos(a), np.sin(a)])
+            if (
+                abs(xy[0]) < 0.3
+                and -0.2 < xy[1] < 0.18
+                and all(np.hypot(*(xy - np.array(o))) > 0.12 for o in others)
+            ):
+                break
+        pb.resetBasePositionAndOrientation(
+            uid, [float(xy[0]), float(xy[1]), pos[2]], orn, physicsClientId=w.client
+        )
+        w.settle()
+        w.scene_version += 1
+        w.version += 1
+        return xy.tolist()
+
     def set_objects(self, placements: list) -> None:
         """Replace the table's objects by ``placements`` and settle (training views)."""
         co.remove_objects(self.world)

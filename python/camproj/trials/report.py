@@ -23,7 +23,10 @@ SEED_SINGLE = 0.936
 SEED_TABLE_I = {"no_occlusion": 0.905, "with_occlusion": 0.824, "all": 0.865}
 SEED_OVERLAP = 0.031
 TITLES = {"single": "Single objects", "multi": "Multiple objects", "patterns": "Patterns",
-          "grasp": "Grasping (SIPVS against IBVS and PBVS)"}  # fmt: skip
+          "grasp": "Grasping (SIPVS against IBVS and PBVS)",
+          "coersu-recognition": "COERSU recognition (seed 002, Sec. 3.2)",
+          "coersu-pose": "COERSU yaw of the elongated objects (seed 002, Sec. 3.6)",
+          "coersu-pick": "COERSU pick and verification (seed 002, Secs. 3.3-3.7)"}  # fmt: skip
 GALLERY_SHOWN = 8
 
 
@@ -398,6 +401,37 @@ def sensor_modes(rows: list[dict]) -> str:
     return ", ".join(f"{m} ({n} trials)" for m, n in sorted(counts.items()))
 
 
+def _coersu_md(study: str, rows: list[dict]) -> list[str]:
+    """The COERSU studies' tables (seed 002; :mod:`camproj.trials.coersu_studies`)."""
+    from camproj.trials import coersu_studies as cs
+
+    if study == "coersu-pick":
+        return cs.pick_md(rows)
+    return cs.recognition_md(rows)
+
+
+def _coersu_tune_md(folder: Path) -> list[str]:
+    """The GA tuner's figures when ``folder/tune/params.json`` is there (``camproj coersu
+    tune --out DIR/tune``): time and held-out edge error against the untuned defaults."""
+    import json
+
+    path = folder / "tune" / "params.json"
+    if not path.is_file():
+        return []
+    t = json.loads(path.read_text())
+    red = t.get("test_error_reduction")
+    return [
+        "## COERSU GA tuning (Sec. 3.1)", "",
+        "| | ours | seed 002 | goal |", "|---|---|---|---|",
+        f"| GA time, pop {t.get('pop', 20)} x {t.get('gens', 30)} gens, {t.get('views')} views "
+        f"| {t.get('ga_cpu_seconds')} s CPU ({t.get('ga_seconds')} s wall) | about 1 hour "
+        f"| <= 180 s |",
+        f"| held-out edge error, tuned / defaults ({t.get('test_views')} views) "
+        f"| {t.get('test_error')} / {t.get('test_error_defaults')} px "
+        f"({_pct(red)} lower) | - | >= 50 % lower |", "",
+    ]  # fmt: skip
+
+
 def write_report(folder: Path) -> Path:
     """Write ``folder/report.md`` and its plots; returns the report's path."""
     folder = Path(folder)
@@ -407,6 +441,7 @@ def write_report(folder: Path) -> Path:
     studies = sorted(
         {r["study"] for r in rows}, key=lambda k: list(TITLES).index(k) if k in TITLES else 99
     )
+    lines += _coersu_tune_md(folder)
     if not studies:
         lines.append("No trials yet.")
     for study in studies:
@@ -430,6 +465,8 @@ def write_report(folder: Path) -> Path:
                 from camproj.trials.g2f_study import g2f_pick_md
 
                 lines += g2f_pick_md(sel)
+            elif study.startswith("coersu-"):
+                lines += _coersu_md(study, sel)
             else:  # a study the report has no table for yet: its outcome counts
                 ok = sum(r["success"] for r in sel)
                 lines.append(f"Successful trials: {ok} of {len(sel)} ({_pct(ok / len(sel))}).")
@@ -459,6 +496,8 @@ def study_markdown(folder: Path, study: str) -> str:
         from camproj.trials.g2f_study import g2f_pick_md
 
         lines = g2f_pick_md(rows) + ["", _throughput_md(throughput(runs, study))]
+    elif study.startswith("coersu-"):
+        lines = _coersu_md(study, rows) + ["", _throughput_md(throughput(runs, study))]
     else:
         lines = [_throughput_md(throughput(runs, study))]
     return "\n".join([f"# {TITLES.get(study, study)}", ""] + lines) + "\n"

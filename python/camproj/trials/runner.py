@@ -79,6 +79,7 @@ class WorkerState:
         self.context = context
         self._rig = None
         self._cal = None
+        self._kept: dict = {}
 
     @property
     def calibration(self) -> object:
@@ -103,10 +104,21 @@ class WorkerState:
         self._rig = open_sim_rig(scene, sensor_seed=sensor_seed, sensors=sensors)
         return self._rig
 
+    def keep(self, key: str, make: Callable[[], object]) -> object:
+        """A study's own per-worker object (a world, a prototype store), made on first use
+        by ``make`` and kept until :meth:`close` (which closes it if it can)."""
+        if key not in self._kept:
+            self._kept[key] = make()
+        return self._kept[key]
+
     def close(self) -> None:
         if self._rig is not None:
             self._rig.close()
             self._rig = None
+        kept, self._kept = self._kept, {}
+        for obj in kept.values():
+            if hasattr(obj, "close"):
+                obj.close()
 
 
 _STATE: dict[str, WorkerState] = {}

@@ -1,0 +1,460 @@
+"""COERSU's three studies on the runner (seed 002; issue 15's goals): resumable, one row
+per trial in ``DIR/trials.db``, shown by ``camproj report DIR``.
+
+``coersu-recognition`` (Sec. 3.2): each of the twelve objects alone on the table at
+``poses`` seeded poses under ``lights`` seeded lightings, seen by the fixed colour
+camera, segmented with the tuned parameters, its largest object classified by 5-NN
+against prototypes trained once per folder (``DIR/prototypes-views.json``: each object at 5
+other seeded poses under one other lighting, the feature weights fitted on them alone
+by leave-one-out). ``coersu-pose`` (Sec. 3.6, Eq. 7): the same views of the six
+elongated objects, twice the poses; the principal-axis yaw on the table through the
+surveyed camera pose (the method's error) and through the coarse model (the pose
+``POSE_ERROR_M``, ``POSE_ERROR_DEG`` off), against the settled body's yaw.
+``coersu-pick`` (Secs. 3.3-3.7): picks of the default scene's targets against the
+camera-pose error (0-10 cm / 0-10 degrees), each with the relative servoing and open
+loop on the same coarse model; verification trials (the target removed, or moved
+8 cm, once recognised); the soft objects' peak force and slip over the 2 s hold.
+
+Seeds: ``--seed 0`` is where COERSU's parameters were chosen (docs/parameters.md);
+``--seed 1`` is the test seed of the figures in docs/coersu.md. The trials are the
+evaluator: they read the simulator's truth to grade what the domain code did.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from camproj.trials.runner import Study, TrialSpec, WorkerState
+
+ELONGATED = ("banana", "cucumber", "eggplant", "spoon", "fork", "knife")
+POSE_ERROR_M, POSE_ERROR_DEG = 0.03, 2.0
+PICK_TARGETS = ("cucumber", "egg", "kiwi")
+PICK_LEVELS = (0.0, 2.5, 5.0, 7.5, 10.0)
+MOVE_M = 0.08
+SEED_RECOGNITION = 0.9  # 9/10 test cases (Sec. 4)
+SEED_YAW_DEG = 2.0
+SEED_FRAMES = 21
+
+
+def _pose(seed: int, stream: int, obj: int, k: int) -> tuple:
+    """One seeded pose on the table: ((x, y) m, yaw deg), independent of the plan's order."""
+    rng = np.random.default_rng([seed, stream, obj, k])
+    xy = (float(rng.uniform(-0.35, 0.35)), float(rng.uniform(-0.25, 0.2)))
+    return xy, float(rng.uniform(-180, 180))
+
+
+def view_specs(names: tuple, poses: int, lights: int, seed: int) -> list[TrialSpec]:
+    from camproj.sim import coersu_objects as co
+
+    specs = []
+    for name in names:
+        i = co.COERSU_OBJECTS.index(name)
+        for k in range(poses):
+            xy, yaw = _pose(seed, 21, i, k)
+            for light in range(lights):
+                ls = 2000 + 10 * seed + light
+                specs.append(
+                    TrialSpec(
+                        f"{name}-p{k:02d}-l{light}",
+                        100 * i + k,
+                        light,
+                        {
+                            "object": name,
+                            "xy_m": list(xy),
+                            "yaw_deg": yaw,
+                            "light_seed": ls,
+                            "pose": k,
+                        },
+                    )
+                )
+    return specs
+
+
+def _world(state: WorkerState, seed: int) -> object:
+    from camproj.sim import coersu_objects as co
+
+    return state.keep("coersu_world", lambda: co.make_coersu_world([], seed=seed))
+
+
+def render_view(world: object, name: str, xy: tuple, yaw: float, light_seed: int) -> tuple:
+    """(rgb, settled truth) of ``name`` alone at ``xy``, ``yaw`` under a seeded lighting."""
+    from camproj.sim import coersu_objects as co
+
+    co.remove_objects(world)
+    co.spawn_object(world, name, xy, yaw)
+    world.settle()
+    cam = world.rig.kinect
+    rgb, _ = co.render_colour(world, cam.T_table_view, cam.intrinsics, co.lighting(light_seed))
+    return rgb, co.object_truth(world)[0]
+
+
+def train_store(out: Path, params: dict, seed: int) -> Path:
+    """``out/prototypes-views.json``: 5 poses of each object under lighting 1000 + seed (made
+    once per folder; a resumed study reads it)."""
+    from camproj.coersu import pick as pk
+    from camproj.coersu import recognition as rec
+    from camproj.sim import coersu_objects as co
+
+    path = Path(out) / "prototypes-views.json"
+    if path.is_file():
+        return path
+    world = co.make_coersu_world([], seed=seed)
+    samples = []
+    try:
+        for i, name in enumerate(co.COERSU_OBJECTS):
+            for k in range(5):
+                xy, yaw = _pose(seed, 22, i, k)
+                rgb, _ = render_view(world, name, xy, yaw, 1000 + seed)
+                f = pk.largest_object_features(rgb, params)
+                if f is not None:
+                    samples.append((name, f))
+    finally:
+        world.close()
+    store = rec.train(samples)
+    store.weights = rec.fit_weights(store)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    store.save(path)
+    return path
+
+
+def view_trial(state: WorkerState, spec: TrialSpec) -> dict:
+    """One view: the largest object's class and, for the elongated objects, its yaw."""
+    from camproj.coersu import geometry as geo
+    from camproj.coersu import orientation as ori
+    from camproj.coersu import pick as pk
+    from camproj.coersu.pick import PickParams
+    from camproj.coersu.recognition import PrototypeStore
+
+    ctx, s = state.context, spec.spec
+    store = state.keep("coersu_store", lambda: PrototypeStore.load(ctx["prototypes"]))
+    world = _world(state, ctx["seed"])
+    rgb, truth = render_view(world, s["object"], tuple(s["xy_m"]), s["yaw_deg"], s["light_seed"])
+    cam = world.rig.kinect
+    T = np.array(cam.T_table_view)
+    true_cam = geo.CoarseCamera(cam.intrinsics.K, T, 0.0)
+    rough = geo.rough_pose(T, POSE_ERROR_M, POSE_ERROR_DEG, ctx["seed"] * 1000 + spec.scene_seed)
+    belief = geo.CoarseCamera(cam.intrinsics.K, rough, 0.0)
+    objs = pk.analyse_scene(rgb, ctx["params"], store)
+    name = s["object"]
+    if not objs:
+        return {
+            "success": False,
+            "failure_reason": "nothing segmented",
+            "scores": {"predicted": None},
+            "result": {"object": name},
+        }
+    o = max(objs, key=lambda o: o["area_px"])
+    scores = {"predicted": o["label"], "neighbours": o["neighbours"], "n_regions": len(objs)}
+    if name in ELONGATED:
+        h = PickParams().nominal_half_height_m  # the plane the pick maps the axis on
+        for key, model in (("true_pose", true_cam), ("coarse", belief)):
+            yaw = ori.table_yaw_deg(model, np.array(o["centroid_px"]), o["theta_rad"], h)
+            scores[f"yaw_error_{key}_deg"] = abs(ori.fold_axis_deg(yaw - truth["yaw_deg"]))
+    ok = o["label"] == name
+    return {
+        "success": ok,
+        "failure_reason": None if ok else f"taken for {o['label']}",
+        "scores": scores,
+        "result": {"object": name, "truth_yaw_deg": truth["yaw_deg"]},
+    }
+
+
+def recognition_study(
+    out: Path,
+    params: dict,
+    seed: int,
+    poses: int = 10,
+    lights: int = 3,
+    name: str = "coersu-recognition",
+    objects: tuple | None = None,
+) -> Study:
+    from camproj.sim import coersu_objects as co
+
+    store = train_store(out, params, seed)
+    names = tuple(objects or co.COERSU_OBJECTS)
+    ctx = {
+        "prototypes": str(Path(store).resolve()),
+        "params": params,
+        "seed": seed,
+        "poses": poses,
+        "lights": lights,
+        "objects": list(names),
+    }
+    ctx["prototypes_sha1"] = _sha1(store)
+    return Study(name, view_specs(names, poses, lights, seed), view_trial, ctx)
+
+
+def pose_study(out: Path, params: dict, seed: int, poses: int = 20, lights: int = 3) -> Study:
+    return recognition_study(out, params, seed, poses, lights, "coersu-pose", ELONGATED)
+
+
+def _sha1(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha1(Path(path).read_bytes()).hexdigest()
+
+
+# ---------------------------------------------------------------- the pick study
+
+
+def pick_specs(seeds: int, seed: int, levels: tuple = PICK_LEVELS) -> list[TrialSpec]:
+    """Per seed k: each level with both modes, then the two verification picks (so a
+    study stopped early holds whole seeds); the target cycles over :data:`PICK_TARGETS`
+    with the seed and the level, so every target meets every level."""
+    specs = []
+    for k in range(seeds):
+        es = 100 + 1000 * seed + k
+        for li, lv in enumerate(levels):
+            target = PICK_TARGETS[(k + li) % len(PICK_TARGETS)]
+            for mode in ("rvs", "open_loop"):
+                spec = {
+                    "kind": "camera_error",
+                    "level": lv,
+                    "error_seed": es,
+                    "mode": mode,
+                    "target": target,
+                    "disturb": None,
+                }
+                specs.append(TrialSpec(f"s{k}-{lv:g}cm-{mode}", es, k, spec))
+        for disturb in ("removed", "moved"):
+            spec = {
+                "kind": "verification",
+                "level": 3.0,
+                "error_seed": es + 400,
+                "mode": "rvs",
+                "target": PICK_TARGETS[k % len(PICK_TARGETS)],
+                "disturb": disturb,
+            }
+            specs.append(TrialSpec(f"s{k}-verify-{disturb}", es + 400, k, spec))
+    return specs
+
+
+def pick_trial(state: WorkerState, spec: TrialSpec) -> dict:
+    """One pick of the default COERSU scene (``camproj.app.coersu.run_pick``)."""
+    import tempfile
+
+    from camproj.app import coersu as ac
+    from camproj.coersu.pick import PickParams
+    from camproj.coersu.recognition import PrototypeStore
+
+    ctx, s = state.context, spec.spec
+    store = state.keep("coersu_store", lambda: PrototypeStore.load(ctx["prototypes"]))
+    params = PickParams(open_loop=s["mode"] == "open_loop")
+    lv = float(s["level"])
+    with tempfile.TemporaryDirectory() as tmp:
+        r = ac.run_pick(
+            ac.DEFAULT_SCENE,
+            s["target"],
+            Path(tmp),
+            store,
+            ctx["params"],
+            (lv / 100.0, lv),
+            s["error_seed"],
+            params,
+            pictures=False,
+            disturb=s["disturb"],
+            disturb_m=MOVE_M,
+        )
+    ver = r.get("verification") or []
+    first = ver[0]["result"] if ver else None
+    if s["disturb"]:
+        # the disturbance is detected when the first touch meets the table (or the target
+        # is no longer in the image); a "present" there is a false present
+        detected = first is not None and first != "present"
+        success = bool(detected and (r["success"] if s["disturb"] == "moved" else True))
+        reason = None if success else ("false present" if not detected else r["failure"])
+    else:
+        success, reason = bool(r["success"]), r["failure"]
+    keys = (
+        "success",
+        "label",
+        "true_label",
+        "xy_error_m",
+        "yaw_error_deg",
+        "frames",
+        "peak_grip_force_n",
+        "failure",
+        "hold_slip_m",
+        "pick_says_held",
+    )
+    return {
+        "success": success,
+        "failure_reason": reason,
+        "scores": {k: r.get(k) for k in keys} | {"first_verification": first},
+        "result": {"verification": ver, "alignments": r.get("alignments")},
+    }
+
+
+def pick_study(out: Path, params: dict, seed: int, seeds: int = 3) -> Study:
+    from camproj.app import coersu as ac
+
+    path = Path(out) / "prototypes-rig.json"  # through the rig's own camera
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        ac.train_prototypes(params).save(path)
+    ctx = {
+        "prototypes": str(path.resolve()),
+        "prototypes_sha1": _sha1(path),
+        "params": params,
+        "seed": seed,
+        "seeds": seeds,
+    }
+    return Study("coersu-pick", pick_specs(seeds, seed), pick_trial, ctx)
+
+
+# ---------------------------------------------------------------- the report's tables
+
+
+def _stats(v: list) -> dict:
+    a = np.asarray([x for x in v if x is not None], float)
+    if a.size == 0:
+        return {"n": 0, "mean": None, "p95": None, "max": None, "median": None}
+    return {
+        "n": int(a.size),
+        "mean": float(a.mean()),
+        "p95": float(np.percentile(a, 95)),
+        "max": float(a.max()),
+        "median": float(np.median(a)),
+    }
+
+
+def _f(x: float | None, fmt: str = "{:.2f}") -> str:
+    return "-" if x is None else fmt.format(x)
+
+
+def recognition_md(rows: list[dict]) -> list[str]:
+    """Accuracy beside the seed's, per-object accuracy and the confusion matrix."""
+    names = []
+    for r in rows:
+        if r["result"]["object"] not in names:
+            names.append(r["result"]["object"])
+    cols = names + sorted({str(r["scores"].get("predicted")) for r in rows} - set(names))
+    conf = {(a, b): 0 for a in names for b in cols}
+    for r in rows:
+        conf[(r["result"]["object"], str(r["scores"].get("predicted")))] += 1
+    ok = sum(r["success"] for r in rows)
+    n = len(rows)
+    rate = ok / n if n else 0.0
+    verdict = "met" if rate >= 0.98 else "not met"
+    lines = [
+        "| | ours | seed 002 | goal |",
+        "|---|---|---|---|",
+        f"| recognition | {ok}/{n} ({100 * rate:.1f} %) | 9/10 (90 %) | >= 98 %: {verdict} |",
+        "",
+        "Confusion matrix (rows: truth, columns: predicted; None: nothing segmented):",
+        "",
+        "| truth | " + " | ".join(c[:4] for c in cols) + " |",
+        "|---|" + "---|" * len(cols),
+    ]
+    for a in names:
+        cells = [str(conf[(a, b)]) if conf[(a, b)] else "" for b in cols]
+        lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    return lines + _yaw_md(rows)
+
+
+def _yaw_md(rows: list[dict]) -> list[str]:
+    el = [r for r in rows if "yaw_error_true_pose_deg" in r["scores"]]
+    if not el:
+        return []
+    lines = [
+        "",
+        "Yaw of the elongated objects on the table (degrees):",
+        "",
+        "| through | views | mean | p95 | max | seed 002 | goal |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for key, what in (
+        ("true_pose", "the surveyed pose"),
+        ("coarse", f"the coarse model ({100 * POSE_ERROR_M:g} cm, {POSE_ERROR_DEG:g}° off)"),
+    ):
+        st = _stats([r["scores"][f"yaw_error_{key}_deg"] for r in el])
+        goal = ""
+        if key == "true_pose" and st["n"]:
+            goal = "met" if st["mean"] <= 1.0 and st["p95"] <= 2.0 else "not met"
+        lines.append(
+            f"| {what} | {st['n']} | {_f(st['mean'])} | {_f(st['p95'])} | "
+            f"{_f(st['max'])} | < {SEED_YAW_DEG:g}° | mean <= 1°, p95 <= 2°: {goal} |"
+        )
+    lines += ["", "| object | mean | p95 (surveyed pose) |", "|---|---|---|"]
+    for name in ELONGATED:
+        st = _stats(
+            [r["scores"]["yaw_error_true_pose_deg"] for r in el if r["result"]["object"] == name]
+        )
+        if st["n"]:
+            lines.append(f"| {name} | {_f(st['mean'])} | {_f(st['p95'])} |")
+    return lines
+
+
+def pick_md(rows: list[dict]) -> list[str]:
+    """Success, finger error and frames against the camera error, beside the open loop;
+    the verification and the soft objects."""
+    cam = [r for r in rows if r["spec"].get("kind") == "camera_error"]
+    lines = [
+        "| camera error | RVS success | finger xy error median / max (mm) | frames "
+        "median / max | open loop success | open-loop xy error median (mm) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for lv in sorted({r["spec"]["level"] for r in cam}):
+        rv = [r for r in cam if r["spec"]["level"] == lv and r["spec"]["mode"] == "rvs"]
+        ol = [r for r in cam if r["spec"]["level"] == lv and r["spec"]["mode"] == "open_loop"]
+        e = _stats([1000 * x for r in rv if (x := r["scores"].get("xy_error_m")) is not None])
+        eo = _stats([1000 * x for r in ol if (x := r["scores"].get("xy_error_m")) is not None])
+        fr = _stats([r["scores"].get("frames") for r in rv])
+        lines.append(
+            f"| {lv:g} cm, {lv:g}° | {sum(r['success'] for r in rv)}/{len(rv)} | "
+            f"{_f(e['median'], '{:.1f}')} / {_f(e['max'], '{:.1f}')} | "
+            f"{_f(fr['median'], '{:.0f}')} / {_f(fr['max'], '{:.0f}')} | "
+            f"{sum(r['success'] for r in ol)}/{len(ol)} | {_f(eo['median'], '{:.1f}')} |"
+        )
+    rv5 = [r for r in cam if r["spec"]["mode"] == "rvs" and r["spec"]["level"] <= 5.0]
+    if rv5:
+        ok = sum(r["success"] for r in rv5)
+        e = _stats([1000 * x for r in rv5 if (x := r["scores"].get("xy_error_m")) is not None])
+        fr = _stats([r["scores"].get("frames") for r in rv5])
+        lines += [
+            "",
+            f"Up to 5 cm / 5°: RVS success {ok}/{len(rv5)} ({100 * ok / len(rv5):.1f} %;"
+            f" goal >= 95 %), finger error median {_f(e['median'], '{:.1f}')} mm (goal <= 5),"
+            f" frames max {_f(fr['max'], '{:.0f}')} (goal <= 25; seed {SEED_FRAMES}).",
+        ]
+    ver = [r for r in rows if r["spec"].get("kind") == "verification"]
+    if ver:
+        lines += [
+            "",
+            "| disturbance after recognition | detected by touch | false present | then picked |",
+            "|---|---|---|---|",
+        ]
+        for d in ("removed", "moved"):
+            vs = [r for r in ver if r["spec"]["disturb"] == d]
+            det = sum(r["scores"].get("first_verification") not in (None, "present") for r in vs)
+            fp = sum(r["scores"].get("first_verification") == "present" for r in vs)
+            held = sum(bool(r["scores"].get("success")) for r in vs) if d == "moved" else None
+            lines.append(
+                f"| {d} | {det}/{len(vs)} | {fp} | {'-' if held is None else f'{held}/{len(vs)}'} |"
+            )
+    soft = [
+        r
+        for r in cam
+        if r["spec"]["target"] in ("egg", "kiwi")
+        and r["spec"]["mode"] == "rvs"
+        and r["scores"].get("peak_grip_force_n") is not None
+    ]
+    if soft:
+        pk = _stats([r["scores"]["peak_grip_force_n"] for r in soft])
+        sl = _stats(
+            [1000 * abs(x) for r in soft if (x := r["scores"].get("hold_slip_m")) is not None]
+        )
+        lines += [
+            "",
+            f"Soft objects (egg, kiwi; {pk['n']} RVS picks): peak grip force max "
+            f"{_f(pk['max'])} N (goal <= 5 N), slip over the 2 s hold max "
+            f"{_f(sl['max'], '{:.1f}')} mm.",
+        ]
+    reasons: dict = {}
+    for r in rows:
+        if not r["success"]:
+            reasons[r["failure_reason"]] = reasons.get(r["failure_reason"], 0) + 1
+    return lines + ["", f"Failures: {json.dumps(reasons) if reasons else 'none'}."]

@@ -31,6 +31,9 @@ def test_end_to_end_pick(tmp_path, store):
     assert res["success"], res
     assert res["xy_error_m"] < 0.01 and res["yaw_error_deg"] < 5.0
     assert res["frames"] <= 25
+    # the grip force limit holds on the realistic hand too (its own drive is 35 N)
+    assert res["peak_grip_force_n"] <= PickParams().firm_force_n + 1.0
+    assert res["hold_slip_m"] is not None  # graded in the tool frame (a figure, no goal here)
     assert (tmp_path / "rvs.csv").read_text().count("\n") >= 3
     assert (tmp_path / "strip.png").exists()
     assert json.loads((tmp_path / "pick.json").read_text())["alignments"]

@@ -60,7 +60,7 @@ def test_plans_are_disjoint_across_seeds_and_keys_unique():
     # a pose does not depend on how many poses or objects the plan holds
     assert cs.view_specs(("spoon",), 1, 1, 0)[0].spec == a[6].spec
     picks = cs.pick_specs(2, seed=1)
-    assert len({s.key for s in picks}) == len(picks) == 2 * (5 * 2 + 2)
+    assert len({s.key for s in picks}) == len(picks) == 2 * (3 * 2 + 2)
     assert {s.spec["disturb"] for s in picks} == {None, "removed", "moved"}
     assert {s.spec["target"] for s in picks} == set(cs.PICK_TARGETS)
 

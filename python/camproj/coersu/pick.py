@@ -155,6 +155,7 @@ def analyse_scene(rgb: np.ndarray, seg_params: dict, store: rec.PrototypeStore) 
                 "centroid_px": c.tolist(),
                 "theta_rad": theta,
                 "area_px": float(m[i, 13]),
+                "features": [float(v) for v in feats[i]],
             }
         )
     return out

@@ -7,8 +7,8 @@ fields: ``true_label`` (the object nearest to where the fingers went down),
 ``xy_error_m`` (the tool centre point's horizontal distance to the true object's
 centre at the grasp), ``yaw_error_deg`` (the fingers' closing direction against the
 object's minor axis, folded to [0, 90]) and ``lifted`` (the object at least 5 cm above
-its resting height after the lift); ``hold_slip_m`` (how far the object moved during the
-hold, the arm standing still: a slip in the fingers).
+its resting height after the lift); ``hold_slip_m`` (how far the object moved in the true
+tool frame during the hold: a slip in the fingers).
 """
 
 from __future__ import annotations
@@ -38,8 +38,12 @@ class PickGrader:
     def on_event(self, name: str, record: object) -> None:
         if name == "grasp":
             self.at_grasp = self.truth.objects()
-        elif name in ("hold_start", "hold_end"):
-            self.at_hold[name] = {o["uid"]: o["position_table"] for o in self.truth.objects()}
+        elif name in ("hold_start", "hold_end"):  # object positions in the true tool frame
+            T = np.linalg.inv(self.truth.T_table_t())
+            self.at_hold[name] = {
+                o["uid"]: (T @ np.append(o["position_table"], 1.0))[:3]
+                for o in self.truth.objects()
+            }
 
     def grade(self, record: object) -> dict:
         """The truth fields of ``pick.json`` for a finished :class:`PickRecord`."""
@@ -67,6 +71,6 @@ class PickGrader:
         if near["uid"] in now:
             out["lifted"] = bool(now[near["uid"]]["position_table"][2] > z0 + LIFT_M)
         a, b = (self.at_hold.get(k, {}).get(near["uid"]) for k in ("hold_start", "hold_end"))
-        if a is not None and b is not None:  # the arm is still: any motion is a slip
+        if a is not None and b is not None:  # relative to the fingers: a slip
             out["hold_slip_m"] = float(np.linalg.norm(np.subtract(b, a)))
         return out

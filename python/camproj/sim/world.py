@@ -157,9 +157,11 @@ class SimWorld:
         )  # fmt: skip
         if self.rig.realistic:  # the Franka Hand's finite force and speed (sim.sensors)
             g = self.rig.sensor_model.gripper
+            # a grasp force set below the hand's (SimGripper.set_force_limit_n) holds too
+            force = min(g.force_n, getattr(self, "finger_force_n", g.force_n))
             for j in FINGER_JOINTS:
                 pb.setJointMotorControl2(
-                    uid, j, pb.POSITION_CONTROL, targetPosition=finger_m, force=g.force_n,
+                    uid, j, pb.POSITION_CONTROL, targetPosition=finger_m, force=force,
                     maxVelocity=g.speed_m_s, physicsClientId=c,
                 )  # fmt: skip
             return

@@ -5,7 +5,7 @@ per trial in ``DIR/trials.db``, shown by ``camproj report DIR``.
 ``poses`` seeded poses under ``lights`` seeded lightings, seen by the fixed colour
 camera, segmented with the tuned parameters, its largest object classified by 5-NN
 against prototypes trained once per folder (``DIR/prototypes-views.json``: each object at 5
-other seeded poses under one other lighting, the feature weights fitted on them alone
+other seeded poses, each under another lighting, the feature weights fitted on them alone
 by leave-one-out). ``coersu-pose`` (Sec. 3.6, Eq. 7): the same views of the six
 elongated objects, twice the poses; the principal-axis yaw on the table through the
 surveyed camera pose (the method's error) and through the coarse model (the pose
@@ -32,7 +32,7 @@ from camproj.trials.runner import Study, TrialSpec, WorkerState
 ELONGATED = ("banana", "cucumber", "eggplant", "spoon", "fork", "knife")
 POSE_ERROR_M, POSE_ERROR_DEG = 0.03, 2.0
 PICK_TARGETS = ("cucumber", "egg", "kiwi")
-PICK_LEVELS = (0.0, 2.5, 5.0, 7.5, 10.0)
+PICK_LEVELS = (0.0, 5.0, 10.0)
 MOVE_M = 0.08
 SEED_RECOGNITION = 0.9  # 9/10 test cases (Sec. 4)
 SEED_YAW_DEG = 2.0
@@ -92,8 +92,11 @@ def render_view(world: object, name: str, xy: tuple, yaw: float, light_seed: int
 
 
 def train_store(out: Path, params: dict, seed: int) -> Path:
-    """``out/prototypes-views.json``: 5 poses of each object under lighting 1000 + seed (made
-    once per folder; a resumed study reads it)."""
+    """``out/prototypes-views.json``: 5 poses of each object, pose k under lighting
+    1000 + 10 seed + k (made once per folder; a resumed study reads it). One lighting per
+    pose, not one for all: with a single lighting the leave-one-out weight fit dropped
+    the shape features (colour and area alone told the 60 prototypes apart), and under
+    the test lightings the banana's colour came near the lemon's."""
     from camproj.coersu import pick as pk
     from camproj.coersu import recognition as rec
     from camproj.sim import coersu_objects as co
@@ -107,7 +110,7 @@ def train_store(out: Path, params: dict, seed: int) -> Path:
         for i, name in enumerate(co.COERSU_OBJECTS):
             for k in range(5):
                 xy, yaw = _pose(seed, 22, i, k)
-                rgb, _ = render_view(world, name, xy, yaw, 1000 + seed)
+                rgb, _ = render_view(world, name, xy, yaw, 1000 + 10 * seed + k)
                 f = pk.largest_object_features(rgb, params)
                 if f is not None:
                     samples.append((name, f))
@@ -147,7 +150,12 @@ def view_trial(state: WorkerState, spec: TrialSpec) -> dict:
             "result": {"object": name},
         }
     o = max(objs, key=lambda o: o["area_px"])
-    scores = {"predicted": o["label"], "neighbours": o["neighbours"], "n_regions": len(objs)}
+    scores = {
+        "predicted": o["label"],
+        "neighbours": o["neighbours"],
+        "n_regions": len(objs),
+        "features": o["features"],
+    }
     if name in ELONGATED:
         h = PickParams().nominal_half_height_m  # the plane the pick maps the axis on
         for key, model in (("true_pose", true_cam), ("coarse", belief)):
@@ -288,7 +296,7 @@ def pick_trial(state: WorkerState, spec: TrialSpec) -> dict:
     }
 
 
-def pick_study(out: Path, params: dict, seed: int, seeds: int = 3) -> Study:
+def pick_study(out: Path, params: dict, seed: int, seeds: int = 2) -> Study:
     from camproj.app import coersu as ac
 
     path = Path(out) / "prototypes-rig.json"  # through the rig's own camera
@@ -306,6 +314,16 @@ def pick_study(out: Path, params: dict, seed: int, seeds: int = 3) -> Study:
 
 
 # ---------------------------------------------------------------- the report's tables
+
+
+def sensors_line(study: str) -> str:
+    """What the COERSU study's images and devices were (its rows carry no sensor mode)."""
+    if study == "coersu-pick":
+        return ("Sensors: the COERSU rig's, realistic (the default: colour noise and drift, "
+                "the arm's encoders and tracking, the finite Franka Hand).")  # fmt: skip
+    return ("Images: rendered under the seeded lighting draw (direction within 35° of the "
+            "default, ambient, diffuse, per-channel gains 0.92-1.08, 1.5 DN noise; "
+            "`coersu_objects.render_colour`).")  # fmt: skip
 
 
 def _stats(v: list) -> dict:

@@ -447,7 +447,12 @@ def write_report(folder: Path) -> Path:
     for study in studies:
         sel = [r for r in rows if r["study"] == study]
         lines += [f"## {TITLES.get(study, study)} ({len(sel)} trials)", ""]
-        lines += [f"Sensors: {sensor_modes(sel)}.", ""]
+        if study.startswith("coersu-"):
+            from camproj.trials.coersu_studies import sensors_line
+
+            lines += [sensors_line(study), ""]
+        else:
+            lines += [f"Sensors: {sensor_modes(sel)}.", ""]
         if study in ("single", "multi"):
             s = detection_summary(study, sel, runs)
             lines += _detection_md(s)

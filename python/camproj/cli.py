@@ -214,6 +214,7 @@ def cmd_trials(args: argparse.Namespace) -> int:
         clutter=args.clutter,
         sensors=args.sensors or "realistic",
     )
+    options = _ablation_options(args, options)
     stats = run_named(
         args.study,
         Path(args.out),
@@ -227,6 +228,26 @@ def cmd_trials(args: argparse.Namespace) -> int:
     print(f"{stats.ran} trials run, {stats.skipped} already done, in {stats.elapsed_s:.1f} s "
           f"-> {Path(args.out) / 'trials.db'}")  # fmt: skip
     return 0
+
+
+def _ablation_options(args: argparse.Namespace, options: object) -> object:
+    """``--families``, ``--thresholds`` and ``--saliency-threshold`` of the ablation study."""
+    import dataclasses
+
+    def floats(text: str | None, flag: str) -> list[float] | None:
+        if not text:
+            return None
+        try:
+            return [float(v) for v in text.split(",")]
+        except ValueError:
+            raise InputError(flag, f"expected comma-separated numbers, got {text!r}") from None
+
+    return dataclasses.replace(
+        options,
+        families=args.families.split(",") if args.families else None,
+        thresholds=floats(args.thresholds, "--thresholds"),
+        saliency_threshold=args.saliency_threshold,
+    )
 
 
 def _g2f_trials(args: argparse.Namespace) -> int:
@@ -474,7 +495,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument(
         "study",
         choices=["single", "multi", "patterns", "grasp", "coersu-recognition", "coersu-pose",
-                 "coersu-pick", "g2f-stereo", "g2f-recognition", "g2f-pick"],
+                 "coersu-pick", "g2f-stereo", "g2f-recognition", "g2f-pick",
+                 "ablation", "ablation-tune"],
         help="single- or multi-object detection (Sec. 5.2), the patterns' placement, or "
         "grasping (Sec. 5.3)",
     )  # fmt: skip
@@ -505,6 +527,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tr.add_argument("--g2f-objects", type=int, default=4, help="g2f-pick: labelled boxes [4]")
     tr.add_argument("--g2f-starts", type=int, default=1, help="g2f-pick: start poses [1]")
+    tr.add_argument("--families", help="ablation: scene families, comma-separated [all]")
+    tr.add_argument("--thresholds", help="ablation-tune: saliency thresholds to compare")
+    tr.add_argument(
+        "--saliency-threshold", type=float, help="ablation: the detector's saliency threshold"
+    )
     tr.add_argument("--workers", type=int, help="local worker processes [all cores]")
     tr.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask distributed scheduler")
     _sensors_arg(tr)

@@ -30,6 +30,104 @@ from camproj.perception.footprint import footprint_rectangle
 from camproj.perception.separate import SeparationParams, separate_regions
 from camproj.rig.protocols import RGBDFrame
 
+FEATURES = ("intensity", "colour", "orientation", "disparity")  # the conspicuity maps' order
+WEIGHTINGS = ("information", "equal")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """Which cues the detector uses: the full seed detector and its ablations (issue #20).
+
+    ``features``: the conspicuity maps summed into the saliency map S (a subset of
+    :data:`FEATURES`); ``weighting``: ``"information"``, the seed's W(M) = −ln p(M) (Sec.
+    2.2), or ``"equal"``, W = 1 for every map kept; ``saliency_gate``: the thresholded
+    saliency gates the regions (Sec. 3.3, Fig. 3 f; False: the disparity segmentation
+    alone, "depth only"); ``disparity_segmentation``: regions are cut in the pre-processed
+    disparity and split by the separation step (False: "saliency only", the 8-connected
+    regions of the thresholded map over every pixel with a depth, no table removal, no
+    separation). The saliency kernel returns its conspicuity maps and weights, so a
+    variant recombines them (:func:`weighted_saliency`, the kernel's own Step 6 sum); the
+    full variant keeps the kernel's map itself.
+    """
+
+    name: str = "full"
+    features: tuple[str, ...] = FEATURES
+    weighting: str = "information"
+    saliency_gate: bool = True
+    disparity_segmentation: bool = True
+
+    def __post_init__(self) -> None:
+        bad = [f for f in self.features if f not in FEATURES]
+        if bad or not self.features:
+            raise ValueError(f"features: expected a non-empty subset of {FEATURES}, got {bad}")
+        if self.weighting not in WEIGHTINGS:
+            raise ValueError(f"weighting: expected one of {WEIGHTINGS}, got {self.weighting!r}")
+        if not (self.saliency_gate or self.disparity_segmentation):
+            raise ValueError("saliency_gate, disparity_segmentation: one must be on")
+
+    @property
+    def is_full(self) -> bool:
+        return (
+            set(self.features) == set(FEATURES)
+            and self.weighting == "information"
+            and self.saliency_gate
+            and self.disparity_segmentation
+        )
+
+
+FULL = Variant()
+VARIANTS: dict[str, Variant] = {
+    v.name: v
+    for v in (
+        FULL,
+        *(Variant(f"no_{f}", features=tuple(g for g in FEATURES if g != f)) for f in FEATURES),
+        Variant("equal_weights", weighting="equal"),
+        Variant("depth_only", saliency_gate=False),
+        Variant("saliency_only", disparity_segmentation=False),
+    )
+}
+
+
+def weighted_saliency(
+    conspicuity: np.ndarray, weights: np.ndarray, variant: Variant = FULL
+) -> tuple[np.ndarray, np.ndarray]:
+    """The saliency map of a variant from the kernel's conspicuity maps (seed Sec. 2.2).
+
+    Parameters
+    ----------
+    conspicuity : (4, h, w) float32
+        The conspicuity maps of intensity, colour, orientation and disparity, in [0, 1].
+    weights : (4,) float32
+        Their information weights W(M) = −ln p(M) (seed Sec. 2.2, Eq. for W).
+    variant : Variant
+        The maps kept and the weighting (equal: W = 1 for each map kept).
+
+    Returns
+    -------
+    saliency : (h, w) float32
+        S = ((W0 M0 + W1 M1) + W2 M2) + W3 M3 over the kept maps (the others with W = 0),
+        divided by its maximum when that is > 0: the kernel's Step 6 in its order.
+    used_weights : (4,) float32
+        The weights the sum used.
+
+    References
+    ----------
+    Seed 000, Sec. 2.2 (information-theoretic feature weighting), Sec. 3.3 (disparity as a
+    fourth feature); ``cpp/include/camproj/saliency.hpp`` Step 6.
+    """
+    cons = np.asarray(conspicuity, np.float32)
+    base = np.ones(4, np.float32) if variant.weighting == "equal" else np.asarray(weights)
+    w = np.array(
+        [base[i] if f in variant.features else 0.0 for i, f in enumerate(FEATURES)], np.float32
+    )
+    sal = w[0] * cons[0]
+    for i in range(1, 4):
+        sal = sal + w[i] * cons[i]
+    smax = np.float32(sal.max())
+    if smax > 0:
+        sal = sal / smax
+    return sal.astype(np.float32), w
+
 
 @dataclass(frozen=True)
 class DetectionParams:
@@ -64,6 +162,8 @@ class DetectionParams:
     # Beyond the seed: each region split into the objects it holds by its points'
     # clusters on the table plane (perception/separate.py); None: the seed's regions.
     separation: SeparationParams | None = field(default_factory=SeparationParams)
+    # the cues used (issue #20's ablations); the default is the seed's full detector
+    variant: Variant = FULL
 
 
 @dataclass
@@ -170,16 +270,21 @@ def detect(
         workspace_x_m=p.workspace_x_m, workspace_y_m=p.workspace_y_m,
     )  # fmt: skip
     t1 = time.perf_counter()
-    saliency, _, weights = _core.saliency(rgb, objects_disp, weight_tau=p.weight_tau)
+    saliency, conspicuity, weights = _core.saliency(rgb, objects_disp, weight_tau=p.weight_tau)
+    v = p.variant
+    if not v.is_full:
+        saliency, weights = weighted_saliency(conspicuity, weights, v)
     t2 = time.perf_counter()
     thresholded = saliency > p.saliency_threshold
-    labels, n = _core.segment_regions(
-        thresholded.astype(np.uint8), objects_disp, min_area_px=p.min_area_px
-    )
+    gate = thresholded if v.saliency_gate else np.ones_like(thresholded)
+    # saliency only: the thresholded map's regions over every pixel with a depth
+    seg_disp = objects_disp if v.disparity_segmentation else (raw > 0).astype(np.float32)
+    labels, n = _core.segment_regions(gate.astype(np.uint8), seg_disp, min_area_px=p.min_area_px)
     t3a = time.perf_counter()
-    labels, n = separate_regions(
-        labels, n, depth, K, plane, p.separation, p.min_area_px, _core
-    )  # fmt: skip
+    if v.disparity_segmentation:
+        labels, n = separate_regions(
+            labels, n, depth, K, plane, p.separation, p.min_area_px, _core
+        )  # fmt: skip
     t3 = time.perf_counter()
     points, offsets = _core.region_points(depth, K, labels, n)
     frames = _core.object_frames(

@@ -132,8 +132,9 @@ class ProjectorLight:
             self._albedo = AlbedoTable(self.world)
             self._albedo_version = self.world.scene_version
         T_p_c = inv_T(self.T_table_p) @ T_table_cam
+        room = view.rgb if light.lamp_sigma_m <= 0 else lamp_lit(view, T_table_cam, intr, light)
         return _core.composite_projector(
-            view.rgb,
+            room,
             self._albedo.image(view),
             view.depth_m,
             intr.K,
@@ -146,3 +147,24 @@ class ProjectorLight:
             projector_irradiance=light.projector_irradiance,
             black_level=light.projector_black_level,
         )
+
+
+def lamp_lit(
+    view: RenderedView, T_table_cam: np.ndarray, intr: Intrinsics, light: object
+) -> np.ndarray:
+    """The room-lit image under a lamp over the table (``LightingConfig``'s lamp): each
+    pixel's linear room light ``(v / 255)^2.2`` scaled by ``floor + (1 - floor) exp(-r² /
+    2 σ²)``, r the table-plane distance of the surface seen from the lamp's (x, y); pixels
+    without depth get the floor. Re-encoded to uint8 (clipped: a hot spot saturates)."""
+    z = view.depth_m.astype(np.float64)
+    H, W = z.shape
+    K = intr.K
+    u, v = np.meshgrid(np.arange(W), np.arange(H))
+    X = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=-1)
+    P = X @ T_table_cam[:3, :3].T + T_table_cam[:3, 3]
+    r2 = (P[..., 0] - light.lamp_x_m) ** 2 + (P[..., 1] - light.lamp_y_m) ** 2
+    f = light.lamp_floor
+    s = f + (1.0 - f) * np.exp(-r2 / (2.0 * light.lamp_sigma_m**2))
+    s = np.where(z > 0, s, f)
+    lin = (view.rgb.astype(np.float64) / 255.0) ** 2.2 * s[..., None]
+    return np.clip(np.round(255.0 * lin ** (1 / 2.2)), 0, 255).astype(np.uint8)

@@ -55,6 +55,32 @@ class LightingConfig:
     room_gain: float = 1.0
     projector_irradiance: float = 1.6
     projector_black_level: float = 0.002
+    # A lamp over the table (issue #20's uneven lighting): the room light is scaled by
+    # lamp_floor + (1 - lamp_floor) exp(-r² / 2 lamp_sigma_m²), r the distance in the table
+    # plane from (lamp_x_m, lamp_y_m) of the surface point seen; lamp_sigma_m = 0: no lamp.
+    lamp_x_m: float = 0.0
+    lamp_y_m: float = 0.0
+    lamp_sigma_m: float = 0.0
+    lamp_floor: float = 1.0
+
+
+TABLECLOTH_PATTERNS = ("stripes", "checks")
+
+
+@dataclass(frozen=True)
+class TableclothConfig:
+    """A printed tablecloth (issue #20): tiles of ``rgba`` over the table colour, flat
+    (visual only, ``TABLECLOTH_LIFT_M`` above the top), stripes or checks of period
+    ``period_m`` turned by ``yaw_deg`` about the table's z axis."""
+
+    pattern: str = "stripes"
+    period_m: float = 0.06
+    rgba: tuple[float, float, float, float] = (0.55, 0.10, 0.12, 1.0)
+    yaw_deg: float = 0.0
+
+
+TABLECLOTH_KEYS = {"pattern", "period_m", "rgba", "yaw_deg"}
+TABLECLOTH_LIFT_M = 0.0008  # a printed cloth is this thick: far below the table margin
 
 
 @dataclass(frozen=True)
@@ -81,6 +107,7 @@ class RigConfig:
     handover_table: tuple[float, float, float] = (0.38, 0.05, 0.30)
     person_radius_m: float = 0.5  # reduced-speed zone around the hand-over location
     lighting: LightingConfig = field(default_factory=LightingConfig)
+    tablecloth: TableclothConfig | None = None  # a patterned cloth on the table (issue #20)
     # "realistic": every device's sensor/actuator model on (camproj.sim.sensors,
     # docs/rig.md); "ideal": exact renders, joints and gripper, for comparison
     sensors: str = "realistic"
@@ -112,6 +139,8 @@ class RigConfig:
                 cfg = replace(cfg, **{"kinect" if key == "camera" else "projector": view})
         if "lighting" in rig:
             cfg = replace(cfg, lighting=_override_lighting(cfg.lighting, rig["lighting"], source))
+        if "tablecloth" in rig:
+            cfg = replace(cfg, tablecloth=_tablecloth(rig["tablecloth"], source))
         if "sensors" in rig:
             mode = rig["sensors"]
             if not isinstance(mode, str) or mode not in SENSOR_MODES:
@@ -124,6 +153,7 @@ class RigConfig:
 
 VIEW_KEYS = {"position_table", "target_table", "hfov_deg", "resolution_px"}
 LIGHTING_KEYS = {"room_gain", "projector_irradiance", "projector_black_level"}
+LIGHTING_KEYS |= {"lamp_x_m", "lamp_y_m", "lamp_sigma_m", "lamp_floor"}
 
 
 def _finite(v: int | float) -> bool:
@@ -196,10 +226,48 @@ def _override_lighting(base: LightingConfig, spec: object, source: str | None) -
             raise SceneError(
                 f"lighting.{k}", f"unknown key (allowed: {sorted(LIGHTING_KEYS)})", source
             )
-        if k == "projector_black_level":
+        if k in ("projector_black_level", "lamp_floor"):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v < 1:
                 raise SceneError(f"lighting.{k}", "expected a number in [0, 1)", source)
+            values[k] = float(v)
+        elif k in ("lamp_x_m", "lamp_y_m"):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
+                raise SceneError(f"lighting.{k}", "expected a finite number (metres)", source)
             values[k] = float(v)
         else:
             values[k] = _positive(v, f"lighting.{k}", source)
     return replace(base, **values)
+
+
+def _tablecloth(spec: object, source: str | None) -> TableclothConfig:
+    if not isinstance(spec, dict):
+        raise SceneError("tablecloth", "expected an object", source)
+    values: dict = {}
+    for k, v in spec.items():
+        if k not in TABLECLOTH_KEYS:
+            raise SceneError(
+                f"tablecloth.{k}", f"unknown key (allowed: {sorted(TABLECLOTH_KEYS)})", source
+            )
+        if k == "pattern":
+            if v not in TABLECLOTH_PATTERNS:
+                raise SceneError(
+                    f"tablecloth.{k}", f"expected one of {TABLECLOTH_PATTERNS}", source
+                )
+            values[k] = v
+        elif k == "period_m":
+            values[k] = _positive(v, f"tablecloth.{k}", source)
+            if values[k] < 0.01:
+                raise SceneError(f"tablecloth.{k}", "expected at least 0.01 m", source)
+        elif k == "yaw_deg":
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
+                raise SceneError(f"tablecloth.{k}", "expected a finite number (degrees)", source)
+            values[k] = float(v)
+        else:
+            ok = isinstance(v, (list, tuple)) and len(v) == 4
+            ok = ok and all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) and 0 <= c <= 1 for c in v
+            )
+            if not ok:
+                raise SceneError(f"tablecloth.{k}", "expected four numbers in [0, 1]", source)
+            values[k] = tuple(float(c) for c in v)
+    return TableclothConfig(**values)

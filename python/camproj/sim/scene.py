@@ -53,8 +53,8 @@ __all__ = ["ObjectSpec", "Scene", "load_scene", "parse_object", "parse_scene", "
 
 INTERPENETRATION_TOL_M = 0.001  # footprints may overlap by this much (touching is fine)
 
-TOP_KEYS = ("name", "seed", "objects", "camera", "projector", "lighting", "sensors")
-RIG_KEYS = ("camera", "projector", "lighting", "sensors")
+TOP_KEYS = ("name", "seed", "objects", "camera", "projector", "lighting", "sensors", "tablecloth")
+RIG_KEYS = ("camera", "projector", "lighting", "sensors", "tablecloth")
 OBJECT_KEYS = (
     "shape",
     "urdf",

@@ -21,7 +21,7 @@ import pybullet_data
 from camproj.frames import make_T
 from camproj.sim._quiet import quiet_fds
 from camproj.sim.render import Renderer
-from camproj.sim.rig_config import RigConfig
+from camproj.sim.rig_config import TABLECLOTH_LIFT_M, RigConfig
 from camproj.sim.scene import ObjectSpec, Scene
 from camproj.sim.shapes import resting_height_m, spawn_orientation_quat
 
@@ -79,6 +79,7 @@ class SimWorld:
             pb.setTimeStep(1.0 / PHYSICS_HZ, physicsClientId=self.client)
             self.renderer = Renderer(self.client, renderer)
             self.table_uid = self._build_table()
+            self.cloth_uids = self._build_cloth(self.rig)
             self.arm_uid = self._load_arm()
             self.object_uids: list[int] = [self._spawn(o) for o in scene.objects]
             self.spawn_poses = [self.link_pose(u, -1) for u in self.object_uids]
@@ -236,6 +237,10 @@ class SimWorld:
         for j in FINGER_JOINTS:
             pb.resetJointState(self.arm_uid, j, FINGER_MAX_M, physicsClientId=self.client)
         self.hold_arm(self.arm_uid, REST_Q, FINGER_MAX_M)
+        if rig.tablecloth != self.rig.tablecloth:
+            for uid in self.cloth_uids:
+                pb.removeBody(uid, physicsClientId=self.client)
+            self.cloth_uids = self._build_cloth(rig)
         self.scene, self.rig = scene, rig
         self.object_uids = [self._spawn(o) for o in scene.objects]
         self.spawn_poses = [self.link_pose(u, -1) for u in self.object_uids]
@@ -291,6 +296,43 @@ class SimWorld:
             pos, orn = s[4], s[5]
         R = np.reshape(pb.getMatrixFromQuaternion(orn), (3, 3))
         return make_T(R, pos)
+
+    def _build_cloth(self, rig: RigConfig) -> list[int]:
+        """The tablecloth's tiles (visual only, no collision: a printed cloth), or none.
+
+        Stripes: tiles period/2 wide and one period long in every period along both axes;
+        checks: period/2 squares on the two diagonals of every period cell; the grid turned
+        by ``yaw_deg``, tiles kept whose centre is at least one period inside the table."""
+        cloth = rig.tablecloth
+        if cloth is None:
+            return []
+        c, p = self.client, cloth.period_m
+        half = 0.5 * min(rig.table_size_m) - p
+        a = np.radians(cloth.yaw_deg)
+        R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        n = int(np.ceil(half * 1.5 / p))
+        cells = [(i * p, j * p) for i in range(-n, n + 1) for j in range(-n, n + 1)]
+        if cloth.pattern == "stripes":
+            size, offsets = (0.5 * p, p), [(0.0, 0.0)]
+        else:
+            size, offsets = (0.5 * p, 0.5 * p), [(0.0, 0.0), (0.5 * p, 0.5 * p)]
+        mesh = _grid_obj("cloth-" + "-".join(f"{v:.3f}" for v in cloth.rgba), n=1)
+        vis = pb.createVisualShape(
+            pb.GEOM_MESH, fileName=mesh, meshScale=[size[0], size[1], 1.0],
+            rgbaColor=list(cloth.rgba), physicsClientId=c,
+        )  # fmt: skip
+        orn = pb.getQuaternionFromEuler([0.0, 0.0, float(a)])
+        uids = []
+        for cx, cy in cells:
+            for ox, oy in offsets:
+                xy = R @ np.array([cx + ox, cy + oy])
+                if np.all(np.abs(xy) <= half):
+                    pos = [float(xy[0]), float(xy[1]), TABLECLOTH_LIFT_M]
+                    body = pb.createMultiBody(
+                        0, -1, vis, basePosition=pos, baseOrientation=orn, physicsClientId=c
+                    )
+                    uids.append(body)
+        return uids
 
     def T_table_c(self) -> np.ndarray:
         return self.link_pose(self.arm_uid, HAND_LINK) @ wrist_camera_mount()

@@ -430,6 +430,10 @@ def write_report(folder: Path) -> Path:
                 from camproj.trials.g2f_study import g2f_pick_md
 
                 lines += g2f_pick_md(sel)
+            elif study.startswith("ablation"):
+                from camproj.trials.ablation_study import ablation_md
+
+                lines += ablation_md(sel)
             else:  # a study the report has no table for yet: its outcome counts
                 ok = sum(r["success"] for r in sel)
                 lines.append(f"Successful trials: {ok} of {len(sel)} ({_pct(ok / len(sel))}).")
@@ -459,6 +463,10 @@ def study_markdown(folder: Path, study: str) -> str:
         from camproj.trials.g2f_study import g2f_pick_md
 
         lines = g2f_pick_md(rows) + ["", _throughput_md(throughput(runs, study))]
+    elif study.startswith("ablation"):
+        from camproj.trials.ablation_study import ablation_md
+
+        lines = ablation_md(rows) + ["", _throughput_md(throughput(runs, study))]
     else:
         lines = [_throughput_md(throughput(runs, study))]
     return "\n".join([f"# {TITLES.get(study, study)}", ""] + lines) + "\n"

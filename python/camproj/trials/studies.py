@@ -20,6 +20,7 @@ from pathlib import Path
 
 from camproj.errors import InputError
 from camproj.sim.scene import parse_scene
+from camproj.trials.ablation_study import ablation_study
 from camproj.trials.detection_study import detection_study
 from camproj.trials.grasp_study import CONTROLLERS, START_MODES, grasp_study
 from camproj.trials.pattern_study import pattern_study
@@ -39,6 +40,9 @@ class Options:
     hard_starts: int = 3  # grasp: hard starts per scene (start mode random)
     clutter: bool = False  # grasp: scenes with an occluding pair
     sensors: str = "realistic"  # the rig's sensor mode (camproj.sim.sensors)
+    families: list[str] | None = None  # ablation: scene families (camproj.sim.families)
+    thresholds: list[float] | None = None  # ablation-tune: saliency thresholds compared
+    saliency_threshold: float | None = None  # ablation: the detector's threshold
 
 
 STUDIES: dict[str, Callable[[object, Options], Study]] = {
@@ -57,6 +61,12 @@ STUDIES: dict[str, Callable[[object, Options], Study]] = {
         seed=o.seed,
         hard_starts=o.hard_starts,
         clutter=o.clutter,
+    ),
+    "ablation": lambda cal, o: ablation_study(
+        cal, families=o.families, scenes=o.scenes, threshold=o.saliency_threshold, seed=o.seed
+    ),
+    "ablation-tune": lambda cal, o: ablation_study(
+        cal, families=o.families, scenes=o.scenes, thresholds=o.thresholds or [0.15], seed=o.seed
     ),
 }
 

@@ -13,6 +13,7 @@ from camproj.perception.detect import (
     DetectionParams,
     Variant,
     detect,
+    salient_regions,
     weighted_saliency,
 )
 from camproj.perception.live import capture_blanked
@@ -45,6 +46,22 @@ def test_full_recombination_is_the_kernels_saliency_and_ablations_drop_their_map
         Variant("x", saliency_gate=False, disparity_segmentation=False)
 
 
+def test_region_gate_keeps_salient_regions_whole_and_drops_the_rest():
+    labels = np.zeros((16, 16), np.int32)
+    labels[0:8, 0:8] = 1  # a quarter of it salient
+    labels[8:16, 8:16] = 2  # none of it
+    labels[0:4, 12:16] = 3  # all of it
+    thr = np.zeros((4, 4), bool)
+    thr[0, 0] = True  # the top-left 4 x 4 of region 1
+    thr[0, 3] = True
+    out, n = salient_regions(labels, 3, thr, 0.25)
+    assert n == 2
+    np.testing.assert_array_equal(out == 1, labels == 1)  # kept whole, not cut to 4 x 4
+    np.testing.assert_array_equal(out == 2, labels == 3)
+    assert not out[labels == 2].any()
+    assert salient_regions(labels, 3, thr, 0.3)[1] == 1
+
+
 @pytest.fixture(scope="module")
 def default_frame(calibration):
     with SimRig(load_scene(default_scene_path())) as rig:
@@ -67,6 +84,10 @@ def test_variants_differ_as_they_should_on_one_frame(calibration, default_frame)
         assert d.weights[FEATURES.index(f)] == 0
         assert not np.array_equal(d.saliency, full.saliency)
     np.testing.assert_array_equal(runs["equal_weights"].weights, np.ones(4, np.float32))
+    # the region gate keeps depth-only regions whole: its pixels are depth-only's
+    regions = detect(default_frame, cal, DetectionParams(saliency_gate="regions"))
+    assert len(regions.objects) == 4
+    assert np.all(depth.labels[regions.labels > 0] > 0)
 
 
 @pytest.mark.parametrize("family", FAMILIES)

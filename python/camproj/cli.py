@@ -242,11 +242,22 @@ def _ablation_options(args: argparse.Namespace, options: object) -> object:
         except ValueError:
             raise InputError(flag, f"expected comma-separated numbers, got {text!r}") from None
 
+    gate = {}
+    if args.gate:
+        if args.gate not in ("pixels", "regions"):
+            raise InputError("--gate", f"expected pixels or regions, got {args.gate!r}")
+        gate["saliency_gate"] = args.gate
+    if args.salient_fraction is not None:
+        if not 0 <= args.salient_fraction <= 1:
+            raise InputError("--salient-fraction", f"expected [0, 1], got {args.salient_fraction}")
+        gate["region_salient_fraction"] = args.salient_fraction
     return dataclasses.replace(
         options,
         families=args.families.split(",") if args.families else None,
         thresholds=floats(args.thresholds, "--thresholds"),
         saliency_threshold=args.saliency_threshold,
+        gate=gate or None,
+        fractions=floats(args.fractions, "--fractions"),
     )
 
 
@@ -529,6 +540,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--g2f-starts", type=int, default=1, help="g2f-pick: start poses [1]")
     tr.add_argument("--families", help="ablation: scene families, comma-separated [all]")
     tr.add_argument("--thresholds", help="ablation-tune: saliency thresholds to compare")
+    tr.add_argument("--fractions", help="ablation-tune: region-gate salient fractions to compare")
+    tr.add_argument("--gate", help="ablation: pixels or regions [DetectionParams.saliency_gate]")
+    tr.add_argument("--salient-fraction", type=float, help="ablation: region-gate fraction")
     tr.add_argument(
         "--saliency-threshold", type=float, help="ablation: the detector's saliency threshold"
     )

@@ -141,6 +141,12 @@ class DetectionParams:
     saliency_threshold: float = 0.25  # on the [0, 1] saliency map (docs/parameters.md, #20)
     weight_tau: float = 0.5  # the threshold τ of p(M), a fraction of each map's maximum
     min_area_px: int = 150  # regions smaller than this (full-resolution pixels) are dropped
+    # Beyond the seed (issue #20): how the thresholded saliency gates the disparity regions.
+    # "pixels": the seed's intersection (Fig. 3 f with the disparity, pixel by pixel);
+    # "regions": each region of the pre-processed disparity is kept whole when at least
+    # region_salient_fraction of its pixels are above the threshold, dropped otherwise.
+    saliency_gate: str = "pixels"
+    region_salient_fraction: float = 0.25
     # Beyond the seed: objects whose footprint on the table (the convex hull of their points
     # dropped onto π) is smaller than this are dropped, a size that does not shrink with
     # distance as a pixel count does (a 242-pixel fragment beside a real mug; issue #14).
@@ -276,10 +282,13 @@ def detect(
         saliency, weights = weighted_saliency(conspicuity, weights, v)
     t2 = time.perf_counter()
     thresholded = saliency > p.saliency_threshold
-    gate = thresholded if v.saliency_gate else np.ones_like(thresholded)
+    by_region = v.saliency_gate and v.disparity_segmentation and p.saliency_gate == "regions"
+    gate = thresholded if v.saliency_gate and not by_region else np.ones_like(thresholded)
     # saliency only: the thresholded map's regions over every pixel with a depth
     seg_disp = objects_disp if v.disparity_segmentation else (raw > 0).astype(np.float32)
     labels, n = _core.segment_regions(gate.astype(np.uint8), seg_disp, min_area_px=p.min_area_px)
+    if by_region:
+        labels, n = salient_regions(labels, n, thresholded, p.region_salient_fraction)
     t3a = time.perf_counter()
     if v.disparity_segmentation:
         labels, n = separate_regions(
@@ -317,6 +326,46 @@ def detect(
         weights=weights,
         timing_ms={k: round(v, 3) for k, v in timing.items()},
     )
+
+
+def salient_regions(
+    labels: np.ndarray, n: int, thresholded: np.ndarray, min_fraction: float
+) -> tuple[np.ndarray, int]:
+    """The disparity regions whose pixels are salient enough, kept whole (issue #20).
+
+    Parameters
+    ----------
+    labels : (H, W) int32
+        Regions 1..n of the pre-processed disparity (seed Fig. 3 d), 0 = none.
+    n : int
+        The number of regions.
+    thresholded : (H/k, W/k) bool
+        The thresholded saliency map (seed Fig. 3 f), k the integer scale factor.
+    min_fraction : float
+        A region is kept when at least this fraction of its pixels lie above threshold.
+
+    Returns
+    -------
+    labels, n
+        The kept regions relabelled 1..m in their order.
+
+    References
+    ----------
+    Seed 000, Sec. 3.3: "the object locations are estimated by the conspicuous regions in
+    the thresholded saliency map"; here the conspicuity decides which depth regions are
+    objects, and the depth alone where each one ends.
+    """
+    if n == 0:
+        return labels, 0
+    k = labels.shape[0] // thresholded.shape[0]
+    up = np.repeat(np.repeat(thresholded, k, axis=0), k, axis=1)
+    flat = labels.ravel()
+    area = np.bincount(flat, minlength=n + 1)
+    hot = np.bincount(flat, weights=up.ravel(), minlength=n + 1)
+    keep = hot[1:] >= min_fraction * np.maximum(area[1:], 1)
+    lut = np.zeros(n + 1, np.int32)
+    lut[1:][keep] = np.arange(1, int(keep.sum()) + 1, dtype=np.int32)
+    return lut[labels], int(keep.sum())
 
 
 def _add_footprints(

@@ -43,12 +43,28 @@ TEST_SEED0 = 30000
 BASELINES = ("open3d", "trivial")
 
 
-def arms(thresholds: list[float] | None, threshold: float) -> list[list]:
-    """The study's arms: ``[name, variant or baseline, saliency threshold]``."""
+def arms(
+    thresholds: list[float] | None,
+    threshold: float,
+    gate: dict | None = None,
+    fractions: list[float] | None = None,
+) -> list[list]:
+    """The study's arms: ``[name, variant or baseline, saliency threshold, DetectionParams
+    overrides]``. ``gate``: the overrides of every variant (``saliency_gate``,
+    ``region_salient_fraction``); ``fractions`` (tuning): the region gate at each."""
+    g = dict(gate or {})
     if thresholds:
-        return [[f"{v}@{t:g}", v, float(t)] for v in ("full", "saliency_only") for t in thresholds]
-    return [[v, v, float(threshold)] for v in VARIANTS] + [
-        [b, b, float(threshold)] for b in BASELINES
+        out = [
+            [f"{v}@{t:g}", v, float(t), g] for v in ("full", "saliency_only") for t in thresholds
+        ]
+        for f in fractions or []:
+            o = {"saliency_gate": "regions", "region_salient_fraction": float(f)}
+            out += [[f"full@{t:g}/regions@{f:g}", "full", float(t), o] for t in thresholds]
+        if fractions:
+            out.append(["depth_only", "depth_only", float(threshold), g])
+        return out
+    return [[v, v, float(threshold), g] for v in VARIANTS] + [
+        [b, b, float(threshold), {}] for b in BASELINES
     ]
 
 
@@ -112,7 +128,8 @@ def ablation_trial(state: WorkerState, spec: TrialSpec) -> dict:
     coords = TableCoords(inv_T(cal.T_w_table))
     limits = design_limits(cal, frame.depth_m)
     results, timings, extra = {}, {}, {}
-    for name, kind, thr in state.context["arms"]:
+    for name, kind, thr, *more in state.context["arms"]:
+        overrides = more[0] if more else {}
         if kind == "trivial":
             det = detect_trivial(frame, table)
         elif kind == "open3d":
@@ -120,10 +137,9 @@ def ablation_trial(state: WorkerState, spec: TrialSpec) -> dict:
                 continue
             det = detect_open3d(frame, table)
         else:
-            det = detect(
-                frame, cal, DetectionParams(saliency_threshold=thr, variant=VARIANTS[kind])
-            )
-            if kind == "full":
+            params = DetectionParams(saliency_threshold=thr, variant=VARIANTS[kind], **overrides)
+            det = detect(frame, cal, params)
+            if kind == "full" and not overrides.get("saliency_gate") == "regions":
                 sal, obj = det.saliency, det.disparity_background_removed
                 on = obj.reshape(sal.shape[0], 4, sal.shape[1], 4).max(axis=(1, 3)) > 0
                 above = det.saliency_thresholded
@@ -159,13 +175,18 @@ def ablation_study(
     thresholds: list[float] | None = None,
     threshold: float | None = None,
     seed: int = 0,
+    gate: dict | None = None,
+    fractions: list[float] | None = None,
 ) -> Study:
     fams = list(families or FAMILIES)
     thr = DetectionParams().saliency_threshold if threshold is None else threshold
     specs = plan(fams, scenes, tune=bool(thresholds), seed=seed)
     name = "ablation-tune" if thresholds else "ablation"
     return Study(
-        name, specs, ablation_trial, study_context(calibration, arms=arms(thresholds, thr))
+        name,
+        specs,
+        ablation_trial,
+        study_context(calibration, arms=arms(thresholds, thr, gate, fractions)),
     )
 
 

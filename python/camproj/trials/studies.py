@@ -43,6 +43,8 @@ class Options:
     families: list[str] | None = None  # ablation: scene families (camproj.sim.families)
     thresholds: list[float] | None = None  # ablation-tune: saliency thresholds compared
     saliency_threshold: float | None = None  # ablation: the detector's threshold
+    gate: dict | None = None  # ablation: DetectionParams' saliency_gate overrides
+    fractions: list[float] | None = None  # ablation-tune: region-gate fractions compared
 
 
 STUDIES: dict[str, Callable[[object, Options], Study]] = {
@@ -63,10 +65,20 @@ STUDIES: dict[str, Callable[[object, Options], Study]] = {
         clutter=o.clutter,
     ),
     "ablation": lambda cal, o: ablation_study(
-        cal, families=o.families, scenes=o.scenes, threshold=o.saliency_threshold, seed=o.seed
+        cal,
+        families=o.families,
+        scenes=o.scenes,
+        threshold=o.saliency_threshold,
+        seed=o.seed,
+        gate=o.gate,
     ),
     "ablation-tune": lambda cal, o: ablation_study(
-        cal, families=o.families, scenes=o.scenes, thresholds=o.thresholds or [0.15], seed=o.seed
+        cal,
+        families=o.families,
+        scenes=o.scenes,
+        thresholds=o.thresholds or [0.15],
+        seed=o.seed,
+        fractions=o.fractions,
     ),
 }
 

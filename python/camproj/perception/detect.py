@@ -145,6 +145,8 @@ class DetectionParams:
     # "pixels": the seed's intersection (Fig. 3 f with the disparity, pixel by pixel);
     # "regions": each region of the pre-processed disparity is kept whole when at least
     # region_salient_fraction of its pixels are above the threshold, dropped otherwise.
+    # Measured (docs/perception.md, "What each cue earns"): "regions" detects as depth only
+    # does, and numbers the cable as depth only does; "pixels" stays the default.
     saliency_gate: str = "pixels"
     region_salient_fraction: float = 0.25
     # Beyond the seed: objects whose footprint on the table (the convex hull of their points

@@ -25,7 +25,7 @@ from camproj.perception.figures import overlay
 from camproj.perception.live import capture_blanked
 from camproj.sim.families import FAMILIES, family_scene
 from camproj.sim.rig import SimRig
-from camproj.trials.ablation_study import TEST_SEED0
+from camproj.trials.ablation_study import TEST_SEED0, THRESHOLD
 
 
 def _tile(img: np.ndarray, title: str, size: tuple[int, int]) -> np.ndarray:
@@ -61,9 +61,7 @@ def main() -> None:
     ap.add_argument("dir")
     ap.add_argument("--out", help="where the pictures go [DIR/figures]")
     ap.add_argument("--seed", type=int, default=TEST_SEED0)
-    ap.add_argument(
-        "--saliency-threshold", type=float, default=DetectionParams().saliency_threshold
-    )
+    ap.add_argument("--saliency-threshold", type=float, default=THRESHOLD)
     a = ap.parse_args()
     out = Path(a.out) if a.out else Path(a.dir) / "figures"
     out.mkdir(parents=True, exist_ok=True)

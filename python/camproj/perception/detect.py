@@ -138,7 +138,7 @@ class DetectionParams:
     # the workspace volume in the calibration's table frame (the range threshold of 3.3)
     workspace_x_m: tuple[float, float] = (-0.30, 0.30)
     workspace_y_m: tuple[float, float] = (-0.22, 0.22)
-    saliency_threshold: float = 0.25  # on the [0, 1] saliency map (docs/parameters.md, #20)
+    saliency_threshold: float = 0.15  # on the [0, 1] saliency map (#20 chose 0.25: parameters.md)
     weight_tau: float = 0.5  # the threshold τ of p(M), a fraction of each map's maximum
     min_area_px: int = 150  # regions smaller than this (full-resolution pixels) are dropped
     # Beyond the seed (issue #20): how the thresholded saliency gates the disparity regions.

@@ -41,6 +41,8 @@ from camproj.trials.runner import Study, TrialSpec, WorkerState, study_context
 TUNE_SEED0 = 20000
 TEST_SEED0 = 30000
 BASELINES = ("open3d", "trivial")
+# the saliency threshold chosen on the tuning scenes (docs/parameters.md); the study's default
+THRESHOLD = 0.25
 
 
 def arms(
@@ -179,7 +181,7 @@ def ablation_study(
     fractions: list[float] | None = None,
 ) -> Study:
     fams = list(families or FAMILIES)
-    thr = DetectionParams().saliency_threshold if threshold is None else threshold
+    thr = THRESHOLD if threshold is None else threshold
     specs = plan(fams, scenes, tune=bool(thresholds), seed=seed)
     name = "ablation-tune" if thresholds else "ablation"
     return Study(

@@ -243,6 +243,7 @@ def cmd_trials(args: argparse.Namespace) -> int:
         clutter=args.clutter,
         sensors=args.sensors or "realistic",
     )
+    options = _ablation_options(args, options)
     if args.rerun:
         from camproj.trials.one import record_trial
 
@@ -264,6 +265,37 @@ def cmd_trials(args: argparse.Namespace) -> int:
     print(f"{stats.ran} trials run, {stats.skipped} already done, in {stats.elapsed_s:.1f} s "
           f"-> {Path(args.out) / 'trials.db'}")  # fmt: skip
     return 0
+
+
+def _ablation_options(args: argparse.Namespace, options: object) -> object:
+    """``--families``, ``--thresholds`` and ``--saliency-threshold`` of the ablation study."""
+    import dataclasses
+
+    def floats(text: str | None, flag: str) -> list[float] | None:
+        if not text:
+            return None
+        try:
+            return [float(v) for v in text.split(",")]
+        except ValueError:
+            raise InputError(flag, f"expected comma-separated numbers, got {text!r}") from None
+
+    gate = {}
+    if args.gate:
+        if args.gate not in ("pixels", "regions"):
+            raise InputError("--gate", f"expected pixels or regions, got {args.gate!r}")
+        gate["saliency_gate"] = args.gate
+    if args.salient_fraction is not None:
+        if not 0 <= args.salient_fraction <= 1:
+            raise InputError("--salient-fraction", f"expected [0, 1], got {args.salient_fraction}")
+        gate["region_salient_fraction"] = args.salient_fraction
+    return dataclasses.replace(
+        options,
+        families=args.families.split(",") if args.families else None,
+        thresholds=floats(args.thresholds, "--thresholds"),
+        saliency_threshold=args.saliency_threshold,
+        gate=gate or None,
+        fractions=floats(args.fractions, "--fractions"),
+    )
 
 
 def _g2f_trials(args: argparse.Namespace) -> int:
@@ -541,7 +573,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument(
         "study",
         choices=["single", "multi", "patterns", "grasp", "coersu-recognition", "coersu-pose",
-                 "coersu-pick", "g2f-stereo", "g2f-recognition", "g2f-pick", "faults"],
+                 "coersu-pick", "g2f-stereo", "g2f-recognition", "g2f-pick", "faults",
+                 "ablation", "ablation-tune"],
         help="single- or multi-object detection (Sec. 5.2), the patterns' placement, or "
         "grasping (Sec. 5.3); faults: each fault of docs/reliability.md injected into "
         "--repeats grasps (fault seeds 0..)",
@@ -573,6 +606,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tr.add_argument("--g2f-objects", type=int, default=4, help="g2f-pick: labelled boxes [4]")
     tr.add_argument("--g2f-starts", type=int, default=1, help="g2f-pick: start poses [1]")
+    tr.add_argument("--families", help="ablation: scene families, comma-separated [all]")
+    tr.add_argument("--thresholds", help="ablation-tune: saliency thresholds to compare")
+    tr.add_argument("--fractions", help="ablation-tune: region-gate salient fractions to compare")
+    tr.add_argument("--gate", help="ablation: pixels or regions [DetectionParams.saliency_gate]")
+    tr.add_argument("--salient-fraction", type=float, help="ablation: region-gate fraction")
+    tr.add_argument(
+        "--saliency-threshold", type=float, help="ablation: the detector's saliency threshold"
+    )
     tr.add_argument("--workers", type=int, help="local worker processes [all cores]")
     tr.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask distributed scheduler")
     _sensors_arg(tr)

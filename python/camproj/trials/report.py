@@ -472,6 +472,10 @@ def write_report(folder: Path) -> Path:
                 lines += g2f_pick_md(sel)
             elif study.startswith("coersu-"):
                 lines += _coersu_md(study, sel)
+            elif study.startswith("ablation"):
+                from camproj.trials.ablation_study import ablation_md
+
+                lines += ablation_md(sel)
             else:  # a study the report has no table for yet: its outcome counts
                 ok = sum(r["success"] for r in sel)
                 lines.append(f"Successful trials: {ok} of {len(sel)} ({_pct(ok / len(sel))}).")
@@ -503,6 +507,10 @@ def study_markdown(folder: Path, study: str) -> str:
         lines = g2f_pick_md(rows) + ["", _throughput_md(throughput(runs, study))]
     elif study.startswith("coersu-"):
         lines = _coersu_md(study, rows) + ["", _throughput_md(throughput(runs, study))]
+    elif study.startswith("ablation"):
+        from camproj.trials.ablation_study import ablation_md
+
+        lines = ablation_md(rows) + ["", _throughput_md(throughput(runs, study))]
     else:
         lines = [_throughput_md(throughput(runs, study))]
     return "\n".join([f"# {TITLES.get(study, study)}", ""] + lines) + "\n"

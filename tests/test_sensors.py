@@ -13,7 +13,7 @@ from camproj.rig.protocols import Intrinsics
 from camproj.scenes import scene_path
 from camproj.sim.depth_model import KinectDepthModel
 from camproj.sim.rig_config import RigConfig
-from camproj.sim.scene import parse_scene
+from camproj.sim.scene import parse_scene, scene_to_dict
 from camproj.sim.sensors import (
     ArmModel,
     ColourCameraModel,
@@ -58,6 +58,31 @@ def test_colour_noise_at_mid_grey_is_the_documented_level():
     # shot noise: brighter is noisier
     bright = model.expose(np.full((200, 200, 3), 230, np.uint8), np.random.default_rng(1))
     assert bright.astype(float).std() > out.std()
+
+
+def test_colour_noise_scale_scales_both_cameras_noise_and_nothing_else():
+    base = parse_scene(EMPTY).rig_config().sensor_model
+    for scale in (0, 2, 4.0):
+        scene = parse_scene({**EMPTY, "colour_noise_scale": scale})
+        assert parse_scene(scene_to_dict(scene)) == scene  # the rig file keeps it
+        m = scene.rig_config().sensor_model
+        for cam, ref in ((m.kinect_rgb, base.kinect_rgb), (m.wrist, base.wrist)):
+            assert np.allclose(cam.noise_sigma_dn([0, 128, 255]),
+                               scale * ref.noise_sigma_dn([0, 128, 255]))  # fmt: skip
+            assert (cam.distortion, cam.exposure_drift, cam.latency_s) == (
+                ref.distortion, ref.exposure_drift, ref.latency_s)  # fmt: skip
+        assert (m.arm, m.projector) == (base.arm, base.projector)
+    quiet = parse_scene({**EMPTY, "colour_noise_scale": 0}).rig_config().sensor_model.wrist
+    quiet = ColourCameraModel(**{**quiet.__dict__, "exposure_drift": 0.0,
+                                 "white_balance_drift": 0.0})  # fmt: skip
+    flat = np.full((50, 50, 3), 128, np.uint8)
+    assert np.array_equal(quiet.expose(flat, np.random.default_rng(0)), flat)
+
+
+@pytest.mark.parametrize("bad", [-1, "2", True, None, float("inf")])
+def test_a_bad_colour_noise_scale_names_the_field(bad):
+    with pytest.raises(SceneError, match="colour_noise_scale"):
+        parse_scene({**EMPTY, "colour_noise_scale": bad})
 
 
 def test_exposure_drift_changes_frames_by_about_its_sigma():

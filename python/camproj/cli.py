@@ -213,6 +213,7 @@ def cmd_trials(args: argparse.Namespace) -> int:
         hard_starts=args.hard_starts,
         clutter=args.clutter,
         sensors=args.sensors or "realistic",
+        noise_levels=_noise_levels(args.noise_levels),
     )
     stats = run_named(
         args.study,
@@ -227,6 +228,19 @@ def cmd_trials(args: argparse.Namespace) -> int:
     print(f"{stats.ran} trials run, {stats.skipped} already done, in {stats.elapsed_s:.1f} s "
           f"-> {Path(args.out) / 'trials.db'}")  # fmt: skip
     return 0
+
+
+def _noise_levels(text: str) -> tuple:
+    """``--noise-levels``: comma-separated numbers >= 0."""
+    import math
+
+    try:
+        levels = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise InputError("--noise-levels", f"expected numbers like 0,1,2,4, got {text!r}") from None
+    if not levels or any(not (math.isfinite(x) and x >= 0) for x in levels):
+        raise InputError("--noise-levels", f"expected numbers >= 0, got {text!r}")
+    return levels
 
 
 def _g2f_trials(args: argparse.Namespace) -> int:
@@ -473,7 +487,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser("trials", help="run a study of the seed's Sec. 5 (resumable)")
     tr.add_argument(
         "study",
-        choices=["single", "multi", "patterns", "grasp", "coersu-recognition", "coersu-pose",
+        choices=["single", "multi", "patterns", "grasp", "residual", "coersu-recognition",
+                 "coersu-pose",
                  "coersu-pick", "g2f-stereo", "g2f-recognition", "g2f-pick"],
         help="single- or multi-object detection (Sec. 5.2), the patterns' placement, or "
         "grasping (Sec. 5.3)",
@@ -502,6 +517,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tr.add_argument(
         "--clutter", action="store_true", help="grasp: scenes with an occluding pair (2-8 mm apart)"
+    )
+    tr.add_argument(
+        "--noise-levels",
+        default="0,1,2,4",
+        help="residual: colour noise levels, x the default cameras' [0,1,2,4]",
     )
     tr.add_argument("--g2f-objects", type=int, default=4, help="g2f-pick: labelled boxes [4]")
     tr.add_argument("--g2f-starts", type=int, default=1, help="g2f-pick: start poses [1]")

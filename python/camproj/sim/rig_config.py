@@ -100,7 +100,8 @@ class RigConfig:
 
     def with_overrides(self, rig: dict, source: str | None = None) -> RigConfig:
         """Apply a scene file's optional ``camera``, ``projector``, ``lighting`` and
-        ``sensors`` (``"realistic"`` or ``"ideal"``) keys.
+        ``sensors`` (``"realistic"`` or ``"ideal"``) and ``colour_noise_scale`` (the
+        colour cameras' noise σ times this, ≥ 0, default 1) keys.
 
         Raises :class:`SceneError` naming the offending field.
         """
@@ -119,6 +120,16 @@ class RigConfig:
                     "sensors", f"expected one of {list(SENSOR_MODES)}, got {mode!r}", source
                 )
             cfg = replace(cfg, sensors=mode)
+        if "colour_noise_scale" in rig:
+            # both colour cameras' shot + read noise times this factor (default 1: the
+            # documented cameras, docs/rig.md); realistic mode only (ideal has none)
+            scale = rig["colour_noise_scale"]
+            ok = isinstance(scale, (int, float)) and not isinstance(scale, bool)
+            if not (ok and _finite(scale) and scale >= 0):
+                raise SceneError(
+                    "colour_noise_scale", f"expected a finite number >= 0, got {scale!r}", source
+                )
+            cfg = replace(cfg, sensor_model=cfg.sensor_model.with_colour_noise(scale))
         return cfg
 
 

@@ -25,8 +25,9 @@ yaw, to stand up a mesh modelled y-up; the spawn rotation is ``Rz(yaw) @ Rx(roll
 colours), ``lying`` (cylinder and capsule only: laid on its side, axis along the yaw
 direction) and ``name`` (a label). Top-level keys: ``name`` (required), ``seed``
 (default 0), ``objects`` (default empty) and the rig overrides ``camera``,
-``projector``, ``lighting`` and ``sensors`` (``"realistic"``, the default, or ``"ideal"``;
-see :meth:`RigConfig.with_overrides`).
+``projector``, ``lighting``, ``sensors`` (``"realistic"``, the default, or ``"ideal"``)
+and ``colour_noise_scale`` (both colour cameras' shot and read noise σ times this, ≥ 0,
+default 1; see :meth:`RigConfig.with_overrides`).
 
 A URDF object's ``xy`` is where its base link frame goes (PyBullet's ``loadURDF``
 ``basePosition``), not its centre of mass. Every error is a :class:`SceneError` whose
@@ -53,8 +54,9 @@ __all__ = ["ObjectSpec", "Scene", "load_scene", "parse_object", "parse_scene", "
 
 INTERPENETRATION_TOL_M = 0.001  # footprints may overlap by this much (touching is fine)
 
-TOP_KEYS = ("name", "seed", "objects", "camera", "projector", "lighting", "sensors")
-RIG_KEYS = ("camera", "projector", "lighting", "sensors")
+TOP_KEYS = ("name", "seed", "objects", "camera", "projector", "lighting", "sensors",
+            "colour_noise_scale")  # fmt: skip
+RIG_KEYS = ("camera", "projector", "lighting", "sensors", "colour_noise_scale")
 OBJECT_KEYS = (
     "shape",
     "urdf",

@@ -369,3 +369,18 @@ class SensorModel:
     projector: ProjectorOptics = field(default_factory=ProjectorOptics)
     arm: ArmModel = field(default_factory=ArmModel)
     gripper: GripperModel = field(default_factory=GripperModel)
+
+    def with_colour_noise(self, scale: float) -> SensorModel:
+        """This model with both colour cameras' shot and read noise standard deviation
+        times ``scale`` (:meth:`ColourCameraModel.scaled_noise`; 0: no noise); their
+        drift, lens, blur and latency unchanged. The rig file's ``colour_noise_scale``
+        (:meth:`camproj.sim.rig_config.RigConfig.with_overrides`) sets it; the residual
+        study (:mod:`camproj.trials.residual_study`) sweeps it."""
+        from dataclasses import replace
+
+        s = float(scale)
+        if not (np.isfinite(s) and s >= 0.0):
+            raise ValueError(f"colour_noise_scale: expected a finite number >= 0, got {scale!r}")
+        return replace(
+            self, kinect_rgb=self.kinect_rgb.scaled_noise(s), wrist=self.wrist.scaled_noise(s)
+        )

@@ -221,13 +221,17 @@ class SimWorld:
         """
         rig = rig if rig is not None else scene.rig_config()
         same = (rig.kinect, rig.projector, rig.table_size_m, rig.arm_base_table, rig.sensors)
-        if same != (
-            self.rig.kinect,
-            self.rig.projector,
-            self.rig.table_size_m,
-            self.rig.arm_base_table,
-            self.rig.sensors,
-        ):
+        if (
+            same
+            != (
+                self.rig.kinect,
+                self.rig.projector,
+                self.rig.table_size_m,
+                self.rig.arm_base_table,
+                self.rig.sensors,
+            )
+            or rig.sensor_model != self.rig.sensor_model
+        ):  # the devices hold their models
             raise ValueError("replace_scene: the rig's geometry differs; build a new SimWorld")
         for uid in self.object_uids:
             pb.removeBody(uid, physicsClientId=self.client)

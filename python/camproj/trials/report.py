@@ -23,7 +23,8 @@ SEED_SINGLE = 0.936
 SEED_TABLE_I = {"no_occlusion": 0.905, "with_occlusion": 0.824, "all": 0.865}
 SEED_OVERLAP = 0.031
 TITLES = {"single": "Single objects", "multi": "Multiple objects", "patterns": "Patterns",
-          "grasp": "Grasping (SIPVS against IBVS and PBVS)"}  # fmt: skip
+          "grasp": "Grasping (SIPVS against IBVS and PBVS)",
+          "residual": "The servo's residual against colour noise"}  # fmt: skip
 GALLERY_SHOWN = 8
 
 
@@ -430,6 +431,11 @@ def write_report(folder: Path) -> Path:
                 from camproj.trials.g2f_study import g2f_pick_md
 
                 lines += g2f_pick_md(sel)
+            elif study == "residual":
+                from camproj.trials.residual_study import residual_md, residual_plot
+
+                lines += residual_md(sel) + [""]
+                lines += [f"![{p}]({p})" for p in residual_plot(folder / "plots", sel)]
             else:  # a study the report has no table for yet: its outcome counts
                 ok = sum(r["success"] for r in sel)
                 lines.append(f"Successful trials: {ok} of {len(sel)} ({_pct(ok / len(sel))}).")
@@ -459,6 +465,10 @@ def study_markdown(folder: Path, study: str) -> str:
         from camproj.trials.g2f_study import g2f_pick_md
 
         lines = g2f_pick_md(rows) + ["", _throughput_md(throughput(runs, study))]
+    elif study == "residual":
+        from camproj.trials.residual_study import residual_md
+
+        lines = residual_md(rows) + ["", _throughput_md(throughput(runs, study))]
     else:
         lines = [_throughput_md(throughput(runs, study))]
     return "\n".join([f"# {TITLES.get(study, study)}", ""] + lines) + "\n"

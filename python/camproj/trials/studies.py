@@ -23,6 +23,7 @@ from camproj.sim.scene import parse_scene
 from camproj.trials.detection_study import detection_study
 from camproj.trials.grasp_study import CONTROLLERS, START_MODES, grasp_study
 from camproj.trials.pattern_study import pattern_study
+from camproj.trials.residual_study import NOISE_LEVELS, residual_study
 from camproj.trials.runner import RunStats, Study, run
 from camproj.trials.store import StudyLock
 
@@ -39,6 +40,7 @@ class Options:
     hard_starts: int = 3  # grasp: hard starts per scene (start mode random)
     clutter: bool = False  # grasp: scenes with an occluding pair
     sensors: str = "realistic"  # the rig's sensor mode (camproj.sim.sensors)
+    noise_levels: tuple = NOISE_LEVELS  # residual: colour noise x the default
 
 
 STUDIES: dict[str, Callable[[object, Options], Study]] = {
@@ -57,6 +59,16 @@ STUDIES: dict[str, Callable[[object, Options], Study]] = {
         seed=o.seed,
         hard_starts=o.hard_starts,
         clutter=o.clutter,
+    ),
+    "residual": lambda cal, o: residual_study(
+        cal,
+        scenes=o.scenes,
+        levels=o.noise_levels,
+        controllers=o.controllers,
+        seed=o.seed,
+        starts=o.starts,
+        hard_starts=o.hard_starts,
+        sensors=o.sensors,
     ),
 }
 

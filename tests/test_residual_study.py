@@ -56,3 +56,21 @@ def test_table_and_plot_show_each_controller_and_level(tmp_path):
     paths = residual_plot(tmp_path / "plots", rows)
     assert paths == ["plots/residual_vs_noise.png"]
     assert (tmp_path / paths[0]).stat().st_size > 1000
+
+
+def test_a_worker_rebuilds_its_rig_for_another_noise_level():
+    from camproj.trials.runner import WorkerState
+
+    quiet = parse_scene({"name": "e", "seed": 1, "objects": [], "colour_noise_scale": 0})
+    loud = parse_scene({"name": "e", "seed": 1, "objects": [], "colour_noise_scale": 3})
+    state = WorkerState({"sensors": "realistic"})
+    try:
+        rig = state.rig_for(quiet, 1)
+        with pytest.raises(ValueError, match="differs"):
+            rig.world.replace_scene(loud, loud.rig_config())  # the devices hold their models
+        rig2 = state.rig_for(loud, 1)
+        assert rig2 is not rig
+        assert rig2.world.rig.sensor_model.wrist.read_noise_dn == pytest.approx(3 * 1.5)
+        assert state.rig_for(loud, 2) is rig2  # same level: reused
+    finally:
+        state.close()

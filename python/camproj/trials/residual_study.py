@@ -190,7 +190,7 @@ def residual_plot(folder: object, rows: list[dict]) -> list[str]:
         ax.set_xlabel("colour noise (× default)")
         ax.set_ylabel(label)
         ax.set_xticks(sorted({x for c in s for x in s[c]}))
-        ax.set_ylim(bottom=0)
+        ax.set_ylim(0, 1.15 * ax.get_ylim()[1])  # from zero, the top points not on the frame
     axes[0].legend()
     fig.suptitle("residual against colour noise (median, 10–90 % band)")
     fig.tight_layout()

@@ -26,7 +26,8 @@ TITLES = {"single": "Single objects", "multi": "Multiple objects", "patterns": "
           "grasp": "Grasping (SIPVS against IBVS and PBVS)",
           "coersu-recognition": "COERSU recognition (seed 002, Sec. 3.2)",
           "coersu-pose": "COERSU yaw of the elongated objects (seed 002, Sec. 3.6)",
-          "coersu-pick": "COERSU pick and verification (seed 002, Secs. 3.3-3.7)"}  # fmt: skip
+          "coersu-pick": "COERSU pick and verification (seed 002, Secs. 3.3-3.7)",
+          "residual": "The servo's residual against colour noise"}  # fmt: skip
 GALLERY_SHOWN = 8
 
 
@@ -476,6 +477,11 @@ def write_report(folder: Path) -> Path:
                 from camproj.trials.ablation_study import ablation_md
 
                 lines += ablation_md(sel)
+            elif study == "residual":
+                from camproj.trials.residual_study import residual_md, residual_plot
+
+                lines += residual_md(sel) + [""]
+                lines += [f"![{p}]({p})" for p in residual_plot(folder / "plots", sel)]
             else:  # a study the report has no table for yet: its outcome counts
                 ok = sum(r["success"] for r in sel)
                 lines.append(f"Successful trials: {ok} of {len(sel)} ({_pct(ok / len(sel))}).")
@@ -511,6 +517,10 @@ def study_markdown(folder: Path, study: str) -> str:
         from camproj.trials.ablation_study import ablation_md
 
         lines = ablation_md(rows) + ["", _throughput_md(throughput(runs, study))]
+    elif study == "residual":
+        from camproj.trials.residual_study import residual_md
+
+        lines = residual_md(rows) + ["", _throughput_md(throughput(runs, study))]
     else:
         lines = [_throughput_md(throughput(runs, study))]
     return "\n".join([f"# {TITLES.get(study, study)}", ""] + lines) + "\n"

@@ -24,6 +24,7 @@ from camproj.trials.ablation_study import ablation_study
 from camproj.trials.detection_study import detection_study
 from camproj.trials.grasp_study import CONTROLLERS, START_MODES, grasp_study
 from camproj.trials.pattern_study import pattern_study
+from camproj.trials.residual_study import NOISE_LEVELS, residual_study
 from camproj.trials.runner import RunStats, Study, run
 from camproj.trials.store import StudyLock
 
@@ -45,6 +46,7 @@ class Options:
     saliency_threshold: float | None = None  # ablation: the detector's threshold
     gate: dict | None = None  # ablation: DetectionParams' saliency_gate overrides
     fractions: list[float] | None = None  # ablation-tune: region-gate fractions compared
+    noise_levels: tuple = NOISE_LEVELS  # residual: colour noise x the default
 
 
 STUDIES: dict[str, Callable[[object, Options], Study]] = {
@@ -79,6 +81,16 @@ STUDIES: dict[str, Callable[[object, Options], Study]] = {
         thresholds=o.thresholds or [0.15],
         seed=o.seed,
         fractions=o.fractions,
+    ),
+    "residual": lambda cal, o: residual_study(
+        cal,
+        scenes=o.scenes,
+        levels=o.noise_levels,
+        controllers=o.controllers,
+        seed=o.seed,
+        starts=o.starts,
+        hard_starts=o.hard_starts,
+        sensors=o.sensors,
     ),
 }
 

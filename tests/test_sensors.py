@@ -119,6 +119,34 @@ def test_projector_vignetting_and_defocus():
     assert width[0] == 0 and width[1] >= 2
 
 
+def test_optical_levels_equal_the_per_pixel_blur():
+    """The kept blur levels (one bitmap, many depths) give exactly the bitmap of blurring
+    at the level nearest each pixel's sigma (argmin, ties to the lower level)."""
+    from camproj.sim.sensors import DEFOCUS_LEVELS_PX, OpticalLevels, defocus_level
+
+    rng = np.random.default_rng(3)
+    bitmap = cv2.GaussianBlur(rng.integers(0, 256, (80, 128)).astype(np.uint8), (5, 5), 1.5)
+    sigma = rng.uniform(0.0, 5.0, (80, 128))
+    sigma[:10] = 0.25  # a midpoint: the lower level
+    optics = ProjectorOptics()
+    levels = np.array(DEFOCUS_LEVELS_PX)
+    idx = np.argmin(np.abs(sigma[..., None] - levels), axis=-1)
+    assert np.array_equal(defocus_level(sigma), idx)
+    light = (bitmap.astype(np.float32) / 255.0) ** np.float32(2.2)
+    u = (np.arange(128, dtype=np.float32) - 63.5) / 63.5
+    v = (np.arange(80, dtype=np.float32) - 39.5) / 39.5
+    light = light * (1.0 - np.float32(optics.vignetting) * (u[None] ** 2 + v[:, None] ** 2) / 2)
+    want = light.copy()
+    for i in range(1, len(levels)):
+        want[idx == i] = cv2.GaussianBlur(light, (0, 0), float(levels[i]))[idx == i]
+    want = np.clip(np.rint(255.0 * np.clip(want, 0, 1) ** np.float32(1 / 2.2)), 0, 255)
+    kept = OpticalLevels(bitmap, optics)
+    kept.compose(defocus_level(sigma[::-1]))  # another depth map first: the levels are kept
+    assert np.array_equal(kept.compose(defocus_level(sigma)), want.astype(np.uint8))
+    assert np.array_equal(projector_optical_bitmap(bitmap, optics, sigma), want.astype(np.uint8))
+    assert not OpticalLevels(np.zeros_like(bitmap), optics).compose(idx).any()
+
+
 # -- depth against the published Kinect v1 figures -------------------------------------
 def test_depth_noise_follows_khoshelham_and_elberink():
     """Khoshelham & Elberink (Sensors 2012): the random error grows with z², about

@@ -49,7 +49,7 @@ def dot_centroid(
     H, W = img.shape
     if x0 < 0 or y0 < 0 or x1 > W or y1 > H:
         return None
-    win = img[y0:y1, x0:x1]
+    win = img[y0:y1, x0:x1].astype(np.float64)
     if background is None:
         border = np.concatenate([win[0], win[-1], win[1:-1, 0], win[1:-1, -1]])
         background = float(np.median(border))
@@ -121,10 +121,9 @@ def recentre_on_dots(
     peak less than half the arrow's Hough threshold above the background) leaves its
     point as KLT put it."""
     out = np.array(px, dtype=float)
-    img_f = img.astype(np.float64)
     for i, ((x, y), r) in enumerate(zip(out, np.asarray(radius_px, dtype=int))):
         c = dot_centroid(
-            img_f, x, y, int(r), background=None, min_peak=params.arrow.hough_threshold / 2
+            img, x, y, int(r), background=None, min_peak=params.arrow.hough_threshold / 2
         )
         if c is not None:
             out[i] = c

@@ -22,7 +22,7 @@ from camproj import _core
 from camproj.frames import inv_T
 from camproj.rig.protocols import Intrinsics
 from camproj.sim.render import RenderedView
-from camproj.sim.sensors import projector_optical_bitmap
+from camproj.sim.sensors import OpticalLevels, defocus_level
 from camproj.sim.world import SimWorld
 
 
@@ -97,6 +97,9 @@ class ProjectorLight:
             table_m = float(-centre[2] / axis[2]) if axis[2] < 0 else 1.0
             self.focus_m = self.optics.focus_m or table_m
         self._optical: tuple = (None, -1, None)
+        self._levels: OpticalLevels | None = None  # the shown bitmap's blur levels
+        self._level_idx: np.ndarray | None = None  # per bitmap pixel, for the shadow map
+        self._level_version = -1
 
     def optical_bitmap(self, bitmap: np.ndarray) -> np.ndarray:
         """What the kernel composites for ``bitmap``: itself in ideal mode, else the
@@ -107,19 +110,28 @@ class ProjectorLight:
         cached, version, out = self._optical
         if cached is bitmap and version == self._shadow_version:
             return out
-        h, w = bitmap.shape[:2]
-        z = cv2.resize(shadow, (w, h), interpolation=cv2.INTER_NEAREST)
-        sigma = np.where(
-            z > 0, self.optics.blur_sigma_px(z, float(self.K_proj[0, 0]), self.focus_m), 0.0
-        )
-        out = projector_optical_bitmap(bitmap, self.optics, sigma)
+        levels = self._levels
+        if levels is None or levels.bitmap is not bitmap:
+            levels = self._levels = OpticalLevels(bitmap, self.optics)
+        if self._level_version != self._shadow_version:
+            # each projector pixel's defocus level, at the shadow map's resolution, then
+            # spread to the bitmap's by nearest neighbour (the same pixels as resizing the
+            # depth first: the level is a per-pixel function of the depth)
+            sigma = np.where(
+                shadow > 0,
+                self.optics.blur_sigma_px(shadow, float(self.K_proj[0, 0]), self.focus_m), 0.0,
+            )  # fmt: skip
+            h, w = bitmap.shape[:2]
+            idx = defocus_level(sigma)
+            self._level_idx = cv2.resize(idx, (w, h), interpolation=cv2.INTER_NEAREST)
+            self._level_version = self._shadow_version
+        out = levels.compose(self._level_idx)
         self._optical = (bitmap, self._shadow_version, out)
         return out
 
     def shadow_map(self) -> np.ndarray:
         if self._shadow_version != self.world.version or self._shadow is None:
-            view = self.world.renderer.render(self.T_table_p, self.shadow_intr)
-            self._shadow = view.depth_m
+            self._shadow = self.world.renderer.render_depth(self.T_table_p, self.shadow_intr)
             self._shadow_version = self.world.version
         return self._shadow
 

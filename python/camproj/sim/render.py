@@ -82,6 +82,18 @@ def _gl(M: np.ndarray) -> list[float]:
     return M.T.reshape(-1).tolist()  # PyBullet takes column-major 4x4 matrices
 
 
+def _metric_depth(zbuf: object, H: int, W: int) -> np.ndarray:
+    """OpenGL's [0, 1] depth buffer as metric z-depth (float32, m; 0 beyond the far
+    plane), computed in float64 in place: ``far near / (far - (far - near) z)``."""
+    z = np.reshape(np.asarray(zbuf, dtype=np.float64), (H, W))
+    far = z >= 1.0 - 1e-7
+    depth = np.multiply(z, FAR_M - NEAR_M)
+    np.subtract(FAR_M, depth, out=depth)
+    np.divide(FAR_M * NEAR_M, depth, out=depth)
+    depth[far] = 0.0
+    return depth.astype(np.float32)
+
+
 class Renderer:
     """Renders pinhole views of one PyBullet client."""
 
@@ -120,15 +132,26 @@ class Renderer:
             _, _, rgba, zbuf, seg = self._get_image(T_table_view, intr, renderer, offset)
         H, W = intr.height, intr.width
         rgb = np.ascontiguousarray(np.reshape(rgba, (H, W, 4))[:, :, :3], dtype=np.uint8)
-        z = np.reshape(np.asarray(zbuf, dtype=np.float64), (H, W))
-        depth = FAR_M * NEAR_M / (FAR_M - (FAR_M - NEAR_M) * z)
-        depth[z >= 1.0 - 1e-7] = 0.0
-        seg = np.reshape(np.asarray(seg, dtype=np.int64), (H, W)).astype(np.int32)
-        return RenderedView(rgb, depth.astype(np.float32), seg)
+        seg = np.reshape(np.asarray(seg), (H, W)).astype(np.int32)
+        return RenderedView(rgb, _metric_depth(zbuf, H, W), seg)
+
+    def render_depth(self, T_table_view: np.ndarray, intr: Intrinsics) -> np.ndarray:
+        """Only the metric z-depth of the view (float32, 0 where nothing lies within the
+        far plane): the same depth as :meth:`render`'s, without the segmentation mask's
+        pass (a shadow map needs no more)."""
+        egl = self.name == "egl"
+        renderer = pb.ER_BULLET_HARDWARE_OPENGL if egl else pb.ER_TINY_RENDERER
+        offset = (0.0, 0.0) if egl else TINY_PIXEL_OFFSET
+        with quiet_fds():
+            _, _, _, zbuf, _ = self._get_image(
+                T_table_view, intr, renderer, offset, pb.ER_NO_SEGMENTATION_MASK
+            )
+        return _metric_depth(zbuf, intr.height, intr.width)
 
     def _get_image(
-        self, T_table_view: np.ndarray, intr: Intrinsics, renderer: int, offset: tuple[float, float]
-    ) -> tuple:
+        self, T_table_view: np.ndarray, intr: Intrinsics, renderer: int,
+        offset: tuple[float, float], flags: int = pb.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
+    ) -> tuple:  # fmt: skip
         return pb.getCameraImage(
             intr.width,
             intr.height,
@@ -140,7 +163,7 @@ class Renderer:
             lightAmbientCoeff=0.65,
             lightDiffuseCoeff=0.35,
             lightSpecularCoeff=0.02,
-            flags=pb.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
+            flags=flags,
             physicsClientId=self.client,
         )
 

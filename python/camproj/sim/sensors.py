@@ -181,11 +181,20 @@ class ColourCameraModel:
         gain = (1.0 + self.exposure_drift * rng.standard_normal()) * (
             1.0 + self.white_balance_drift * rng.standard_normal(3)
         )
-        signal = rgb.astype(np.float32) * gain.astype(np.float32)
+        signal = rgb.astype(np.float32)
+        signal *= gain.astype(np.float32)
         np.clip(signal, 0.0, 255.0, out=signal)
-        sigma = np.sqrt(np.float32(self.read_noise_dn**2) + np.float32(self.shot_gain_dn) * signal)
-        noisy = signal + sigma * rng.standard_normal(signal.shape, dtype=np.float32)
-        return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+        # in place, the same float32 operations (and values) as
+        # signal + sqrt(read² + gain signal) * N(0, 1)
+        sigma = np.multiply(signal, np.float32(self.shot_gain_dn))
+        sigma += np.float32(self.read_noise_dn**2)
+        np.sqrt(sigma, out=sigma)
+        noisy = rng.standard_normal(signal.shape, dtype=np.float32)
+        noisy *= sigma
+        noisy += signal
+        np.rint(noisy, out=noisy)
+        np.clip(noisy, 0, 255, out=noisy)
+        return noisy.astype(np.uint8)
 
 
 class ColourSensor:
@@ -257,31 +266,70 @@ class ProjectorOptics:
 _GAMMA = 2.2
 
 
+DEFOCUS_LEVELS_PX = (0.0, 0.5, 1.0, 1.5, 2.5, 4.0)  # the blur levels of the optics, sigma px
+
+
+def defocus_level(sigma_px: np.ndarray) -> np.ndarray:
+    """Index into :data:`DEFOCUS_LEVELS_PX` of the level nearest each ``sigma_px`` (ties
+    to the lower level, as ``argmin`` of the distances would)."""
+    levels = np.asarray(DEFOCUS_LEVELS_PX)
+    mids = 0.5 * (levels[1:] + levels[:-1])
+    s = np.asarray(sigma_px, dtype=np.float64)
+    # near a midpoint both distances are exact in float64 (Sterbenz: the levels are
+    # within a factor 2 of it), so this is argmin's choice bit for bit
+    idx = np.searchsorted(mids, s, side="left")
+    return idx.astype(np.uint8)
+
+
+class OpticalLevels:
+    """One bitmap's linear light (gamma, vignetting) blurred at each defocus level and
+    encoded back to 8 bits, each level made when first asked for: the per-depth part of
+    :func:`projector_optical_bitmap` is then a per-pixel choice of level. Every pixel's
+    value is exactly the one-shot function's (the encoding is per pixel)."""
+
+    def __init__(self, bitmap: np.ndarray, optics: ProjectorOptics) -> None:
+        self.bitmap = bitmap
+        light = (bitmap.astype(np.float32) / 255.0) ** np.float32(_GAMMA)
+        h, w = bitmap.shape[:2]
+        u = (np.arange(w, dtype=np.float32) - (w - 1) / 2) / ((w - 1) / 2)
+        v = (np.arange(h, dtype=np.float32) - (h - 1) / 2) / ((h - 1) / 2)
+        fall = 1.0 - np.float32(optics.vignetting) * (u[None, :] ** 2 + v[:, None] ** 2) / 2.0
+        self.light = light * (fall if light.ndim == 2 else fall[:, :, None])
+        self._enc: dict[int, np.ndarray] = {}
+        self.dark = not bitmap.any()  # no light: every level is black
+
+    def level(self, i: int) -> np.ndarray:
+        if i not in self._enc:
+            sigma = DEFOCUS_LEVELS_PX[i]
+            out = self.light if sigma == 0.0 else cv2.GaussianBlur(self.light, (0, 0), sigma)
+            enc = 255.0 * np.clip(out, 0.0, 1.0) ** np.float32(1.0 / _GAMMA)
+            self._enc[i] = np.clip(np.rint(enc), 0, 255).astype(np.uint8)
+        return self._enc[i]
+
+    def compose(self, idx: np.ndarray) -> np.ndarray:
+        """The optical bitmap for per-pixel levels ``idx`` (:func:`defocus_level`)."""
+        if self.dark:
+            return np.zeros_like(self.bitmap)
+        present = np.unique(idx)
+        out = self.level(int(present[0])).copy()
+        for i in present[1:]:
+            sel = idx == i
+            out[sel] = self.level(int(i))[sel]
+        return out
+
+
 def projector_optical_bitmap(
     bitmap: np.ndarray, optics: ProjectorOptics, sigma_px: np.ndarray
 ) -> np.ndarray:
     """The uint8 bitmap that, through the light kernel's gamma, emits what the real
     optics would: linear light ``(b/255)^2.2`` times the vignetting, blurred per depth
     band (``sigma_px``, (Hp, Wp): each projector pixel's defocus from the depth its ray
-    meets; the image is blurred at a few levels and each pixel takes the level nearest
-    its sigma), encoded back to 8 bits (rounded: below 0.5 DN in the darkest tones).
+    meets; the image is blurred at a few levels, :data:`DEFOCUS_LEVELS_PX`, and each
+    pixel takes the level nearest its sigma), encoded back to 8 bits (rounded: below
+    0.5 DN in the darkest tones). :class:`OpticalLevels` keeps the levels of one
+    bitmap for many depths.
     """
-    light = (bitmap.astype(np.float32) / 255.0) ** np.float32(_GAMMA)
-    h, w = bitmap.shape[:2]
-    u = (np.arange(w, dtype=np.float32) - (w - 1) / 2) / ((w - 1) / 2)
-    v = (np.arange(h, dtype=np.float32) - (h - 1) / 2) / ((h - 1) / 2)
-    fall = 1.0 - np.float32(optics.vignetting) * (u[None, :] ** 2 + v[:, None] ** 2) / 2.0
-    light = light * (fall if light.ndim == 2 else fall[:, :, None])
-    levels = np.array([0.0, 0.5, 1.0, 1.5, 2.5, 4.0])
-    idx = np.argmin(np.abs(np.asarray(sigma_px)[..., None] - levels), axis=-1)
-    out = light.copy()
-    for i in np.unique(idx):
-        if levels[i] == 0.0:
-            continue
-        sel = idx == i
-        out[sel] = cv2.GaussianBlur(light, (0, 0), float(levels[i]))[sel]
-    enc = 255.0 * np.clip(out, 0.0, 1.0) ** np.float32(1.0 / _GAMMA)
-    return np.clip(np.rint(enc), 0, 255).astype(np.uint8)
+    return OpticalLevels(bitmap, optics).compose(defocus_level(sigma_px))
 
 
 @dataclass(frozen=True)

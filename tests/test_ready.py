@@ -174,3 +174,42 @@ def test_viewpoint_candidates_look_down_at_the_arrow_turned_as_in_the_goal_image
     assert len(cands) == len(DEFAULT.view.heights_m) * len(DEFAULT.view.turns_deg) * len(
         DEFAULT.view.tilts_deg
     )
+
+
+def test_clutter_and_novel_plans_and_the_neighbours_moved_count(calibration):
+    """`--clutter` scenes hold an occluding pair (from the library when the pool is novel
+    meshes only); `--objects novel` draws from random_urdfs 600-699 only; a neighbour of
+    the target pushed 2 cm counts in `neighbours_moved`, one left alone does not."""
+    import pybullet as pb
+
+    from camproj.eval.grasp import GraspTruth
+    from camproj.frames import inv_T, transform_points
+    from camproj.sim.generator import generate_scene
+    from camproj.trials.grasp_study import grasp_plan
+
+    novel = grasp_plan(2, ("ready",), ("sipvs",), seed=6, objects=["novel"])
+    names = [o["name"] for s in novel for o in s.spec["scene"]["objects"]]
+    assert names and all(600 <= int(n.split("_")[1]) <= 699 for n in names)
+    assert {s.spec["objects"] for s in novel} == {"novel"}
+    occ = grasp_plan(1, ("ready",), ("sipvs",), seed=6, objects=["novel"], clutter=True)
+    assert occ[0].spec["clutter"] and occ[0].key.startswith("multi-") and "-occ-" in occ[0].key
+
+    scene = generate_scene(14000, kind="multi", occlusion=True)
+    with SimRig(scene, sensors="ideal") as rig:
+        objs = rig.truth.objects()
+        target = objs[0]
+        p_w = transform_points(inv_T(rig.truth.T_table_w()),
+                               np.array([target["position_table"]]))[0]  # fmt: skip
+        grade = GraspTruth.for_detection(rig.truth, rig, calibration[0], p_w, 0.15)
+        assert grade.target_uid == int(target["uid"]) and grade.neighbours_moved() == 0
+        other = int(objs[1]["uid"])
+        pos, orn = pb.getBasePositionAndOrientation(other, physicsClientId=rig.world.client)
+        pb.resetBasePositionAndOrientation(other, [pos[0] + 0.02, pos[1], pos[2]], orn,
+                                           physicsClientId=rig.world.client)  # fmt: skip
+        assert grade.neighbours_moved() == 1
+        # the target itself moving (it is lifted) is not a neighbour moved
+        pos, orn = pb.getBasePositionAndOrientation(grade.target_uid,
+                                                    physicsClientId=rig.world.client)  # fmt: skip
+        pb.resetBasePositionAndOrientation(grade.target_uid, [pos[0], pos[1], pos[2] + 0.1], orn,
+                                           physicsClientId=rig.world.client)  # fmt: skip
+        assert grade.neighbours_moved() == 1

@@ -483,7 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--repeats", type=int, default=3, help="repeats per pose or scene [3]")
     tr.add_argument(
         "--objects",
-        help="single, multi: library, novel (random_urdfs 600-699), novel-tune (700-999), "
+        help="single, multi, grasp: library, novel (random_urdfs 600-699), novel-tune (700-999), "
         "all, or comma-separated names [single: the 20 default; multi: the library]",
     )
     tr.add_argument("--seed", type=int, default=0, help="study seed [0]")

@@ -36,13 +36,41 @@ def pick_target(objects: list) -> int | None:
     return min((int(o.number) for o in objects), default=None)
 
 
+def object_pool(objects: list[str] | None) -> list[str] | None:
+    """The scenes' object names: None (the library), a set name of
+    :data:`camproj.sim.library.OBJECT_SETS` (``novel``: random_urdfs 600-699, the report
+    split; ``novel-tune``: 700-999) or a list of names."""
+    from camproj.errors import InputError
+    from camproj.sim.library import OBJECT_SETS, known_name, object_set
+
+    if not objects:
+        return None
+    if len(objects) == 1 and objects[0] in OBJECT_SETS:
+        return None if objects[0] == "library" else object_set(objects[0])
+    unknown = sorted(n for n in set(objects) if not known_name(n))
+    if unknown:
+        raise InputError("--objects", f"not in the library: {', '.join(unknown)}")
+    return list(objects)
+
+
 def grasp_plan(
     scenes: int = 10, starts: tuple = ("ready",), controllers: tuple = CONTROLLERS,
-    seed: int = 0, hard_starts: int = 3, clutter: bool = False,
+    seed: int = 0, hard_starts: int = 3, clutter: bool = False, objects: list | None = None,
 ) -> list[TrialSpec]:  # fmt: skip
+    """The trials, scene by scene (so a worker's rig keeps one scene for its trials).
+    With ``clutter`` and a pool of meshes only (novel objects cannot hide one another
+    by the generator's rule), the occluding pair is drawn from the library as well, as
+    in the detection study."""
+    from camproj.sim.library import library_names
+    from camproj.trials.detection_study import _can_pair
+
     specs = []
+    pool = object_pool(objects)
+    if clutter and pool is not None and not _can_pair(pool):
+        pool = library_names() + list(pool)
     for i in range(scenes):
-        scene = generate_scene(SCENE_SEED0 + 1000 * seed + i, kind="multi", occlusion=clutter)
+        scene = generate_scene(SCENE_SEED0 + 1000 * seed + i, kind="multi", occlusion=clutter,
+                               object_names=pool)  # fmt: skip
         for mode in starts:
             for k in range(1 if mode == "ready" else hard_starts):
                 for c in controllers:
@@ -50,7 +78,8 @@ def grasp_plan(
                     # for every controller; k % 5 == 4 still picks the 150-180 deg set
                     spec = {"scene": scene_to_dict(scene), "start": mode,
                             "start_seed": 0 if mode == "ready" else 100 * i + k,
-                            "controller": c}  # fmt: skip
+                            "controller": c, "clutter": bool(clutter),
+                            "objects": ",".join(objects) if objects else "library"}  # fmt: skip
                     key = f"{scene.name}-{mode}{k}-{c}"
                     specs.append(TrialSpec(key, int(scene.seed), k, spec))
     return specs
@@ -112,9 +141,9 @@ def _why_not(res: dict) -> str:
 
 def grasp_study(calibration: object, scenes: int = 10, starts: tuple = ("ready",),
                 controllers: tuple = CONTROLLERS, seed: int = 0, hard_starts: int = 3,
-                clutter: bool = False) -> Study:  # fmt: skip
-    return Study("grasp", grasp_plan(scenes, starts, controllers, seed, hard_starts, clutter),
-                 grasp_trial, study_context(calibration))  # fmt: skip
+                clutter: bool = False, objects: list | None = None) -> Study:  # fmt: skip
+    plan = grasp_plan(scenes, starts, controllers, seed, hard_starts, clutter, objects)
+    return Study("grasp", plan, grasp_trial, study_context(calibration))
 
 
 def _mp(v: list) -> str:

@@ -57,6 +57,7 @@ STUDIES: dict[str, Callable[[object, Options], Study]] = {
         seed=o.seed,
         hard_starts=o.hard_starts,
         clutter=o.clutter,
+        objects=o.objects,
     ),
 }
 
@@ -87,8 +88,8 @@ def plan_study(name: str, options: Options) -> Study:
     """The study's trials, checked, without a calibration yet (planning is cheap)."""
     if name not in STUDIES:
         raise InputError("study", f"unknown study {name!r} (known: {', '.join(STUDIES)})")
-    if options.objects and name not in ("single", "multi"):
-        raise InputError("--objects", f"only the detection studies take it, not {name}")
+    if options.objects and name not in ("single", "multi", "grasp"):
+        raise InputError("--objects", f"only the detection and grasp studies take it, not {name}")
     bad = [c for c in options.controllers if c not in CONTROLLERS]
     if bad or not options.controllers:
         raise InputError("--controllers", f"unknown {bad} (known: {', '.join(CONTROLLERS)})")

@@ -213,3 +213,58 @@ def test_clutter_and_novel_plans_and_the_neighbours_moved_count(calibration):
         pb.resetBasePositionAndOrientation(grade.target_uid, [pos[0], pos[1], pos[2] + 0.1], orn,
                                            physicsClientId=rig.world.client)  # fmt: skip
         assert grade.neighbours_moved() == 1
+
+
+def _detected_box(number, T_w_table, xy, size, yaw_deg=0.0):
+    """A detection of a box as the Kinect would ideally give it (test set-up: the truth's
+    geometry in the Kinect frame), x₁ along the box's first side."""
+    from camproj.perception.detect import DetectedObject
+
+    c, s_ = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    R = T_w_table[:3, :3]
+    axes = R @ np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    p = T_w_table[:3, :3] @ np.array([xy[0], xy[1], 0.0]) + T_w_table[:3, 3]
+    corners = [p + sx * size[0] / 2 * axes[:, 0] + sy * size[1] / 2 * axes[:, 1]
+               for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]  # fmt: skip
+    return DetectedObject(number, p, axes[:, 0], axes[:, 1], axes, p + size[2] / 2 * axes[:, 2],
+                          np.array(size, dtype=float), np.ones(3), 1000, (0, 0, 1, 1), number,
+                          footprint_w=np.array(corners))  # fmt: skip
+
+
+def test_side_grasp_chosen_for_a_tall_object_with_a_neighbour_at_its_narrow_side(calibration):
+    """A 14 cm box with a neighbour 6 mm off its narrow side: the top-down fingers would
+    come down on the neighbour, so the side approach is chosen, from the free side, the
+    fingers across the box's long side, reachable by the arm; with the neighbour gone,
+    top-down. The detections are the boxes' true geometry (the Kinect merges such close
+    pairs often: the perception issue's matter). The side motion itself is not built
+    (servo/approach.py)."""
+    from camproj.app.setup import rig_setup
+    from camproj.frames import inv_T
+    from camproj.servo.approach import choose_approach
+
+    boxes = [((0.0, -0.1), (0.07, 0.035, 0.14)), ((0.0, -0.1485), (0.05, 0.05, 0.06))]
+    scene = parse_scene({"name": "side", "objects": [
+        {"shape": "box", "size": list(size), "xy": list(xy)} for xy, size in boxes]})  # fmt: skip
+    st = rig_setup(scene, calibration[1])
+    cal, he = st.calibration, st.hand_eye
+    with SimRig(scene) as rig:
+        rig.arm.reset_to(np.asarray(DEFAULT.start.ready_q))
+        T_w_table = inv_T(rig.truth.T_table_w())
+        tall, other = (_detected_box(i + 1, T_w_table, xy, size) for i, (xy, size) in
+                       enumerate(boxes))  # fmt: skip
+        T_e_t = rig.gripper.tool_in_hand()
+        ap = choose_approach(rig.arm, he.T_w_a, T_e_t, tall, [other], cal.plane_w,
+                             DEFAULT.motion.open_m)  # fmt: skip
+        assert ap.kind == "side", ap.why
+        x_t, z_t = ap.T_w_t[:3, 0], ap.T_w_t[:3, 2]
+        n = cal.plane_w[:3] / np.linalg.norm(cal.plane_w[:3])
+        assert abs(z_t @ n) < 1e-6 and x_t @ n < -0.999  # horizontal approach, x down
+        assert z_t @ (T_w_table[:3, :3] @ [0.0, -1.0, 0.0]) > 0.99  # from the free side
+        centre = T_w_table[:3, :3] @ [0.0, -0.1, 0.07] + T_w_table[:3, 3]
+        assert np.linalg.norm(ap.T_w_t[:3, 3] - centre) < 1e-3  # at half the height
+        top = choose_approach(rig.arm, he.T_w_a, T_e_t, tall, [], cal.plane_w,
+                              DEFAULT.motion.open_m)  # fmt: skip
+        assert top.kind == "top" and top.T_w_t is None
+        low = _detected_box(1, T_w_table, (0.0, -0.1), (0.07, 0.035, 0.05))
+        assert choose_approach(rig.arm, he.T_w_a, T_e_t, low, [other], cal.plane_w,
+                               DEFAULT.motion.open_m).kind == "top"  # fmt: skip

@@ -163,11 +163,11 @@ def grasp_md(rows: list[dict]) -> list[str]:
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     reasons = []
-    modes = sorted({r["spec"].get("start", "ready") for r in rows}, key=str)
+    modes = sorted({_mode(r["spec"]) for r in rows}, key=str)
     for mode in modes:
         for c in CONTROLLERS:
             rs = [r for r in rows if r["spec"].get("controller") == c
-                  and r["spec"].get("start", "ready") == mode]  # fmt: skip
+                  and _mode(r["spec"]) == mode]  # fmt: skip
             if not rs:
                 continue
             res = [r["result"] for r in rs]
@@ -216,4 +216,22 @@ def grasp_md(rows: list[dict]) -> list[str]:
         "Servo columns: the camera against the servo's own goal; true columns: the "
         "tool when the fingers close against the true object (docs/grasping.md)."
     )
+    lines.append(
+        "Seed 000 (Sec. 5.3, Figs. 17-19) beside ours: one SIPVS grasp per figure, from "
+        "a start the seed does not state, final image error about 5 px, pose error "
+        "converging with it (no success rate, true grasp error or clutter figure given); "
+        "the issue's goals: image median <= 2 px, servo <= 5 mm and 1 deg, true grasp "
+        "median <= 5 mm."
+    )
     return lines
+
+
+def _mode(spec: dict) -> str:
+    """A table row's start mode, with the scenes' kind: ``ready``, ``random``, plus
+    ``clutter`` and the object set where they are not the default."""
+    mode = str(spec.get("start", "ready"))
+    if spec.get("clutter"):
+        mode += " clutter"
+    if spec.get("objects", "library") != "library":
+        mode += f" {spec['objects']}"
+    return mode

@@ -35,10 +35,11 @@ class ArmMotion:
         """The speed the tool is commanded at most here: its bound (everywhere, or
         ISO 10218-1's reduced speed near the person) less ``speed_margin`` for the joint
         controllers' tracking, which overshoots a commanded rate by up to 8 %. The
-        reduced speed starts one control step's travel at full speed outside the zone,
-        so no step enters it fast."""
+        reduced speed starts one control step's travel at full speed, plus
+        ``zone_lead_s`` of it (the joint controllers' lag in slowing down), outside the
+        zone, so no step enters it fast."""
         mp = self.params.motion
-        edge = self.person_radius_m + mp.v_max_m_s * self.params.servo.dt_s
+        edge = self.person_radius_m + mp.v_max_m_s * (self.params.servo.dt_s + mp.zone_lead_s)
         if np.linalg.norm(tool - self.person) < edge:
             bound = min(mp.v_person_m_s, self.rig.installation.person_speed_m_s)
         else:

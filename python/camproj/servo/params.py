@@ -103,6 +103,10 @@ class MotionParams:
     # every motion keeps to this share of the tool's speed bound: the joint controllers
     # overshoot a commanded rate by up to 8 % (measured on the default scene's tool.csv)
     speed_margin: float = 0.9
+    # the reduced speed starts this much earlier (s at full speed) than one control step
+    # before the person zone: the joints' lag in slowing down (0.34 m/s measured on
+    # entering the zone in scene 14001's carry with none)
+    zone_lead_s: float = 0.15
     # gross (joint-space) motions: the share of the joints' rate and acceleration limits
     # they use, and the longest one allowed
     joint_speed_fraction: float = 1.0

@@ -72,8 +72,9 @@ class ArmMotion:
         """The speed the tool is commanded at most here: its bound (everywhere, or
         ISO 10218-1's reduced speed near the person: within the installation's zone
         around the hand-over point, or with a person sensed near,
-        :meth:`_person_near`) less ``speed_margin`` for the joint controllers'
-        tracking, which overshoots a commanded rate by up to 8 %. The reduced speed
+        :meth:`_person_near`) less ``speed_margin`` (``person_speed_margin`` near the
+        person) for the joint controllers' tracking, which overshoots a commanded rate
+        (by up to 16 % with the realistic joints). The reduced speed
         starts one control step's travel at full speed, plus ``zone_lead_s`` of it (the
         joint controllers' lag in slowing down), outside the zone, so no step enters it
         fast."""
@@ -82,9 +83,8 @@ class ArmMotion:
         near = self._person_near(tool)
         if near or np.linalg.norm(tool - self.person) < edge:
             bound = min(mp.v_person_m_s, self.rig.installation.person_speed_m_s)
-        else:
-            bound = mp.v_max_m_s
-        return bound * mp.speed_margin
+            return bound * mp.person_speed_margin
+        return mp.v_max_m_s * mp.speed_margin
 
     def _ticked(self, dt_s: float, tool: np.ndarray, speed_m_s: float) -> None:
         self.t_s += dt_s

@@ -103,6 +103,10 @@ class MotionParams:
     # every motion keeps to this share of the tool's speed bound: the joint controllers
     # overshoot a commanded rate by up to 8 % (measured on the default scene's tool.csv)
     speed_margin: float = 0.9
+    # the reduced speed near the person keeps to this share instead: its safety bound
+    # admits no overshoot, and trials measured 0.25-0.26 m/s at 0.9 (up to 16 % over the
+    # command with the realistic joints' lag), so 0.8 x 0.25 leaves that much room
+    person_speed_margin: float = 0.8
     # the reduced speed starts this much earlier (s at full speed) than one control step
     # before the person zone: the joints' lag in slowing down (0.34 m/s measured on
     # entering the zone in scene 14001's carry with none)

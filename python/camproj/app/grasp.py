@@ -206,6 +206,8 @@ def grasp_selected(
         "true_grasp_translation_error_m": None if true_t is None else round(true_t, 5),
         "true_grasp_yaw_error_deg": None if true_yaw is None else round(true_yaw, 3),
         "neighbours_moved": grade.neighbours_moved(),
+        # the held object's turn about the vertical on the carry (deliver.carry_joints)
+        "carry_yaw_deg": run.carry_yaw_deg,
         "peak_tool_speed_near_person_m_s": round(run.peak_speed_near_person_m_s, 4),
         "peak_tool_speed_m_s": round(run.peak_speed_m_s, 4),
         # the same from the tool's true motion (tool.csv), the ISO figure

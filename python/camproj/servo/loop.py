@@ -53,6 +53,7 @@ class GraspRun:
     start: str = "ready"
     gross_motion: bool = False  # whether a gross motion brought the camera to a viewpoint
     features_stayed_in_view: bool = True  # all four points tracked inside the image always
+    carry_yaw_deg: float | None = None  # the object's turn on the carry (deliver.carry_joints)
 
 
 def _controller(name: str, gain: float) -> Callable:

@@ -149,7 +149,7 @@ def test_arm_motion_slows_and_stops_for_a_sensed_person():
         mp = DEFAULT.motion
         assert motion._speed_limit(far) == pytest.approx(mp.v_max_m_s * mp.speed_margin)
         sensor.points = (far + 0.65 * away)[None]
-        assert motion._speed_limit(far) == pytest.approx(mp.v_person_m_s * mp.speed_margin)
+        assert motion._speed_limit(far) == pytest.approx(mp.v_person_m_s * mp.person_speed_margin)
         sensor.points = (far + 0.9 * away)[None]
         assert motion._speed_limit(far) == pytest.approx(mp.v_max_m_s * mp.speed_margin)
         sensor.points = (far + 0.4 * away)[None]

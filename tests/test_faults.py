@@ -20,6 +20,7 @@ from camproj.servo.safety import (
     protective_separation_m,
     reduced_speed_separation_m,
 )
+from camproj.trials.fault_study import EXPECTED  # the named state each fault must end in
 
 SCAN = SafetyScan(0.0, np.zeros((0, 3)), 1.0 / 30.0, 0.04)
 
@@ -158,16 +159,6 @@ def test_arm_motion_slows_and_stops_for_a_sensed_person():
         assert [e["state"] for e in motion.monitor.events] == [
             "reduced speed", "full speed", "protective stop"
         ]  # fmt: skip
-
-
-EXPECTED = {
-    "person": "protective stop",
-    "object-moved": "object moved",
-    "kinect-blocked": "kinect blocked",
-    "wrist-black": "wrist camera black",
-    "wrist-frozen": "wrist camera frozen",
-    "encoder-jump": "encoder jump",
-}
 
 
 @pytest.mark.parametrize("kind", list(EXPECTED))

@@ -108,13 +108,20 @@ def _hand_eye(state: WorkerState, scene: object) -> object:
 def grasp_trial(state: WorkerState, spec: TrialSpec, rec: object = None) -> dict:
     """One grasp: detect, number, pick the target, servo from the start, grasp, deliver;
     ``rec``: a :class:`camproj.app.recording.Recording` it logs the whole trial into."""
+    scene = parse_scene(spec.spec["scene"])
+    he = _hand_eye(state, scene)
+    return grasp_on_rig(state, state.rig_for(scene, int(scene.seed)), he, spec, rec)
+
+
+def grasp_on_rig(state: WorkerState, rig: object, he: object, spec: TrialSpec,
+                 rec: object = None) -> dict:  # fmt: skip
+    """The trial's row from a rig already built for its scene: start the arm at its ready
+    pose, number the objects, pick the target and grasp it as ``spec`` says (controller,
+    start mode and seed); shared by the grasp and residual studies."""
     from camproj.app.grasp import GraspOptions, grasp_selected, start_trial
     from camproj.feedback.round import feedback_round
     from camproj.feedback.tracking import NumberKeeper
 
-    scene = parse_scene(spec.spec["scene"])
-    he = _hand_eye(state, scene)
-    rig = state.rig_for(scene, int(scene.seed))
     start_trial(rig)
     cal = state.calibration
     shown = feedback_round(rig, cal, NumberKeeper())
@@ -133,7 +140,7 @@ def grasp_trial(state: WorkerState, spec: TrialSpec, rec: object = None) -> dict
     return {
         "success": res["success"],
         "failure_reason": failure,
-        "result": {**res, "detected": len(shown.detection.objects)},
+        "result": {**res, "detected": len(shown.detection.objects), "target": target},
         "timings": {"servo_s": res.get("servo_wall_s", 0.0)},
     }
 

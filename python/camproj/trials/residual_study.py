@@ -32,7 +32,7 @@ import numpy as np
 from camproj.errors import InputError
 from camproj.sim.generator import generate_scene
 from camproj.sim.scene import parse_scene, scene_to_dict
-from camproj.trials.grasp_study import CONTROLLERS, _hand_eye, _why_not, pick_target
+from camproj.trials.grasp_study import CONTROLLERS, _hand_eye, grasp_on_rig
 from camproj.trials.runner import Study, TrialSpec, WorkerState, study_context
 
 NOISE_LEVELS = (0.0, 1.0, 2.0, 4.0)  # the issue's 0x, 1x, 2x, 4x the default noise
@@ -66,33 +66,12 @@ def residual_plan(
 def residual_trial(state: WorkerState, spec: TrialSpec) -> dict:
     """One grasp on the rig whose colour noise is ``spec["colour_noise_scale"]`` × the
     default; the hand–eye calibration is the default rig's (see the module docstring)."""
-    from camproj.app.grasp import GraspOptions, grasp_selected, start_trial
-    from camproj.feedback.round import feedback_round
-    from camproj.feedback.tracking import NumberKeeper
-
     base = parse_scene(spec.spec["scene"])
     noisy = parse_scene(
         {**spec.spec["scene"], "colour_noise_scale": spec.spec["colour_noise_scale"]}
     )
     he = _hand_eye(state, base)
-    rig = state.rig_for(noisy, int(base.seed))
-    start_trial(rig)
-    cal = state.calibration
-    shown = feedback_round(rig, cal, NumberKeeper())
-    target = pick_target(shown.detection.objects)
-    if target is None:
-        return {"success": False, "failure_reason": "nothing detected",
-                "result": {"detected": len(shown.detection.objects)}}  # fmt: skip
-    opts = GraspOptions(spec.spec["controller"], spec.spec["start"], int(spec.spec["start_seed"]),
-                        record=False)  # fmt: skip
-    res = grasp_selected(rig, rig.truth, cal, he, shown, target, opts, None)
-    failure = res["failure"] or res["refusal"] or (None if res["success"] else _why_not(res))
-    return {
-        "success": res["success"],
-        "failure_reason": failure,
-        "result": {**res, "detected": len(shown.detection.objects), "target": target},
-        "timings": {"servo_s": res.get("servo_wall_s", 0.0)},
-    }
+    return grasp_on_rig(state, state.rig_for(noisy, int(base.seed)), he, spec)
 
 
 def residual_study(calibration: object, scenes: int = 3, levels: tuple = NOISE_LEVELS,

@@ -21,6 +21,9 @@ GOALS = {
     "plane_offset_mm": 3.0,
     "projector_position_mm": 10.0,
     "projector_rotation_deg": 1.0,
+    # issue 13: the estimated lens distortion within half a pixel of the true one over
+    # the whole image, corners included (:func:`distortion_max_error_px`)
+    "kinect_distortion_max_error_px": 0.5,
 }
 
 

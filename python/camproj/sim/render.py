@@ -12,9 +12,9 @@ down, z forward (seed Sec. 2.1, ``p = K m``).
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import os
-import pkgutil
 from dataclasses import dataclass
 
 import numpy as np
@@ -113,14 +113,13 @@ class Renderer:
         log.info("renderer: %s", "EGL (hardware OpenGL)" if self.name == "egl" else "TinyRenderer")
 
     def _load_egl(self) -> int:
-        loader = pkgutil.get_loader("eglRenderer")
-        if loader is None:
+        # (importlib, not pkgutil.get_loader: deprecated in Python 3.12, gone in 3.14)
+        spec = importlib.util.find_spec("eglRenderer")
+        if spec is None or spec.origin is None:
             return -1
         try:
             with quiet_fds():  # the plugin prints its GL vendor report
-                return pb.loadPlugin(
-                    loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.client
-                )
+                return pb.loadPlugin(spec.origin, "_eglRendererPlugin", physicsClientId=self.client)
         except Exception:  # noqa: BLE001 - any failure means: fall back to TinyRenderer
             return -1
 

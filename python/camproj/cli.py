@@ -313,15 +313,26 @@ def _noise_levels(text: str) -> tuple:
 
 
 def _g2f_trials(args: argparse.Namespace) -> int:
-    """``camproj trials g2f-pick``: the seed-003 end-to-end study (trials/g2f_study.py)."""
+    """``camproj trials g2f-pick``: the seed-003 end-to-end study (trials/g2f_study.py);
+    ``g2f-stereo``, ``g2f-recognition``: its vision studies (trials/g2f_studies.py)."""
     from camproj.trials.g2f_study import g2f_pick_study
     from camproj.trials.report import study_markdown
     from camproj.trials.runner import run
 
-    if args.study != "g2f-pick":
-        raise InputError("study", f"{args.study} is not built yet (docs/g2f.md, what is left)")
-    study = g2f_pick_study(Path(args.out), objects=args.g2f_objects, starts=args.g2f_starts,
-                           seed=args.seed)  # fmt: skip
+    if args.study == "g2f-stereo":
+        from camproj.trials.g2f_studies import g2f_stereo_study
+
+        study = g2f_stereo_study(Path(args.out), repeats=args.repeats, seed=args.seed,
+                                 frames=args.g2f_frames)  # fmt: skip
+    elif args.study == "g2f-recognition":
+        from camproj.trials.g2f_studies import g2f_recognition_study
+
+        study = g2f_recognition_study(Path(args.out), objects=args.g2f_db_objects,
+                                      distractors=args.g2f_distractors, views=args.g2f_views,
+                                      unknown=args.g2f_unknown, seed=args.seed)  # fmt: skip
+    else:
+        study = g2f_pick_study(Path(args.out), objects=args.g2f_objects, starts=args.g2f_starts,
+                               seed=args.seed)  # fmt: skip
     if args.limit:
         study.specs = study.specs[: args.limit]
     stats = run(study, Path(args.out), workers=args.workers or 1, command=_trials_command(args))
@@ -625,6 +636,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tr.add_argument("--g2f-objects", type=int, default=4, help="g2f-pick: labelled boxes [4]")
     tr.add_argument("--g2f-starts", type=int, default=1, help="g2f-pick: start poses [1]")
+    tr.add_argument("--g2f-frames", type=int, default=2,
+                    help="g2f-stereo: decomposition views per trial [2]")  # fmt: skip
+    tr.add_argument("--g2f-db-objects", type=int, default=50,
+                    help="g2f-recognition: boxes in the database [50]")  # fmt: skip
+    tr.add_argument("--g2f-distractors", type=int, default=1000,
+                    help="g2f-recognition: distractor templates [1000]")  # fmt: skip
+    tr.add_argument("--g2f-views", type=int, default=2,
+                    help="g2f-recognition: query views per object [2]")  # fmt: skip
+    tr.add_argument("--g2f-unknown", type=int, default=25,
+                    help="g2f-recognition: boxes in no template [25]")  # fmt: skip
     tr.add_argument("--families", help="ablation: scene families, comma-separated [all]")
     tr.add_argument("--thresholds", help="ablation-tune: saliency thresholds to compare")
     tr.add_argument("--fractions", help="ablation-tune: region-gate salient fractions to compare")

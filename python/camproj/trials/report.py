@@ -27,6 +27,8 @@ TITLES = {"single": "Single objects", "multi": "Multiple objects", "patterns": "
           "coersu-recognition": "COERSU recognition (seed 002, Sec. 3.2)",
           "coersu-pose": "COERSU yaw of the elongated objects (seed 002, Sec. 3.6)",
           "coersu-pick": "COERSU pick and verification (seed 002, Secs. 3.3-3.7)",
+          "g2f-stereo": "g2f stereo depth, mismatches, voting, decomposition (seed 003)",
+          "g2f-recognition": "g2f recognition: vocabulary tree against flat BoW (seed 003)",
           "residual": "The servo's residual against colour noise"}  # fmt: skip
 GALLERY_SHOWN = 8
 
@@ -471,6 +473,10 @@ def write_report(folder: Path) -> Path:
                 from camproj.trials.g2f_study import g2f_pick_md
 
                 lines += g2f_pick_md(sel)
+            elif study in ("g2f-stereo", "g2f-recognition"):
+                from camproj.trials.g2f_studies import g2f_recognition_md, g2f_stereo_md
+
+                lines += (g2f_stereo_md if study == "g2f-stereo" else g2f_recognition_md)(sel)
             elif study.startswith("coersu-"):
                 lines += _coersu_md(study, sel)
             elif study.startswith("ablation"):
@@ -511,6 +517,11 @@ def study_markdown(folder: Path, study: str) -> str:
         from camproj.trials.g2f_study import g2f_pick_md
 
         lines = g2f_pick_md(rows) + ["", _throughput_md(throughput(runs, study))]
+    elif study in ("g2f-stereo", "g2f-recognition"):
+        from camproj.trials.g2f_studies import g2f_recognition_md, g2f_stereo_md
+
+        md = g2f_stereo_md if study == "g2f-stereo" else g2f_recognition_md
+        lines = md(rows) + ["", _throughput_md(throughput(runs, study))]
     elif study.startswith("coersu-"):
         lines = _coersu_md(study, rows) + ["", _throughput_md(throughput(runs, study))]
     elif study.startswith("ablation"):

@@ -1,0 +1,630 @@
+"""Seed-003 vision studies on the runner (issue #16): ``g2f-stereo`` and
+``g2f-recognition``, on rendered views of the rig's labelled boxes
+(:mod:`camproj.sim.g2f_views`), graded by :mod:`camproj.eval.g2f_studies`.
+
+``g2f-stereo`` (§III-A.1 Eqs. 2-3, the filters, the normal voting; §III-B.1 the
+decomposition's choice): per trial one box (labels 0-3 in turn) with a neighbour box
+16 cm beside it on the high table, the low table or the floor, upright or lying; the
+stereo head 0.4-1.2 m from the target face (upright: 10-20° above it, the face turned
+0°, +30° or -30° from the head, +-5°, so each upright prototype is the truth a third of
+the time; lying: the top face seen from 45-60° above), with the injected stereo-extrinsic
+error of the trial's error seed. Scored: the Eq. 3 depth of every stereo match the
+depth-ratio filter keeps against the rendered depth; injected re-pairings (a third of the
+matches, right points permuted among them, those moved more than 3 px counted) rejected
+by the ratio alone and by the ratio with the Eq. 3 residual (``object_cloud``'s filter);
+the voted prototype against the true normal of the face the user pointed at (its centre);
+then ``frames`` views near the face's template viewpoint (0.22 m square-on; turned 3-15°,
+0.18-0.28 m, rolled +-10°, shifted +-2 cm), ferns matches of both images, the homography's
+decompositions chosen by the stereo third view and by cheirality alone, against the true
+relative pose.
+
+``g2f-recognition`` (§III-B): the database of :func:`camproj.app.g2f.build_db` (``objects``
+boxes x 4 faces rendered, ``distractors`` generated images, SIFT, the vocabulary tree),
+built once per study folder (``DIR/db``), and the flat bag-of-words baseline over the same
+templates (``DIR/db/bow.npz``). Queries: each object ``views`` times, on a support, upright
+or lying, a face seen from where a gross motion leaves the head (0.18-0.30 m, 3-20° off
+square-on, rolled +-10°, shifted +-2 cm; template: 0.22 m square-on) under a random lighting
+(the templates: the default one) with a neighbour box not in the database beside it, plus
+``unknown`` boxes whose labels are in no template (false positives). Per query the stereo
+segment's SIFT goes to the tree (top 5 + RANSAC) and to the baseline (top 5 + the same
+RANSAC): top 5, inliers, label, time.
+
+Seeds: ``--seed 0`` was used while the studies were written (debugging runs; no parameter
+was chosen on their results), ``--seed 1`` gives the figures of docs/g2f.md.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from camproj.trials.runner import Study, TrialSpec, WorkerState
+
+SUPPORTS = ("high", "low", "floor")
+POSES = ("upright", "lying")
+DISTANCES_M = (0.4, 0.6, 0.8, 1.0, 1.2)
+TURNS_DEG = (0.0, 30.0, -30.0)
+# the head's heading from each support (away from the other supports, so the head never
+# stands inside one): world-frame angle of the horizontal direction box -> head
+HEADING_DEG = {"high": 0.0, "low": 90.0, "floor": -90.0}
+FACE_ANGLE_DEG = (-90.0, 0.0, 90.0, 180.0)  # box-frame azimuth of each side face's normal
+STANDOFF_M = 0.22  # the templates' viewpoint distance (app.g2f.build_db)
+SENSORS = "g2f head: 2 DN noise, injected stereo-extrinsic error"
+GOAL_DEPTH = 0.02
+GOAL_REJECT = 0.95
+GOAL_VOTE = 0.95
+GOAL_TOP1 = 0.95
+GOAL_FP = 0.01
+GOAL_MS = 50.0
+GOAL_DECOMP = 0.99
+
+
+def _labels() -> None:
+    """The rig's procedural face labels (the simulator does not import the domain)."""
+    from camproj.g2f import synthetic
+    from camproj.sim import g2f_rig
+
+    g2f_rig.LABELS["fn"] = synthetic.textured_template
+
+
+def _world(state: WorkerState) -> object:
+    from camproj.sim.g2f_views import ViewWorld
+
+    _labels()
+    return state.keep("g2f_view_world", ViewWorld)
+
+
+# ---------------------------------------------------------------- g2f-stereo
+
+
+def stereo_specs(repeats: int, seed: int, frames: int = 2) -> list[TrialSpec]:
+    specs = []
+    for si, support in enumerate(SUPPORTS):
+        for pi, pose in enumerate(POSES):
+            for di, d in enumerate(DISTANCES_M):
+                for k in range(repeats):
+                    rng = np.random.default_rng([seed, 31, si, pi, di, k])
+                    upright = pose == "upright"
+                    spec = {
+                        "label": (k + di + si) % 4, "support": support, "pose": pose,
+                        "distance_m": d, "face": (k + di) % 4 if upright else 0,
+                        "turn_deg": (TURNS_DEG[(k + di) % 3] + float(rng.uniform(-5, 5)))
+                        if upright else 0.0,
+                        "heading_deg": HEADING_DEG[support] + float(rng.uniform(-30, 30)),
+                        "elevation_deg": float(rng.uniform(10, 20) if upright
+                                               else rng.uniform(45, 60)),
+                        "yaw_deg": float(rng.uniform(-180, 180)),
+                        "neighbour_yaw_deg": float(rng.uniform(-180, 180)),
+                        "error_seed": int(seed * 100000 + si * 10000 + pi * 1000 + di * 100 + k),
+                        "frames": frames, "sensors": SENSORS,
+                    }  # fmt: skip
+                    key = f"{support}-{pose}-{d:.1f}m-r{k}"
+                    specs.append(TrialSpec(key, spec["error_seed"], k, spec))
+    return specs
+
+
+def _stereo_scene(s: dict) -> list:
+    """The target box (index 0) and its neighbour, 16 cm to the side of the line of sight."""
+    from camproj.sim.g2f_rig import G2FObject
+
+    h = np.radians(s["heading_deg"])
+    if s["pose"] == "upright":
+        # the target face's world normal = the heading turned by turn_deg
+        yaw = s["heading_deg"] + s["turn_deg"] - FACE_ANGLE_DEG[s["face"]]
+    else:
+        yaw = s["yaw_deg"]
+    side = 0.16 * np.array([-np.sin(h), np.cos(h)])
+    return [
+        G2FObject(s["label"], s["support"], s["pose"], (0.0, 0.0), yaw),
+        G2FObject(10 + s["label"], s["support"], "upright", tuple(side), s["neighbour_yaw_deg"]),
+    ]
+
+
+def _stereo_matches(left: np.ndarray, right: np.ndarray, K: np.ndarray, R_s: np.ndarray,
+                    T_s: np.ndarray) -> dict:  # fmt: skip
+    """SIFT on both images, matches under the nominal epipolar constraint (§III-A.1)."""
+    from camproj.g2f import stereo
+
+    uvL, dL = stereo.sift_features(left)
+    uvR, dR = stereo.sift_features(right)
+    F = stereo.fundamental(K, K, R_s, T_s)
+    P = stereo.match_stereo(dL, dR, uvL, uvR, F)
+    return {
+        "uv_L": uvL[P[:, 0]] if len(P) else np.zeros((0, 2)),
+        "uv_R": uvR[P[:, 1]] if len(P) else np.zeros((0, 2)),
+        "uv_all": uvL, "des_all": dL,
+    }  # fmt: skip
+
+
+def _split(T_l_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    R = T_l_r[:3, :3].T
+    return R, -R @ T_l_r[:3, 3]
+
+
+def injected_mismatches(uv_L: np.ndarray, uv_R: np.ndarray, K: np.ndarray, R_s: np.ndarray,
+                        T_s: np.ndarray, rng: np.random.Generator) -> dict:  # fmt: skip
+    """A third of the matches re-paired (their right points permuted among them; those
+    moved more than 3 px are the injected mismatches), then the depth-ratio filter alone
+    and with the Eq. 3 residual (``stereo.object_cloud``'s): counts of injected rejected
+    and of the other matches kept."""
+    from camproj.g2f import stereo
+
+    n = len(uv_L)
+    bad = rng.permutation(n)[: n // 3]
+    uv_R2 = uv_R.copy()
+    uv_R2[bad] = uv_R[rng.permutation(bad)]
+    inj = np.zeros(n, bool)
+    inj[bad] = np.linalg.norm(uv_R2[bad] - uv_R[bad], axis=1) > 3
+    _, _, ratio, res = stereo.stereo_depth(
+        stereo.normalised(K, uv_L), stereo.normalised(K, uv_R2), R_s, T_s
+    )
+    a = stereo.depth_ratio_inliers(ratio)
+    b = stereo.depth_ratio_inliers(ratio, residual=res * K[0, 0])
+    return {
+        "injected": int(inj.sum()), "rejected_ratio": int((~a[inj]).sum()),
+        "rejected_ratio_residual": int((~b[inj]).sum()), "genuine": int((~inj).sum()),
+        "genuine_kept": int(b[~inj].sum()),
+    }  # fmt: skip
+
+
+def _ferns(state: WorkerState, world: object, head: object, label: int, face: int,
+           T_w_cstar: np.ndarray) -> object:  # fmt: skip
+    """The ferns of a face's template (the template camera's view, background blanked),
+    trained once per worker and (label, face): the box frame's template is the same
+    wherever the box stands."""
+    from camproj.g2f import fine
+    from camproj.sim.g2f_views import template_view
+
+    cache = state.keep("g2f_ferns", dict)
+    if (label, face) not in cache:
+        cache[(label, face)] = fine.FernsMatcher.train(template_view(world, head, 0, T_w_cstar))
+    return cache[(label, face)]
+
+
+def decomposition_frame(matcher: object, left: np.ndarray, right: np.ndarray, K: np.ndarray,
+                        R_s: np.ndarray, T_s: np.ndarray) -> dict:  # fmt: skip
+    """One frame of the fine motion's geometry (§III-B.1) as :func:`camproj.g2f.pick.
+    fine_motion` runs it: ferns on both images, the homography, its decompositions, the
+    stereo third view's choice and cheirality's. Returns sols, stereo, cheirality (indices,
+    -1: no choice) or a reason."""
+    from camproj.g2f import fine
+
+    mL = matcher.match(left)
+    if len(mL["uv"]) < 10:
+        return {"reason": "fewer than 10 ferns matches"}
+    h = fine.find_homography(mL["uv_template"], mL["uv"])
+    if h["G"] is None or h["inliers"].sum() < 10:
+        return {"reason": "no homography"}
+    inl = h["inliers"]
+    uvt = mL["uv_template"][inl]
+    sols = fine.decompose(h["G"], K, uvt)
+    mR = matcher.match(right)
+    common = {c: i for i, c in enumerate(mR["cls"])}
+    pairs = [(i, common[c]) for i, c in enumerate(mL["cls"][inl]) if c in common]
+    st = -1
+    if len(pairs) >= 4:
+        a = np.array(pairs)
+        st, _ = fine.choose_by_stereo(sols, uvt[a[:, 0]], mR["uv"][a[:, 1]], K, K, R_s, T_s)
+    ch = fine.choose_by_cheirality(sols, uvt, K)
+    return {"sols": sols, "stereo": int(st), "cheirality": int(ch), "inliers": int(inl.sum()),
+            "right_pairs": len(pairs)}  # fmt: skip
+
+
+def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
+    """One g2f-stereo trial (see the module docstring)."""
+    from camproj.eval import g2f_studies as ev
+    from camproj.g2f import normals, stereo
+    from camproj.sim import g2f_views as gv
+    from camproj.sim.g2f_rig import template_camera_pose
+
+    s = spec.spec
+    world = _world(state)
+    world.set_objects(_stereo_scene(s))
+    world.renderer.light = dict(gv.DEFAULT_LIGHT)
+    head = gv.StereoHead(world, s["error_seed"])
+    K = head.intrinsics.K
+    R_s, T_s = _split(head.camera.T_l_r)  # the nominal extrinsics: what the system knows
+    rng = np.random.default_rng([s["error_seed"], 32])
+    T_w_o = world.T_w_o(0)
+    T_w_f = gv.face_T_w(T_w_o, s["face"])
+    centre, n_face = T_w_f[:3, 3], T_w_f[:3, 2]
+    h = np.array([np.cos(np.radians(s["heading_deg"])), np.sin(np.radians(s["heading_deg"]))])
+    d = gv.direction(h, 0.0, s["elevation_deg"])  # upright: the face turned turn_deg from h
+    T_w_l = gv.viewing_pose(centre, d, s["distance_m"])
+    head.place(T_w_l)
+    left, right = head.capture()
+    poi = gv.user_poi_px(head.true_T_w_l(), K, centre)  # the user points at the face
+    t0 = time.perf_counter()
+    m = _stereo_matches(left, right, K, R_s, T_s)
+    scores: dict = {"n_matches": len(m["uv_L"])}
+    result: dict = {"poi_px": poi.tolist()}
+    reason = None
+    depth = head.true_depth_left()
+    if len(m["uv_L"]) >= 2:
+        z_L, _, ratio, res = stereo.stereo_depth(
+            stereo.normalised(K, m["uv_L"]), stereo.normalised(K, m["uv_R"]), R_s, T_s
+        )
+        kept = stereo.depth_ratio_inliers(ratio, residual=res * K[0, 0]) & (z_L > 0)
+        rel = ev.depth_relative_errors(m["uv_L"][kept], z_L[kept], depth)
+        scores["depth_rel_errors"] = [float(x) for x in rel if np.isfinite(x)]
+        scores["n_kept"] = int(kept.sum())
+    if len(m["uv_L"]) >= 6:
+        scores["mismatch"] = injected_mismatches(m["uv_L"], m["uv_R"], K, R_s, T_s, rng)
+    cl = None
+    if len(m["uv_L"]) >= 5:
+        cl = stereo.object_cloud(m["uv_L"], m["uv_R"], K, K, R_s, T_s, poi)
+    if cl is None or len(cl["X_L_m"]) < 5:
+        reason = "fewer than 5 stereo points near the point of interest"
+    else:
+        uv_c = m["uv_L"][cl["keep"]]
+        rel_c = ev.depth_relative_errors(uv_c, cl["X_L_m"][:, 2], depth)
+        scores["cloud_depth_rel_errors"] = [float(x) for x in rel_c if np.isfinite(x)]
+        X_w = cl["X_L_m"] @ T_w_l[:3, :3].T + T_w_l[:3, 3]  # the head's pose (known)
+        protos = normals.prototype_normals(T_w_l[:3, :3])
+        vote = normals.vote_normal(X_w, protos)
+        ti, t_ang = ev.true_prototype(protos, n_face)
+        scores.update(
+            n_cloud=int(len(cl["X_L_m"])), voted=int(vote["index"]), true_prototype=ti,
+            true_to_prototype_deg=t_ang, votes=vote["votes"].tolist(),
+            vote_correct=int(vote["index"]) == ti,
+            voted_to_true_normal_deg=ev.angle_deg(vote["normal"], n_face),
+        )  # fmt: skip
+        if not scores["vote_correct"]:
+            reason = f"voted prototype {vote['index']}, true {ti}"
+    scores["vision_ms"] = 1e3 * (time.perf_counter() - t0)
+    # the decomposition's choice near the template viewpoint
+    T_w_cstar = T_w_o @ template_camera_pose(s["face"], STANDOFF_M)
+    matcher = _ferns(state, world, head, s["label"], s["face"], T_w_cstar)
+    frames = []
+    for _ in range(s["frames"]):
+        T = gv.perturbed_view(
+            T_w_cstar, centre, float(rng.uniform(3, 15)), float(rng.uniform(0, 2 * np.pi)),
+            float(rng.uniform(0.18, 0.28)), float(rng.uniform(-10, 10)),
+            tuple(rng.uniform(-0.02, 0.02, 2)),
+        )  # fmt: skip
+        head.place(T)
+        L, R = head.capture()
+        fr = decomposition_frame(matcher, L, R, K, R_s, T_s)
+        if "sols" in fr:
+            tr = ev.true_decomposition(fr.pop("sols"), head.true_T_w_l(), T_w_cstar, n_face)
+            fr.update(n_solutions=len(tr["rotation_errors_deg"]), true=tr["index"],
+                      relative_rotation_deg=tr["relative_rotation_deg"],
+                      rotation_errors_deg=tr["rotation_errors_deg"],
+                      stereo_right=fr["stereo"] == tr["index"],
+                      cheirality_right=fr["cheirality"] == tr["index"])  # fmt: skip
+        frames.append(fr)
+    scores["decomposition"] = frames
+    return {"success": reason is None, "failure_reason": reason, "scores": scores,
+            "result": result}  # fmt: skip
+
+
+def g2f_stereo_study(out: Path, repeats: int = 2, seed: int = 0, frames: int = 2) -> Study:
+    return Study("g2f-stereo", stereo_specs(repeats, seed, frames), stereo_trial,
+                 {"repeats": repeats, "seed": seed, "frames": frames})  # fmt: skip
+
+
+# ---------------------------------------------------------------- g2f-recognition
+
+
+def recognition_specs(objects: int, views: int, unknown: int, seed: int) -> list[TrialSpec]:
+    specs = []
+    plan = [(lab, v) for lab in range(objects) for v in range(views)]
+    plan += [(100 + j, 0) for j in range(unknown)]
+    for lab, v in plan:
+        rng = np.random.default_rng([seed, 41, lab, v])
+        i = lab + v
+        pose = POSES[(lab // 3 + v) % 2]
+        face = i % 4 if pose == "upright" else (0, 1, 3)[i % 3]
+        spec = {
+            "label": lab, "known": lab < objects, "support": SUPPORTS[i % 3], "pose": pose,
+            "face": face, "yaw_deg": float(rng.uniform(-180, 180)),
+            "tilt_deg": float(rng.uniform(3, 20)), "tilt_axis_rad": float(rng.uniform(0, 6.283)),
+            "distance_m": float(rng.uniform(0.18, 0.30)), "roll_deg": float(rng.uniform(-10, 10)),
+            "shift_m": rng.uniform(-0.02, 0.02, 2).tolist(),
+            "sensors": SENSORS, "light_seed": int(seed * 100000 + 1000 * v + lab),
+            "error_seed": int(seed * 100000 + 50000 + 1000 * v + lab),
+        }  # fmt: skip
+        key = f"obj{lab}-v{v}" if lab < objects else f"unknown{lab - 100}"
+        specs.append(TrialSpec(key, spec["error_seed"], v, spec))
+    return specs
+
+
+def _recognition_scene(s: dict) -> list:
+    """The query box (index 0) and a neighbour not in the database, 14 cm beside it along
+    the face (seen at the image's edge, partly)."""
+    from camproj.frames import make_T
+    from camproj.sim.g2f_rig import G2FObject, face_frame, rotation_exp
+
+    T = make_T(rotation_exp(np.array([0, 0, np.radians(s["yaw_deg"])])), np.zeros(3))
+    x_w = (T @ face_frame(s["face"]))[:3, 0]
+    if s["pose"] == "lying":
+        x_w = np.array([np.cos(np.radians(s["yaw_deg"])), np.sin(np.radians(s["yaw_deg"])), 0])
+    side = 0.14 * x_w[:2] / max(np.linalg.norm(x_w[:2]), 1e-9)
+    return [
+        G2FObject(s["label"], s["support"], s["pose"], (0.0, 0.0), s["yaw_deg"]),
+        G2FObject(300 + s["label"], s["support"], "upright", tuple(side), s["yaw_deg"] + 90),
+    ]
+
+
+def _db(state: WorkerState) -> tuple:
+    from camproj.app.g2f import load_db
+    from camproj.g2f.recognition import TemplateDatabase
+    from camproj.g2f.retrieval import FlatBoW
+
+    def make() -> tuple:
+        db, info = load_db(Path(state.context["db"]))
+        bow = FlatBoW.load(Path(state.context["db"]) / "bow.npz")
+        return db, TemplateDatabase(db.templates, bow), info
+
+    return state.keep("g2f_dbs", make)
+
+
+def recognition_trial(state: WorkerState, spec: TrialSpec) -> dict:
+    """One g2f-recognition query (see the module docstring)."""
+    from camproj.eval import g2f_studies as ev
+    from camproj.g2f import stereo
+    from camproj.g2f.retrieval import segment_query
+    from camproj.sim import g2f_views as gv
+    from camproj.sim.g2f_rig import template_camera_pose
+
+    s = spec.spec
+    db, bow_db, info = _db(state)
+    world = _world(state)
+    world.set_objects(_recognition_scene(s))
+    head = gv.StereoHead(world, s["error_seed"])
+    K = head.intrinsics.K
+    R_s, T_s = _split(head.camera.T_l_r)
+    T_w_o = world.T_w_o(0)
+    T_w_f = gv.face_T_w(T_w_o, s["face"])
+    T_w_cstar = T_w_o @ template_camera_pose(s["face"], STANDOFF_M)
+    head.place(gv.perturbed_view(T_w_cstar, T_w_f[:3, 3], s["tilt_deg"], s["tilt_axis_rad"],
+                                 s["distance_m"], s["roll_deg"], tuple(s["shift_m"])))  # fmt: skip
+    world.renderer.light = gv.random_light(np.random.default_rng([s["light_seed"], 42]))
+    try:
+        left, right = head.capture()
+    finally:
+        world.renderer.light = dict(gv.DEFAULT_LIGHT)
+    t0 = time.perf_counter()
+    m = _stereo_matches(left, right, K, R_s, T_s)
+    sift_ms = 1e3 * (time.perf_counter() - t0)
+    centre = np.array([K[0, 2], K[1, 2]])
+    kept = np.zeros((0, 2))
+    if len(m["uv_L"]) >= 5:
+        cl = stereo.object_cloud(m["uv_L"], m["uv_R"], K, K, R_s, T_s, centre)
+        kept = m["uv_L"][cl["keep"]]
+    uv, des = segment_query(m["uv_all"], m["des_all"], kept)
+    true_label = s["label"] if s["known"] else -1
+    scores: dict = {"n_query": int(len(des)), "n_stereo_kept": int(len(kept)),
+                    "stereo_sift_ms": sift_ms}  # fmt: skip
+    for name, d in (("tree", db), ("bow", bow_db)):
+        t0 = time.perf_counter()
+        r = d.recognise(uv, des) if len(des) >= 2 else None
+        ms = 1e3 * (time.perf_counter() - t0)
+        if r is None:
+            scores[name] = {"label": -1, "top5": [], "top5_labels": [], "inliers": [], "ms": ms,
+                            "outcome": ev.recognition_outcome(-1, true_label)}  # fmt: skip
+            continue
+        labels = [int(db.templates[int(i)].label) for i in r["candidates"]]
+        scores[name] = {
+            "label": int(r["label"]), "top5": [int(i) for i in r["candidates"]],
+            "top5_labels": labels, "inliers": np.asarray(r["candidate_inliers"]).tolist(),
+            "ms": ms, "outcome": ev.recognition_outcome(int(r["label"]), true_label),
+            "top1_retrieved_right": bool(labels and labels[0] == true_label),
+            "in_top5": bool(true_label in labels),
+        }  # fmt: skip
+    ok = scores["tree"]["outcome"] == "right"
+    db_info = {k: info.get(k) for k in ("n_objects", "n_distractors", "n_templates",
+                                         "n_descriptors", "tree_nodes", "render_and_sift_s",
+                                         "tree_build_s", "k", "levels")}  # fmt: skip
+    return {
+        "success": ok, "failure_reason": None if ok else scores["tree"]["outcome"],
+        "scores": scores,
+        "result": {"true_label": true_label, "db": db_info | {"bow_build_s": state.context.get(
+            "bow_build_s")}},
+    }  # fmt: skip
+
+
+def build_bow(db_dir: Path, seed: int, n_words: int = 1000) -> float:
+    """``db_dir/bow.npz``: the flat bag of words over the database's templates; returns the
+    build time (s)."""
+    from camproj.app.g2f import load_db
+    from camproj.g2f.retrieval import FlatBoW
+
+    db, _ = load_db(db_dir)
+    t0 = time.perf_counter()
+    bow = FlatBoW.build([t.descriptors for t in db.templates], n_words=n_words, seed=seed)
+    dt = time.perf_counter() - t0
+    bow.save(db_dir / "bow.npz")
+    meta = json.loads((db_dir / "db.json").read_text())
+    meta["bow_build_s"], meta["bow_words"] = dt, n_words
+    (db_dir / "db.json").write_text(json.dumps(meta, indent=1))
+    return dt
+
+
+def g2f_recognition_study(out: Path, objects: int = 50, distractors: int = 1000,
+                          views: int = 2, unknown: int = 25, seed: int = 0,
+                          words: int = 1000) -> Study:  # fmt: skip
+    from camproj.app.g2f import DB_META, build_db
+
+    db = Path(out) / "db"
+    if not (db / DB_META).is_file():
+        _labels()
+        build_db(db, n_objects=objects, n_distractors=distractors, seed=seed)
+    meta = json.loads((db / DB_META).read_text())
+    if meta["n_objects"] != objects or meta["n_distractors"] != distractors:
+        from camproj.errors import InputError
+
+        raise InputError("--out", f"{db} holds {meta['n_objects']} objects and "
+                         f"{meta['n_distractors']} distractors; use another folder")  # fmt: skip
+    if not (db / "bow.npz").is_file():
+        build_bow(db, seed, words)
+        meta = json.loads((db / DB_META).read_text())
+    ctx = {"db": str(db.resolve()), "objects": objects, "distractors": distractors,
+           "views": views, "unknown": unknown, "seed": seed, "words": words,
+           "bow_build_s": meta.get("bow_build_s")}  # fmt: skip
+    return Study("g2f-recognition", recognition_specs(objects, views, unknown, seed),
+                 recognition_trial, ctx)  # fmt: skip
+
+
+# ---------------------------------------------------------------- the report's tables
+
+
+def _verdict(value: float | None, goal: float, higher: bool, unit: str = " points",
+             scale: float = 100.0) -> str:  # fmt: skip
+    if value is None:
+        return "not measured"
+    ok = value >= goal if higher else value <= goal
+    if ok:
+        return "met"
+    return f"missed by {scale * abs(value - goal):.1f}{unit}"
+
+
+def _pct(a: int, n: int) -> str:
+    return f"{a}/{n} ({100 * a / n:.1f} %)" if n else "0/0"
+
+
+def _scores(r: dict) -> dict:
+    s = r.get("scores")
+    return json.loads(s) if isinstance(s, str) else (s or {})
+
+
+def _spec(r: dict) -> dict:
+    s = r.get("spec")
+    return json.loads(s) if isinstance(s, str) else (s or {})
+
+
+def g2f_stereo_md(rows: list[dict]) -> list[str]:
+    """Depth error per distance, mismatch rejection, voting, decomposition choice, each
+    against its goal."""
+    lines = ["Eq. 3 depth of the stereo matches the depth-ratio filter keeps, against the "
+             "rendered depth (silhouette-edge points left out):", "",
+             "| distance | trials | points | median relative error | p90 | object-cloud points "
+             "| their median |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    by_d: dict = {}
+    for r in rows:
+        by_d.setdefault(_spec(r).get("distance_m"), []).append(_scores(r))
+    worst = None
+    for d in sorted(k for k in by_d if k is not None):
+        e = np.concatenate([np.asarray(s.get("depth_rel_errors", []), float) for s in by_d[d]])
+        c = np.concatenate([np.asarray(s.get("cloud_depth_rel_errors", []), float)
+                            for s in by_d[d]])  # fmt: skip
+        med = float(np.median(e)) if e.size else None
+        if med is not None:
+            worst = med if worst is None else max(worst, med)
+        lines.append(
+            f"| {d:.1f} m | {len(by_d[d])} | {e.size} | "
+            f"{'-' if med is None else f'{100 * med:.2f} %'} | "
+            f"{'-' if not e.size else f'{100 * np.percentile(e, 90):.2f} %'} | {c.size} | "
+            f"{'-' if not c.size else f'{100 * np.median(c):.2f} %'} |"
+        )
+    lines += ["", f"Depth goal (median <= 2 % at every distance of 0.4-1.2 m): worst median "
+              f"{'-' if worst is None else f'{100 * worst:.2f} %'}: "
+              f"{_verdict(worst, GOAL_DEPTH, False, ' points')}.", ""]  # fmt: skip
+    mm = [s["mismatch"] for s in map(_scores, rows) if "mismatch" in s]
+    inj = sum(x["injected"] for x in mm)
+    ra = sum(x["rejected_ratio"] for x in mm)
+    rb = sum(x["rejected_ratio_residual"] for x in mm)
+    gen, gk = sum(x["genuine"] for x in mm), sum(x["genuine_kept"] for x in mm)
+    rate = rb / inj if inj else None
+    lines += ["| injected re-pairings | rejected by the ratio alone | by ratio + Eq. 3 residual "
+              "| genuine matches kept | goal |", "|---|---|---|---|---|",
+              f"| {inj} ({len(mm)} trials) | {_pct(ra, inj)} | {_pct(rb, inj)} | {_pct(gk, gen)} "
+              f"| >= 95 %: {_verdict(rate, GOAL_REJECT, True)} |", ""]  # fmt: skip
+    voted = [s for s in map(_scores, rows) if "voted" in s]
+    lines += ["| pose | true prototype | voted right | trials without a cloud |",
+              "|---|---|---|---|"]  # fmt: skip
+    for pose in POSES:
+        pr = [r for r in rows if _spec(r).get("pose") == pose]
+        ps = [_scores(r) for r in pr]
+        for ti in sorted({s["true_prototype"] for s in ps if "voted" in s}):
+            sel = [s for s in ps if s.get("true_prototype") == ti]
+            right = sum(s["vote_correct"] for s in sel)
+            lines.append(f"| {pose} | n{ti + 1} | {_pct(right, len(sel))} | |")
+        lines.append(f"| {pose} | all | "
+                     f"{_pct(sum(bool(s.get('vote_correct')) for s in ps), len(ps))} | "
+                     f"{sum('voted' not in s for s in ps)} |")  # fmt: skip
+    ok = sum(s["vote_correct"] for s in voted)
+    n = len(rows)
+    vr = ok / n if n else None
+    lines += ["", f"Normal voting: right prototype in {_pct(ok, n)} of the trials (a trial without "
+              f"5 cloud points counts as wrong; {_pct(ok, len(voted))} of those voted); goal "
+              f">= 95 %: {_verdict(vr, GOAL_VOTE, True)}.", ""]  # fmt: skip
+    fr = [f for s in map(_scores, rows) for f in s.get("decomposition", [])]
+    got = [f for f in fr if "true" in f]
+    two = [f for f in got if f["n_solutions"] >= 2]
+    st = sum(bool(f["stereo_right"]) for f in two)
+    ch = sum(bool(f["cheirality_right"]) for f in two)
+    reasons: dict = {}
+    for f in fr:
+        if "reason" in f:
+            reasons[f["reason"]] = reasons.get(f["reason"], 0) + 1
+    sr = st / len(two) if two else None
+    lines += ["| frames | with a homography | two or more candidates | stereo third view right "
+              "| cheirality alone right | goal |", "|---|---|---|---|---|---|",
+              f"| {len(fr)} | {len(got)} | {len(two)} | {_pct(st, len(two))} | {_pct(ch, len(two))}"
+              f" | >= 99 %: {_verdict(sr, GOAL_DECOMP, True)} |", "",
+              f"Frames without a homography: {reasons or 'none'}.", ""]  # fmt: skip
+    fails: dict = {}
+    for r in rows:
+        if not r["success"]:
+            k = str(r.get("failure_reason"))
+            k = k if k.startswith(("fewer", "error")) else "voted the wrong prototype"
+            fails[k] = fails.get(k, 0) + 1
+    return lines + [f"Failures: {fails or 'none'}."]
+
+
+def g2f_recognition_md(rows: list[dict]) -> list[str]:
+    """Tree and flat bag of words on the same queries, against the goals."""
+    known = [r for r in rows if _spec(r).get("known")]
+    unk = [r for r in rows if not _spec(r).get("known")]
+    db = next((r["result"].get("db") for r in rows if isinstance(r.get("result"), dict)), None)
+    lines = []
+    if db:
+        lines += [f"Database: {db['n_objects']} objects x 4 rendered faces + "
+                  f"{db['n_distractors']} generated distractors = {db['n_templates']} templates, "
+                  f"{db['n_descriptors']} SIFT descriptors; tree k = {db['k']}, L = {db['levels']}"
+                  f", {db['tree_nodes']} nodes; rendering + SIFT {db['render_and_sift_s']:.1f} s, "
+                  f"tree {db['tree_build_s']:.1f} s, flat BoW (1000 words) "
+                  f"{db.get('bow_build_s') or 0:.1f} s.", ""]  # fmt: skip
+    lines += ["| | vocabulary tree + top-5 RANSAC | flat BoW + top-5 RANSAC | goal |",
+              "|---|---|---|---|"]  # fmt: skip
+    cells: dict = {}
+    for name in ("tree", "bow"):
+        ks = [_scores(r)[name] for r in known]
+        us = [_scores(r)[name] for r in unk]
+        right = sum(s["outcome"] == "right" for s in ks)
+        ms = [s["ms"] for s in ks + us]
+        cells[name] = {
+            "top1": right / len(ks) if ks else None,
+            "right": _pct(right, len(ks)),
+            "retrieved": _pct(sum(bool(s.get("top1_retrieved_right")) for s in ks), len(ks)),
+            "top5": _pct(sum(bool(s.get("in_top5")) for s in ks), len(ks)),
+            "wrong": _pct(sum(s["outcome"] == "wrong" for s in ks), len(ks)),
+            "fp_rate": sum(s["outcome"] == "false_positive" for s in us) / len(us) if us else None,
+            "fp": _pct(sum(s["outcome"] == "false_positive" for s in us), len(us)),
+            "ms": float(np.median(ms)) if ms else None,
+            "p95": float(np.percentile(ms, 95)) if ms else None,
+        }  # fmt: skip
+    t, b = cells["tree"], cells["bow"]
+    ahead = t["top1"] is not None and b["top1"] is not None and (
+        t["top1"] > b["top1"] or (t["top1"] == b["top1"] and t["ms"] < b["ms"]))  # fmt: skip
+    lines += [
+        f"| known queries: right label (top-1) | {t['right']} | {b['right']} | >= 95 %: "
+        f"{_verdict(t['top1'], GOAL_TOP1, True)} |",
+        f"| retrieval alone: first candidate right | {t['retrieved']} | {b['retrieved']} | |",
+        f"| right object among the top 5 | {t['top5']} | {b['top5']} | |",
+        f"| known queries given another object's label | {t['wrong']} | {b['wrong']} | |",
+        f"| unknown objects: false positives | {t['fp']} | {b['fp']} | <= 1 %: "
+        f"{_verdict(t['fp_rate'], GOAL_FP, False)} |",
+        f"| ms per query, median (retrieval + verification) | {t['ms']:.1f} | {b['ms']:.1f} | "
+        f"<= 50 ms: {_verdict(t['ms'], GOAL_MS, False, ' ms', 1.0)} |",
+        f"| ms per query, p95 | {t['p95']:.1f} | {b['p95']:.1f} | |",
+        "", f"Ahead of the flat bag of words (higher top-1, or equal and faster): "
+        f"{'yes' if ahead else 'no'}. SIFT on both images and the stereo segment: median "
+        f"{np.median([_scores(r)['stereo_sift_ms'] for r in rows]):.1f} ms per query, not "
+        "counted above (the pick has them from the gross motion's last frame).",
+    ]  # fmt: skip
+    return lines

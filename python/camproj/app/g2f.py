@@ -96,10 +96,13 @@ def load_db(d: Path) -> tuple[recognition.TemplateDatabase, dict]:
     z = np.load(d / DB_TEMPLATES)
     offs, labels = z["offsets"], z["labels"]
     imgs = iter(z["images"])
+    # each z[name] decompresses the whole array again: read them once (per template it
+    # took minutes and, the slices keeping their arrays alive, 15 GB for 1200 templates)
+    uv_all, des_all = z["uv"], z["descriptors"]
     templates = []
     for i, lab in enumerate(labels):
         a, b = offs[i], offs[i + 1]
-        templates.append(recognition.Template(int(lab), z["uv"][a:b], z["descriptors"][a:b],
+        templates.append(recognition.Template(int(lab), uv_all[a:b], des_all[a:b],
                                               next(imgs) if lab >= 0 else None))  # fmt: skip
     db = recognition.TemplateDatabase(templates, _core.VocabDatabase.load(str(d / DB_TREE)))
     return db, info

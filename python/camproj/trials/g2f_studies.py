@@ -333,18 +333,19 @@ def recognition_specs(objects: int, views: int, unknown: int, seed: int) -> list
 
 
 def _recognition_scene(s: dict) -> list:
-    """The query box (index 0) and a neighbour not in the database, 14 cm beside it along
-    the face (seen at the image's edge, partly)."""
-    from camproj.frames import make_T
-    from camproj.sim.g2f_rig import G2FObject, face_frame, rotation_exp
+    """The query box (index 0) and a neighbour not in the database, 14 cm beside it,
+    horizontally along the seen face (a side face: perpendicular to its normal; the top
+    face of a lying box: along the face's x axis), so that it stands at the image's edge
+    and never between the head and the face."""
+    from camproj.sim.g2f_rig import G2FObject, G2FWorld, face_frame
 
-    T = make_T(rotation_exp(np.array([0, 0, np.radians(s["yaw_deg"])])), np.zeros(3))
-    x_w = (T @ face_frame(s["face"]))[:3, 0]
-    if s["pose"] == "lying":
-        x_w = np.array([np.cos(np.radians(s["yaw_deg"])), np.sin(np.radians(s["yaw_deg"])), 0])
-    side = 0.14 * x_w[:2] / max(np.linalg.norm(x_w[:2]), 1e-9)
+    target = G2FObject(s["label"], s["support"], s["pose"], (0.0, 0.0), s["yaw_deg"])
+    T_w_f = G2FWorld.object_T(None, target) @ face_frame(s["face"])
+    n = T_w_f[:3, 2]
+    along = np.cross(n, [0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else T_w_f[:3, 0]
+    side = 0.14 * along[:2] / np.linalg.norm(along[:2])
     return [
-        G2FObject(s["label"], s["support"], s["pose"], (0.0, 0.0), s["yaw_deg"]),
+        target,
         G2FObject(300 + s["label"], s["support"], "upright", tuple(side), s["yaw_deg"] + 90),
     ]
 
@@ -400,18 +401,20 @@ def recognition_trial(state: WorkerState, spec: TrialSpec) -> dict:
     scores: dict = {"n_query": int(len(des)), "n_stereo_kept": int(len(kept)),
                     "stereo_sift_ms": sift_ms}  # fmt: skip
     for name, d in (("tree", db), ("bow", bow_db)):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = d.recognise(uv, des) if len(des) >= 2 else None
-        ms = 1e3 * (time.perf_counter() - t0)
+        ms, cpu_ms = 1e3 * (time.perf_counter() - t0), 1e3 * (time.process_time() - c0)
         if r is None:
             scores[name] = {"label": -1, "top5": [], "top5_labels": [], "inliers": [], "ms": ms,
+                            "cpu_ms": cpu_ms,
                             "outcome": ev.recognition_outcome(-1, true_label)}  # fmt: skip
             continue
         labels = [int(db.templates[int(i)].label) for i in r["candidates"]]
         scores[name] = {
             "label": int(r["label"]), "top5": [int(i) for i in r["candidates"]],
             "top5_labels": labels, "inliers": np.asarray(r["candidate_inliers"]).tolist(),
-            "ms": ms, "outcome": ev.recognition_outcome(int(r["label"]), true_label),
+            "ms": ms, "cpu_ms": cpu_ms,
+            "outcome": ev.recognition_outcome(int(r["label"]), true_label),
             "top1_retrieved_right": bool(labels and labels[0] == true_label),
             "in_top5": bool(true_label in labels),
         }  # fmt: skip
@@ -607,6 +610,7 @@ def g2f_recognition_md(rows: list[dict]) -> list[str]:
             "fp": _pct(sum(s["outcome"] == "false_positive" for s in us), len(us)),
             "ms": float(np.median(ms)) if ms else None,
             "p95": float(np.percentile(ms, 95)) if ms else None,
+            "cpu": float(np.median([s.get("cpu_ms", np.nan) for s in ks + us])) if ms else None,
         }  # fmt: skip
     t, b = cells["tree"], cells["bow"]
     ahead = t["top1"] is not None and b["top1"] is not None and (
@@ -622,6 +626,8 @@ def g2f_recognition_md(rows: list[dict]) -> list[str]:
         f"| ms per query, median (retrieval + verification) | {t['ms']:.1f} | {b['ms']:.1f} | "
         f"<= 50 ms: {_verdict(t['ms'], GOAL_MS, False, ' ms', 1.0)} |",
         f"| ms per query, p95 | {t['p95']:.1f} | {b['p95']:.1f} | |",
+        f"| CPU ms per query, median (the process's time: less hostage to the box's load) | "
+        f"{t['cpu']:.1f} | {b['cpu']:.1f} | |",
         "", f"Ahead of the flat bag of words (higher top-1, or equal and faster): "
         f"{'yes' if ahead else 'no'}. SIFT on both images and the stereo segment: median "
         f"{np.median([_scores(r)['stereo_sift_ms'] for r in rows]):.1f} ms per query, not "

@@ -323,7 +323,8 @@ def _g2f_trials(args: argparse.Namespace) -> int:
         from camproj.trials.g2f_studies import g2f_stereo_study
 
         study = g2f_stereo_study(Path(args.out), repeats=args.repeats, seed=args.seed,
-                                 frames=args.g2f_frames)  # fmt: skip
+                                 frames=args.g2f_frames,
+                                 stereo_error_scale=args.g2f_stereo_error)  # fmt: skip
     elif args.study == "g2f-recognition":
         from camproj.trials.g2f_studies import g2f_recognition_study
 
@@ -638,6 +639,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--g2f-starts", type=int, default=1, help="g2f-pick: start poses [1]")
     tr.add_argument("--g2f-frames", type=int, default=2,
                     help="g2f-stereo: decomposition views per trial [2]")  # fmt: skip
+    tr.add_argument("--g2f-stereo-error", type=float, default=1.0,
+                    help="g2f-stereo: x the injected stereo-extrinsic error [1]")  # fmt: skip
     tr.add_argument("--g2f-db-objects", type=int, default=50,
                     help="g2f-recognition: boxes in the database [50]")  # fmt: skip
     tr.add_argument("--g2f-distractors", type=int, default=1000,

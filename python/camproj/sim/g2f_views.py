@@ -115,11 +115,14 @@ class StereoHead:
     world: ViewWorld
     error_seed: int
     noise_dn: float = 2.0
+    stereo_error_scale: float = 1.0  # x the rig's stereo-extrinsic error (0: none)
 
     def __post_init__(self) -> None:
         w, h = STEREO_PX
         self.intrinsics = Intrinsics.from_hfov(w, h, STEREO_HFOV_DEG)
-        self.injected = Errors().draw(self.error_seed)
+        e, k = Errors(), self.stereo_error_scale
+        self.injected = Errors(stereo_sd_m=e.stereo_sd_m * k,
+                               stereo_sd_deg=e.stereo_sd_deg * k).draw(self.error_seed)  # fmt: skip
         self._T_w_l = np.eye(4)
         self.camera = SimStereoCamera(
             self.world.renderer, lambda: self._T_w_l, self.intrinsics, np.eye(4),

@@ -80,7 +80,8 @@ def _world(state: WorkerState) -> object:
 # ---------------------------------------------------------------- g2f-stereo
 
 
-def stereo_specs(repeats: int, seed: int, frames: int = 2) -> list[TrialSpec]:
+def stereo_specs(repeats: int, seed: int, frames: int = 2,
+                 stereo_error_scale: float = 1.0) -> list[TrialSpec]:  # fmt: skip
     specs = []
     for si, support in enumerate(SUPPORTS):
         for pi, pose in enumerate(POSES):
@@ -100,6 +101,7 @@ def stereo_specs(repeats: int, seed: int, frames: int = 2) -> list[TrialSpec]:
                         "neighbour_yaw_deg": float(rng.uniform(-180, 180)),
                         "error_seed": int(seed * 100000 + si * 10000 + pi * 1000 + di * 100 + k),
                         "frames": frames, "sensors": SENSORS,
+                        "stereo_error_scale": stereo_error_scale,
                     }  # fmt: skip
                     key = f"{support}-{pose}-{d:.1f}m-r{k}"
                     specs.append(TrialSpec(key, spec["error_seed"], k, spec))
@@ -224,7 +226,8 @@ def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
     world = _world(state)
     world.set_objects(_stereo_scene(s))
     world.renderer.light = dict(gv.DEFAULT_LIGHT)
-    head = gv.StereoHead(world, s["error_seed"])
+    head = gv.StereoHead(world, s["error_seed"],
+                         stereo_error_scale=s.get("stereo_error_scale", 1.0))  # fmt: skip
     K = head.intrinsics.K
     R_s, T_s = _split(head.camera.T_l_r)  # the nominal extrinsics: what the system knows
     rng = np.random.default_rng([s["error_seed"], 32])
@@ -301,9 +304,14 @@ def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
             "result": result}  # fmt: skip
 
 
-def g2f_stereo_study(out: Path, repeats: int = 2, seed: int = 0, frames: int = 2) -> Study:
-    return Study("g2f-stereo", stereo_specs(repeats, seed, frames), stereo_trial,
-                 {"repeats": repeats, "seed": seed, "frames": frames})  # fmt: skip
+def g2f_stereo_study(out: Path, repeats: int = 3, seed: int = 0, frames: int = 2,
+                     stereo_error_scale: float = 1.0) -> Study:  # fmt: skip
+    """``repeats`` trials per support, pose and distance (3: each upright prototype once);
+    ``stereo_error_scale`` scales the injected stereo-extrinsic error (0: a diagnostic run
+    without it)."""
+    return Study("g2f-stereo", stereo_specs(repeats, seed, frames, stereo_error_scale),
+                 stereo_trial, {"repeats": repeats, "seed": seed, "frames": frames,
+                                "stereo_error_scale": stereo_error_scale})  # fmt: skip
 
 
 # ---------------------------------------------------------------- g2f-recognition
@@ -565,11 +573,18 @@ def g2f_stereo_md(rows: list[dict]) -> list[str]:
         if "reason" in f:
             reasons[f["reason"]] = reasons.get(f["reason"], 0) + 1
     sr = st / len(two) if two else None
+
+    def chosen_err(key: str) -> str:
+        e = [f["rotation_errors_deg"][f[key]] for f in two if f[key] >= 0]
+        return f"{np.median(e):.1f}°" if e else "-"
+
     lines += ["| frames | with a homography | two or more candidates | stereo third view right "
               "| cheirality alone right | goal |", "|---|---|---|---|---|---|",
               f"| {len(fr)} | {len(got)} | {len(two)} | {_pct(st, len(two))} | {_pct(ch, len(two))}"
               f" | >= 99 %: {_verdict(sr, GOAL_DECOMP, True)} |", "",
-              f"Frames without a homography: {reasons or 'none'}.", ""]  # fmt: skip
+              f"Frames without a homography: {reasons or 'none'}. Rotation error of the chosen "
+              f"solution against the true relative rotation, median: stereo {chosen_err('stereo')}"
+              f", cheirality {chosen_err('cheirality')}.", ""]  # fmt: skip
     fails: dict = {}
     for r in rows:
         if not r["success"]:

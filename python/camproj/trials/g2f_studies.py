@@ -557,6 +557,11 @@ def g2f_stereo_md(rows: list[dict]) -> list[str]:
         lines.append(f"| {pose} | all | "
                      f"{_pct(sum(bool(s.get('vote_correct')) for s in ps), len(ps))} | "
                      f"{sum('voted' not in s for s in ps)} |")  # fmt: skip
+    per_d = []
+    for d in sorted({_spec(r).get("distance_m") for r in rows} - {None}):
+        ds = [_scores(r) for r in rows if _spec(r).get("distance_m") == d]
+        per_d.append(f"{d:.1f} m {sum(bool(s.get('vote_correct')) for s in ds)}/{len(ds)}")
+    lines += ["", f"Voted right by distance: {', '.join(per_d)}."]
     ok = sum(s["vote_correct"] for s in voted)
     n = len(rows)
     vr = ok / n if n else None

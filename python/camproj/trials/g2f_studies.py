@@ -631,6 +631,8 @@ def g2f_recognition_md(rows: list[dict]) -> list[str]:
             "ms": float(np.median(ms)) if ms else None,
             "p95": float(np.percentile(ms, 95)) if ms else None,
             "cpu": float(np.median([s.get("cpu_ms", np.nan) for s in ks + us])) if ms else None,
+            "split": " / ".join(f"{np.median([s['ms'] for s in g]):.1f}" if g else "-"
+                                for g in (ks, us)),
         }  # fmt: skip
     t, b = cells["tree"], cells["bow"]
     ahead = t["top1"] is not None and b["top1"] is not None and (
@@ -646,6 +648,7 @@ def g2f_recognition_md(rows: list[dict]) -> list[str]:
         f"| ms per query, median (retrieval + verification) | {t['ms']:.1f} | {b['ms']:.1f} | "
         f"<= 50 ms: {_verdict(t['ms'], GOAL_MS, False, ' ms', 1.0)} |",
         f"| ms per query, p95 | {t['p95']:.1f} | {b['p95']:.1f} | |",
+        f"| ms per query, median, known / unknown objects | {t['split']} | {b['split']} | |",
         f"| CPU ms per query, median (the process's time: less hostage to the box's load) | "
         f"{t['cpu']:.1f} | {b['cpu']:.1f} | |",
         "", f"Ahead of the flat bag of words (higher top-1, or equal and faster): "

@@ -115,6 +115,9 @@ def test_tiny_g2f_recognition_study_writes_rows_and_the_table(tmp_path):
         assert r["result"]["db"]["n_templates"] == 2 * 4 + 6
     unknown = next(r for r in rows if r["key"] == "unknown0")
     assert unknown["result"]["true_label"] == -1
+    # the tree recognises both boxes (tens of inliers) and labels nothing for the unknown
+    assert all(r["scores"]["tree"]["outcome"] == "right" for r in rows)
+    assert all(r["success"] for r in rows)
     text = write_report(tmp_path).read_text()
     assert "| | vocabulary tree + top-5 RANSAC | flat BoW + top-5 RANSAC | goal |" in text
     assert "unknown objects: false positives" in text

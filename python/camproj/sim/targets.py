@@ -218,12 +218,19 @@ def _rotation_about(axis: np.ndarray, angle_rad: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle_rad) * K + (1 - np.cos(angle_rad)) * K @ K
 
 
+FRONT_MARGIN_PX = 16.0  # the printed board's white margin from the image border
+FRONT_NEAR_M = 0.45  # the nearest board distance, low in the image (m)
+FRONT_LOW_HEIGHT_M = (0.02, 0.06)  # a board laid low: its centre's height (m)
+FRONT_CANDIDATES = 20  # poses that fit, tried per outer cell for the farthest reach
+
+
 class SimBoardPresenter:
     """The person holding the checkerboard during calibration (simulated).
 
     ``show_front(k, n)`` holds the printed side toward the Kinect in the k-th of n
-    varied poses (0.6-1.0 m away where the table allows it, tilted 25-40 deg, spread
-    over the image); ``show_back(k, n, box_px)`` holds the plain back toward the rig
+    varied poses (0.6-1.0 m away where the table allows it, tilted 30-40 deg, or laid
+    nearly flat low in the image; spread over the whole image and pushed toward its
+    corners, issue 13); ``show_back(k, n, box_px)`` holds the plain back toward the rig
     where the projector draws the projector pixel box ``(u0, v0, u1, v1)``, tilted
     15-30 deg; ``take_away()`` clears the views. Poses are drawn from ``seed`` and
     kept only if the board is seen whole and stays above the table, as a person would.
@@ -287,6 +294,19 @@ class SimBoardPresenter:
             and np.all(v < intr.height - 1 - margin_px)
         )
 
+    def _reach(self, T_table_board: np.ndarray) -> float:
+        """How far out in the Kinect's image the board's outer inner corners reach: the
+        largest of their normalised pinhole radii ``|(u - cx) / fx, (v - cy) / fy|``."""
+        cols, rows = self.model.inner_corners
+        hx, hy = (cols - 1) * self.model.square_m / 2, (rows - 1) * self.model.square_m / 2
+        corners = np.array([[-hx, -hy, 0], [hx, -hy, 0], [hx, hy, 0], [-hx, hy, 0]])
+        # the target's inner corners are centred on the board frame's origin
+        P = transform_points(
+            inv_T(self._kinect.T_table_view), transform_points(T_table_board, corners)
+        )
+        x, y = P[:, 0] / P[:, 2], P[:, 1] / P[:, 2]
+        return float(np.max(np.hypot(x, y)))
+
     def _above_table(self, T_table_board: np.ndarray, clearance_m: float = 0.015) -> bool:
         P = transform_points(T_table_board, self.target.corners_board())
         back = P - T_table_board[:3, 2] * self.target.thickness_m
@@ -296,20 +316,31 @@ class SimBoardPresenter:
         intr = self._kinect.intrinsics
         T_table_w = self._kinect.T_table_view
         cam = T_table_w[:3, 3]
-        # spread the board's centre over a 3 x 3 grid of image cells (shuffled order) in
-        # the part of the image where the whole board can be seen above the table; nearer
+        # spread the board's centre over a 3 x 3 grid of cells covering the whole image
+        # (shuffled order), as OpenCV's and Bouguet's calibration guides ask: the corner
+        # cells put the board into the image corners, where the lens distorts most and
+        # where a distortion fitted only to the centre extrapolates worst (issue 13);
+        # a pose is kept only where the whole board is seen above the table; nearer
         # than 0.6 m only where the table leaves no room (low in the image)
         order = np.random.default_rng([self.seed, 0]).permutation(9)
         cell = int(order[index % 9])
         gu, gv = cell % 3, cell // 3
+        # in the eight outer cells the person pushes the board as far toward the image's
+        # border as it goes while staying whole in view (the best of FRONT_CANDIDATES
+        # poses that fit, by how far out its checkered area reaches)
+        best, best_reach, found = None, -1.0, 0
         for attempt in range(3000):
+            if best is not None and (cell == 4 or found >= FRONT_CANDIDATES or attempt >= 1500):
+                return best
             if attempt < 1500:
-                u = (0.2 + 0.6 * (gu + rng.uniform()) / 3) * intr.width
-                v = (0.15 + 0.55 * (gv + rng.uniform()) / 3) * intr.height
+                u = (gu + rng.uniform()) / 3 * intr.width
+                v = (gv + rng.uniform()) / 3 * intr.height
             else:
                 u, v = rng.uniform(0, intr.width), rng.uniform(0, intr.height)
             d_lo, d_hi = self.front_distance_m
-            d = rng.uniform(d_lo if attempt < 500 else min(d_lo, 0.45), d_hi)
+            if gv == 2 or attempt >= 500:  # the image's bottom row meets the table early
+                d_lo = min(d_lo, FRONT_NEAR_M)
+            d = rng.uniform(d_lo, d_hi)
             ray_k = np.array([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, 1.0])
             ray = T_table_w[:3, :3] @ (ray_k / np.linalg.norm(ray_k))
             centre = cam + d * ray
@@ -319,12 +350,30 @@ class SimBoardPresenter:
             R = np.column_stack([x, np.cross(z, x), z])
             phi = rng.uniform(0, 2 * np.pi)
             tilt = np.radians(rng.uniform(*self.front_tilt_deg))
+            if gv == 2 and attempt % 2 == 0 and ray[2] < -0.1:
+                # the image's bottom row sees the table close by, where no board held up
+                # fits: the person lays the board nearly flat a few cm above the table
+                # (seen 30-45 deg off its normal from the Kinect on the default rig)
+                centre = cam + ray * ((rng.uniform(*FRONT_LOW_HEIGHT_M) - cam[2]) / ray[2])
+                z = np.array([0.0, 0.0, 1.0])
+                x = T_table_w[:3, 0] - (T_table_w[:3, 0] @ z) * z
+                x /= np.linalg.norm(x)
+                R = np.column_stack([x, np.cross(z, x), z])
+                tilt = np.radians(rng.uniform(0.0, 10.0))
             axis = R @ np.array([np.cos(phi), np.sin(phi), 0.0])
             roll = np.radians(rng.uniform(-20.0, 20.0))
             R = _rotation_about(axis, tilt) @ R @ _rotation_about([0, 0, 1], roll)
             T = make_T(R, centre)
-            if self._in_kinect_image(T, 6.0) and self._above_table(T):
-                return T
+            # a margin in from the pinhole image's border: the lens moves the image's
+            # outer parts outward (16.5 px at the corners, docs/rig.md), and a board cut
+            # by the border is no view
+            if self._in_kinect_image(T, FRONT_MARGIN_PX) and self._above_table(T):
+                found += 1
+                reach = self._reach(T)
+                if reach > best_reach:
+                    best, best_reach = T, reach
+        if best is not None:
+            return best
         raise CalibrationError(
             "board not found",
             "the person holding the board found no pose where the Kinect sees all of it",

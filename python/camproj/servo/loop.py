@@ -252,7 +252,10 @@ def servo_to_goal(
     law = _controller(controller, params.servo.gain)
     depths = np.full(4, float(np.linalg.norm(T_w_cgoal[:3, 3] - pts_w.mean(axis=0))))
     v_prev = np.zeros(6)
-    s_prev = normalised(px, K)
+    # the goal image (goal_image) is a pinhole projection; the tracked dots are the wrist
+    # camera's raw, distorted pixels: compare them in the same, pinhole, pixels
+    # (issue 13: on the realistic lens the servo otherwise ended up to 3 px off)
+    s_prev = normalised(_pinhole_px(px, K, dist), K)
     lost = 0
     best_err, best_k = np.inf, 0
     try:
@@ -261,10 +264,11 @@ def servo_to_goal(
             T_w_c = estimator.update(px, arm.hand_pose() @ he.T_e_c)
             T_g_c = inv_T(T_w_cgoal) @ T_w_c
             p_err = np.concatenate([T_g_c[:3, 3], cv2.Rodrigues(T_g_c[:3, :3])[0].reshape(3)])
-            s = normalised(px, K)
+            und = _pinhole_px(px, K, dist)
+            s = normalised(und, K)
             sdot = (s - s_prev) / params.servo.dt_s if k else np.zeros((4, 2))
             twist, depths = law(s, s_star, p_err, depths, v_prev, sdot)
-            img_err = float(np.linalg.norm(px - goal_px, axis=1).mean())
+            img_err = float(np.linalg.norm(und - goal_px, axis=1).mean())
             t_err = float(np.linalg.norm(p_err[:3]))
             r_err = float(np.degrees(np.linalg.norm(p_err[3:])))
             run.steps.append(Step(k * params.servo.dt_s, img_err, t_err, r_err, twist.copy()))
@@ -313,3 +317,14 @@ def servo_to_goal(
     arm.stop()
     run.peak_speed_m_s, run.peak_speed_near_person_m_s = motion.peak, motion.peak_near
     return run
+
+
+def _pinhole_px(px: np.ndarray, K: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Pinhole pixels (N, 2) of the wrist camera's distorted pixels ``px``: OpenCV's
+    Brown–Conrady model ``dist`` inverted (``cv2.undistortPoints``, re-projected with
+    ``K``); ``px`` itself where the lens has no distortion."""
+    d = np.ravel(dist)
+    if not np.any(d):
+        return np.asarray(px, dtype=float)
+    pts = np.asarray(px, dtype=np.float64).reshape(-1, 1, 2)
+    return cv2.undistortPoints(pts, K, d, P=K).reshape(-1, 2)

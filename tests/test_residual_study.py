@@ -74,3 +74,58 @@ def test_a_worker_rebuilds_its_rig_for_another_noise_level():
         assert state.rig_for(loud, 2) is rig2  # same level: reused
     finally:
         state.close()
+
+
+def test_component_plan_switches_one_model_at_a_time_beside_the_realistic_rig():
+    from camproj.sim.sensors import IDEAL_COMPONENTS
+    from camproj.trials.residual_study import component_plan
+
+    specs = component_plan(scenes=2, components=("latency", "joint_lag"), seed=1)
+    assert [s.spec["ideal_components"] for s in specs[:3]] == [[], ["latency"], ["joint_lag"]]
+    assert len(specs) == 2 * 3 and len({s.key for s in specs}) == 6
+    assert {s.scene_seed for s in specs} == {RESIDUAL_SEED0 + 100, RESIDUAL_SEED0 + 101}
+    assert all(s.spec["colour_noise_scale"] == 1.0 for s in specs)
+    study = plan_study("residual", Options(scenes=1, controllers=("sipvs",),
+                                           ideal_components=IDEAL_COMPONENTS))  # fmt: skip
+    assert len(study.specs) == 1 + len(IDEAL_COMPONENTS)
+    with pytest.raises(InputError, match="--ideal-components"):
+        component_plan(scenes=1, components=("gravity",))
+    rows = [{"spec": s.spec, "result": {"final_image_error_px": 1.0 + i, "converged": True},
+             "success": True} for i, s in enumerate(specs[:3])]  # fmt: skip
+    md = "\n".join(residual_md(rows))
+    assert "| sipvs | 1, ideal: none | 1 | 1/1 | 1/1 | 1.00 / 1.00 |" in md
+    assert "| sipvs | 1, ideal: latency | 1 | 1/1 | 1/1 | 2.00 / 2.00 |" in md
+
+
+def test_with_ideal_makes_only_the_named_model_ideal():
+    from dataclasses import fields
+
+    from camproj.errors import SceneError
+    from camproj.sim.sensors import IDEAL_COMPONENTS, SensorModel
+
+    base = SensorModel()
+    changed = {
+        "latency": {("wrist", "latency_s")},
+        "motion_blur": {("wrist", "exposure_s")},
+        "wrist_distortion": {("wrist", "distortion")},
+        "joint_lag": {("arm", k) for k in ("lag_s", "max_acceleration_rad_s2", "max_jerk_rad_s3")},
+        "joint_offsets": {("arm", "offset_max_deg")},
+        "encoder_noise": {("arm", "encoder_noise_rad")},
+    }
+    assert set(changed) == set(IDEAL_COMPONENTS)
+    for comp, want in changed.items():
+        m = base.with_ideal([comp])
+        diff = set()
+        for part in fields(base):
+            a, b = getattr(base, part.name), getattr(m, part.name)
+            diff |= {(part.name, f.name) for f in fields(a)
+                     if getattr(a, f.name) != getattr(b, f.name)}  # fmt: skip
+        assert diff == want, comp
+    assert base.with_ideal(["wrist_distortion"]).wrist.distortion.is_zero
+    assert base.with_ideal(["joint_offsets"]).arm.joint_offsets_rad(0).max() == 0.0
+    cfg = parse_scene({"name": "e", "objects": [], "ideal_components": ["latency"]}).rig_config()
+    assert cfg.sensor_model.wrist.latency_s == 0.0
+    with pytest.raises(SceneError, match="ideal_components"):
+        parse_scene({"name": "e", "objects": [], "ideal_components": ["gravity"]}).rig_config()
+    with pytest.raises(SceneError, match="ideal_components"):
+        parse_scene({"name": "e", "objects": [], "ideal_components": "latency"}).rig_config()

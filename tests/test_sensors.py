@@ -343,3 +343,21 @@ def test_calibration_on_the_realistic_rig_meets_the_issues_goals(calibration, ri
     # against an ideal lens the same estimate is ~17 px off in the corners: the measure
     # sees the distortion
     assert calibration_errors(cal, ideal.truth)["kinect_distortion_max_error_px"] > 10
+
+
+def test_the_servo_compares_the_wrist_dots_in_pinhole_pixels():
+    """The servo's goal image is a pinhole projection; the wrist camera's tracked dots
+    are distorted pixels: ``_pinhole_px`` undoes the lens (the wrist's realistic one)
+    before they are compared (issue 13: SIPVS otherwise converged onto the distortion,
+    2.03 px off on test_ready's grasp), and leaves a lens-free camera's pixels alone."""
+    from camproj.servo.loop import _pinhole_px
+
+    K = np.array([[458.0, 0, 320.0], [0, 458.0, 240.0], [0, 0, 1]])
+    lens = LensDistortion(k1=0.10, k2=-0.10)
+    ideal = np.array([[354.3, 438.5], [407.6, 200.4], [289.3, 320.8], [464.6, 368.4]])
+    xy = lens.distort_normalised((ideal - K[:2, 2]) / 458.0)
+    seen = xy * 458.0 + K[:2, 2]
+    assert np.linalg.norm(seen - ideal, axis=1).max() > 2.5  # the lens moves them px
+    back = _pinhole_px(seen, K, lens.coefficients)
+    assert np.abs(back - ideal).max() < 0.01
+    assert np.array_equal(_pinhole_px(seen, K, np.zeros(5)), seen)

@@ -243,6 +243,7 @@ def cmd_trials(args: argparse.Namespace) -> int:
         clutter=args.clutter,
         sensors=args.sensors or "realistic",
         noise_levels=_noise_levels(args.noise_levels),
+        ideal_components=tuple(c for c in (args.ideal_components or "").split(",") if c),
     )
     options = _ablation_options(args, options)
     if args.rerun:
@@ -623,6 +624,11 @@ def build_parser() -> argparse.ArgumentParser:
         default="0,1,2,4",
         help="residual: colour noise levels, x the default cameras' [0,1,2,4]",
     )
+    tr.add_argument("--ideal-components",
+                    help="residual: instead of the noise levels, each of these realistic models "
+                    "made ideal one at a time (latency, motion_blur, wrist_distortion, "
+                    "joint_lag, joint_offsets, encoder_noise), beside the realistic rig",
+                    )  # fmt: skip
     tr.add_argument("--g2f-objects", type=int, default=4, help="g2f-pick: labelled boxes [4]")
     tr.add_argument("--g2f-starts", type=int, default=1, help="g2f-pick: start poses [1]")
     tr.add_argument("--families", help="ablation: scene families, comma-separated [all]")

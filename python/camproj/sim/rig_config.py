@@ -159,6 +159,15 @@ class RigConfig:
                     "colour_noise_scale", f"expected a finite number >= 0, got {scale!r}", source
                 )
             cfg = replace(cfg, sensor_model=cfg.sensor_model.with_colour_noise(scale))
+        if "ideal_components" in rig:
+            # the residual study's switch: these realistic models made ideal (issue 13)
+            comps = rig["ideal_components"]
+            if not (isinstance(comps, list) and all(isinstance(c, str) for c in comps)):
+                raise SceneError("ideal_components", f"expected a list of names, got {comps!r}")
+            try:
+                cfg = replace(cfg, sensor_model=cfg.sensor_model.with_ideal(comps))
+            except ValueError as e:
+                raise SceneError("ideal_components", str(e), source) from None
         return cfg
 
 

@@ -55,8 +55,9 @@ __all__ = ["ObjectSpec", "Scene", "load_scene", "parse_object", "parse_scene", "
 INTERPENETRATION_TOL_M = 0.001  # footprints may overlap by this much (touching is fine)
 
 TOP_KEYS = ("name", "seed", "objects", "camera", "projector", "lighting", "sensors", "tablecloth",
-            "colour_noise_scale")  # fmt: skip
-RIG_KEYS = ("camera", "projector", "lighting", "sensors", "tablecloth", "colour_noise_scale")
+            "colour_noise_scale", "ideal_components")  # fmt: skip
+RIG_KEYS = ("camera", "projector", "lighting", "sensors", "tablecloth", "colour_noise_scale",
+            "ideal_components")  # fmt: skip
 OBJECT_KEYS = (
     "shape",
     "urdf",

@@ -396,6 +396,11 @@ class GripperModel:
     force_n: float = 35.0
 
 
+# the models the residual study switches to ideal one at a time (SensorModel.with_ideal)
+IDEAL_COMPONENTS = ("latency", "motion_blur", "wrist_distortion", "joint_lag", "joint_offsets",
+                    "encoder_noise")  # fmt: skip
+
+
 @dataclass(frozen=True)
 class SensorModel:
     """Every device's model; the defaults are the documented realistic rig."""
@@ -417,6 +422,39 @@ class SensorModel:
     projector: ProjectorOptics = field(default_factory=ProjectorOptics)
     arm: ArmModel = field(default_factory=ArmModel)
     gripper: GripperModel = field(default_factory=GripperModel)
+
+    def with_ideal(self, components: tuple | list) -> SensorModel:
+        """This model with each of ``components`` (names of :data:`IDEAL_COMPONENTS`)
+        made ideal, everything else as it is: the residual study's one-at-a-time switch
+        (:mod:`camproj.trials.residual_study`). ``latency``: the wrist image is the
+        current one; ``motion_blur``: no exposure smear; ``wrist_distortion``: a
+        pinhole wrist lens; ``joint_lag``: joints follow the commanded velocity at once
+        (no lag, acceleration or jerk limit; the velocity limits stay);
+        ``joint_offsets``: the controller's kinematics exact; ``encoder_noise``: exact
+        encoders. Raises ValueError naming an unknown component."""
+        from dataclasses import replace
+
+        bad = [c for c in components if c not in IDEAL_COMPONENTS]
+        if bad:
+            raise ValueError(
+                f"ideal_components: unknown {bad}, expected some of {list(IDEAL_COMPONENTS)}"
+            )
+        wrist, arm = self.wrist, self.arm
+        if "latency" in components:
+            wrist = replace(wrist, latency_s=0.0)
+        if "motion_blur" in components:
+            wrist = replace(wrist, exposure_s=0.0)
+        if "wrist_distortion" in components:
+            wrist = replace(wrist, distortion=LensDistortion())
+        if "joint_lag" in components:
+            n = len(arm.max_acceleration_rad_s2)
+            arm = replace(arm, lag_s=0.0, max_acceleration_rad_s2=(1e9,) * n,
+                          max_jerk_rad_s3=(1e12,) * n)  # fmt: skip
+        if "joint_offsets" in components:
+            arm = replace(arm, offset_max_deg=0.0)
+        if "encoder_noise" in components:
+            arm = replace(arm, encoder_noise_rad=0.0)
+        return replace(self, wrist=wrist, arm=arm)
 
     def with_colour_noise(self, scale: float) -> SensorModel:
         """This model with both colour cameras' shot and read noise standard deviation

@@ -32,6 +32,7 @@ import numpy as np
 from camproj.errors import InputError
 from camproj.sim.generator import generate_scene
 from camproj.sim.scene import parse_scene, scene_to_dict
+from camproj.sim.sensors import IDEAL_COMPONENTS
 from camproj.trials.grasp_study import CONTROLLERS, _hand_eye, grasp_on_rig
 from camproj.trials.runner import Study, TrialSpec, WorkerState, study_context
 
@@ -63,22 +64,62 @@ def residual_plan(
     return specs
 
 
+# components whose switch changes what the hand–eye calibration sees (a static arm pose,
+# a settled image): the hand–eye is made again on that rig, as for the ideal rig
+HAND_EYE_COMPONENTS = ("wrist_distortion", "joint_offsets", "encoder_noise")
+
+
+def component_plan(scenes: int = 3, components: tuple = IDEAL_COMPONENTS,
+                   controllers: tuple = ("sipvs",), seed: int = 0) -> list[TrialSpec]:  # fmt: skip
+    """The one-at-a-time trials (``--ideal-components``): per scene, the realistic rig
+    (``none``) and the rig with each of ``components`` made ideal
+    (:meth:`camproj.sim.sensors.SensorModel.with_ideal`), the colour noise at the
+    default; same scenes as :func:`residual_plan`."""
+    bad = [c for c in components if c not in IDEAL_COMPONENTS]
+    if bad or not components:
+        want = list(IDEAL_COMPONENTS)
+        raise InputError("--ideal-components", f"expected some of {want}, got {list(components)}")
+    specs = []
+    for i in range(scenes):
+        scene = generate_scene(RESIDUAL_SEED0 + 100 * seed + i, kind="multi")
+        for comp in ("none", *components):
+            for c in controllers:
+                spec = {"scene": scene_to_dict(scene), "colour_noise_scale": 1.0,
+                        "ideal_components": [] if comp == "none" else [comp],
+                        "start": "ready", "start_seed": 0, "controller": c}  # fmt: skip
+                specs.append(TrialSpec(f"{scene.name}-ideal-{comp}-{c}", int(scene.seed), 0, spec))
+    return specs
+
+
 def residual_trial(state: WorkerState, spec: TrialSpec) -> dict:
     """One grasp on the rig whose colour noise is ``spec["colour_noise_scale"]`` × the
-    default; the hand–eye calibration is the default rig's (see the module docstring)."""
+    default and whose ``spec["ideal_components"]`` (if any) are ideal; the hand–eye
+    calibration is the default rig's (see the module docstring), or, where a component
+    of :data:`HAND_EYE_COMPONENTS` is switched, made on the switched rig."""
+    from camproj.app.setup import hand_eye_cached
+
     base = parse_scene(spec.spec["scene"])
-    noisy = parse_scene(
-        {**spec.spec["scene"], "colour_noise_scale": spec.spec["colour_noise_scale"]}
-    )
-    he = _hand_eye(state, base)
+    comps = list(spec.spec.get("ideal_components", []))
+    rig = {"colour_noise_scale": spec.spec["colour_noise_scale"]}
+    if comps:
+        rig["ideal_components"] = comps
+    noisy = parse_scene({**spec.spec["scene"], **rig})
+    if any(c in HAND_EYE_COMPONENTS for c in comps):
+        he = hand_eye_cached(noisy, state.calibration, sensors=state.context.get("sensors"))
+    else:
+        he = _hand_eye(state, base)
     return grasp_on_rig(state, state.rig_for(noisy, int(base.seed)), he, spec)
 
 
 def residual_study(calibration: object, scenes: int = 3, levels: tuple = NOISE_LEVELS,
                    controllers: tuple = CONTROLLERS, seed: int = 0, starts: tuple = ("ready",),
-                   hard_starts: int = 1, sensors: str = "realistic") -> Study:  # fmt: skip
+                   hard_starts: int = 1, sensors: str = "realistic",
+                   components: tuple = ()) -> Study:  # fmt: skip
     if sensors != "realistic":
         raise InputError("--sensors", "the residual study scales the realistic cameras' noise")
+    if components:  # the one-at-a-time switch instead of the noise levels
+        plan = component_plan(scenes, tuple(components), controllers, seed)
+        return Study("residual", plan, residual_trial, study_context(calibration))
     plan = residual_plan(scenes, levels, controllers, seed, starts, hard_starts)
     return Study("residual", plan, residual_trial, study_context(calibration))
 
@@ -99,6 +140,8 @@ def residual_summary(rows: list[dict]) -> dict:
     for r in rows:
         c = r["spec"].get("controller")
         lv = float(r["spec"].get("colour_noise_scale", 1.0))
+        if "ideal_components" in r["spec"]:  # the one-at-a-time study: by component
+            lv = ",".join(r["spec"]["ideal_components"]) or "none"
         g = out.setdefault(c, {}).setdefault(lv, {"trials": 0, "success": 0, "converged": 0,
                                                   **{k: [] for _, k, _ in MEASURES}})  # fmt: skip
         g["trials"] += 1
@@ -126,10 +169,11 @@ def residual_md(rows: list[dict]) -> list[str]:
         "|---|---|---|---|---|" + "---|" * len(MEASURES),
     ]
     for c in [c for c in CONTROLLERS if c in s]:
-        for lv in sorted(s[c]):
+        for lv in sorted(s[c], key=lambda x: (isinstance(x, str), str(x) if x != "none" else "")):
             g = s[c][lv]
+            name = f"{lv:g}" if not isinstance(lv, str) else f"1, ideal: {lv}"
             lines.append(
-                f"| {c} | {lv:g} | {g['trials']} | {g['success']}/{g['trials']} "
+                f"| {c} | {name} | {g['trials']} | {g['success']}/{g['trials']} "
                 f"| {g['converged']}/{g['trials']} | "
                 + " | ".join(_mp(g[k]) for _, k, _ in MEASURES)
                 + " |"
@@ -155,6 +199,9 @@ def residual_plot(folder: object, rows: list[dict]) -> list[str]:
     import matplotlib.pyplot as plt
 
     s = residual_summary(rows)
+    # the noise levels only (the one-at-a-time study's components are the table's)
+    s = {c: {x: g for x, g in v.items() if not isinstance(x, str)} for c, v in s.items()}
+    s = {c: v for c, v in s.items() if v}
     if not s:
         return []
     fig, axes = plt.subplots(1, len(MEASURES), figsize=(4.0 * len(MEASURES), 3.4))

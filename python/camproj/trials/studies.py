@@ -47,6 +47,7 @@ class Options:
     gate: dict | None = None  # ablation: DetectionParams' saliency_gate overrides
     fractions: list[float] | None = None  # ablation-tune: region-gate fractions compared
     noise_levels: tuple = NOISE_LEVELS  # residual: colour noise x the default
+    ideal_components: tuple = ()  # residual: models made ideal one at a time (issue 13)
 
 
 STUDIES: dict[str, Callable[[object, Options], Study]] = {
@@ -92,6 +93,7 @@ STUDIES: dict[str, Callable[[object, Options], Study]] = {
         starts=o.starts,
         hard_starts=o.hard_starts,
         sensors=o.sensors,
+        components=o.ideal_components,
     ),
 }
 

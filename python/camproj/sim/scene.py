@@ -27,7 +27,9 @@ direction) and ``name`` (a label). Top-level keys: ``name`` (required), ``seed``
 (default 0), ``objects`` (default empty) and the rig overrides ``camera``,
 ``projector``, ``lighting``, ``sensors`` (``"realistic"``, the default, or ``"ideal"``)
 and ``colour_noise_scale`` (both colour cameras' shot and read noise σ times this, ≥ 0,
-default 1; see :meth:`RigConfig.with_overrides`).
+default 1; see :meth:`RigConfig.with_overrides`) and ``ideal_components`` (realistic
+models made ideal, the residual study's switch:
+:meth:`camproj.sim.sensors.SensorModel.with_ideal`).
 
 A URDF object's ``xy`` is where its base link frame goes (PyBullet's ``loadURDF``
 ``basePosition``), not its centre of mass. Every error is a :class:`SceneError` whose

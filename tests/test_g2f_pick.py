@@ -74,3 +74,63 @@ def test_end_to_end_pick_on_the_default_scene(tmp_path):
     assert rec["final_translation_error_m"] < 0.02
     assert rec["success"], rec.get("failure")
     assert (tmp_path / "pick" / "servo.csv").is_file()
+
+
+def test_joint_velocities_keep_off_the_limits_and_still_follow_the_twist():
+    """With the joints and their limits, a joint at its limit moving outward is locked
+    and the other six still give the twist (7-dof redundancy); without the limits the
+    damped least squares drives it through."""
+    rng = np.random.default_rng(1)
+    J = rng.normal(size=(6, 7))
+    lo, hi = -np.ones(7), np.ones(7)
+    tw = np.array([0.05, -0.02, 0.01, 0.1, -0.2, 0.05])
+    free = camera_to_joint_velocities(tw, np.eye(4), np.eye(4), J, damping=1e-6)
+    j = int(np.argmax(np.abs(free)))
+    q = np.zeros(7)
+    q[j] = np.sign(free[j]) * (1.0 - 0.01)  # at its limit, the free solution moves it out
+    qdot = camera_to_joint_velocities(
+        tw, np.eye(4), np.eye(4), J, 1e-6, q_rad=q, limits_rad=(lo, hi), k_centre=0.0
+    )
+    assert qdot[j] == 0.0
+    assert np.allclose(J @ qdot, tw, atol=1e-6)  # T_e_l = I: the camera twist is the hand's
+    # the null-space pull toward mid-range leaves the twist unchanged
+    q2 = rng.uniform(-0.5, 0.5, 7)
+    a = camera_to_joint_velocities(tw, np.eye(4), np.eye(4), J, 1e-6, q2, (lo, hi), k_centre=0.5)
+    assert np.allclose(J @ a, tw, atol=1e-6)
+    b = camera_to_joint_velocities(tw, np.eye(4), np.eye(4), J, 1e-6, q2, (lo, hi), k_centre=0.0)
+    assert not np.allclose(a, b)
+
+
+def test_goal_rotation_filter_averages_the_noise_and_gates_the_flip():
+    """Noisy R_c_* estimates (3° per axis) of a fixed goal seen from a moving camera: the
+    filtered estimate is closer to the truth than the raw ones; a flipped estimate (the
+    other decomposition, 40° off) is left out."""
+    from camproj.g2f.fine import GoalRotationFilter
+    from camproj.g2f.gross import rotation_exp, rotation_log
+
+    rng = np.random.default_rng(2)
+    R_w_star = rotation_exp(np.array([0.1, -0.2, 0.3]))
+    f = GoalRotationFilter(window=15)
+    raw, filt = [], []
+    for k in range(30):
+        R_w_c = rotation_exp(np.array([0.02 * k, 0.01, -0.01 * k]))
+        R_true = R_w_c.T @ R_w_star
+        R_meas = R_true @ rotation_exp(np.radians(rng.normal(0, 3.0, 3)))
+        if k == 20:
+            R_meas = R_true @ rotation_exp(np.radians([40.0, 0, 0]))
+        R_f = f.update(R_w_c, R_meas)
+        if k >= 15:
+            raw.append(np.degrees(np.linalg.norm(rotation_log(R_true.T @ R_meas))))
+            filt.append(np.degrees(np.linalg.norm(rotation_log(R_true.T @ R_f))))
+    assert max(filt) < 3.0 and np.median(filt) < 0.5 * np.median(raw)
+    assert filt[20 - 15] < 2.0  # the flipped frame's filtered estimate ignores it
+    assert len(f.R_w_star) == 15  # the window
+
+
+def test_template_roll_from_the_recognition_homography():
+    from camproj.g2f.pick import template_roll_deg
+
+    for a in (-170.0, -30.0, 0.0, 95.0):
+        c, s = np.cos(np.radians(a)), np.sin(np.radians(a))
+        G = np.array([[0.9 * c, -0.9 * s, 30.0], [0.9 * s, 0.9 * c, -5.0], [1e-5, 0, 1.0]])
+        assert abs(template_roll_deg(G) - a) < 0.5

@@ -321,7 +321,8 @@ def _g2f_trials(args: argparse.Namespace) -> int:
     if args.study != "g2f-pick":
         raise InputError("study", f"{args.study} is not built yet (docs/g2f.md, what is left)")
     study = g2f_pick_study(Path(args.out), objects=args.g2f_objects, starts=args.g2f_starts,
-                           seed=args.seed)  # fmt: skip
+                           seed=args.seed,
+                           fov_switching=not args.g2f_no_fov_switching)  # fmt: skip
     if args.limit:
         study.specs = study.specs[: args.limit]
     stats = run(study, Path(args.out), workers=args.workers or 1, command=_trials_command(args))
@@ -625,6 +626,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tr.add_argument("--g2f-objects", type=int, default=4, help="g2f-pick: labelled boxes [4]")
     tr.add_argument("--g2f-starts", type=int, default=1, help="g2f-pick: start poses [1]")
+    tr.add_argument("--g2f-no-fov-switching", action="store_true",
+                    help="g2f-pick: the trials without the field-of-view switching")  # fmt: skip
     tr.add_argument("--families", help="ablation: scene families, comma-separated [all]")
     tr.add_argument("--thresholds", help="ablation-tune: saliency thresholds to compare")
     tr.add_argument("--fractions", help="ablation-tune: region-gate salient fractions to compare")

@@ -216,7 +216,8 @@ def record_pick(log: object, frames: dict, rows: list[dict], record: dict) -> No
         log.image("stereo/left", im)
     for r in rows:
         log.tick()
-        for k in ("err_m", "err_deg", "error_px", "log_Z_Zstar", "rotation_deg", "n_matches"):
+        for k in ("err_m", "err_deg", "error_px", "image_error_px", "log_Z_Zstar",
+                  "rotation_deg", "n_matches"):  # fmt: skip
             v = r.get(k)
             if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool):
                 log.scalar(f"{r.get('phase', 'servo')}/{k}", float(v))
@@ -240,7 +241,8 @@ def _jsonable(x: object) -> object:
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
     keys = ["phase", "t_s", "err_m", "err_deg", "n_matches", "inliers", "centroid_px",
-            "error_px", "log_Z_Zstar", "rotation_deg", "rotating", "lost"]  # fmt: skip
+            "error_px", "image_error_px", "log_Z_Zstar", "rotation_deg", "rotation_raw_deg",
+            "rotating", "lost"]  # fmt: skip
     with path.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         w.writeheader()

@@ -281,6 +281,45 @@ def choose_by_stereo(
     return int(np.argmin(err)), err
 
 
+class GoalRotationFilter:
+    """The template's orientation, averaged over frames, for Phase II's rotation.
+
+    Each frame's decomposition gives R = R_c_* (seed 003 §III-B.1: "the best rotational
+    transform matrix R"); on a 6 x 15 cm face at 0.22 m it moves 2-9° from frame to frame,
+    and the seed's rotation law and its end test inherit that noise. The desired camera
+    orientation is fixed in the world while the object does not move, so each frame's
+    estimate is carried to the arm's frame through the encoders, R_w_* = R_w_c R_c_*
+    (Eq. 1's chain), and the last ``window`` of them are averaged: the chordal mean
+    (the sum of the matrices projected on SO(3) by SVD; Hartley et al., "Rotation
+    averaging", IJCV 2013, Sec. 5.3). An estimate more than ``gate_deg`` from the
+    running mean (the other decomposition chosen, a bad homography) is left out once
+    ``min_count`` are in. Returns the filtered R_c_* = R_w_c^T mean(R_w_*).
+
+    Parameters
+    ----------
+    window : int
+        Frames averaged.
+    gate_deg : float
+        Outlier gate around the running mean, degrees.
+    """
+
+    def __init__(self, window: int = 15, gate_deg: float = 6.0, min_count: int = 5) -> None:
+        self.window, self.gate_deg, self.min_count = window, gate_deg, min_count
+        self.R_w_star: list[np.ndarray] = []
+        self.mean: np.ndarray | None = None
+
+    def update(self, R_w_c: np.ndarray, R_c_star: np.ndarray) -> np.ndarray:
+        R_new = np.asarray(R_w_c) @ np.asarray(R_c_star)
+        if self.mean is not None and len(self.R_w_star) >= self.min_count:
+            off = np.degrees(np.linalg.norm(rotation_log(self.mean.T @ R_new)))
+            if off > self.gate_deg:
+                return np.asarray(R_w_c).T @ self.mean
+        self.R_w_star = (self.R_w_star + [R_new])[-self.window :]
+        U, _, Vt = np.linalg.svd(np.sum(self.R_w_star, axis=0))
+        self.mean = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+        return np.asarray(R_w_c).T @ self.mean
+
+
 # ---- control ----------------------------------------------------------------------------
 
 

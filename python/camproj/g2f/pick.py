@@ -35,18 +35,20 @@ class PickParams:
     gross_max_s: float = 12.0
     k_v_gross: float = 1.5
     k_w_gross: float = 1.5
-    fine_max_frames: int = 200
+    fine_max_frames: int = 300
     k_v_fine: float = 0.6
     k_w_fine: float = 0.6
     switch_px: float = 20.0  # FOV switching bound
     fov_switching: bool = True
     phase1_px: float = 12.0  # Phase I until the centroid is this close to the centre
-    done_px: float = 2.5  # medians over the last 10 Phase II frames
+    done_px: float = 1.5  # medians over the last 10 Phase II frames (all inliers' error)
     done_log: float = 0.01
-    done_deg: float = 1.5
+    done_deg: float = 0.7  # on the averaged rotation (rotation_window)
+    rotation_window: int = 15  # frames of the goal-orientation average (0: raw R)
     min_matches: int = 10
     pca_retries: int = 2
     pregrasp_back_m: float = 0.06
+    roll_align_deg: float = 15.0  # roll to the recognised template's above this
 
 
 def _split(T_l_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -56,16 +58,56 @@ def _split(T_l_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def camera_to_joint_velocities(
-    twist_c_w: np.ndarray, T_w_e: np.ndarray, T_e_l: np.ndarray, J: np.ndarray, damping: float
+    twist_c_w: np.ndarray,
+    T_w_e: np.ndarray,
+    T_e_l: np.ndarray,
+    J: np.ndarray,
+    damping: float,
+    q_rad: np.ndarray | None = None,
+    limits_rad: tuple[np.ndarray, np.ndarray] | None = None,
+    dt_s: float = 0.03,
+    margin_rad: float = 0.05,
+    k_centre: float = 0.3,
 ) -> np.ndarray:
-    """Joint velocities for the left camera's twist [v_w, w_w] (F_w): the hand origin's
-    velocity v_e = v_c + w x (p_e - p_c), the same w, then qdot = J^T (J J^T + lambda^2
-    I)^{-1} [v_e; w] (damped least squares)."""
+    """Joint velocities for the left camera's twist [v_w, w_w] (F_w).
+
+    The hand origin's velocity is v_e = v_c + w x (p_e - p_c), with the same w; then
+    qdot = J^T (J J^T + lambda^2 I)^{-1} [v_e; w] (damped least squares). With the joints
+    ``q_rad`` and their ``limits_rad`` (lower, upper) the 7-dof arm's redundancy also keeps
+    the joints off their limits: a null-space pull toward mid-range, gain ``k_centre``
+    (1/s, on the range-normalised offset), and a joint that would come within
+    ``margin_rad`` of a limit in the next ``dt_s`` while moving toward it is locked (its
+    column removed) and the rest solved again. Without it the twist was clipped at the
+    limits and the camera turned where no rotation was asked for (the fine motion's
+    features drifted 30 px off with w = 0 on the low table; tuning error seeds in
+    docs/parameters.md).
+    """
     v, w = twist_c_w[:3], twist_c_w[3:]
     p_e = T_w_e[:3, 3]
     p_c = (T_w_e @ T_e_l)[:3, 3]
     x = np.concatenate([v + np.cross(w, p_e - p_c), w])
-    return J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), x)
+    n = J.shape[1]
+    if q_rad is None or limits_rad is None:
+        return J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), x)
+    lo, hi = (np.asarray(a, float) for a in limits_rad)
+    q = np.asarray(q_rad, float)
+    mid, rng = (lo + hi) / 2, hi - lo
+    z = k_centre * (mid - q) / (rng / 2)  # rad/s toward mid-range
+    free = np.ones(n, bool)
+    qdot = np.zeros(n)
+    for _ in range(n):
+        Jf = J * free
+        A = Jf @ Jf.T + damping**2 * np.eye(6)
+        Jp = Jf.T @ np.linalg.inv(A)
+        qdot = Jp @ x + (np.eye(n) - Jp @ Jf) @ (z * free)
+        nxt = q + qdot * dt_s
+        low = (nxt < lo + margin_rad) & (qdot < 0)
+        high = (nxt > hi - margin_rad) & (qdot > 0)
+        bad = free & (low | high)
+        if not bad.any():
+            break
+        free &= ~bad
+    return qdot * free
 
 
 class Session:
@@ -83,9 +125,11 @@ class Session:
         return self.arm.hand_pose() @ self.cam.T_e_l
 
     def apply(self, twist_c_w: np.ndarray) -> None:
+        a = self.arm
         qdot = camera_to_joint_velocities(
-            twist_c_w, self.arm.hand_pose(), self.cam.T_e_l, self.arm.jacobian(), self.p.damping
-        )
+            twist_c_w, a.hand_pose(), self.cam.T_e_l, a.jacobian(), self.p.damping,
+            a.joint_positions(), (a.lower_rad, a.upper_rad), self.p.dt_s,
+        )  # fmt: skip
         self.arm.command_joint_velocities(qdot, self.p.dt_s)
 
     def servo_camera_to(self, p_w: np.ndarray, R_w: np.ndarray, max_s: float, tag: str) -> dict:
@@ -106,6 +150,42 @@ class Session:
             )
         self.arm.stop()
         return {"error_m": err_m, "error_deg": err_deg, "converged": err_m < 3 * p.gross_tol_m}
+
+    def gross_move(self, p_w: np.ndarray, R_w: np.ndarray, tag: str) -> dict:
+        """The gross motion to a camera setpoint (seed 003 §III-A.2): the arm's inverse
+        kinematics of the setpoint (on the arm's model, from the encoders), a proportional
+        joint-space motion to it (:func:`joint_move_q`), then :meth:`servo_camera_to`'s
+        Cartesian proportional law for the last millimetres. The roll about the optical
+        axis is free (the seed: "normal is invariant to roll"): the setpoint's own roll
+        first, then turns of ±45°, ±90°, ±135°, 180° until one is reachable. The Cartesian
+        law alone from the start poses ran into the joint limits (the high table's upright
+        trials stopped 7-10 cm from the setpoint; docs/parameters.md, tuning seeds).
+        Returns servo_camera_to's dict plus ``roll_deg`` (None: no IK solution, the
+        Cartesian law alone)."""
+        arm, T_l_e = self.arm, np.linalg.inv(self.cam.T_e_l)
+        q0 = arm.joint_positions()
+        spread = list(arm.ik_seeds(24)) if hasattr(arm, "ik_seeds") else []
+        rolls = (0.0, 45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)
+        # the present joints' branch first (every roll), then the nearest other branch
+        for seeds in ([q0], spread):
+            found = []
+            for roll in rolls:
+                R = R_w @ gross.rotation_exp(np.array([0.0, 0.0, np.radians(roll)]))
+                T = np.eye(4)
+                T[:3, :3], T[:3, 3] = R, p_w
+                for sd in seeds:
+                    q = arm.inverse_kinematics(T @ T_l_e, seeds=[sd])
+                    if q is not None:
+                        found.append((float(np.max(np.abs(q - q0))), roll, R, q))
+                if found and len(seeds) == 1:
+                    break
+            if found:
+                _, roll, R, q = min(found, key=lambda f: f[0])
+                joint_move_q(self, q, tag)
+                out = self.servo_camera_to(p_w, R, 3.0, tag)
+                return {**out, "roll_deg": roll, "R_w_c": R}
+        out = self.servo_camera_to(p_w, R_w, self.p.gross_max_s, tag)
+        return {**out, "roll_deg": None, "R_w_c": R_w}
 
     def servo_hand_to(self, T_w_e_goal: np.ndarray, max_s: float, tag: str) -> dict:
         T_e_l = self.cam.T_e_l
@@ -232,8 +312,9 @@ def run_pick(
         yaw_deg=float(np.degrees(sp["yaw_rad"])),
         pitch_deg=float(np.degrees(sp["pitch_rad"])),
     )
-    mv = s.servo_camera_to(sp["p_w_m"], sp["R_w_c"], p.gross_max_s, "gross")
+    mv = s.gross_move(sp["p_w_m"], sp["R_w_c"], "gross")
     g["end_error_m"], g["end_error_deg"] = mv["error_m"], mv["error_deg"]
+    g["roll_deg"], g["setpoint_R_w_c"] = mv["roll_deg"], mv["R_w_c"].tolist()
     if on_stage is not None:
         on_stage("gross_end")
 
@@ -273,7 +354,7 @@ def run_pick(
             break
         T_w_l = s.T_w_l()
         pca = recognition.pca_reorientation(cl["X_L_m"], T_w_l[:3, :3], T_w_l[:3, 3], p.standoff_m)
-        s.servo_camera_to(pca["p_w_m"], pca["R_w_c"], p.gross_max_s, f"pca{attempt}")
+        s.gross_move(pca["p_w_m"], pca["R_w_c"], f"pca{attempt}")
     rcg["retries"] = len(rcg["attempts"]) - 1
     if result is None:
         rec["failure"] = "recognition: no template verified"
@@ -281,6 +362,7 @@ def run_pick(
         return rec
     rec["recognised"] = int(result["label"])
     rec["template"] = int(result["template"])
+    rcg["roll_deg"] = roll_to_template(s, result["G"], p.roll_align_deg)
 
     # ---- fine motion (§III-B.1, Eqs. 6-12) -----------------------------------------
     tpl = db.templates[rec["template"]]
@@ -299,6 +381,31 @@ def run_pick(
     return rec
 
 
+def template_roll_deg(G: np.ndarray) -> float:
+    """The in-plane angle (deg, image x toward image y) by which the live view shows the
+    template: the rotation of the similarity part of the verified homography G
+    (u_live ~ G u_template), atan2(G21 - G12, G11 + G22)."""
+    return float(np.degrees(np.arctan2(G[1, 0] - G[0, 1], G[0, 0] + G[1, 1])))
+
+
+def roll_to_template(s: Session, G: np.ndarray | None, min_deg: float) -> float | None:
+    """The roll the gross motion left free (seed 003 §III-A.2: "normal is invariant to
+    roll"), set from the recognised template: when the recognition's homography shows
+    the template turned by more than ``min_deg`` in the image (a lying object: its label
+    may lie any way round), the camera turns about its optical axis by that angle, so
+    the fine motion starts within the ferns' trained rotations (±30°). Returns the angle
+    (deg) or None when no turn was needed."""
+    if G is None:
+        return None
+    a = template_roll_deg(G)
+    if abs(a) <= min_deg:
+        return None
+    T = s.T_w_l()
+    R_goal = T[:3, :3] @ gross.rotation_exp(np.array([0.0, 0.0, np.radians(a)]))
+    s.servo_camera_to(T[:3, 3], R_goal, s.p.gross_max_s, "roll")
+    return a
+
+
 def fine_motion(s: Session, matcher: fine.FernsMatcher) -> dict:
     """Phase I (Eq. 7) then Phase II (Eqs. 8-12) each 30 ms frame, ferns matches on both
     images, the homography decomposed and the solution chosen by the stereo third view."""
@@ -308,6 +415,7 @@ def fine_motion(s: Session, matcher: fine.FernsMatcher) -> dict:
     per_frame_ms = []
     choices = {"stereo": 0, "frames": 0}
     hist: list = []
+    rot_filter = fine.GoalRotationFilter(p.rotation_window) if p.rotation_window > 0 else None
     for k in range(p.fine_max_frames):
         left, right = s.cam.capture()
         if k % 4 == 0:
@@ -315,23 +423,19 @@ def fine_motion(s: Session, matcher: fine.FernsMatcher) -> dict:
         t0 = time.perf_counter()
         mL = matcher.match(left)
         row = {"phase": phase, "t_s": k * p.dt_s, "n_matches": len(mL["uv"])}
-        if len(mL["uv"]) < p.min_matches:
+        h = None
+        if len(mL["uv"]) >= p.min_matches:
+            h = fine.find_homography(mL["uv_template"], mL["uv"])
+        why = "features lost" if h is None else None
+        if h is not None and (h["G"] is None or h["inliers"].sum() < p.min_matches):
+            why = "homography lost"
+        if why is not None:  # a frame without a usable homography: hold still
             lost += 1
             row["lost"] = 1
             s.log.append(row)
             s.arm.stop()
             if lost >= 5:
-                stop = "features lost"
-                break
-            continue
-        h = fine.find_homography(mL["uv_template"], mL["uv"])
-        if h["G"] is None or h["inliers"].sum() < p.min_matches:
-            lost += 1
-            row["lost"] = 1
-            s.log.append(row)
-            s.arm.stop()
-            if lost >= 5:
-                stop = "homography lost"
+                stop = why
                 break
             continue
         inl = h["inliers"]
@@ -360,6 +464,9 @@ def fine_motion(s: Session, matcher: fine.FernsMatcher) -> dict:
             idx = max(idx, 0)
             choices["frames"] += 1
             sol = sols[idx]
+            raw_deg = float(np.degrees(np.linalg.norm(rotation_log(sol["R"]))))
+            if rot_filter is not None:
+                sol = {**sol, "R": rot_filter.update(R_w_c, sol["R"])}
             out = fine.phase2_twist(sol, uv, uvt, s.K, R_w_c, p.k_v_fine, p.k_w_fine,
                                     p.switch_px if p.fov_switching else np.inf)  # fmt: skip
             tw = out["twist"]
@@ -368,8 +475,13 @@ def fine_motion(s: Session, matcher: fine.FernsMatcher) -> dict:
             lz = fine.log_depth_ratio(sol, Ki @ [*uv[i0], 1.0], Ki @ [*uvt[i0], 1.0])
             rot_deg = float(np.degrees(np.linalg.norm(rotation_log(sol["R"]))))
             row.update(error_px=out["error_px"], log_Z_Zstar=lz, rotation_deg=rot_deg,
-                       rotating=bool(out["rotating"]))  # fmt: skip
-            hist.append((out["error_px"], abs(lz), rot_deg))
+                       rotation_raw_deg=raw_deg, rotating=bool(out["rotating"]))  # fmt: skip
+            # the end test: the image error of all the homography's inliers (their median
+            # distance to their template points; 0 at the template view), less noisy than
+            # the one feature of Eq. 9 (FAST keypoints sit on whole pixels)
+            img_px = float(np.median(np.linalg.norm(uv - uvt, axis=1)))
+            row["image_error_px"] = img_px
+            hist.append((img_px, abs(lz), rot_deg))
             med = np.median(np.array(hist[-10:]), axis=0)
             if (
                 len(hist) >= 10
@@ -429,21 +541,30 @@ def approach_and_grasp(s: Session, grasp_c_m: np.ndarray) -> dict:
 
 
 def joint_move(s: Session, T_w_e_goal: np.ndarray, tag: str, speed_rad_s: float = 0.5) -> dict:
-    """The arm's inverse kinematics for the hand goal, then a straight joint-space motion
-    to it at most ``speed_rad_s`` per joint, each 30 ms frame."""
+    """The arm's inverse kinematics for the hand goal from the present joints, then
+    :func:`joint_move_q`; where that IK finds no solution, the Cartesian proportional law
+    (:meth:`Session.servo_hand_to`, straight toward the goal, the joint limits kept)."""
     q_goal = s.arm.inverse_kinematics(T_w_e_goal, seeds=[s.arm.joint_positions()])
     if q_goal is None:
-        return {"ik": False, "error_m": None, "converged": False}
+        mv = s.servo_hand_to(T_w_e_goal, 6.0, tag)
+        T = s.arm.hand_pose()
+        err = float(np.linalg.norm(T[:3, 3] - T_w_e_goal[:3, 3]))
+        return {"ik": False, "error_m": err, "converged": err < 0.005, "cartesian": mv}
+    joint_move_q(s, q_goal, tag, speed_rad_s)
+    T = s.arm.hand_pose()
+    err = float(np.linalg.norm(T[:3, 3] - T_w_e_goal[:3, 3]))
+    return {"ik": True, "error_m": err, "converged": err < 0.005}
+
+
+def joint_move_q(s: Session, q_goal: np.ndarray, tag: str, speed_rad_s: float = 0.5) -> None:
+    """A straight joint-space motion to the encoder reading ``q_goal``, proportional
+    (gain 1 / 0.15 s) and at most ``speed_rad_s`` per joint, each 30 ms frame, for at
+    most 8 s."""
     for k in range(int(8.0 / s.p.dt_s)):
         dq = q_goal - s.arm.joint_positions()
         if np.max(np.abs(dq)) < 2e-3:
             break
         qdot = np.clip(dq / 0.15, -speed_rad_s, speed_rad_s)
         s.arm.command_joint_velocities(qdot, s.p.dt_s)
-        T = s.arm.hand_pose()
-        s.log.append({"phase": tag, "t_s": k * s.p.dt_s,
-                      "err_m": float(np.linalg.norm(T[:3, 3] - T_w_e_goal[:3, 3]))})  # fmt: skip
+        s.log.append({"phase": tag, "t_s": k * s.p.dt_s, "dq_rad": float(np.max(np.abs(dq)))})
     s.arm.stop()
-    T = s.arm.hand_pose()
-    err = float(np.linalg.norm(T[:3, 3] - T_w_e_goal[:3, 3]))
-    return {"ik": True, "error_m": err, "converged": err < 0.005}

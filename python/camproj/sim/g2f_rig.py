@@ -1,11 +1,12 @@
 """The simulated rig of seed 003 (gross-to-fine stereo servoing; issue #16).
 
-A Panda mounted at a wheelchair's seat height (base 0.50 m above the floor, as a WMRA
-is fixed beside the seat) beside a high table (top 0.75 m), a low table (0.45 m) and the
-floor; a narrow-baseline stereo pair in its hand (two 320 x 240 grey cameras, 6 cm
-baseline, 60° horizontal field: "wide angle", seed §IV); boxes whose side faces carry
-procedural labels (:func:`camproj.g2f.synthetic.textured_template`, one per face, mapped
-on an OBJ box through a texture atlas), standing upright or lying.
+A Panda mounted at a wheelchair's seat height (base 0.50 m above the floor, as a WMRA is
+fixed beside the seat; on a lift like the seed's Manus, lowered to 0.25 m for the floor)
+beside a high table (top 0.75 m), a low table (0.45 m) and the floor; a narrow-baseline
+stereo pair in its hand (two 320 x 240 grey cameras, 6 cm baseline, 60° horizontal field:
+"wide angle", seed §IV); boxes whose side faces carry procedural labels
+(:func:`camproj.g2f.synthetic.textured_template`, one per face, mapped on an OBJ box
+through a texture atlas), standing upright or lying.
 
 World frame (PyBullet's): origin on the floor below the arm's base, z up, x toward the
 high table. The arm's reference frame ``a`` (that of ``hand_pose``) is this world frame.
@@ -40,10 +41,19 @@ from camproj.sim.render import Renderer
 from camproj.sim.rig_config import RigConfig
 from camproj.sim.world import ARM_JOINTS, FINGER_JOINTS, HAND_LINK, SimWorld
 
-BASE_HEIGHT_M = 0.70  # at the armrest, where a WMRA is fixed to the side frame
+# At seat height, where a WMRA is fixed to the side frame. 0.70 m (the armrest) put the
+# floor's template views out of reach and the high table's square-on view at the Panda's
+# joint limits (scripts/g2f_reach.py: IK of every template viewpoint, 8 rolls).
+BASE_HEIGHT_M = 0.50
+# The Manus of seed 003 has a lift (its "+1 (lift)" degree of freedom, §IV); the rig's
+# Panda stands on one: a scene's ``base_m`` lowers it (the user lowers the lift for an
+# object on the floor, as a Manus user does). At 0.50 m no roll of the square-on view of
+# an upright box on the floor is reachable; at 0.25 m all of them are (scripts/g2f_reach.py).
+FLOOR_BASE_M = 0.25
 SUPPORTS_M = {"high": 0.75, "low": 0.45, "floor": 0.0}
-# support centre (x, y) in the world frame and its top's size
-SUPPORT_XY = {"high": (0.52, 0.0), "low": (0.0, 0.55), "floor": (0.0, -0.50)}
+# support centre (x, y) in the world frame and its top's size; the high table 0.60 m ahead
+# (at 0.52 m its square-on view needs the hand folded back within 0.25 m of the base)
+SUPPORT_XY = {"high": (0.60, 0.0), "low": (0.0, 0.55), "floor": (0.20, -0.50)}
 SUPPORT_SIZE = (0.5, 0.5)
 BOX_SIZE_M = (0.06, 0.05, 0.15)  # x (front width), y (depth), z (height) when upright
 STEREO_PX = (320, 240)
@@ -111,6 +121,7 @@ class G2FScene:
     start: int = 0
     error_seed: int = 0
     errors: Errors = field(default_factory=Errors)
+    base_m: float = BASE_HEIGHT_M  # the lift: the arm base's height above the floor
 
     @staticmethod
     def load(path: str | Path) -> G2FScene:
@@ -133,9 +144,12 @@ class G2FScene:
         if not objs:
             raise ValueError("objects: the scene has none")
         errs = Errors(**d.get("errors", {}))
+        base = float(d.get("base_m", BASE_HEIGHT_M))
+        if not 0.1 <= base <= 0.9:
+            raise ValueError(f"base_m: the lift's range is 0.1-0.9 m, got {base}")
         return G2FScene(
             objs, int(d.get("target", 0)), int(d.get("start", 0)), int(d.get("error_seed", 0)),
-            errs,
+            errs, base,
         )  # fmt: skip
 
 
@@ -292,7 +306,7 @@ class G2FArm(SimArm):
         self.offsets_rad = np.asarray(offsets_rad, float)
         # the mount as configured (getBasePositionAndOrientation gives the base's centre
         # of mass, not the URDF origin)
-        self.model = KinematicModel((0.0, 0.0, BASE_HEIGHT_M), (0.0, 0.0, 0.0, 1.0))
+        self.model = KinematicModel((0.0, 0.0, world.base_m), (0.0, 0.0, 0.0, 1.0))
 
     def true_joint_positions(self) -> np.ndarray:
         return super().joint_positions()
@@ -365,13 +379,14 @@ class G2FWorld:
 
     def __init__(self, scene: G2FScene, renderer: str | None = None) -> None:
         self.scene = scene
+        self.base_m = scene.base_m
         self.version = 0
         self.steps_total = 0  # SimWorld.step's clock and hooks (the sensor models' histories)
         self.step_hooks: list = []
         # what SimArm reads of a world's rig configuration: the arm's mounting, and ideal
         # sensor models (this rig injects its own, documented errors: G2FErrors)
         self.rig = replace(
-            RigConfig(), arm_base_table=(0.0, 0.0, BASE_HEIGHT_M), arm_base_yaw_deg=0.0
+            RigConfig(), arm_base_table=(0.0, 0.0, self.base_m), arm_base_yaw_deg=0.0
         ).with_sensors("ideal")
         self.client = c = pb.connect(pb.DIRECT)
         pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
@@ -385,13 +400,13 @@ class G2FWorld:
         for name in ("high", "low"):
             self._support(SUPPORT_XY[name], SUPPORTS_M[name])
         # a seat block under the arm's base (the wheelchair)
-        half = [0.2, 0.2, BASE_HEIGHT_M / 2]
+        half = [0.2, 0.2, self.base_m / 2]
         vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.2, 0.2, 0.22, 1],
                                    physicsClientId=c)  # fmt: skip
-        pb.createMultiBody(0, -1, vis, basePosition=[-0.25, 0, BASE_HEIGHT_M / 2],
+        pb.createMultiBody(0, -1, vis, basePosition=[-0.25, 0, self.base_m / 2],
                            physicsClientId=c)  # fmt: skip
         self.arm_uid = pb.loadURDF(
-            "franka_panda/panda.urdf", [0, 0, BASE_HEIGHT_M], [0, 0, 0, 1], useFixedBase=True,
+            "franka_panda/panda.urdf", [0, 0, self.base_m], [0, 0, 0, 1], useFixedBase=True,
             physicsClientId=c,
         )  # fmt: skip
         self.object_uids = [self._spawn(o) for o in scene.objects]

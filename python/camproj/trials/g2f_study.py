@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from camproj.trials.runner import Study, TrialSpec
 
 SUPPORTS = ("high", "low", "floor")
@@ -32,20 +34,28 @@ def pick_specs(objects: int, starts: int, seed: int) -> list[TrialSpec]:
 
 def pick_trial(state: object, spec: TrialSpec) -> dict:
     """One end-to-end pick; the target alone on its support, facing the arm."""
+    import json
     import tempfile
 
-    from camproj.app.g2f import pick
-    from camproj.sim.g2f_rig import G2FScene
+    from camproj.app.g2f import DB_META, pick
+    from camproj.g2f.pick import PickParams
+    from camproj.sim.g2f_rig import BASE_HEIGHT_M, FLOOR_BASE_M, G2FScene
 
     s = spec.spec
     scene = G2FScene.from_dict({
         "objects": [{"label": s["label"], "support": s["support"], "pose": s["pose"],
                      "xy_m": [0.0, 0.0], "yaw_deg": 180.0 + 8.0 * (s["start"] - 1)}],
         "target": 0, "start": s["start"], "error_seed": s["error_seed"],
+        "base_m": FLOOR_BASE_M if s["support"] == "floor" else BASE_HEIGHT_M,  # the lift
     })  # fmt: skip
     db = Path(state.context["db"])
+    info = json.loads((db / DB_META).read_text())
+    params = PickParams(
+        standoff_m=info["standoff_m"], fov_switching=state.context.get("fov_switching", True)
+    )
     with tempfile.TemporaryDirectory() as tmp:
-        r = pick(None, Path(tmp), poi=None, select=0, db_dir=db, pictures=False, scene=scene)
+        r = pick(None, Path(tmp), poi=None, select=0, db_dir=db, pictures=False, scene=scene,
+                 params=params)  # fmt: skip
     fine = r.get("fine", {})
     g = r.get("gross", {})
     return {
@@ -65,7 +75,13 @@ def pick_trial(state: object, spec: TrialSpec) -> dict:
     }
 
 
-def g2f_pick_study(out: Path, objects: int = 4, starts: int = 1, seed: int = 0) -> Study:
+def g2f_pick_study(
+    out: Path, objects: int = 4, starts: int = 1, seed: int = 0, fov_switching: bool = True
+) -> Study:
+    """The g2f-pick study: ``objects`` boxes x 3 supports x upright/lying x ``starts``
+    start poses, error seeds ``seed * 10000 + label * 100 + support * 10 + start``;
+    ``fov_switching`` False runs the same trials without the field-of-view switching
+    (seed 003 §III-B.1; the issue's comparison)."""
     from camproj.app.g2f import DB_META, build_db
 
     db = Path(out) / "db"
@@ -75,13 +91,25 @@ def g2f_pick_study(out: Path, objects: int = 4, starts: int = 1, seed: int = 0) 
         "g2f-pick",
         pick_specs(objects, starts, seed),
         pick_trial,
-        {"db": str(db.resolve()), "objects": objects, "starts": starts, "seed": seed},
+        {
+            "db": str(db.resolve()),
+            "objects": objects,
+            "starts": starts,
+            "seed": seed,
+            "fov_switching": fov_switching,
+        },  # fmt: skip
     )
 
 
 def g2f_pick_md(rows: list[dict]) -> list[str]:
-    """Success per support and pose, against the goal (>= 90 %)."""
+    """Success per support and pose against the goal (>= 90 %), the end of the gross motion
+    against its setpoint (3 cm / 10°), the fine motion's final pose against the template
+    view (5 mm / 1°) and the features staying in view (>= 95 %)."""
     import json
+
+    def sc(r: dict) -> dict:
+        v = r.get("scores", {})
+        return json.loads(v) if isinstance(v, str) else (v or {})
 
     lines = ["| support | pose | success | trials |", "|---|---|---|---|"]
     groups: dict = {}
@@ -96,6 +124,28 @@ def g2f_pick_md(rows: list[dict]) -> list[str]:
     rate = ok / n if n else 0.0
     verdict = "met" if rate >= 0.9 else f"missed by {100 * (0.9 - rate):.1f} points"
     lines += ["", f"End-to-end success {ok}/{n} ({100 * rate:.1f} %); goal >= 90 %: {verdict}."]
+    S = [sc(r) for r in rows]
+    ge = [(s["gross_end_error_m"], s["gross_end_error_deg"]) for s in S
+          if s.get("gross_end_error_m") is not None]  # fmt: skip
+    if ge:
+        within = sum(m <= 0.03 and d <= 10.0 for m, d in ge)
+        med = np.median(np.array(ge), axis=0)
+        lines.append(f"End of gross motion within 3 cm / 10° of its setpoint (true camera): "
+                     f"{within}/{len(ge)}; median {1e3 * med[0]:.1f} mm / "
+                     f"{med[1]:.2f}°.")  # fmt: skip
+    fe = [(s["final_translation_error_m"], s["final_rotation_error_deg"]) for s in S
+          if s.get("final_translation_error_m") is not None]  # fmt: skip
+    if fe:
+        within = sum(m <= 0.005 and d <= 1.0 for m, d in fe)
+        med = np.median(np.array(fe), axis=0)
+        lines.append(f"Final pose against the template view within 5 mm / 1°: {within}/{len(fe)} "
+                     f"fine motions; median {1e3 * med[0]:.1f} mm / {med[1]:.2f}°.")  # fmt: skip
+    fine = [s for s in S if s.get("fine_ms") is not None]
+    if fine:
+        stay = sum(bool(s.get("features_stayed_in_view")) for s in fine)
+        lines.append(f"Features stayed in view (no frame lost) in {stay}/{len(fine)} fine motions "
+                     f"(goal >= 95 %); fine per frame median "
+                     f"{np.median([s['fine_ms'] for s in fine]):.1f} ms.")  # fmt: skip
     reasons: dict = {}
     for r in rows:
         if not r["success"]:

@@ -526,8 +526,11 @@ def approach_and_grasp(s: Session, grasp_c_m: np.ndarray) -> dict:
 
     out = {"grasp_w_m": g_w.tolist()}
     s.gripper.set_opening(0.08)
-    out["pregrasp"] = joint_move(s, hand_goal(g_w - z_w * s.p.pregrasp_back_m), "pregrasp")
-    out["approach"] = joint_move(s, hand_goal(g_w), "approach")
+    # straight along the gripper axis (the seed: "approach (motion along the axis of the
+    # gripper)"), the Cartesian law: a joint-space path from the template view bent
+    # sideways into the box and knocked it off the table (the default scene)
+    out["pregrasp"] = cartesian_move(s, hand_goal(g_w - z_w * s.p.pregrasp_back_m), "pregrasp")
+    out["approach"] = cartesian_move(s, hand_goal(g_w), "approach")
     s.gripper.set_opening(0.0)
     for _ in range(30):
         s.arm.stop()
@@ -535,25 +538,18 @@ def approach_and_grasp(s: Session, grasp_c_m: np.ndarray) -> dict:
     out["closed_opening_m"] = float(s.gripper.opening_m())
     lift = hand_goal(g_w)
     lift[2, 3] += 0.10
-    out["lift"] = joint_move(s, lift, "lift")
+    out["lift"] = cartesian_move(s, lift, "lift")
     out["opening_after_lift_m"] = float(s.gripper.opening_m())
     return out
 
 
-def joint_move(s: Session, T_w_e_goal: np.ndarray, tag: str, speed_rad_s: float = 0.5) -> dict:
-    """The arm's inverse kinematics for the hand goal from the present joints, then
-    :func:`joint_move_q`; where that IK finds no solution, the Cartesian proportional law
-    (:meth:`Session.servo_hand_to`, straight toward the goal, the joint limits kept)."""
-    q_goal = s.arm.inverse_kinematics(T_w_e_goal, seeds=[s.arm.joint_positions()])
-    if q_goal is None:
-        mv = s.servo_hand_to(T_w_e_goal, 6.0, tag)
-        T = s.arm.hand_pose()
-        err = float(np.linalg.norm(T[:3, 3] - T_w_e_goal[:3, 3]))
-        return {"ik": False, "error_m": err, "converged": err < 0.005, "cartesian": mv}
-    joint_move_q(s, q_goal, tag, speed_rad_s)
+def cartesian_move(s: Session, T_w_e_goal: np.ndarray, tag: str, max_s: float = 6.0) -> dict:
+    """The hand to ``T_w_e_goal`` by the Cartesian proportional law on the encoders
+    (:meth:`Session.servo_hand_to`: a straight line, the joint limits kept)."""
+    s.servo_hand_to(T_w_e_goal, max_s, tag)
     T = s.arm.hand_pose()
     err = float(np.linalg.norm(T[:3, 3] - T_w_e_goal[:3, 3]))
-    return {"ik": True, "error_m": err, "converged": err < 0.005}
+    return {"error_m": err, "converged": err < 0.005}
 
 
 def joint_move_q(s: Session, q_goal: np.ndarray, tag: str, speed_rad_s: float = 0.5) -> None:

@@ -497,8 +497,10 @@ class G2FRig:
 
     def start_configuration(self, k: int) -> np.ndarray:
         """Start pose ``k`` (a real WMRA's taught home poses): the left camera 0.34 m back
-        from the target support's centre toward the arm and 0.22 m above it (the floor: 0.25 m
-        back, 0.35 m above), looking at a point 8 cm above the support's centre; k = 1, 2 turn the
+        from the target support's centre toward the arm and 0.22 m above it (the floor too,
+        since the lift lowers the arm: from 0.35 m above, the upright box's front face was
+        seen at 54° and gave 14 stereo points; tuning seed 10020), looking at a point 8 cm
+        above the support's centre; k = 1, 2 turn the
         back-off direction 10° either way about the vertical. Encoder-space joints."""
         o = self.world.scene.objects[self.world.scene.target]
         cx, cy = SUPPORT_XY[o.support]
@@ -507,7 +509,7 @@ class G2FRig:
         d = centre[:2] / np.linalg.norm(centre[:2])
         a = np.radians((0.0, 10.0, -10.0)[k % 3])
         dd = np.array([np.cos(a) * d[0] - np.sin(a) * d[1], np.sin(a) * d[0] + np.cos(a) * d[1]])
-        back, up = (0.34, 0.22) if top > 0 else (0.25, 0.35)
+        back, up = 0.34, 0.22
         eye = centre - np.array([*dd * back, 0.0]) + [0, 0, up]
         T_w_e = look_at(eye, centre, up=(0.0, 0.0, 1.0)) @ inv_T(stereo_mount())
         home = np.array([0, -0.3, 0, -2.0, 0, 1.9, 0.8])

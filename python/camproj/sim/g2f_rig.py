@@ -53,7 +53,10 @@ FLOOR_BASE_M = 0.25
 SUPPORTS_M = {"high": 0.75, "low": 0.45, "floor": 0.0}
 # support centre (x, y) in the world frame and its top's size; the high table 0.60 m ahead
 # (at 0.52 m its square-on view needs the hand folded back within 0.25 m of the base)
-SUPPORT_XY = {"high": (0.60, 0.0), "low": (0.0, 0.55), "floor": (0.20, -0.50)}
+# (the floor's patch on the arm's -y axis like the low table on +y, so that a box's face
+# can face the arm: at (0.20, -0.50) the upright box's face was 30° off the arm's line
+# and its view at the voted prototype out of reach; tuning seed 10020)
+SUPPORT_XY = {"high": (0.60, 0.0), "low": (0.0, 0.55), "floor": (0.0, -0.50)}
 SUPPORT_SIZE = (0.5, 0.5)
 BOX_SIZE_M = (0.06, 0.05, 0.15)  # x (front width), y (depth), z (height) when upright
 STEREO_PX = (320, 240)
@@ -329,6 +332,10 @@ class G2FArm(SimArm):
         """Go to the configuration whose encoder reading is ``q_rad``."""
         super().move_to(np.asarray(q_rad, float) - self.offsets_rad, settle_steps)
 
+    def reset_to(self, q_rad: np.ndarray, settle_steps: int = 30) -> None:
+        """Trial set-up: the configuration whose encoder reading is ``q_rad``, at rest."""
+        super().reset_to(np.asarray(q_rad, float) - self.offsets_rad, settle_steps)
+
     def hand_pose(self) -> np.ndarray:
         self.model.set(self.joint_positions(), self._finger_m)
         return self.model.hand_pose()
@@ -493,7 +500,9 @@ class G2FRig:
             T_l_r_true, nominal_T_e_l=stereo_mount(), nominal_T_l_r=nominal_T_l_r(),
         )  # fmt: skip
         self.truth = G2FTruth(self)
-        self.arm.move_to(self.start_configuration(scene.start))
+        # set up at the start pose (a motion there from the URDF's zero pose swept the
+        # arm through the floor with the lift lowered)
+        self.arm.reset_to(self.start_configuration(scene.start))
 
     def start_configuration(self, k: int) -> np.ndarray:
         """Start pose ``k`` (a real WMRA's taught home poses): the left camera 0.34 m back

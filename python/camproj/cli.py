@@ -334,7 +334,8 @@ def _g2f_trials(args: argparse.Namespace) -> int:
                                       unknown=args.g2f_unknown, seed=args.seed)  # fmt: skip
     else:
         study = g2f_pick_study(Path(args.out), objects=args.g2f_objects, starts=args.g2f_starts,
-                               seed=args.seed)  # fmt: skip
+                               seed=args.seed,
+                               fov_switching=not args.g2f_no_fov_switching)  # fmt: skip
     if args.limit:
         study.specs = study.specs[: args.limit]
     stats = run(study, Path(args.out), workers=args.workers or 1, command=_trials_command(args))
@@ -655,6 +656,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="g2f-recognition: query views per object [2]")  # fmt: skip
     tr.add_argument("--g2f-unknown", type=int, default=25,
                     help="g2f-recognition: boxes in no template [25]")  # fmt: skip
+    tr.add_argument("--g2f-no-fov-switching", action="store_true",
+                    help="g2f-pick: the trials without the field-of-view switching")  # fmt: skip
     tr.add_argument("--families", help="ablation: scene families, comma-separated [all]")
     tr.add_argument("--thresholds", help="ablation-tune: saliency thresholds to compare")
     tr.add_argument("--fractions", help="ablation-tune: region-gate salient fractions to compare")

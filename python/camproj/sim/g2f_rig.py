@@ -1,11 +1,12 @@
 """The simulated rig of seed 003 (gross-to-fine stereo servoing; issue #16).
 
-A Panda mounted at a wheelchair's seat height (base 0.50 m above the floor, as a WMRA
-is fixed beside the seat) beside a high table (top 0.75 m), a low table (0.45 m) and the
-floor; a narrow-baseline stereo pair in its hand (two 320 x 240 grey cameras, 6 cm
-baseline, 60° horizontal field: "wide angle", seed §IV); boxes whose side faces carry
-procedural labels (:func:`camproj.g2f.synthetic.textured_template`, one per face, mapped
-on an OBJ box through a texture atlas), standing upright or lying.
+A Panda mounted at a wheelchair's seat height (base 0.50 m above the floor, as a WMRA is
+fixed beside the seat; on a lift like the seed's Manus, lowered to 0.25 m for the floor)
+beside a high table (top 0.75 m), a low table (0.45 m) and the floor; a narrow-baseline
+stereo pair in its hand (two 320 x 240 grey cameras, 6 cm baseline, 60° horizontal field:
+"wide angle", seed §IV); boxes whose side faces carry procedural labels
+(:func:`camproj.g2f.synthetic.textured_template`, one per face, mapped on an OBJ box
+through a texture atlas), standing upright or lying.
 
 World frame (PyBullet's): origin on the floor below the arm's base, z up, x toward the
 high table. The arm's reference frame ``a`` (that of ``hand_pose``) is this world frame.
@@ -40,10 +41,22 @@ from camproj.sim.render import Renderer
 from camproj.sim.rig_config import RigConfig
 from camproj.sim.world import ARM_JOINTS, FINGER_JOINTS, HAND_LINK, SimWorld
 
-BASE_HEIGHT_M = 0.70  # at the armrest, where a WMRA is fixed to the side frame
+# At seat height, where a WMRA is fixed to the side frame. 0.70 m (the armrest) put the
+# floor's template views out of reach and the high table's square-on view at the Panda's
+# joint limits (scripts/g2f_reach.py: IK of every template viewpoint, 8 rolls).
+BASE_HEIGHT_M = 0.50
+# The Manus of seed 003 has a lift (its "+1 (lift)" degree of freedom, §IV); the rig's
+# Panda stands on one: a scene's ``base_m`` lowers it (the user lowers the lift for an
+# object on the floor, as a Manus user does). At 0.50 m no roll of the square-on view of
+# an upright box on the floor is reachable; at 0.25 m all of them are (scripts/g2f_reach.py).
+FLOOR_BASE_M = 0.25
 SUPPORTS_M = {"high": 0.75, "low": 0.45, "floor": 0.0}
-# support centre (x, y) in the world frame and its top's size
-SUPPORT_XY = {"high": (0.52, 0.0), "low": (0.0, 0.55), "floor": (0.0, -0.50)}
+# support centre (x, y) in the world frame and its top's size; the high table 0.60 m ahead
+# (at 0.52 m its square-on view needs the hand folded back within 0.25 m of the base)
+# (the floor's patch on the arm's -y axis like the low table on +y, so that a box's face
+# can face the arm: at (0.20, -0.50) the upright box's face was 30° off the arm's line
+# and its view at the voted prototype out of reach; tuning seed 10020)
+SUPPORT_XY = {"high": (0.60, 0.0), "low": (0.0, 0.55), "floor": (0.0, -0.50)}
 SUPPORT_SIZE = (0.5, 0.5)
 BOX_SIZE_M = (0.06, 0.05, 0.15)  # x (front width), y (depth), z (height) when upright
 STEREO_PX = (320, 240)
@@ -111,6 +124,7 @@ class G2FScene:
     start: int = 0
     error_seed: int = 0
     errors: Errors = field(default_factory=Errors)
+    base_m: float = BASE_HEIGHT_M  # the lift: the arm base's height above the floor
 
     @staticmethod
     def load(path: str | Path) -> G2FScene:
@@ -133,9 +147,12 @@ class G2FScene:
         if not objs:
             raise ValueError("objects: the scene has none")
         errs = Errors(**d.get("errors", {}))
+        base = float(d.get("base_m", BASE_HEIGHT_M))
+        if not 0.1 <= base <= 0.9:
+            raise ValueError(f"base_m: the lift's range is 0.1-0.9 m, got {base}")
         return G2FScene(
             objs, int(d.get("target", 0)), int(d.get("start", 0)), int(d.get("error_seed", 0)),
-            errs,
+            errs, base,
         )  # fmt: skip
 
 
@@ -292,7 +309,7 @@ class G2FArm(SimArm):
         self.offsets_rad = np.asarray(offsets_rad, float)
         # the mount as configured (getBasePositionAndOrientation gives the base's centre
         # of mass, not the URDF origin)
-        self.model = KinematicModel((0.0, 0.0, BASE_HEIGHT_M), (0.0, 0.0, 0.0, 1.0))
+        self.model = KinematicModel((0.0, 0.0, world.base_m), (0.0, 0.0, 0.0, 1.0))
 
     def true_joint_positions(self) -> np.ndarray:
         return super().joint_positions()
@@ -314,6 +331,10 @@ class G2FArm(SimArm):
     def move_to(self, q_rad: np.ndarray, settle_steps: int = 30) -> None:
         """Go to the configuration whose encoder reading is ``q_rad``."""
         super().move_to(np.asarray(q_rad, float) - self.offsets_rad, settle_steps)
+
+    def reset_to(self, q_rad: np.ndarray, settle_steps: int = 30) -> None:
+        """Trial set-up: the configuration whose encoder reading is ``q_rad``, at rest."""
+        super().reset_to(np.asarray(q_rad, float) - self.offsets_rad, settle_steps)
 
     def hand_pose(self) -> np.ndarray:
         self.model.set(self.joint_positions(), self._finger_m)
@@ -365,13 +386,14 @@ class G2FWorld:
 
     def __init__(self, scene: G2FScene, renderer: str | None = None) -> None:
         self.scene = scene
+        self.base_m = scene.base_m
         self.version = 0
         self.steps_total = 0  # SimWorld.step's clock and hooks (the sensor models' histories)
         self.step_hooks: list = []
         # what SimArm reads of a world's rig configuration: the arm's mounting, and ideal
         # sensor models (this rig injects its own, documented errors: G2FErrors)
         self.rig = replace(
-            RigConfig(), arm_base_table=(0.0, 0.0, BASE_HEIGHT_M), arm_base_yaw_deg=0.0
+            RigConfig(), arm_base_table=(0.0, 0.0, self.base_m), arm_base_yaw_deg=0.0
         ).with_sensors("ideal")
         self.client = c = pb.connect(pb.DIRECT)
         pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
@@ -385,13 +407,13 @@ class G2FWorld:
         for name in ("high", "low"):
             self._support(SUPPORT_XY[name], SUPPORTS_M[name])
         # a seat block under the arm's base (the wheelchair)
-        half = [0.2, 0.2, BASE_HEIGHT_M / 2]
+        half = [0.2, 0.2, self.base_m / 2]
         vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.2, 0.2, 0.22, 1],
                                    physicsClientId=c)  # fmt: skip
-        pb.createMultiBody(0, -1, vis, basePosition=[-0.25, 0, BASE_HEIGHT_M / 2],
+        pb.createMultiBody(0, -1, vis, basePosition=[-0.25, 0, self.base_m / 2],
                            physicsClientId=c)  # fmt: skip
         self.arm_uid = pb.loadURDF(
-            "franka_panda/panda.urdf", [0, 0, BASE_HEIGHT_M], [0, 0, 0, 1], useFixedBase=True,
+            "franka_panda/panda.urdf", [0, 0, self.base_m], [0, 0, 0, 1], useFixedBase=True,
             physicsClientId=c,
         )  # fmt: skip
         self.object_uids = [self._spawn(o) for o in scene.objects]
@@ -478,12 +500,16 @@ class G2FRig:
             T_l_r_true, nominal_T_e_l=stereo_mount(), nominal_T_l_r=nominal_T_l_r(),
         )  # fmt: skip
         self.truth = G2FTruth(self)
-        self.arm.move_to(self.start_configuration(scene.start))
+        # set up at the start pose (a motion there from the URDF's zero pose swept the
+        # arm through the floor with the lift lowered)
+        self.arm.reset_to(self.start_configuration(scene.start))
 
     def start_configuration(self, k: int) -> np.ndarray:
         """Start pose ``k`` (a real WMRA's taught home poses): the left camera 0.34 m back
-        from the target support's centre toward the arm and 0.22 m above it (the floor: 0.25 m
-        back, 0.35 m above), looking at a point 8 cm above the support's centre; k = 1, 2 turn the
+        from the target support's centre toward the arm and 0.22 m above it (the floor too,
+        since the lift lowers the arm: from 0.35 m above, the upright box's front face was
+        seen at 54° and gave 14 stereo points; tuning seed 10020), looking at a point 8 cm
+        above the support's centre; k = 1, 2 turn the
         back-off direction 10° either way about the vertical. Encoder-space joints."""
         o = self.world.scene.objects[self.world.scene.target]
         cx, cy = SUPPORT_XY[o.support]
@@ -492,7 +518,7 @@ class G2FRig:
         d = centre[:2] / np.linalg.norm(centre[:2])
         a = np.radians((0.0, 10.0, -10.0)[k % 3])
         dd = np.array([np.cos(a) * d[0] - np.sin(a) * d[1], np.sin(a) * d[0] + np.cos(a) * d[1]])
-        back, up = (0.34, 0.22) if top > 0 else (0.25, 0.35)
+        back, up = 0.34, 0.22
         eye = centre - np.array([*dd * back, 0.0]) + [0, 0, up]
         T_w_e = look_at(eye, centre, up=(0.0, 0.0, 1.0)) @ inv_T(stereo_mount())
         home = np.array([0, -0.3, 0, -2.0, 0, 1.9, 0.8])

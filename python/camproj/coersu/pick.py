@@ -74,7 +74,7 @@ class PickParams:
     threshold_px: float = 1.5  # servo done below this image error
     max_steps: int = 8  # servo steps per height
     nominal_half_height_m: float = 0.02  # target centroid above the table, before touching
-    tooltip_above_tcp_m: float = 0.02  # the fingers' colour centroid above the TCP (CAD)
+    tooltip_above_tcp_m: float = 0.010  # the fingers' visible colour centroid above the TCP
     touch_speed_m_s: float = 0.04
     touch_force_n: float = 0.6  # tactile threshold (sum of both fingers)
     verify_threshold_m: float = 0.006

@@ -5,6 +5,13 @@ finds "the tooltip ... based on ... the color of the two fingers", Sec. 3.4 step
 the seed's objects spawned from a COERSU scene file, and the truth of those objects for
 the evaluator (:class:`CoersuTruth`).
 
+The two fingers are coupled by a gear constraint (ratio -1), as a real parallel
+gripper's fingers are by its mechanism (the Franka Hand's one drive; the seed's
+two-finger tool gripper): PyBullet's Panda has two independent prismatic finger joints,
+each driven to the closed position against its force limit, so a held object sat in a
+neutral equilibrium between them and slid along the closing axis with both fingers
+(the cucumber 15 mm in the 2 s hold, the egg up to 13 mm; issue 15).
+
 A COERSU scene file is JSON::
 
     {"name": "coersu-default", "seed": 0,
@@ -32,6 +39,22 @@ from camproj.sim.truth import SimTruth
 from camproj.sim.world import FINGER_JOINTS
 
 TOOLTIP_RGBA = (0.95, 0.05, 0.85, 1.0)  # magenta: no COERSU object has this colour
+FINGER_GEAR_MAX_FORCE_N = 50.0  # holds the fingers' difference (each drive is limited below it)
+
+
+def couple_fingers(world) -> int:  # noqa: ANN001
+    """Couple the Panda's two finger joints symmetrically (gear ratio -1): one finger
+    opens as much as the other, as in a real parallel gripper; returns the constraint."""
+    a, b = FINGER_JOINTS
+    c = pb.createConstraint(
+        world.arm_uid, a, world.arm_uid, b, jointType=pb.JOINT_GEAR, jointAxis=[1, 0, 0],
+        parentFramePosition=[0, 0, 0], childFramePosition=[0, 0, 0],
+        physicsClientId=world.client,
+    )  # fmt: skip
+    pb.changeConstraint(
+        c, gearRatio=-1, erp=0.1, maxForce=FINGER_GEAR_MAX_FORCE_N, physicsClientId=world.client
+    )
+    return c
 
 
 def load_coersu_scene(path: str | Path) -> dict:
@@ -124,6 +147,7 @@ class CoersuSimRig(SimRig):
         w = self.world
         try:
             co.park_arm(w)
+            couple_fingers(w)
             for j in FINGER_JOINTS:
                 pb.changeVisualShape(
                     w.arm_uid, j, rgbaColor=list(TOOLTIP_RGBA), physicsClientId=w.client

@@ -60,7 +60,7 @@ def test_plans_are_disjoint_across_seeds_and_keys_unique():
     # a pose does not depend on how many poses or objects the plan holds
     assert cs.view_specs(("spoon",), 1, 1, 0)[0].spec == a[6].spec
     picks = cs.pick_specs(2, seed=1)
-    assert len({s.key for s in picks}) == len(picks) == 2 * (3 * 2 + 2)
+    assert len({s.key for s in picks}) == len(picks) == 2 * (len(cs.PICK_LEVELS) * 2 + 2)
     assert {s.spec["disturb"] for s in picks} == {None, "removed", "moved"}
     assert {s.spec["target"] for s in picks} == set(cs.PICK_TARGETS)
 
@@ -140,6 +140,15 @@ def test_pick_table_counts_modes_levels_and_verification():
     assert "| 10 cm, 10° | 1/1 | 5.0 / 5.0 | 13 / 13 | 0/1 | 30.0 |" in md
     assert "| removed | 1/1 | 0 | - |" in md
     assert "peak grip force max 4.30 N" in md and "slip over the 2 s hold max 0.4 mm" in md
+    assert "RVS success 1/1 (100.0 %, Wilson 95 % interval 21-100 %" in md
+    assert "every RVS pick that lifted (2): median 0.4 mm, max 0.4 mm" in md
+
+
+def test_wilson_interval():
+    lo, hi = cs.wilson_interval(19, 20)
+    assert abs(lo - 0.764) < 1e-3 and abs(hi - 0.991) < 1e-3  # the textbook 19/20 case
+    assert cs.wilson_interval(0, 0) == (0.0, 1.0)
+    assert cs.wilson_interval(0, 5)[0] == 0.0 and cs.wilson_interval(5, 5)[1] == 1.0
 
 
 def test_recognition_trial_is_registered_as_a_module_function():

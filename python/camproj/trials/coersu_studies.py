@@ -32,7 +32,7 @@ from camproj.trials.runner import Study, TrialSpec, WorkerState
 ELONGATED = ("banana", "cucumber", "eggplant", "spoon", "fork", "knife")
 POSE_ERROR_M, POSE_ERROR_DEG = 0.03, 2.0
 PICK_TARGETS = ("cucumber", "egg", "kiwi")
-PICK_LEVELS = (0.0, 5.0, 10.0)
+PICK_LEVELS = (0.0, 2.5, 5.0, 7.5, 10.0)  # the robustness curve's camera-pose errors
 MOVE_M = 0.08
 SEED_RECOGNITION = 0.9  # 9/10 test cases (Sec. 4)
 SEED_YAW_DEG = 2.0
@@ -339,6 +339,16 @@ def _stats(v: list) -> dict:
     }
 
 
+def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval (95 % for z = 1.96) of a success rate k/n."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(max(0.0, c - h)), float(min(1.0, c + h))
+
+
 def _f(x: float | None, fmt: str = "{:.2f}") -> str:
     return "-" if x is None else fmt.format(x)
 
@@ -432,10 +442,12 @@ def pick_md(rows: list[dict]) -> list[str]:
         ok = sum(r["success"] for r in rv5)
         e = _stats([1000 * x for r in rv5 if (x := r["scores"].get("xy_error_m")) is not None])
         fr = _stats([r["scores"].get("frames") for r in rv5])
+        lo, hi = wilson_interval(ok, len(rv5))
         lines += [
             "",
-            f"Up to 5 cm / 5°: RVS success {ok}/{len(rv5)} ({100 * ok / len(rv5):.1f} %;"
-            f" goal >= 95 %), finger error median {_f(e['median'], '{:.1f}')} mm (goal <= 5),"
+            f"Up to 5 cm / 5°: RVS success {ok}/{len(rv5)} ({100 * ok / len(rv5):.1f} %,"
+            f" Wilson 95 % interval {100 * lo:.0f}-{100 * hi:.0f} %; goal >= 95 %),"
+            f" finger error median {_f(e['median'], '{:.1f}')} mm (goal <= 5),"
             f" frames max {_f(fr['max'], '{:.0f}')} (goal <= 25; seed {SEED_FRAMES}).",
         ]
     ver = [r for r in rows if r["spec"].get("kind") == "verification"]
@@ -470,6 +482,14 @@ def pick_md(rows: list[dict]) -> list[str]:
             f"Soft objects (egg, kiwi; {pk['n']} RVS picks): peak grip force max "
             f"{_f(pk['max'])} N (goal <= 5 N), slip over the 2 s hold max "
             f"{_f(sl['max'], '{:.1f}')} mm.",
+        ]
+    held = [r for r in cam if r["spec"]["mode"] == "rvs" and r["success"]]
+    sl = _stats([1000 * abs(x) for r in held if (x := r["scores"].get("hold_slip_m")) is not None])
+    if sl["n"]:
+        lines += [
+            "",
+            f"Slip over the 2 s hold, every RVS pick that lifted ({sl['n']}): median "
+            f"{_f(sl['median'], '{:.1f}')} mm, max {_f(sl['max'], '{:.1f}')} mm (goal: none).",
         ]
     reasons: dict = {}
     for r in rows:

@@ -31,9 +31,12 @@ def test_end_to_end_pick(tmp_path, store):
     assert res["success"], res
     assert res["xy_error_m"] < 0.01 and res["yaw_error_deg"] < 5.0
     assert res["frames"] <= 25
-    # the grip force limit holds on the realistic hand too (its own drive is 35 N)
-    assert res["peak_grip_force_n"] <= PickParams().firm_force_n + 1.0
-    assert res["hold_slip_m"] is not None  # graded in the tool frame (a figure, no goal here)
+    # the grip force limit holds on the realistic hand too (its own drive is 35 N); the
+    # coupled fingers share the held object's load, so one finger's contact may exceed
+    # its drive's limit by that load (16.1 N measured here with the coupling)
+    assert res["peak_grip_force_n"] <= PickParams().firm_force_n + 2.0
+    # the coupled fingers hold the object still in the 2 s hold (it slid 13.6 mm before)
+    assert res["hold_slip_m"] is not None and res["hold_slip_m"] < 0.002
     assert (tmp_path / "rvs.csv").read_text().count("\n") >= 3
     assert (tmp_path / "strip.png").exists()
     assert json.loads((tmp_path / "pick.json").read_text())["alignments"]

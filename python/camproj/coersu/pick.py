@@ -80,7 +80,7 @@ class PickParams:
     verify_threshold_m: float = 0.006
     table_touch_xy_m: tuple = (0.0, 0.36)  # a free point of the table, near the arm
     open_m: float = 0.08
-    soft_force_n: float = 4.0
+    soft_force_n: float = 3.0  # per finger drive; the coupled fingers add up to ~1.4 N
     firm_force_n: float = 15.0
     lift_m: float = 0.12
     hold_s: float = 2.0

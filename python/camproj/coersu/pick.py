@@ -74,13 +74,13 @@ class PickParams:
     threshold_px: float = 1.5  # servo done below this image error
     max_steps: int = 8  # servo steps per height
     nominal_half_height_m: float = 0.02  # target centroid above the table, before touching
-    tooltip_above_tcp_m: float = 0.02  # the fingers' colour centroid above the TCP (CAD)
+    tooltip_above_tcp_m: float = 0.010  # the fingers' visible colour centroid above the TCP
     touch_speed_m_s: float = 0.04
     touch_force_n: float = 0.6  # tactile threshold (sum of both fingers)
     verify_threshold_m: float = 0.006
     table_touch_xy_m: tuple = (0.0, 0.36)  # a free point of the table, near the arm
     open_m: float = 0.08
-    soft_force_n: float = 4.0
+    soft_force_n: float = 3.0  # per finger drive; the coupled fingers add up to ~1.4 N
     firm_force_n: float = 15.0
     lift_m: float = 0.12
     hold_s: float = 2.0

@@ -32,7 +32,7 @@ PIP_INSTALL := $(PY) -m pip install -q -c constraints.txt
 $(STAMP_PY): $(STAMP_SYS) pyproject.toml constraints.txt
 	$(PIP_INSTALL) --upgrade pip
 	$(PIP_INSTALL) "scikit-build-core>=0.8" "pybind11>=2.10" \
-	  "numpy>=1.22" "opencv-python-headless>=4.6" "pybullet>=3.2.5" "pillow>=9" "pypcd4>=1.1" "pytest>=7" "ruff>=0.4" \
+	  "numpy>=1.22" "opencv-python-headless>=4.6" "pybullet>=3.2.5" "pillow>=9" "pypcd4>=1.1" "pytest>=7" "pytest-xdist>=3.5" "ruff>=0.4" \
 	  "matplotlib>=3.5" "dask[distributed]>=2023.1" "hypothesis>=6.100"
 	touch $@
 
@@ -71,9 +71,12 @@ ctest: $(STAMP_SYS)
 	cmake --build $(CTEST_DIR) -j2
 	cd $(CTEST_DIR) && ctest --output-on-failure
 
+# pytest-xdist spreads the tests over the machine's cores (PYTEST_WORKERS=0 runs them in
+# one process); every worker has its own calibration cache and session fixtures.
+PYTEST_WORKERS ?= auto
 test: lint
 	$(MAKE) ctest
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS)
 
 bench: install
 	$(PY) bench/run.py

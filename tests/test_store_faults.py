@@ -22,6 +22,7 @@ from pathlib import Path
 
 import fault_study
 import pytest
+from store_rows import rows_of
 
 from camproj.cli import main
 from camproj.errors import InputError
@@ -32,15 +33,6 @@ from camproj.trials.store import COMMIT_DELAY_ENV, StoreFull, load_trials
 HERE = Path(__file__).resolve().parent
 KILLS = int(os.environ.get("CAMPROJ_FAULT_KILLS", "3"))
 N = 400  # trials: more than the kills can get through, so every kill hits a live study
-DETERMINISTIC = "study, key, scene_seed, repeat, spec, success, failure_reason, scores, result"
-
-
-def rows_of(folder):
-    conn = sqlite3.connect(folder / "trials.db")
-    try:
-        return sorted(conn.execute(f"SELECT {DETERMINISTIC} FROM trials").fetchall())
-    finally:
-        conn.close()
 
 
 def integrity(folder):

@@ -9,6 +9,7 @@ import sys
 import time
 
 import pytest
+from store_rows import rows_of
 
 from camproj.cli import main
 from camproj.errors import InputError
@@ -17,16 +18,6 @@ from camproj.trials.report import write_report
 from camproj.trials.runner import run
 from camproj.trials.store import StudyLock, load_trials
 from camproj.trials.studies import Options, build_study
-
-DETERMINISTIC = "study, key, scene_seed, repeat, spec, success, failure_reason, scores, result"
-
-
-def rows_of(folder):
-    conn = sqlite3.connect(folder / "trials.db")
-    try:
-        return sorted(conn.execute(f"SELECT {DETERMINISTIC} FROM trials").fetchall())
-    finally:
-        conn.close()
 
 
 def small_study(folder, calibration, limit=4, objects=("duck", "soda_can"), repeats=2):

@@ -18,6 +18,7 @@ void expose_separate(py::module_& m);
 void expose_vocab(py::module_& m);
 void expose_ferns(py::module_& m);
 void expose_coersu(py::module_& m);
+void expose_holes(py::module_& m);
 }  // namespace camproj::bindings
 
 PYBIND11_MODULE(_core, m) {
@@ -44,4 +45,5 @@ PYBIND11_MODULE(_core, m) {
   camproj::bindings::expose_vocab(m);
   camproj::bindings::expose_ferns(m);
   camproj::bindings::expose_coersu(m);
+  camproj::bindings::expose_holes(m);
 }

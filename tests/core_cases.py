@@ -536,6 +536,18 @@ def _flying(s: Source) -> Call:
                 lambda r, a: _is(r, a["depth_m"].shape, np.float32))  # fmt: skip
 
 
+def _holes(s: Source) -> Call:
+    rng = _rng(s)
+    H, W = _size(s, 1, 40)
+    args = {
+        "depth_m": A(_depth(s, rng, H, W)),
+        "max_hole_px": Arg(s.int(0, 2500), "int"),
+        "hole_fit_rms_m": Arg(s.float_in(0.0, 0.05), "float"),
+    }
+    return Call("fill_surface_holes", _core.fill_surface_holes, args, 1,
+                lambda r, a: _is(r, a["depth_m"].shape, np.float32))  # fmt: skip
+
+
 def _separate(s: Source) -> Call:
     rng = _rng(s)
     H, W = _size(s, 1, 32)
@@ -875,6 +887,7 @@ BUILDERS: dict[str, Callable[[Source], Call]] = {
     "PbvsVisp": _pbvs,
     "fit_support_plane": _plane_fit,
     "remove_flying_pixels": _flying,
+    "fill_surface_holes": _holes,
     "separate_regions": _separate,
     "VocabTree": _vocab_tree,
     "VocabDatabase": _vocab_database,

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "camproj/coersu.hpp"
+#include "camproj/holes.hpp"
 #include "camproj/plane.hpp"
 #include "camproj/raster.hpp"
 #include "camproj/saliency.hpp"
@@ -102,6 +103,23 @@ TEST(Allocations, FlyingPixelFilterSecondCallAllocatesNothing) {
   camproj::plane::remove_flying_pixels(zin, 0.006f, 0.01f, 2, camproj::FMap(out.data(), H, W));
   arm();
   camproj::plane::remove_flying_pixels(zin, 0.006f, 0.01f, 2, camproj::FMap(out.data(), H, W));
+  EXPECT_EQ(disarm(), 0);
+}
+
+TEST(Allocations, HoleFillingSecondCallAllocatesNothing) {
+  camproj::RowMajorF z(H, W), out(H, W);
+  for (int y = 0; y < H; ++y) {
+    for (int x = 0; x < W; ++x) {
+      const bool hole = (x * 7 + y * 13) % 61 == 0 || (x > 200 && x < 206 && y > 50 && y < 58);
+      z(y, x) = hole ? 0.0f : (x < 160 ? 0.9f + 0.0005f * x : 1.2f);
+    }
+  }
+  const camproj::ConstFMap zin(z.data(), H, W);
+  const auto first =
+      camproj::holes::fill_surface_holes(zin, 2500, 0.006, camproj::FMap(out.data(), H, W));
+  ASSERT_GT(first.filled, 0);
+  arm();
+  camproj::holes::fill_surface_holes(zin, 2500, 0.006, camproj::FMap(out.data(), H, W));
   EXPECT_EQ(disarm(), 0);
 }
 

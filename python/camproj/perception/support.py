@@ -86,7 +86,9 @@ def remove_flying_pixels(
     )
 
 
-def fill_surface_holes(depth_m: np.ndarray, sp: SupportParams | None = None) -> np.ndarray:
+def fill_surface_holes(
+    depth_m: np.ndarray, sp: SupportParams | None = None, kernel: object = None
+) -> np.ndarray:
     """``depth_m`` with each hole that lies inside one surface filled from that surface.
 
     A hole (an 8-connected region of no reading, at most ``max_hole_px`` pixels, not
@@ -95,80 +97,15 @@ def fill_surface_holes(depth_m: np.ndarray, sp: SupportParams | None = None) -> 
     fit) fit one plane ``z = a u + b v + c`` to ``hole_fit_rms_m`` RMS: a
     blind patch in the middle of a table or of an object's face. A hole whose rim spans
     two surfaces (an IR shadow, an edge dropout beside a depth jump) stays a hole: its
-    depth is unknown, and filling it would invent a surface between them."""
-    import cv2
+    depth is unknown, and filling it would invent a surface between them.
 
+    ``kernel``: ``camproj._core.fill_surface_holes`` (default; cpp/include/camproj/holes.hpp)
+    or its numpy twin ``camproj.reference.holes.fill_surface_holes`` (the numpy code this
+    function ran before, issue #18)."""
     sp = sp or SupportParams()
-    z = np.asarray(depth_m, dtype=np.float32).copy()
-    hole = (z <= 0).astype(np.uint8)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(hole, connectivity=8)
-    if n <= 1:
-        return z
-    H, W = z.shape
-    x0, y0, w, h, area = (stats[:, k] for k in range(5))
-    ok = (area <= sp.max_hole_px) & (x0 > 0) & (y0 > 0) & (x0 + w < W) & (y0 + h < H)
-    ok[0] = False
-    # All holes at once (the same rule as one at a time, in a few passes over the image):
-    # each valid pixel within 2 px of a hole is on its rim; a pixel on two holes' rims is
-    # given to both (the largest and the smallest label of its 5x5 neighbourhood).
-    # The label images are built from the hole pixels alone (a few percent of the frame)
-    # and read back only at the rim pixels: the full-frame passes are the hole mask, its
-    # components, two 5x5 dilations and the rim mask (labels < 2^24: exact in float32).
-    holes = np.flatnonzero(hole)
-    hole_lab = lab.reshape(-1)[holes]
-    ids = np.arange(n, dtype=np.float32)
-    lab_okf = np.zeros(H * W, np.float32)
-    lab_okf[holes] = np.where(ok, ids, 0)[hole_lab]
-    neg = np.full(H * W, -(n + 1), np.float32)
-    neg[holes] = np.where(ok, -ids, -(n + 1))[hole_lab]
-    k5 = np.ones((5, 5), np.uint8)
-    big = cv2.dilate(lab_okf.reshape(H, W), k5)
-    small = cv2.dilate(neg.reshape(H, W), k5)
-    vv, uu = np.nonzero((z > 0) & (big > 0))
-    rim_lab = big[vv, uu].astype(np.int64)
-    two = -small[vv, uu]
-    two = np.where(two > n, 0, two).astype(np.int64)
-    extra = (two > 0) & (two != rim_lab)
-    vv = np.concatenate([vv, vv[extra]])
-    uu = np.concatenate([uu, uu[extra]])
-    rim_lab = np.concatenate([rim_lab, two[extra]])
-    zr = z[vv, uu].astype(np.float64)
-    u, v = uu.astype(np.float64), vv.astype(np.float64)
-
-    def fit(keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per label, the least-squares plane z = a u + b v + c of its kept rim pixels
-        (normal equations from sums) and how many pixels it had."""
-        L = rim_lab[keep]
-        cols = (u[keep], v[keep], np.ones(int(keep.sum())))
-        M = np.zeros((n, 3, 3))
-        r = np.zeros((n, 3))
-        for i in range(3):
-            r[:, i] = np.bincount(L, cols[i] * zr[keep], minlength=n)
-            for j in range(i, 3):
-                M[:, i, j] = M[:, j, i] = np.bincount(L, cols[i] * cols[j], minlength=n)
-        count = M[:, 2, 2].copy()
-        good = count >= 6
-        good &= np.abs(np.linalg.det(np.where(good[:, None, None], M, np.eye(3)))) > 1e-9
-        coef = np.zeros((n, 3))
-        coef[good] = np.linalg.solve(M[good], r[good][:, :, None])[:, :, 0]
-        return np.where(good[:, None], coef, np.nan), count
-
-    every = np.ones(len(zr), bool)
-    coef, count = fit(every)
-    res = coef[rim_lab, 0] * u + coef[rim_lab, 1] * v + coef[rim_lab, 2] - zr
-    keep = np.abs(res) < 5 * sp.hole_fit_rms_m  # a stray speckle on the rim (nan: False)
-    coef2, kept = fit(keep)
-    res2 = coef2[rim_lab, 0] * u + coef2[rim_lab, 1] * v + coef2[rim_lab, 2] - zr
-    sq = np.bincount(rim_lab[keep], res2[keep] ** 2, minlength=n)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rms = np.sqrt(sq / kept)
-    fill = ok & (count >= 6) & (kept >= np.maximum(6, 0.9 * count)) & (rms <= sp.hole_fit_rms_m)
-    fill &= np.all(np.isfinite(coef2), axis=1)
-    filled = holes[fill[hole_lab]]
-    hv, hu = filled // W, filled % W
-    c = coef2[lab[hv, hu]]
-    z[hv, hu] = (c[:, 0] * hu + c[:, 1] * hv + c[:, 2]).astype(np.float32)
-    return z
+    kernel = kernel or _core.fill_surface_holes
+    z = np.ascontiguousarray(depth_m, dtype=np.float32)
+    return kernel(z, max_hole_px=sp.max_hole_px, hole_fit_rms_m=sp.hole_fit_rms_m)
 
 
 def fit_support(

@@ -1,11 +1,12 @@
-// Hole filling of recorded depth (camproj/holes.hpp). Pure C++ on Eigen, no Python.
+// Hole filling of recorded depth (camproj/holes.hpp).
 //
 // Where the time goes, and why it is laid out so: the holes are labelled in one raster
 // pass that keeps only two rows of provisional labels (the hole pixels go to a list in
 // raster order, which is all the later steps read); the two 5x5 dilations of the numpy
 // twin become a 5x5 "paint" around each candidate hole pixel (a few percent of the frame)
-// into two label images that are zero between calls (the rim scan clears what it read);
-// the rim scan reads only rows within 2 px of a candidate; the fits read the rim list.
+// into one interleaved image of the two labels, zero between calls (the rim scan clears
+// what it read); the rim scan reads only the 8-pixel blocks painted; the fits read the
+// rim list. Pure C++ (Eigen maps), no Python.
 #include "camproj/holes.hpp"
 
 #include <algorithm>
@@ -39,8 +40,9 @@ struct HoleWork {
   std::vector<std::int32_t> hole_lab;        // their provisional, then final labels
   std::vector<std::int32_t> final_of;        // provisional label -> hole number
   std::vector<std::int32_t> area, u0, u1, v0, v1;
-  std::vector<std::uint8_t> ok, rows;
-  std::vector<std::int32_t> big, small;  // H*W; zero between calls
+  std::vector<std::uint8_t> ok, rows, blocks;  // blocks: painted 8-pixel blocks
+  std::vector<std::int32_t>
+      bs;  // 2 H W: per pixel the largest L, n - smallest L; zero between calls
   std::vector<std::int32_t> rim_u, rim_v, rim_lab, ext_u, ext_v, ext_lab;
   std::vector<float> rim_z, ext_z;
   std::vector<std::uint8_t> keep;
@@ -140,17 +142,6 @@ inline unsigned hole_bits(const float* p) {
   return static_cast<unsigned>(_mm_movemask_ps(_mm_cmple_ps(_mm_loadu_ps(p), _mm_setzero_ps())));
 #else
   return (p[0] <= 0.0f) | (p[1] <= 0.0f) << 1 | (p[2] <= 0.0f) << 2 | (p[3] <= 0.0f) << 3;
-#endif
-}
-
-/// Bit i set where p[i] != 0 (i < 4).
-inline unsigned nonzero_bits(const std::int32_t* p) {
-#if CAMPROJ_SSE2
-  const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
-  return 15u & ~static_cast<unsigned>(
-                   _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(v, _mm_setzero_si128()))));
-#else
-  return (p[0] != 0) | (p[1] != 0) << 1 | (p[2] != 0) << 2 | (p[3] != 0) << 3;
 #endif
 }
 
@@ -266,11 +257,12 @@ HoleFillStats fill_surface_holes(const ConstFMap& depth_m, int max_hole_px, doub
     st.candidates += k.ok[j];
   }
   const std::size_t HW = static_cast<std::size_t>(h) * static_cast<std::size_t>(w);
-  if (k.big.size() != HW) {
-    k.big.assign(HW, 0);
-    k.small.assign(HW, 0);
-  }
+  if (k.bs.size() != 2 * HW) k.bs.assign(2 * HW, 0);
   k.rows.assign(static_cast<std::size_t>(h), 0);
+  const std::size_t nb = (static_cast<std::size_t>(w) + 7) / 8;  // 8-pixel blocks per row
+  if (k.blocks.size() != static_cast<std::size_t>(h) * nb) {
+    k.blocks.assign(static_cast<std::size_t>(h) * nb, 0);  // zero between calls, as big
+  }
   for (std::size_t i = 0; i < k.hole_x.size(); ++i) {
     const std::int32_t L = k.hole_lab[i];
     if (!k.ok[static_cast<std::size_t>(L)]) continue;
@@ -280,11 +272,13 @@ HoleFillStats fill_surface_holes(const ConstFMap& depth_m, int max_hole_px, doub
     const std::int32_t inv = n - L;  // the smallest number is the largest n - L
     for (std::int32_t yy = ya; yy <= yb; ++yy) {
       k.rows[static_cast<std::size_t>(yy)] = 1;
-      std::int32_t* b = k.big.data() + static_cast<std::size_t>(yy) * static_cast<std::size_t>(w);
-      std::int32_t* s = k.small.data() + static_cast<std::size_t>(yy) * static_cast<std::size_t>(w);
+      std::uint8_t* blk = k.blocks.data() + static_cast<std::size_t>(yy) * nb;
+      for (std::int32_t bx = xa >> 3; bx <= xb >> 3; ++bx) blk[bx] = 1;
+      std::int32_t* q =
+          k.bs.data() + 2 * static_cast<std::size_t>(yy) * static_cast<std::size_t>(w);
       for (std::int32_t xx = xa; xx <= xb; ++xx) {
-        b[xx] = std::max(b[xx], L);
-        s[xx] = std::max(s[xx], inv);
+        q[2 * xx] = std::max(q[2 * xx], L);
+        q[2 * xx + 1] = std::max(q[2 * xx + 1], inv);
       }
     }
   }
@@ -299,13 +293,12 @@ HoleFillStats fill_surface_holes(const ConstFMap& depth_m, int max_hole_px, doub
   for (std::int32_t y = 0; y < h; ++y) {
     if (!k.rows[static_cast<std::size_t>(y)]) continue;
     const std::size_t r0 = static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
-    std::int32_t* b = k.big.data() + r0;
-    std::int32_t* s = k.small.data() + r0;
+    std::int32_t* q = k.bs.data() + 2 * r0;
     const float* row = z + r0;
     auto take = [&](std::int32_t x) {
-      const std::int32_t L = b[x], S = n - s[x];
-      b[x] = 0;
-      s[x] = 0;
+      const std::int32_t L = q[2 * x], S = n - q[2 * x + 1];
+      q[2 * x] = 0;
+      q[2 * x + 1] = 0;
       if (!(row[x] > 0.0f)) return;
       k.rim_u.push_back(x);
       k.rim_v.push_back(y);
@@ -318,12 +311,15 @@ HoleFillStats fill_surface_holes(const ConstFMap& depth_m, int max_hole_px, doub
         k.ext_z.push_back(row[x]);
       }
     };
-    std::int32_t x = 0;
-    for (; x + 4 <= w; x += 4) {
-      for (unsigned m = nonzero_bits(b + x); m; m &= m - 1) take(x + kLowBit[m]);
-    }
-    for (; x < w; ++x) {
-      if (b[x]) take(x);
+    std::uint8_t* blk = k.blocks.data() + static_cast<std::size_t>(y) * nb;
+    for (std::size_t bx = 0; bx < nb; ++bx) {
+      if (!blk[bx]) continue;
+      blk[bx] = 0;
+      const std::int32_t x0 = static_cast<std::int32_t>(bx) * 8;
+      const std::int32_t x1 = std::min(x0 + 8, w);
+      for (std::int32_t x = x0; x < x1; ++x) {
+        if (q[2 * x]) take(x);
+      }
     }
   }
   k.rim_u.insert(k.rim_u.end(), k.ext_u.begin(), k.ext_u.end());

@@ -10,7 +10,10 @@ calibrated path. The same frame as a recording holds it (whole-millimetre depth,
 (flying pixels, hole filling, support plane from depth, then ``detect()``). One thread;
 both are timed in turn, round by round (``harness.time_interleaved_ms``), so the load of a
 shared machine falls on both; medians. The recorded path's stages are the medians of its
-``timing_ms`` over the rounds (``detections.json`` carries the same).
+``timing_ms`` over the rounds (``detections.json`` carries the same). ``recorded, numpy
+holes`` is the same path with the hole filling of before issue #18's kernel (its numpy
+twin, ``camproj.reference.holes``, put in place of the C++ kernel for that call only):
+the before of the change, in the same rounds.
 """
 
 from __future__ import annotations
@@ -55,9 +58,20 @@ def main(argv: list[str] | None = None) -> int:
         for k in STAGES:
             stages[k].append(det.timing_ms[k])
 
-    ms = time_interleaved_ms(
-        {"simulated": lambda: detect(frame, cal), "recorded": run_recorded}, args.repeat
-    )
+    def run_recorded_numpy_holes() -> None:
+        from camproj.perception import support
+        from camproj.reference.holes import fill_surface_holes as twin
+
+        kernel = support.fill_surface_holes
+        support.fill_surface_holes = lambda z, sp=None: kernel(z, sp, kernel=twin)
+        try:
+            detect_depth_only(recorded)
+        finally:
+            support.fill_surface_holes = kernel
+
+    fns = {"simulated": lambda: detect(frame, cal), "recorded": run_recorded}
+    fns["recorded, numpy holes"] = run_recorded_numpy_holes
+    ms = time_interleaved_ms(fns, args.repeat)
     n_sim = len(detect(frame, cal).objects)
     n_rec = len(detect_depth_only(recorded)[0].objects)
     med = {k: round(statistics.median(v[2:]), 3) for k, v in stages.items()}  # after warm-up
@@ -66,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
         f"simulated frame, calibrated detect(): {ms['simulated']:.2f} ms ({n_sim} objects)\n"
         f"recorded frame (mm, RealDefects), detect_depth_only(): {ms['recorded']:.2f} ms "
         f"({n_rec} objects)\n"
-        f"ratio recorded / simulated: {ratio:.2f} (goal <= 1.5)\n"
+        f"ratio recorded / simulated: {ratio:.2f} (goal <= 1.5); with the numpy hole filling "
+        f"of before: {ms['recorded, numpy holes']:.2f} ms, "
+        f"{ms['recorded, numpy holes'] / ms['simulated']:.2f}\n"
         "recorded stages, median ms: " + ", ".join(f"{k} {v}" for k, v in med.items())
     )
     if args.json:
@@ -74,6 +90,8 @@ def main(argv: list[str] | None = None) -> int:
             "simulated_ms": round(ms["simulated"], 3),
             "recorded_ms": round(ms["recorded"], 3),
             "ratio": round(ratio, 3),
+            "recorded_numpy_holes_ms": round(ms["recorded, numpy holes"], 3),
+            "ratio_numpy_holes": round(ms["recorded, numpy holes"] / ms["simulated"], 3),
             "recorded_stages_ms": med,
             "repeat": args.repeat,
         }

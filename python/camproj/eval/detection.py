@@ -145,10 +145,35 @@ def _table_detections(detections: dict, shown_only: bool = False) -> list[tuple]
     ]
 
 
-def score_scene(detections: dict, truth: dict) -> SceneScore:
-    """Score one scene's ``detections.json`` against its ``truth.json`` (both as dicts)."""
+def _score_objects(dets: list[tuple], truth: dict, judge: object, elongated: object) -> SceneScore:
+    """The hit / split / miss tally both criteria share.
+
+    Parameters
+    ----------
+    dets : list of (number, p_π, w)
+        The detections that count, table frame 2-D (:func:`_table_detections`).
+    truth : dict
+        ``truth.json``.
+    judge : callable
+        ``judge(obj, footprint, p, w, camera_xy) -> (position_error_m, facing_error_deg,
+        reason)`` for an object's single candidate; ``reason`` None means detected.
+    elongated : callable
+        ``elongated(obj, footprint, camera_xy) -> bool``, the score's ``elongated`` field.
+
+    Returns
+    -------
+    SceneScore
+        Per object: missed (no candidate), split (two or more) or the judge's verdict; the
+        detections that are no object's candidate are the false positives.
+
+    References
+    ----------
+    Seed 000, Sec. 5.2 (a detection succeeds when its pattern is aligned with the object's
+    centre and oriented along the side close to the camera); issue #14's strict reading.
+    A candidate: p_π inside the footprint or within :data:`CENTRE_RADIUS_M` of the centre
+    of its minimum-area rectangle.
+    """
     cam = np.asarray(truth["camera_position_table"][:2], dtype=float)
-    dets = _table_detections(detections)
     matched_any: set[int] = set()
     scores = []
     for obj in truth["objects"]:
@@ -160,9 +185,9 @@ def score_scene(detections: dict, truth: dict) -> SceneScore:
             if _inside(fp, p) or np.linalg.norm(p - centre) <= CENTRE_RADIUS_M
         ]
         matched_any.update(num for num, _, _ in hits)
-        box = np.asarray(obj.get("box_table", fp), dtype=float)
-        normals, elongated = accepted_normals(box, cam)
-        score = ObjectScore(obj["index"], False, len(hits), None, None, None, elongated, None)
+        score = ObjectScore(
+            obj["index"], False, len(hits), None, None, None, elongated(obj, fp, cam), None
+        )
         if not hits:
             score.reason = "missed"
         elif len(hits) > 1:
@@ -170,20 +195,36 @@ def score_scene(detections: dict, truth: dict) -> SceneScore:
         else:
             num, p, w = hits[0]
             score.number = num
-            score.position_error_m = float(np.linalg.norm(p - centre))
-            if elongated:
-                err = min(_angle_deg(w, n) for n in normals)
-                score.facing_error_deg = err
-                score.detected = err <= FACING_TOL_DEG
-                if not score.detected:
-                    score.reason = f"facing off by {err:.0f} deg"
-            else:
-                score.detected = float(np.dot(w, cam - centre)) > 0
-                if not score.detected:
-                    score.reason = "facing away from the camera"
+            score.position_error_m, score.facing_error_deg, score.reason = judge(obj, fp, p, w, cam)
+            score.detected = score.reason is None
         scores.append(score)
     fps = [num for num, _, _ in dets if num not in matched_any]
     return SceneScore(scores, fps)
+
+
+def _box(obj: dict, fp: np.ndarray) -> np.ndarray:
+    return np.asarray(obj.get("box_table", fp), dtype=float)
+
+
+def _lenient_judge(obj: dict, fp: np.ndarray, p: np.ndarray, w: np.ndarray, cam: np.ndarray):
+    centre = fp.mean(axis=0) if len(fp) < 3 else side_normals(fp)[0]
+    pos = float(np.linalg.norm(p - centre))
+    normals, elongated = accepted_normals(_box(obj, fp), cam)
+    if elongated:
+        err = min(_angle_deg(w, n) for n in normals)
+        return pos, err, None if err <= FACING_TOL_DEG else f"facing off by {err:.0f} deg"
+    ok = float(np.dot(w, cam - centre)) > 0
+    return pos, None, None if ok else "facing away from the camera"
+
+
+def score_scene(detections: dict, truth: dict) -> SceneScore:
+    """Score one scene's ``detections.json`` against its ``truth.json`` (both as dicts)."""
+    return _score_objects(
+        _table_detections(detections),
+        truth,
+        _lenient_judge,
+        lambda obj, fp, cam: accepted_normals(_box(obj, fp), cam)[1],
+    )
 
 
 def polygon_centroid(poly: np.ndarray) -> np.ndarray:
@@ -218,53 +259,29 @@ def is_round(obj: dict) -> bool:
     return width_ratio(np.asarray(obj["footprint_table"], float)) >= ROUND_WIDTH_RATIO
 
 
+def _strict_judge(obj: dict, fp: np.ndarray, p: np.ndarray, w: np.ndarray, cam: np.ndarray):
+    centre = polygon_centroid(fp)
+    err_m = float(np.linalg.norm(p - centre))
+    core = centre + STRICT_SHRINK * (fp - centre)
+    if err_m > STRICT_CENTRE_RADIUS_M and not _inside(core, p):
+        return err_m, None, f"off centre by {100 * err_m:.1f} cm"
+    if is_round(obj):
+        err, tol = _angle_deg(w, cam - centre), ROUND_FACING_TOL_DEG
+    else:
+        normals, _ = accepted_normals(_box(obj, fp), cam)
+        err, tol = min(_angle_deg(w, n) for n in normals), FACING_TOL_DEG
+    return err_m, err, None if err <= tol else f"facing off by {err:.0f} deg"
+
+
 def score_scene_strict(detections: dict, truth: dict) -> SceneScore:
     """Score one scene by the stricter criterion (module docstring); same output as
     :func:`score_scene` (``elongated`` there means "not round")."""
-    cam = np.asarray(truth["camera_position_table"][:2], dtype=float)
-    dets = _table_detections(detections, shown_only=True)
-    matched_any: set[int] = set()
-    scores = []
-    for obj in truth["objects"]:
-        fp = np.asarray(obj["footprint_table"], dtype=float)
-        lenient_centre = fp.mean(axis=0) if len(fp) < 3 else side_normals(fp)[0]
-        centre = polygon_centroid(fp)
-        hits = [
-            (num, p, w)
-            for num, p, w in dets
-            if _inside(fp, p) or np.linalg.norm(p - lenient_centre) <= CENTRE_RADIUS_M
-        ]
-        matched_any.update(num for num, _, _ in hits)
-        round_ = is_round(obj)
-        score = ObjectScore(obj["index"], False, len(hits), None, None, None, not round_, None)
-        if not hits:
-            score.reason = "missed"
-        elif len(hits) > 1:
-            score.reason = f"split into {len(hits)} detections"
-        else:
-            num, p, w = hits[0]
-            score.number = num
-            err_m = float(np.linalg.norm(p - centre))
-            score.position_error_m = err_m
-            core = centre + STRICT_SHRINK * (fp - centre)
-            if err_m > STRICT_CENTRE_RADIUS_M and not _inside(core, p):
-                score.reason = f"off centre by {100 * err_m:.1f} cm"
-            else:
-                if round_:
-                    err = _angle_deg(w, cam - centre)
-                    tol = ROUND_FACING_TOL_DEG
-                else:
-                    box = np.asarray(obj.get("box_table", fp), dtype=float)
-                    normals, _ = accepted_normals(box, cam)
-                    err = min(_angle_deg(w, n) for n in normals)
-                    tol = FACING_TOL_DEG
-                score.facing_error_deg = err
-                score.detected = err <= tol
-                if not score.detected:
-                    score.reason = f"facing off by {err:.0f} deg"
-        scores.append(score)
-    fps = [num for num, _, _ in dets if num not in matched_any]
-    return SceneScore(scores, fps)
+    return _score_objects(
+        _table_detections(detections, shown_only=True),
+        truth,
+        _strict_judge,
+        lambda obj, fp, cam: not is_round(obj),
+    )
 
 
 def truth_dict(truth: Truth) -> dict:

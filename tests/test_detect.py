@@ -152,3 +152,43 @@ def test_hull_candidates_keep_the_convex_hull():
         assert np.array_equal(cv2.convexHull(uv), cv2.convexHull(cand))
         if t % 4 == 0 and n > 1000:
             assert len(cand) < n // 2  # most interior points are dropped
+
+
+def _object_on_plane(hull_xy, w_xy):
+    """A detected object whose footprint is ``hull_xy`` on the plane z = -1 (the camera,
+    at the origin, 1 m above it) with the seed's facing ``w_xy``."""
+    from camproj.perception.detect import DetectedObject
+
+    fp = np.column_stack([hull_xy, -np.ones(len(hull_xy))])
+    w = np.array([*w_xy, 0.0]) / np.linalg.norm(w_xy)
+    n = np.array([0.0, 0.0, 1.0])
+    return DetectedObject(
+        number=1, p_pi_w=fp.mean(axis=0), w_w=w, w_prime_w=np.cross(n, w), axes_w=np.eye(3),
+        mean_w=fp.mean(axis=0), extent_m=np.zeros(3), eigenvalues_m2=np.zeros(3), pixels=500,
+        bbox_px=(0, 0, 1, 1), label=1, footprint_w=fp,
+    )  # fmt: skip
+
+
+def test_near_square_box_faces_its_side_nearest_the_camera_and_a_blob_keeps_the_seeds_w():
+    """Facing from the footprint (issue #14): a near-square box's w is its rectangle side
+    nearest the camera whatever the seed's PCA w; a near-square blob (a triangle's hull fills
+    half its rectangle) keeps the seed's w; box_fill_ratio above 1 treats the box as a blob."""
+    from camproj.perception.detect import _facing_from_footprint
+
+    plane = np.array([0.0, 0.0, 1.0, 1.0])  # n·X + d = height: the camera 1 m above
+    a = np.radians(20.0)
+    R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * 0.03 @ R.T + [0.0, 0.5]
+    pca_w = (np.cos(np.radians(-45)), np.sin(np.radians(-45)))
+    o = _object_on_plane(square, pca_w)
+    _facing_from_footprint(o, plane)
+    # the camera lies along -y from the box; its side normals: 20° + k·90°, -70° nearest
+    assert np.degrees(np.arctan2(o.w_w[1], o.w_w[0])) == pytest.approx(-70.0, abs=1.0)
+    assert np.allclose(o.p_pi_w[:2], [0.0, 0.5], atol=1e-3)
+    o = _object_on_plane(square, pca_w)
+    _facing_from_footprint(o, plane, box_fill=1.01)
+    assert np.degrees(np.arctan2(o.w_w[1], o.w_w[0])) == pytest.approx(-45.0, abs=1e-6)
+    tri = np.array([[-0.03, 0.0], [0.03, 0.0], [0.0, 0.052]]) + [0.0, 0.5]
+    o = _object_on_plane(tri, pca_w)
+    _facing_from_footprint(o, plane)
+    assert np.degrees(np.arctan2(o.w_w[1], o.w_w[0])) == pytest.approx(-45.0, abs=1e-6)

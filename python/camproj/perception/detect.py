@@ -164,9 +164,13 @@ class DetectionParams:
     # Beyond the seed: a near-square footprint rectangle (sides within SQUARE_FOOTPRINT)
     # faces the camera's direction only where the seen footprint is round — its hull's
     # narrowest width at least this fraction of its widest, as the strict criterion's
-    # round objects (eval/detection.py) — and otherwise keeps the seed's w (Eq. 2 over
-    # the PCA axes): a square box or blob has sides, a can has none.
+    # round objects (eval/detection.py); a square box or blob has sides, a can has none
+    # (which of the two: box_fill_ratio).
     round_footprint_ratio: float = 0.9
+    # Beyond the seed (issue #14): a near-square, not round footprint is a box when its hull
+    # covers at least this fraction of its rectangle (a box ~1, a disc 0.79): its w is the
+    # rectangle's side nearest the camera; a blob below it keeps the seed's w (PCA axes).
+    box_fill_ratio: float = 0.9
     # Beyond the seed: each region split into the objects it holds by its points'
     # clusters on the table plane (perception/separate.py); None: the seed's regions.
     separation: SeparationParams | None = field(default_factory=SeparationParams)
@@ -307,7 +311,7 @@ def detect(
     objects = _drop_small(objects, p.min_footprint_cm2)
     if p.footprint_facing:
         for o in objects:
-            _facing_from_footprint(o, plane, p.round_footprint_ratio)
+            _facing_from_footprint(o, plane, p.round_footprint_ratio, p.box_fill_ratio)
     t5 = time.perf_counter()
     timing = {
         "preprocess": 1e3 * (t1 - t0),
@@ -432,12 +436,43 @@ def _width_ratio(uv: np.ndarray) -> float:
     return float(widths.min() / max(widths.max(), 1e-12))
 
 
-def _facing_from_footprint(o: DetectedObject, plane: np.ndarray, round_ratio: float = 0.9) -> None:
-    """p_π := the footprint rectangle's centre; w := the rectangle side normal chosen as
-    Eq. (2) chooses between x_π1 and x_π2 (each signed toward the camera, then the one
-    nearer the camera's direction), unless the rectangle is nearly square and the
-    footprint round (``round_ratio``: then w is the camera's direction); w' = N_π × w.
-    The rectangle: perception/footprint.py (robust minimum width, not minimum area)."""
+def _facing_from_footprint(
+    o: DetectedObject, plane: np.ndarray, round_ratio: float = 0.9, box_fill: float = 0.9
+) -> None:
+    """Replace an object's p_π and w by those of its footprint on the table.
+
+    Parameters
+    ----------
+    o : DetectedObject
+        With ``footprint_w``, the convex hull of its region's points dropped onto π, and the
+        seed's ``w_w`` / ``w_prime_w`` (Eq. 2 over the PCA axes); changed in place.
+    plane : (4,) float
+        The table plane π = [N_π, d], camera frame.
+    round_ratio : float
+        A near-square footprint (rectangle sides within :data:`SQUARE_FOOTPRINT`) whose
+        hull's narrowest width is at least this fraction of its widest is round: w = the
+        in-plane direction to the camera.
+    box_fill : float
+        A near-square, not round footprint whose hull covers at least this fraction of its
+        rectangle is a box: w = the rectangle's side normal nearest the camera; below it, a
+        blob: the seed's w stays.
+
+    Returns
+    -------
+    None
+        p_π := the footprint rectangle's centre; w := the rectangle side normal chosen as
+        Eq. (2) chooses between x_π1 and x_π2 (each signed toward the camera, then the one
+        nearer the camera's direction), but for the near-square cases above; w' = N_π × w.
+
+    References
+    ----------
+    Seed 000, Sec. 3.4, Eq. (2) (w: the axis in the table plane nearest the direction of
+    the camera) and Sec. 5.2 (the pattern "oriented along the side close to the direction
+    of the multi-view system"); the rectangle: perception/footprint.py (robust minimum
+    width, not minimum area). Measured choices: docs/perception.md, docs/parameters.md.
+    """
+    import cv2
+
     if len(o.footprint_w) < 3:
         return
     n = plane[:3]
@@ -459,10 +494,13 @@ def _facing_from_footprint(o: DetectedObject, plane: np.ndarray, round_ratio: fl
             # a round footprint has no telling side: the side close to the camera's
             # direction (Eq. 2's intent) is the one facing it, w = that direction itself
             w = to_cam if np.linalg.norm(to_cam) > 0.5 else o.w_w
-        else:
-            # a near-square one has sides the rectangle of its seen part cannot tell
-            # apart from its diagonals: the seed's w (Eq. 2 over the PCA axes) instead
+        elif cv2.contourArea(uv) < box_fill * rw * rh:
+            # a near-square blob (its hull fills less of the rectangle than a box does):
+            # the rectangle of its seen part has no telling sides, and the seed's w (Eq. 2
+            # over the PCA axes of its 3-D points) follows its own axes better
             w = o.w_w
+        # else a near-square box (hull ≈ its rectangle): the rectangle's sides are the box's
+        # own, and its side nearest the camera (Eq. 2's rule, above) is the facing
     o.w_w = w / np.linalg.norm(w)
     o.w_prime_w = np.cross(n, o.w_w)
 

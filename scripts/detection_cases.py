@@ -85,9 +85,17 @@ def score(args: argparse.Namespace) -> None:
     folder = Path(args.cases)
     cal = Calibration.load(folder / "calibration.json")
     kw = dict(p.split("=", 1) for p in args.param)
-    params = DetectionParams(**{k: _value(v) for k, v in kw.items()})
+    from camproj.perception.colour_split import ColourSplitParams
+
+    over = {k: _value(v) for k, v in kw.items()}
+    if "colour_split" in over:  # a JSON object of ColourSplitParams fields, or null
+        cs = over["colour_split"]
+        over["colour_split"] = None if cs is None else ColourSplitParams(**cs)
+    params = DetectionParams(**over)
     plane = TableCoords(inv_T(cal.T_w_table))
-    total = found = fps = 0
+    from camproj.sim.families import DISTRACTOR_NAMES
+
+    total = found = fps = numbered = 0
     groups: dict[str, list[int]] = {}
     for f in sorted(folder.glob("*.npz")):
         z = np.load(f)
@@ -100,19 +108,29 @@ def score(args: argparse.Namespace) -> None:
             detections_dict(det, meta["key"], T_table_w=np.asarray(meta["T_table_w"])), shown
         )
         s = score_scene_strict(dets, meta["truth"])
+        flat = {t["index"] for t in meta["truth"]["objects"] if t["name"] in DISTRACTOR_NAMES}
+        numbered += sum(o.index in flat and o.matches > 0 for o in s.objects)
+        s.objects = [o for o in s.objects if o.index not in flat]
         total += len(s.objects)
         found += s.detected
         fps += len(s.false_positives)
-        g = "occluded" if meta.get("occlusion") else "open"
+        fam = meta["key"].split("/")[0]
+        g = (
+            fam
+            if not fam.startswith(("single", "multi"))
+            else ("occluded" if meta.get("occlusion") else "open")
+        )
         groups.setdefault(g, [0, 0])
         groups[g][0] += s.detected
         groups[g][1] += len(s.objects)
         if args.verbose:
-            for o, t in zip(s.objects, meta["truth"]["objects"]):
+            names = {t["index"]: t["name"] for t in meta["truth"]["objects"]}
+            for o in s.objects:
                 if not o.detected:
-                    print(f"{f.stem} {meta['key']} {t['name']}: {o.reason}")
+                    print(f"{f.stem} {meta['key']} {names[o.index]}: {o.reason}")
     print(json.dumps({"params": kw, "detected": found, "objects": total,
                       "rate": round(100 * found / max(total, 1), 1), "false_positives": fps,
+                      "distractors_numbered": numbered,
                       "groups": groups}))  # fmt: skip
 
 

@@ -282,8 +282,8 @@ def _ablation_options(args: argparse.Namespace, options: object) -> object:
 
     gate = {}
     if args.gate:
-        if args.gate not in ("pixels", "regions"):
-            raise InputError("--gate", f"expected pixels or regions, got {args.gate!r}")
+        if args.gate not in ("pixels", "regions", "grow"):
+            raise InputError("--gate", f"expected pixels, regions or grow, got {args.gate!r}")
         gate["saliency_gate"] = args.gate
     if args.salient_fraction is not None:
         if not 0 <= args.salient_fraction <= 1:

@@ -26,6 +26,7 @@ import numpy as np
 
 from camproj import _core
 from camproj.calib.calibration import Calibration
+from camproj.perception.colour_split import ColourSplitParams, colour_split
 from camproj.perception.footprint import footprint_rectangle
 from camproj.perception.separate import SeparationParams, separate_regions
 from camproj.rig.protocols import RGBDFrame
@@ -138,7 +139,7 @@ class DetectionParams:
     # the workspace volume in the calibration's table frame (the range threshold of 3.3)
     workspace_x_m: tuple[float, float] = (-0.30, 0.30)
     workspace_y_m: tuple[float, float] = (-0.22, 0.22)
-    saliency_threshold: float = 0.15  # on the [0, 1] saliency map (#20 chose 0.25: parameters.md)
+    saliency_threshold: float = 0.25  # on the [0, 1] saliency map (#20's tuning: parameters.md)
     weight_tau: float = 0.5  # the threshold τ of p(M), a fraction of each map's maximum
     min_area_px: int = 150  # regions smaller than this (full-resolution pixels) are dropped
     # Beyond the seed (issue #20): how the thresholded saliency gates the disparity regions.
@@ -146,8 +147,11 @@ class DetectionParams:
     # "regions": each region of the pre-processed disparity is kept whole when at least
     # region_salient_fraction of its pixels are above the threshold, dropped otherwise.
     # Measured (docs/perception.md, "What each cue earns"): "regions" detects as depth only
-    # does, and numbers the cable as depth only does; "pixels" stays the default.
-    saliency_gate: str = "pixels"
+    # does, and numbers the cable as depth only does.
+    # "grow" (the default, issues #14/#20): the regions of "pixels" select which whole
+    # regions of the pre-processed disparity are objects (grown_regions), so the saliency
+    # decides what is an object and the depth where it ends (low contrast: docs).
+    saliency_gate: str = "grow"
     region_salient_fraction: float = 0.25
     # Beyond the seed: objects whose footprint on the table (the convex hull of their points
     # dropped onto π) is smaller than this are dropped, a size that does not shrink with
@@ -176,6 +180,10 @@ class DetectionParams:
     separation: SeparationParams | None = field(default_factory=SeparationParams)
     # the cues used (issue #20's ablations); the default is the seed's full detector
     variant: Variant = FULL
+    # Beyond the seed (issues #14, #20): each region cut where its colour opponency (the
+    # seed's colour feature) says two objects touch (perception/colour_split.py); only for
+    # variants that use the saliency gate and its colour map. None: no colour split.
+    colour_split: ColourSplitParams | None = field(default_factory=ColourSplitParams)
 
 
 @dataclass
@@ -295,11 +303,16 @@ def detect(
     labels, n = _core.segment_regions(gate.astype(np.uint8), seg_disp, min_area_px=p.min_area_px)
     if by_region:
         labels, n = salient_regions(labels, n, thresholded, p.region_salient_fraction)
+    elif v.saliency_gate and v.disparity_segmentation and p.saliency_gate == "grow":
+        labels, n = grown_regions(labels, n, thresholded, seg_disp, p.min_area_px, _core)
     t3a = time.perf_counter()
     if v.disparity_segmentation:
         labels, n = separate_regions(
             labels, n, depth, K, plane, p.separation, p.min_area_px, _core
         )  # fmt: skip
+    if p.colour_split is not None and v.saliency_gate and "colour" in v.features:
+        if v.disparity_segmentation:
+            labels, n = colour_split(labels, n, rgb, p.min_area_px, p.colour_split)
     t3 = time.perf_counter()
     points, offsets = _core.region_points(depth, K, labels, n)
     frames = _core.object_frames(
@@ -372,6 +385,59 @@ def salient_regions(
     lut = np.zeros(n + 1, np.int32)
     lut[1:][keep] = np.arange(1, int(keep.sum()) + 1, dtype=np.int32)
     return lut[labels], int(keep.sum())
+
+
+def grown_regions(
+    gated: np.ndarray,
+    n: int,
+    thresholded: np.ndarray,
+    disparity: np.ndarray,
+    min_area_px: int,
+    kernels: object = _core,
+) -> tuple[np.ndarray, int]:
+    """The whole disparity regions that hold a salient region (issues #14, #20).
+
+    Parameters
+    ----------
+    gated : (H, W) int32
+        The regions of the thresholded saliency intersected with the pre-processed
+        disparity (seed Fig. 3 f), at least ``min_area_px`` each; 0 = none.
+    n : int
+        Their number.
+    thresholded : (H/k, W/k) bool
+        The thresholded saliency map (its shape: the mask the kernel upsamples).
+    disparity : (H, W) float32
+        The pre-processed disparity (seed Fig. 3 d).
+    min_area_px : int
+        The region area threshold.
+    kernels : module
+        ``camproj._core`` or :func:`reference_kernels` (its ``segment_regions``).
+
+    Returns
+    -------
+    labels, n
+        The 8-connected regions of the pre-processed disparity (at least ``min_area_px``)
+        that contain a pixel of a gated region, relabelled 1..m in their order.
+
+    References
+    ----------
+    Seed 000, Sec. 3.3: the conspicuous regions of the thresholded saliency map locate the
+    objects (which regions are objects: the gate); the disparity segmentation, Fig. 3 d,
+    here also says where each one ends, so a dim or low-contrast object's footprint is
+    whole where its saliency is not. A region the gate leaves under the area threshold (a
+    flat cable cut to pieces) holds no gated pixel and stays out, as in the seed.
+    """
+    if n == 0:
+        return gated, 0
+    ones = np.ones(thresholded.shape, np.uint8)
+    full, nf = kernels.segment_regions(ones, disparity, min_area_px=min_area_px)
+    if nf == 0:
+        return full, 0
+    hit = np.bincount(full[gated > 0], minlength=nf + 1) > 0
+    hit[0] = False
+    lut = np.zeros(nf + 1, np.int32)
+    lut[hit] = np.arange(1, int(hit.sum()) + 1, dtype=np.int32)
+    return lut[full], int(hit.sum())
 
 
 def _add_footprints(

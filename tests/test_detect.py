@@ -119,7 +119,9 @@ def test_objects_touching_in_the_image_are_separated(cal):
     rig = SimRig(scene)
     try:
         frame = capture_blanked(rig)
-        merged = detect(frame, cal[0], DetectionParams(separation=None))
+        # the seed's regions: no separation, and no colour split (which parts these two
+        # by their colours on its own: tests/test_detect_colour.py)
+        merged = detect(frame, cal[0], DetectionParams(separation=None, colour_split=None))
         det = detect(frame, cal[0])
         assert len(det.objects) == len(scene.objects) > len(merged.objects)
         s = _score(rig, det)

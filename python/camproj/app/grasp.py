@@ -34,9 +34,11 @@ from camproj.eval.grasp import GraspTruth
 from camproj.feedback.bitmap import design_limits
 from camproj.feedback.choice import ChoiceSource, FixedChoice
 from camproj.feedback.round import Shown
+from camproj.frames import inv_T
 from camproj.rig.protocols import Rig
 from camproj.rig.truth import Truth
-from camproj.servo.deliver import grasp_and_deliver
+from camproj.servo.approach import choose_approach
+from camproj.servo.deliver import grasp_and_deliver, side_waypoints
 from camproj.servo.figures import convergence_figure, mark_points, write_gif, write_png
 from camproj.servo.handeye import HandEye
 from camproj.servo.loop import GraspRun, servo_to_goal
@@ -154,6 +156,11 @@ def grasp_selected(
 
     motion.on_tick = on_tick
     grade.on_tick(motion.t_s)  # the ready pose
+    # top-down, or from the side for a tall object whose top-down fingers a neighbour
+    # blocks (servo/approach.py, seed Fig. 18); chosen from the detections, arm at rest
+    others = [o for o in shown.detection.objects if o.number != selected]
+    approach = choose_approach(rig.arm, he.T_w_a, motion.T_e_t, obj, others, cal.plane_w,
+                               params.motion.open_m)  # fmt: skip
     limits = design_limits(cal, shown.frame.depth_m)
     watch = KinectWatch(shown.frame.depth_m, obj.bbox_px, float(obj.extent_m[2]), params)
     t0 = time.perf_counter()
@@ -169,8 +176,14 @@ def grasp_selected(
         and final["translation_m"] <= GOAL_M and final["rotation_deg"] <= GOAL_DEG
     )  # fmt: skip
     failure = run.failure
+    side = None
+    if failure is None and approach.kind == "side":
+        T_w_t_servo = run.T_w_cgoal @ inv_T(run.goal.T_t_c)  # the servo's goal tool pose
+        side = side_waypoints(rig.arm.hand_pose() @ motion.T_e_t, T_w_t_servo, approach.T_w_t,
+                              cal.plane_w[:3], float(obj.extent_m[2]))  # fmt: skip
     if failure is None:
-        failure = grasp_and_deliver(rig, run, motion, on_phase=grade.on_phase, params=params)
+        failure = grasp_and_deliver(rig, run, motion, on_phase=grade.on_phase, params=params,
+                                    side=side)  # fmt: skip
     if failure is not None:
         rig.wait(0.25)  # the arm, stopped, settles: its joint rate then is what is recorded
     true_t, true_yaw = grade.true_grasp_errors()
@@ -194,7 +207,8 @@ def grasp_selected(
         "initial_rotation_error_deg": None if first is None else round(first["rotation_deg"], 2),
         "initial_image_error_px": None if first is None else round(first["image_px"], 2),
         "features_stayed_in_view": bool(run.features_stayed_in_view and run.steps),
-        "approach": "top",
+        "approach": approach.kind,
+        "approach_why": approach.why,
         "final_translation_error_m": None if final is None else round(final["translation_m"], 5),
         "final_rotation_error_deg": None if final is None else round(final["rotation_deg"], 3),
         "final_image_error_px": None if final is None else round(final["image_px"], 3),

@@ -11,23 +11,24 @@ arrow the goal image is made for); what follows it may approach from the side:
   means a finger would come down on it.
 - **Side**: for a tall object (``SIDE_MIN_HEIGHT_M``) whose top-down corridor is blocked:
   the tool's approach axis horizontal, along one of the object's horizontal axes ±x₁,
-  ±x₂ (the fingers then close across the other one, which must fit the opening), the
-  tool's x axis down the table normal, the grasp point at half the height. Its
+  ±x₂ (the fingers then close across the other one, which must fit the opening with
+  ``SIDE_CLEAR_M`` either side), the tool's x axis along the table normal (either way
+  up), the grasp point as high as the top grasp's (:func:`side_grasp_height_m`). Its
   clearance: the corridor the hand sweeps, from ``SIDE_BACKOFF_M`` behind the grasp
-  point to the object, ``HAND_HALF_WIDTH_M`` either side, holds no neighbour's footprint;
-  its reachability: the arm's inverse kinematics at the side pre-grasp and the grasp
-  (through the arm's frame of the hand–eye calibration, as for the top goal). Of the
-  directions that pass, the one most along the arm's reach (from the arm's base to the
-  object) is taken.
+  point to the object, ``HAND_HALF_WIDTH_M`` either side, holds no neighbour's
+  footprint; its reachability: the arm's inverse kinematics at the turn's waypoint
+  above the pre-grasp, the pre-grasp and the grasp (through the arm's frame of the
+  hand–eye calibration, as for the top goal). Of those that pass, the one with the most
+  joint room, then the one most along the arm's reach (from its base to the object).
 
-**Not wired into the grasp yet.** The motion from the servo's goal round to the side
-pre-grasp is what is missing: tried on a 14 cm box (tests/test_ready.py), a straight
-tool motion with the 90° turn of the hand ends at the elbow's or the wrist's joint limit,
-a joint-space motion sweeps the hand into the box or the table, and a turn 5–10 cm
-higher is out of reach. Until a planned path exists, every grasp is top-down and
-``grasp.json``'s ``approach`` says so; :func:`side_pregrasp_in_arm` is the relative
-target that motion would use (the servo's goal and the side grasp are both known in the
-Kinect frame, so only their difference is commanded).
+**The side motion** (:func:`camproj.servo.deliver.side_waypoints`, run by
+:func:`camproj.servo.deliver.grasp_and_deliver` when ``camproj.app.grasp`` chose
+``side``): from the servo's top-down pre-grasp, a joint-space turn to a waypoint
+``SIDE_RISE_M`` above the object's top over the side pre-grasp, straight down to the
+pre-grasp, straight in along the approach, close, lift, carry. The high waypoint is what
+the first attempt lacked: a joint-space motion straight to the low pre-grasp swept the
+hand into the box. ``grasp.json``'s ``approach`` says which was used and
+``approach_why`` why.
 
 References
 ----------
@@ -43,9 +44,14 @@ import numpy as np
 from camproj.frames import inv_T, make_T
 from camproj.perception.detect import DetectedObject
 from camproj.rig.protocols import Arm
+from camproj.servo.goal import GRASP_BELOW_TOP_M
 
 SIDE_MIN_HEIGHT_M = 0.08  # the hand's lower half (3-4 cm) clears the table at h/2
 SIDE_BACKOFF_M = 0.10  # the side pre-grasp: this far back along the approach
+SIDE_RISE_M = 0.06  # the side turn's waypoint: above the pre-grasp, this far over the top
+# each open finger this clear of the object's side: with 5 mm (a 70 mm box in the 80 mm
+# opening) a finger came down on the box's end and turned it out of the grasp (tried)
+SIDE_CLEAR_M = 0.01
 SIDE_MAX_DEPTH_M = 0.09  # the object's extent along the approach: the palm 4.5 cm back
 FINGER_M = 0.012  # a finger's thickness beyond the opening
 FINGER_DEPTH_M = 0.011  # a finger's half depth along x₁
@@ -104,23 +110,32 @@ def top_blocked(obj: DetectedObject, others: list[DetectedObject], open_m: float
     return False
 
 
+def side_grasp_height_m(height_m: float) -> float:
+    """The side grasp's height above the table: the top grasp's
+    (``goal.GRASP_BELOW_TOP_M`` under the top, at least half the height): at half the
+    height of a 14 cm box the forearm (link 6) came down on the table (tried)."""
+    return max(0.5 * height_m, height_m - GRASP_BELOW_TOP_M)
+
+
 def side_goals(obj: DetectedObject, plane_w: np.ndarray, open_m: float) -> list[tuple]:
     """The side grasps the gripper can hold: (approach direction d, tool pose ``T_w_t``)
     for d along ±x₁ (closing across x₂) and ±x₂ (across x₁) where the closing extent fits
     the opening and the extent along d the palm's reach."""
     n = _unit(np.asarray(plane_w[:3], dtype=float))
     h = float(obj.extent_m[2])
-    grasp = np.asarray(obj.p_pi_w, dtype=float) + 0.5 * h * n
+    grasp = np.asarray(obj.p_pi_w, dtype=float) + side_grasp_height_m(h) * n
     out = []
     for axis, across in ((0, 1), (1, 0)):
-        if obj.extent_m[across] > open_m or obj.extent_m[axis] > SIDE_MAX_DEPTH_M:
+        if (obj.extent_m[across] > open_m - 2 * SIDE_CLEAR_M
+                or obj.extent_m[axis] > SIDE_MAX_DEPTH_M):  # fmt: skip
             continue
         a = obj.axes_w[:, axis] - (obj.axes_w[:, axis] @ n) * n
         for sign in (1.0, -1.0):
             d = sign * _unit(a)
-            z, x = d, -n  # approach along d, the tool's x down the normal
-            y = np.cross(z, x)
-            out.append((d, make_T(np.column_stack([x, y, z]), grasp)))
+            for up in (-1.0, 1.0):  # the hand either way up about its approach axis
+                z, x = d, up * n  # approach along d, the tool's x along the normal
+                y = np.cross(z, x)
+                out.append((d, make_T(np.column_stack([x, y, z]), grasp)))
     return out
 
 
@@ -137,7 +152,7 @@ def choose_approach(
         return Approach("top", why="top-down blocked; too low for a side grasp")
     T_a_w = inv_T(T_w_a)
     base = T_w_a[:3, 3]
-    best, best_score, whys = None, -np.inf, []
+    best, best_score, whys = None, (-np.inf, -np.inf), []
     c = np.asarray(obj.p_pi_w, dtype=float)
     for d, T_w_t in side_goals(obj, plane_w, open_m):
         side = np.cross(_unit(plane_w[:3]), d)
@@ -151,26 +166,24 @@ def choose_approach(
             whys.append("corridor blocked")
             continue
         pre = T_w_t @ make_T(np.eye(3), [0.0, 0.0, -SIDE_BACKOFF_M])
+        high = pre.copy()
+        h = float(obj.extent_m[2])
+        high[:3, 3] += (h - side_grasp_height_m(h) + SIDE_RISE_M) * _unit(plane_w[:3])
         seeds = [arm.joint_positions(), *arm.start_pose_candidates(), *arm.ik_seeds()]
-        q_pre = arm.inverse_kinematics(T_a_w @ pre @ inv_T(T_e_t), seeds)
-        q = None if q_pre is None else arm.inverse_kinematics(
-            T_a_w @ T_w_t @ inv_T(T_e_t), [q_pre])  # fmt: skip
+        q = arm.inverse_kinematics(T_a_w @ high @ inv_T(T_e_t), seeds, roomiest=True)
+        room = [] if q is None else [arm.limit_margin(q)]
+        for T in (pre, T_w_t):  # down from the turn's waypoint, then in along d
+            q = None if q is None else arm.inverse_kinematics(T_a_w @ T @ inv_T(T_e_t), [q])
+            room += [] if q is None else [arm.limit_margin(q)]
         if q is None:
             whys.append("unreachable")
             continue
-        reach = _unit(c - base)
-        score = float(d @ reach)  # along the arm's reach, not across or back toward it
-        if score > best_score:
+        # the most joint room over the turn, the way down and in (the first tried, with
+        # the hand's x down only, ended at joint 5's limit in the lift), then along the
+        # arm's reach
+        score = (round(min(room), 2), float(d @ _unit(c - base)))
+        if best is None or score > best_score:
             best, best_score = T_w_t, score
     if best is None:
         return Approach("top", why="top-down blocked; no side grasp: " + ", ".join(whys))
     return Approach("side", best, why="top-down blocked by a neighbour")
-
-
-def side_pregrasp_in_arm(T_a_t_now: np.ndarray, T_w_t_servo: np.ndarray,
-                         T_w_t_side: np.ndarray) -> np.ndarray:  # fmt: skip
-    """The side pre-grasp tool pose in the arm's frame, from where the servo left the tool
-    (``T_a_t_now``, at the servo's goal ``T_w_t_servo``): only the difference of the two
-    Kinect-frame poses is commanded."""
-    pre = T_w_t_side @ make_T(np.eye(3), [0.0, 0.0, -SIDE_BACKOFF_M])
-    return T_a_t_now @ inv_T(T_w_t_servo) @ pre

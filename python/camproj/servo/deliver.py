@@ -8,6 +8,7 @@ import numpy as np
 
 from camproj.frames import inv_T, make_T
 from camproj.rig.protocols import Rig
+from camproj.servo.approach import SIDE_BACKOFF_M, SIDE_RISE_M, side_grasp_height_m
 from camproj.servo.failures import GraspFailure
 from camproj.servo.loop import GraspRun
 from camproj.servo.motion import ArmMotion
@@ -72,16 +73,66 @@ def carry_joints(
     return None if best is None else (best[0], best[1])
 
 
+def side_waypoints(
+    T_a_t_now: np.ndarray, T_w_t_servo: np.ndarray, T_w_t_side: np.ndarray,
+    normal_w: np.ndarray, height_m: float, backoff_m: float = SIDE_BACKOFF_M,
+    rise_m: float = SIDE_RISE_M,
+) -> list[np.ndarray]:  # fmt: skip
+    """The side grasp's tool poses in the arm's frame, from where the servo left the tool.
+
+    Three waypoints: *high*, the side pre-grasp raised to ``rise_m`` above the object's
+    top (reached by a joint-space motion from the servo's top-down pose: the hand turns
+    from pointing down to pointing along the approach away from the object, above it);
+    *pre*, the side pre-grasp, ``backoff_m`` behind the grasp along the horizontal
+    approach (reached straight down from *high*, inside the corridor
+    :func:`~camproj.servo.approach.choose_approach` checked clear); *grasp*, the side
+    grasp (reached straight along the approach). Only the difference between the
+    servo's goal and the side grasp, both known in the Kinect frame, is commanded:
+    ``T_a_t = T_a_t_now inv(T_w_t_servo) T_w_t``, so the servo's accuracy on the arrow
+    carries over, not the arm's frame of the hand-eye calibration.
+
+    Parameters
+    ----------
+    T_a_t_now : (4, 4) the tool in the arm's frame at the servo's end.
+    T_w_t_servo : (4, 4) the servo's goal tool pose, Kinect frame.
+    T_w_t_side : (4, 4) the side grasp's tool pose, Kinect frame (approach along z).
+    normal_w : (3,) the table's normal, Kinect frame (up).
+    height_m : the object's height above the table, m.
+    backoff_m, rise_m : the pre-grasp's distance behind the grasp and the high
+        waypoint's height above the object's top, m.
+
+    Returns
+    -------
+    [T_a_t_high, T_a_t_pre, T_a_t_grasp], each (4, 4).
+
+    References
+    ----------
+    Seed 000 (SIPVS), Sec. 5.3, Fig. 18: the grasping direction follows the object's
+    pose, from the side for an upright object; the seed gives no path, this one is ours.
+    """
+    n = np.asarray(normal_w, dtype=float)
+    n = n / np.linalg.norm(n)
+    pre = T_w_t_side @ make_T(np.eye(3), [0.0, 0.0, -backoff_m])
+    high = pre.copy()
+    high[:3, 3] = high[:3, 3] + (height_m - side_grasp_height_m(height_m) + rise_m) * n
+    rel = T_a_t_now @ inv_T(T_w_t_servo)
+    return [rel @ high, rel @ pre, rel @ T_w_t_side]
+
+
 def grasp_and_deliver(
     rig: Rig, run: GraspRun, motion: ArmMotion,
     on_phase: Callable[[str], None] | None = None, params: GraspParams = DEFAULT,
+    side: list[np.ndarray] | None = None,
 ) -> str | None:  # fmt: skip
     """Descend along the approach to the grasp pose, close, lift, carry to the
     installation's hand-over point (reduced speed near the person), release; None, or
     the named failure that stopped the arm. ``motion``: the servo's
     (:func:`~camproj.servo.loop.servo_to_goal`). ``on_phase(name)`` is called at
     "closed", "lifted" and "at hand-over" (the evaluator's hook). The fingers may touch
-    (the object between them); any other link touching something stops the arm."""
+    (the object between them); any other link touching something stops the arm.
+    ``side``: the side grasp's waypoints (:func:`side_waypoints`) instead of the
+    top-down descent: a joint-space motion to the first, straight tool motions to the
+    others (seed Fig. 18)."""
     arm, gripper, mp = rig.arm, rig.gripper, params.motion
 
     def fingers_only() -> None:
@@ -102,7 +153,20 @@ def grasp_and_deliver(
         def fingers_touch() -> bool:
             return bool(arm.contact_links() & gripper.finger_links())
 
-        motion.tool_to(down, mp.descent_m_s, check=fingers_only, until=fingers_touch)
+        if side is None:
+            motion.tool_to(down, mp.descent_m_s, check=fingers_only, until=fingers_touch)
+        else:
+            high, pre, grasp = side
+            # the roomiest: the turn ends near the wrist's limits from the nearest branch
+            # (joint 5 at -2.90 of -2.97 rad, tried), and the way down and in after it
+            # changes the joints little
+            seeds = [arm.joint_positions(), *arm.start_pose_candidates(), *arm.ik_seeds()]
+            q_high = arm.inverse_kinematics(high @ inv_T(motion.T_e_t), seeds, roomiest=True)
+            if q_high is None:
+                raise GraspFailure("unreachable", "the side grasp's turn")
+            motion.move_joints(q_high, check=fingers_only)
+            motion.tool_to(pre, mp.descent_m_s * 2, check=fingers_only)
+            motion.tool_to(grasp, mp.descent_m_s, check=fingers_only)
         gripper.set_opening(0.0)
         motion.hold(mp.close_wait_s)
         phase("closed")

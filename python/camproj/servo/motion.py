@@ -166,7 +166,10 @@ class ArmMotion:
             self._ticked(dt, tool, speed)
             if check is not None:
                 check()
-        for _ in range(int(2.0 / dt)):  # the last of the distance, slowly
+        # the last of the distance, slowly (0.2 rad/s): what the joints lag behind the
+        # path's end (a 3 rad wrist turn ended 1.0 rad short with the realistic joints)
+        left = float(np.max(np.abs(np.asarray(q_goal) - arm.joint_positions())))
+        for _ in range(int((2.0 + 1.5 * left / 0.2) / dt)):
             err = np.asarray(q_goal) - self._encoders(arm.joint_positions())
             if np.max(np.abs(err)) < tol_rad:
                 break

@@ -166,7 +166,7 @@ def grasp_selected(
     t0 = time.perf_counter()
     run = servo_to_goal(rig, cal, he, obj, motion, opts.controller, limits=limits,
                         start=opts.start, on_step=on_servo_step, params=params,
-                        start_seed=opts.start_seed, watch=watch)  # fmt: skip
+                        start_seed=opts.start_seed, watch=watch, others=others)  # fmt: skip
     servo_s = time.perf_counter() - t0
     servoing[0] = False
     first = grade.rows[0] if grade.rows else None

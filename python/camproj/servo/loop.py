@@ -119,22 +119,25 @@ def _plan_goal(
 
 
 def _start_joints(arm: Arm, he: HandEye, plan: dict, pts_w: np.ndarray, plane_w: np.ndarray,
-                  goal_px: np.ndarray, start: str, start_seed: int,
-                  params: GraspParams) -> np.ndarray | None | str:  # fmt: skip
+                  goal_px: np.ndarray, start: str, start_seed: int, params: GraspParams,
+                  objects: list | None = None) -> np.ndarray | None | str:  # fmt: skip
     """Where the servo starts, as joints to move to: None to start where the arm is
     (``ready`` when the wrist camera already sees the whole arrow), else the joints of
     the planned viewpoint (``ready``, :func:`camproj.servo.viewpoint.plan_viewpoint`),
     of the drawn hard start (``random``, :func:`camproj.servo.starts.hard_start`) or of
     the goal backed off (``backoff``, :func:`approach_start`); a string says why none."""
-    from camproj.servo.viewpoint import camera_now, plan_viewpoint, sees
+    from camproj.servo.viewpoint import camera_now, hidden, plan_viewpoint, sees
 
     K, size = he.wrist.K, (he.wrist.width, he.wrist.height)
     T_a_w = inv_T(he.T_w_a)
     if start == "ready":
-        if sees(camera_now(arm, he), pts_w, K, size, params.view.margin_px):
+        T_w_c = camera_now(arm, he)
+        if sees(T_w_c, pts_w, K, size, params.view.margin_px) and not (
+            objects and hidden(T_w_c, pts_w, objects, plane_w)
+        ):  # in the image and no detected object in between
             return None
         seeds = [arm.joint_positions(), plan["q_goal"], *arm.start_pose_candidates()]
-        vp = plan_viewpoint(arm, he, pts_w, plane_w, seeds, goal_px, params)
+        vp = plan_viewpoint(arm, he, pts_w, plane_w, seeds, goal_px, params, objects)
         return "unreachable: no viewpoint that sees the arrow" if vp is None else vp.q
     if start == "random":
         from camproj.servo.starts import hard_start
@@ -161,7 +164,7 @@ def servo_to_goal(
     rig: Rig, cal: Calibration, he: HandEye, obj: DetectedObject, motion: ArmMotion,
     controller: str = "sipvs", limits: DesignLimits | None = None, start: str = "ready",
     on_step: Callable[[GraspRun], None] | None = None, params: GraspParams = DEFAULT,
-    start_seed: int = 0, watch: KinectWatch | None = None,
+    start_seed: int = 0, watch: KinectWatch | None = None, others: list | None = None,
 ) -> GraspRun:  # fmt: skip
     """Plan the goal, get to the start, find the arrow and servo on its dots: returns
     the run (``failure`` set if it stopped, the arm then still). ``motion`` moves the
@@ -176,8 +179,9 @@ def servo_to_goal(
     frame (``he.T_w_a``) places the viewpoint and checks that the goal and the grasp
     are reachable, and nothing else: the goal pose, the goal image and the servo use
     only the wrist camera, the arrow and the encoders (the seed's Sec. 4 point).
-    ``on_step(run)`` is called after each control step (the evaluator's hook; the loop
-    never reads it).
+    ``others``: the other detections (with the target, what may hide the arrow from the
+    ready pose or a viewpoint). ``on_step(run)`` is called after each control step (the
+    evaluator's hook; the loop never reads it).
 
     Faults (:mod:`camproj.servo.safety`): every wrist frame of the servo is checked for
     black and frozen frames, ``watch`` (if given) checks a Kinect frame every
@@ -215,7 +219,7 @@ def servo_to_goal(
         run = GraspRun(plan["goal"], pts_w, goal_image(pts_w, T_w_cgoal, K), T_w_cgoal, controller,
                        start=start)  # fmt: skip
         q_start = _start_joints(arm, he, plan, pts_w, cal.plane_w, run.goal_px, start,
-                                start_seed, params)  # fmt: skip
+                                start_seed, params, [obj, *(others or [])])  # fmt: skip
         if isinstance(q_start, str):
             tried.append(q_start)
             continue

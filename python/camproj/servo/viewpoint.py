@@ -52,6 +52,55 @@ def sees(T_w_c: np.ndarray, pts_w: np.ndarray, K: np.ndarray, size_px: tuple,
     return bool(np.all(z > 0.05)) and in_view(goal_image(pts_w, T_w_c, K), size_px, margin_px)
 
 
+def hidden(T_w_c: np.ndarray, pts_w: np.ndarray, objects: list, plane_w: np.ndarray,
+           margin_m: float = 0.005, step_m: float = 0.004) -> bool:  # fmt: skip
+    """Whether an object stands between the camera at ``T_w_c`` and the arrow: the ray
+    from the camera's centre to each of ``pts_w`` and to the midpoint of each pair of them
+    (the strokes between the vertices) sampled every ``step_m``, against each detected
+    object's box (its footprint box from the table to its height, ``margin_m`` larger).
+
+    Parameters
+    ----------
+    T_w_c : (4, 4) camera pose, Kinect frame.
+    pts_w : (N, 3) the arrow's vertices, Kinect frame, m.
+    objects : the Kinect's detections (``p_pi_w``, ``axes_w``, ``extent_m``).
+    plane_w : (4,) the table plane, its normal up.
+
+    Returns
+    -------
+    True if a sample of a ray lies inside an object's box.
+
+    References
+    ----------
+    Seed 000, Sec. 3.4 (the object's frame and extent from the Kinect) and Sec. 4.3: the
+    features must be seen for the servo to start; the seed's scenes keep the arrow in
+    view, and with a 15 cm box beside it the ready pose's oblique view lost one stroke
+    (the clutter study's scene 28005, "arrow not found: 2 line segments").
+    """
+    n = np.asarray(plane_w[:3], dtype=float)
+    n = n / np.linalg.norm(n)
+    eye = T_w_c[:3, 3]
+    k = len(pts_w)
+    mids = [(pts_w[i] + pts_w[j]) / 2 for i in range(k) for j in range(i + 1, k)]
+    targets = np.vstack([pts_w, *mids]) if mids else np.asarray(pts_w)
+    for o in objects:
+        c = np.asarray(o.p_pi_w, dtype=float)
+        x1 = o.axes_w[:, 0] - (o.axes_w[:, 0] @ n) * n
+        x1 = x1 / np.linalg.norm(x1)
+        x2 = np.cross(n, x1)
+        e = np.asarray(o.extent_m, dtype=float)
+        for P in targets:
+            m = max(2, int(np.linalg.norm(P - eye) / step_m))
+            X = eye + np.linspace(0.0, 1.0, m)[1:-1, None] * (P - eye)
+            d = X - c
+            h = d @ n
+            a, b = np.abs(d @ x1), np.abs(d @ x2)
+            if np.any((a < e[0] / 2 + margin_m) & (b < e[1] / 2 + margin_m) & (h > 0.0)
+                      & (h < e[2] + margin_m)):  # fmt: skip
+                return True
+    return False
+
+
 def camera_now(arm: Arm, he: HandEye) -> np.ndarray:
     """The wrist camera's pose in the Kinect frame from the encoders and the hand–eye
     calibration (``T_w_a T_a_e T_e_c``)."""
@@ -109,16 +158,20 @@ def viewpoint_candidates(pts_w: np.ndarray, plane_w: np.ndarray, T_w_a: np.ndarr
 def plan_viewpoint(
     arm: Arm, he: HandEye, pts_w: np.ndarray, plane_w: np.ndarray,
     seeds: list[np.ndarray], goal_px: np.ndarray | None = None, params: GraspParams = DEFAULT,
+    objects: list | None = None,
 ) -> Viewpoint | None:  # fmt: skip
     """The viewpoint the gross motion goes to (module docstring), or None if the arm
     reaches none that sees the whole arrow. ``seeds``: joint configurations to start the
-    inverse kinematics from (the present one first)."""
+    inverse kinematics from (the present one first). ``objects``: the detections; the
+    candidates from which one hides the arrow (:func:`hidden`) come after all others."""
     K, size = he.wrist.K, (he.wrist.width, he.wrist.height)
     T_a_w = inv_T(he.T_w_a)
     best = None
-    for T_w_c in viewpoint_candidates(pts_w, plane_w, he.T_w_a, K, goal_px, params):
-        if not sees(T_w_c, pts_w, K, size, params.view.margin_px):
-            continue
+    cands = [T for T in viewpoint_candidates(pts_w, plane_w, he.T_w_a, K, goal_px, params)
+             if sees(T, pts_w, K, size, params.view.margin_px)]  # fmt: skip
+    if objects:
+        cands.sort(key=lambda T: hidden(T, pts_w, objects, plane_w))  # stable: the order kept
+    for T_w_c in cands:
         q = arm.inverse_kinematics(T_a_w @ T_w_c @ inv_T(he.T_e_c), seeds)
         if q is None:
             continue

@@ -23,12 +23,12 @@ arrow the goal image is made for); what follows it may approach from the side:
 
 **The side motion** (:func:`camproj.servo.deliver.side_waypoints`, run by
 :func:`camproj.servo.deliver.grasp_and_deliver` when ``camproj.app.grasp`` chose
-``side``): from the servo's top-down pre-grasp, a joint-space turn to a waypoint
-``SIDE_RISE_M`` above the object's top over the side pre-grasp, straight down to the
-pre-grasp, straight in along the approach, close, lift, carry. The high waypoint is what
-the first attempt lacked: a joint-space motion straight to the low pre-grasp swept the
-hand into the box. ``grasp.json``'s ``approach`` says which was used and
-``approach_why`` why.
+``side``): from the servo's top-down pre-grasp, ``SIDE_RISE_M`` straight up, a
+joint-space turn to a waypoint ``SIDE_RISE_M`` above the object's top over the side
+pre-grasp, straight down to the pre-grasp, straight in along the approach, close, lift,
+carry; no contact is allowed before the way in. ``grasp.json``'s ``approach`` says which
+was used and ``approach_why`` why. Not yet working (docs/grasping.md): on a 14 cm box
+the turn's joint-space path still brings the hand down onto the box's top.
 
 References
 ----------
@@ -48,7 +48,7 @@ from camproj.servo.goal import GRASP_BELOW_TOP_M
 
 SIDE_MIN_HEIGHT_M = 0.08  # the hand's lower half (3-4 cm) clears the table at h/2
 SIDE_BACKOFF_M = 0.10  # the side pre-grasp: this far back along the approach
-SIDE_RISE_M = 0.06  # the side turn's waypoint: above the pre-grasp, this far over the top
+SIDE_RISE_M = 0.10  # the side turn's waypoint: above the pre-grasp, this far over the top
 # each open finger this clear of the object's side: with 5 mm (a 70 mm box in the 80 mm
 # opening) a finger came down on the box's end and turned it out of the grasp (tried)
 SIDE_CLEAR_M = 0.01

@@ -164,8 +164,19 @@ def grasp_and_deliver(
             q_high = arm.inverse_kinematics(high @ inv_T(motion.T_e_t), seeds, roomiest=True)
             if q_high is None:
                 raise GraspFailure("unreachable", "the side grasp's turn")
-            motion.move_joints(q_high, check=fingers_only)
-            motion.tool_to(pre, mp.descent_m_s * 2, check=fingers_only)
+
+            # nothing may be touched before the way in, the fingers included: a finger
+            # swept over a 14 cm box's top in the turn and knocked it over (tried)
+            def untouched() -> None:
+                touched = arm.contact_links()
+                if touched:
+                    raise GraspFailure("unexpected contact", f"arm link {min(touched)}")
+
+            # up first: the turn's joint-space path dips below its ends (by 6 cm, tried)
+            up = make_T(T_a_t[:3, :3], T_a_t[:3, 3] + [0, 0, SIDE_RISE_M])
+            motion.tool_to(up, mp.lift_m_s, check=untouched)
+            motion.move_joints(q_high, check=untouched)
+            motion.tool_to(pre, mp.descent_m_s * 2, check=untouched)
             motion.tool_to(grasp, mp.descent_m_s, check=fingers_only)
         gripper.set_opening(0.0)
         motion.hold(mp.close_wait_s)

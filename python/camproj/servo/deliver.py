@@ -175,7 +175,7 @@ def grasp_and_deliver(
             # up first: the turn's joint-space path dips below its ends (by 6 cm, tried)
             up = make_T(T_a_t[:3, :3], T_a_t[:3, 3] + [0, 0, SIDE_RISE_M])
             motion.tool_to(up, mp.lift_m_s, check=untouched)
-            motion.move_joints(q_high, check=untouched)
+            motion.move_joints(q_high, check=untouched, catch_up=True)
             motion.tool_to(pre, mp.descent_m_s * 2, check=untouched)
             motion.tool_to(grasp, mp.descent_m_s, check=fingers_only)
         gripper.set_opening(0.0)

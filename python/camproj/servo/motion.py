@@ -123,7 +123,7 @@ class ArmMotion:
         return qdot, speed
 
     def move_joints(self, q_goal: np.ndarray, check: Callable[[], None] | None = None,
-                    tol_rad: float = 2e-3) -> None:  # fmt: skip
+                    tol_rad: float = 2e-3, catch_up: bool = False) -> None:  # fmt: skip
         """A controlled joint-space motion to ``q_goal`` (a gross motion): all joints on
         one straight joint-space path with a synchronised trapezoidal rate profile
         within the arm's joint rate and acceleration limits, its rate lowered online
@@ -166,10 +166,11 @@ class ArmMotion:
             self._ticked(dt, tool, speed)
             if check is not None:
                 check()
-        # the last of the distance, slowly (0.2 rad/s): what the joints lag behind the
-        # path's end (a 3 rad wrist turn ended 1.0 rad short with the realistic joints)
+        # the last of the distance, slowly (0.2 rad/s, 2 s); with ``catch_up`` as long as
+        # what the joints lag behind the path's end needs (a 3 rad wrist turn ended 1.0
+        # rad short with the realistic joints)
         left = float(np.max(np.abs(np.asarray(q_goal) - arm.joint_positions())))
-        for _ in range(int((2.0 + 1.5 * left / 0.2) / dt)):
+        for _ in range(int((2.0 + (1.5 * left / 0.2 if catch_up else 0.0)) / dt)):
             err = np.asarray(q_goal) - self._encoders(arm.joint_positions())
             if np.max(np.abs(err)) < tol_rad:
                 break

@@ -294,8 +294,8 @@ def test_side_grasp_chosen_for_a_tall_object_with_a_neighbour_at_its_narrow_side
         n = cal.plane_w[:3] / np.linalg.norm(cal.plane_w[:3])
         assert abs(z_t @ n) < 1e-6 and abs(x_t @ n) > 0.999  # horizontal approach, x vertical
         assert z_t @ (T_w_table[:3, :3] @ [0.0, -1.0, 0.0]) > 0.99  # from the free side
-        centre = T_w_table[:3, :3] @ [0.0, -0.1, 0.07] + T_w_table[:3, 3]
-        assert np.linalg.norm(ap.T_w_t[:3, 3] - centre) < 1e-3  # at half the height
+        centre = T_w_table[:3, :3] @ [0.0, -0.1, 0.105] + T_w_table[:3, 3]
+        assert np.linalg.norm(ap.T_w_t[:3, 3] - centre) < 1e-3  # 3.5 cm under the top
         top = choose_approach(rig.arm, he.T_w_a, T_e_t, tall, [], cal.plane_w,
                               DEFAULT.motion.open_m)  # fmt: skip
         assert top.kind == "top" and top.T_w_t is None

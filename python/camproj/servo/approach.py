@@ -49,9 +49,10 @@ from camproj.servo.goal import GRASP_BELOW_TOP_M
 SIDE_MIN_HEIGHT_M = 0.08  # the hand's lower half (3-4 cm) clears the table at h/2
 SIDE_BACKOFF_M = 0.10  # the side pre-grasp: this far back along the approach
 SIDE_RISE_M = 0.10  # the side turn's waypoint: above the pre-grasp, this far over the top
-# each open finger this clear of the object's side: with 5 mm (a 70 mm box in the 80 mm
-# opening) a finger came down on the box's end and turned it out of the grasp (tried)
-SIDE_CLEAR_M = 0.01
+# each open finger this clear of the object's side; 0: a 70 mm box in the 80 mm opening
+# was turned out of the grasp (tried), but the turn that knocked the 50 mm box over may
+# have done it too, so no clearance is asked for until the turn is fixed
+SIDE_CLEAR_M = 0.0
 SIDE_MAX_DEPTH_M = 0.09  # the object's extent along the approach: the palm 4.5 cm back
 FINGER_M = 0.012  # a finger's thickness beyond the opening
 FINGER_DEPTH_M = 0.011  # a finger's half depth along x₁

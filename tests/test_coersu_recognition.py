@@ -101,3 +101,66 @@ def test_fit_weights_drops_a_misleading_feature():
     w = rec.fit_weights(store)
     assert w[0] > 0 and np.count_nonzero(w[1:7]) < 6
     assert rec.loo_accuracy(store, w) == 1.0
+
+
+def _comb():
+    """Five teeth (1 px wide, 8 tall, at columns 0, 2, .., 8) on a 10 x 2 px back."""
+    m = np.zeros((10, 10), bool)
+    m[8:10, :] = True
+    m[0:8, 0:10:2] = True
+    return m
+
+
+def test_solidity_against_hand_computed_values():
+    sq = np.zeros((20, 20), bool)
+    sq[3:13, 5:15] = True
+    assert rec.solidity(sq) == pytest.approx(1.0)
+    # the comb: 60 px; its hull (pixel corners) (0,0) (9,0) (10,8) (10,10) (0,10): 96 px^2
+    assert rec.solidity(_comb()) == pytest.approx(60 / 96)
+    assert rec.solidity(_comb().T) == pytest.approx(60 / 96)  # the same on its side
+    assert rec.solidity(np.zeros((4, 4), bool)) == 0.0
+
+
+def test_phi3_against_hand_computed_values_and_opencv():
+    import cv2
+
+    ell = np.zeros((3, 3), bool)
+    ell[0, 0] = ell[0, 1] = ell[1, 0] = True
+    # centred at (1/3, 1/3): mu30 = mu03 = 2/9, mu21 = mu12 = -1/9; eta = mu / 3^2.5
+    assert rec.hu_phi3(ell) == pytest.approx(2 * (5 / 9) ** 2 / 3**5)  # 50 / 19683
+    sq = np.zeros((9, 9), bool)
+    sq[2:7, 1:6] = True
+    assert rec.hu_phi3(sq) == pytest.approx(0.0, abs=1e-15)  # centrally symmetric
+    comb = _comb()
+    ref = cv2.HuMoments(cv2.moments(comb.astype(np.uint8), True)).ravel()[2]
+    assert rec.hu_phi3(comb) == pytest.approx(ref, rel=1e-9)
+    assert rec.hu_phi3(comb) > 1e-4  # not symmetric top to bottom
+
+
+def test_extended_features_and_store(tmp_path):
+    labels = np.zeros((30, 40), np.int32)
+    labels[2:12, 2:12] = 1
+    labels[15:25, 20:30][_comb()] = 2
+    rgb = np.full((30, 40, 3), 90, np.uint8)
+    f = rec.region_features(labels, 2, rgb, rec.FEATURES_EXTENDED)
+    seed7 = rec.region_features(labels, 2, rgb)
+    np.testing.assert_array_equal(f[:, :7], seed7)  # the seed's seven unchanged
+    assert f[:, 1].tolist() == [100, 60]
+    assert f[:, 7] == pytest.approx([1.0, 0.625])
+    assert f[:, 8] == pytest.approx([0.0, rec.hu_phi3(_comb())], abs=1e-12)
+    samples = [("sq", f[0] * (1 + 0.01 * k)) for k in range(3)]
+    samples += [("comb", f[1] * (1 + 0.01 * k)) for k in range(3)]
+    s = rec.train(samples, features=rec.FEATURES_EXTENDED)
+    assert s.classify(f[1])[0] == "comb" and s.weights.shape == (9,)
+    s.save(tmp_path / "s.json")
+    t = rec.PrototypeStore.load(tmp_path / "s.json")
+    assert t.feature_names == rec.FEATURES_EXTENDED
+    np.testing.assert_array_equal(t.features, s.features)
+    d = s.to_dict()
+    d["features"] = list(rec.FEATURES)  # 7 names over 9 columns
+    (tmp_path / "bad.json").write_text(json.dumps(d))
+    with pytest.raises(InputError) as e:
+        rec.PrototypeStore.load(tmp_path / "bad.json")
+    assert e.value.field == "weights"
+    with pytest.raises(ValueError, match="features"):
+        rec.region_features(labels, 2, rgb, ("perimeter_px", "convexity"))

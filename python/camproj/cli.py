@@ -199,7 +199,8 @@ def _coersu_trials(args: argparse.Namespace) -> int:
     if args.study == "coersu-pick":
         study = cs.pick_study(out, dict(TUNED_PARAMS), args.seed, seeds=args.repeats)
     else:
-        study = build[args.study](out, dict(TUNED_PARAMS), args.seed)
+        feats = getattr(args, "coersu_features", "extended")
+        study = build[args.study](out, dict(TUNED_PARAMS), args.seed, features=feats)
     if args.limit is not None:
         study.specs = study.specs[: args.limit]
     stats = run(study, out, workers=args.workers or 1, command=_trials_command(args))
@@ -616,6 +617,9 @@ def build_parser() -> argparse.ArgumentParser:
         "all, or comma-separated names [single: the 20 default; multi: the library]",
     )
     tr.add_argument("--seed", type=int, default=0, help="study seed [0]")
+    tr.add_argument("--coersu-features", choices=["extended", "seed"], default="extended",
+                    help="coersu-recognition/-pose: the seed's 7 features, solidity and Hu's phi3 "
+                    "(extended), or seed 002's 7 alone (seed) [extended]")  # fmt: skip
     tr.add_argument("--calibration", help=CAL_HELP)
     tr.add_argument("--controllers", default="sipvs,ibvs,pbvs",
                     help="grasp: control laws to compare [sipvs,ibvs,pbvs]")  # fmt: skip

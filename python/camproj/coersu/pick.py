@@ -121,14 +121,17 @@ def tooltip_centroid(rgb: np.ndarray, min_px: int = 15) -> np.ndarray | None:
     return np.array([xs.mean(), ys.mean()])
 
 
-def largest_object_features(rgb: np.ndarray, seg_params: dict) -> np.ndarray | None:
-    """The features (:data:`camproj.coersu.recognition.FEATURES`) of the largest object
-    of the image (a training view: one object on the table), or None."""
+def largest_object_features(
+    rgb: np.ndarray, seg_params: dict, features: tuple = rec.FEATURES
+) -> np.ndarray | None:
+    """The ``features`` (default the seed's, :data:`camproj.coersu.recognition.FEATURES`)
+    of the largest object of the image (a training view: one object on the table), or
+    None."""
     labels, n, _ = segment_objects(rgb, seg_params)
     if n == 0:
         return None
-    f = rec.region_features(labels, n, rgb)
-    return f[int(np.argmax(f[:, 1]))]
+    f = rec.region_features(labels, n, rgb, features)
+    return f[int(np.argmax(f[:, features.index("area_px")]))]
 
 
 def analyse_scene(rgb: np.ndarray, seg_params: dict, store: rec.PrototypeStore) -> list:
@@ -140,7 +143,7 @@ def analyse_scene(rgb: np.ndarray, seg_params: dict, store: rec.PrototypeStore) 
     if n == 0:
         return out
     m = _core.coersu_region_moments(labels, n, rgb)
-    feats = m[:, [rec._MOMENT_COL[f] for f in rec.FEATURES]]
+    feats = rec.features_from_moments(m, labels, store.feature_names)
     for i in range(n):
         label, det = store.classify(feats[i])
         c, theta = ori.principal_axis(m[i])

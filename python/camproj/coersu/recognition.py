@@ -15,10 +15,20 @@ is the weighted Euclidean sqrt(sum_k w_k (x'_k - p'_k)^2); the class is the majo
 the 5 nearest prototypes, a tie broken by the smaller summed distance of the tied
 classes' neighbours (then by name). The training set: 5 poses of each of 10 objects.
 
+Our extension beyond the seed (issue 15): :data:`FEATURES_EXTENDED` appends two more
+shape features, the region's solidity (:func:`solidity`: area over the area of its convex
+hull) and Hu's third invariant phi3 (:func:`hu_phi3`, the third-order moments' skew). At
+1.9 mm a pixel the fork's and the spoon's seven features overlap (same steel, same
+length, similar area); the spoon's wide oval bowl on a narrow handle leaves more of its
+convex hull empty than the fork's narrower square head does, and puts more of its mass
+at one end (a larger phi3). The seed's seven-feature classifier stays selectable
+(``features=FEATURES``); a store records which set it holds.
+
 References
 ----------
 Seed 002, Sec. 3.2, Eqs. 2-5; Hu, "Visual pattern recognition by moment invariants",
-IRE Trans. Inf. Theory 8(2), 1962.
+IRE Trans. Inf. Theory 8(2), 1962. Solidity: Gonzalez & Woods, *Digital Image
+Processing*, regional descriptors (our addition, not in seed 002).
 """
 
 from __future__ import annotations
@@ -26,10 +36,11 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+import cv2
 import numpy as np
 
 from camproj import _core
@@ -38,39 +49,138 @@ from camproj.errors import InputError
 FEATURES = ("perimeter_px", "area_px", "A", "B", "mean_r", "mean_g", "mean_b")
 _MOMENT_COL = {"perimeter_px": 12, "area_px": 13, "A": 9, "B": 10, "mean_r": 14, "mean_g": 15}
 _MOMENT_COL["mean_b"] = 16
+FEATURES_EXTENDED = FEATURES + ("solidity", "phi3")  # ours, beyond seed 002 (issue 15)
+FEATURE_SETS = {"seed": FEATURES, "extended": FEATURES_EXTENDED}
 K_NEIGHBOURS = 5
 STORE_VERSION = 1
 
 
-def region_features(labels: np.ndarray, n: int, rgb: np.ndarray) -> np.ndarray:
-    """(n, 7) features of labels 1..n (:data:`FEATURES` order) from their moments."""
+def solidity(mask: np.ndarray) -> float:
+    """Solidity of a binary region: its area over the area of its convex hull.
+
+    Each pixel is a unit square, so the area is the pixel count (the seed's m00) and the
+    hull is the convex hull of the pixels' corners (an axis-aligned rectangle has
+    solidity 1; a comb's gaps between the teeth lower it).
+
+    Parameters
+    ----------
+    mask : (H, W) array, nonzero inside the region.
+
+    Returns
+    -------
+    float in (0, 1]; 0 for an empty mask.
+
+    References
+    ----------
+    Our extension of seed 002's Sec. 3.2 feature vector (Eqs. 2-5 give perimeter, area,
+    Hu's phi1 and phi2, mean colour): a regional descriptor (Gonzalez & Woods, *Digital
+    Image Processing*, "regional descriptors") that parts the fork from the spoon.
+    """
+    ys, xs = np.nonzero(np.asarray(mask))
+    if xs.size == 0:
+        return 0.0
+    # the hull of the unit squares is the hull of each row's two extreme squares' corners
+    order = np.lexsort((xs, ys))
+    ys, xs = ys[order], xs[order]
+    first = np.r_[True, ys[1:] != ys[:-1]]
+    last = np.r_[ys[1:] != ys[:-1], True]
+    y = np.r_[ys[first], ys[first], ys[last], ys[last]].astype(np.float32)
+    x = np.r_[xs[first], xs[first], xs[last] + 1, xs[last] + 1].astype(np.float32)
+    y[len(y) // 4 : len(y) // 2] += 1
+    y[3 * len(y) // 4 :] += 1
+    hull = cv2.convexHull(np.stack([x, y], axis=1).reshape(-1, 1, 2))
+    return float(xs.size / cv2.contourArea(hull))
+
+
+def hu_phi3(mask: np.ndarray) -> float:
+    """Hu's third moment invariant of a binary region,
+    phi3 = (eta30 - 3 eta12)^2 + (3 eta21 - eta03)^2, from its normalised central
+    moments eta_pq = mu_pq / mu00^((p+q)/2 + 1) (pixel centres at integer coordinates).
+
+    Parameters
+    ----------
+    mask : (H, W) array, nonzero inside the region.
+
+    Returns
+    -------
+    float >= 0 (0 for a centrally symmetric region or an empty mask).
+
+    References
+    ----------
+    Seed 002, Sec. 3.2, Eqs. 2-5 use Hu's first two invariants (A, B); the third is our
+    extension (issue 15). Hu, "Visual pattern recognition by moment invariants", IRE
+    Trans. Inf. Theory 8(2), 1962, Eq. for M3.
+    """
+    ys, xs = np.nonzero(np.asarray(mask))
+    if xs.size == 0:
+        return 0.0
+    x, y = xs - xs.mean(), ys - ys.mean()
+    m00 = float(xs.size)
+
+    def eta(p: int, q: int) -> float:
+        return float(np.sum(x**p * y**q)) / m00 ** ((p + q) / 2 + 1)
+
+    e30, e21, e12, e03 = eta(3, 0), eta(2, 1), eta(1, 2), eta(0, 3)
+    return (e30 - 3 * e12) ** 2 + (3 * e21 - e03) ** 2
+
+
+def region_features(
+    labels: np.ndarray, n: int, rgb: np.ndarray, features: Sequence[str] = FEATURES
+) -> np.ndarray:
+    """(n, len(features)) features of labels 1..n (``features`` order, a subset of
+    :data:`FEATURES_EXTENDED`): the seed's from the kernel's moments, the solidity and
+    phi3 from the label mask."""
     m = _core.coersu_region_moments(labels, n, rgb)
-    return m[:, [_MOMENT_COL[f] for f in FEATURES]]
+    return features_from_moments(m, labels, features)
+
+
+def features_from_moments(m: np.ndarray, labels: np.ndarray, features: Sequence[str]) -> np.ndarray:
+    """The ``features`` columns of labels 1..n from the kernel's moment rows ``m`` (n, 17)."""
+    bad = [f for f in features if f not in FEATURES_EXTENDED]
+    if bad:
+        raise ValueError(f"features: unknown {bad}, expected names of {FEATURES_EXTENDED}")
+    out = np.zeros((m.shape[0], len(features)))
+    for j, f in enumerate(features):
+        if f == "solidity":
+            out[:, j] = [solidity(labels == i + 1) for i in range(m.shape[0])]
+        elif f == "phi3":
+            out[:, j] = [hu_phi3(labels == i + 1) for i in range(m.shape[0])]
+        else:
+            out[:, j] = m[:, _MOMENT_COL[f]]
+    return out
 
 
 @dataclass
 class PrototypeStore:
-    """The training prototypes: features (N, 7), their class names, the feature weights
-    and the training range (min, max per feature) used to normalise."""
+    """The training prototypes: features (N, F), their class names, the feature weights
+    and the training range (min, max per feature) used to normalise; ``feature_names``
+    says which features the columns are (the seed's seven, :data:`FEATURES`, or
+    :data:`FEATURES_EXTENDED`)."""
 
     features: np.ndarray
     names: list
-    weights: np.ndarray = field(default_factory=lambda: np.ones(len(FEATURES)))
+    weights: np.ndarray | None = None
     range_min: np.ndarray | None = None
     range_max: np.ndarray | None = None
+    feature_names: tuple = FEATURES
 
     def __post_init__(self) -> None:
-        self.features = np.asarray(self.features, dtype=float).reshape(-1, len(FEATURES))
+        self.feature_names = tuple(self.feature_names)
+        if self.feature_names not in FEATURE_SETS.values():
+            raise ValueError(f"feature_names: expected one of {list(FEATURE_SETS.values())}")
+        nf = len(self.feature_names)
+        self.features = np.asarray(self.features, dtype=float).reshape(-1, nf)
         self.names = [str(s) for s in self.names]
+        self.weights = np.ones(nf) if self.weights is None else self.weights
         self.weights = np.asarray(self.weights, dtype=float)
         if len(self.names) != self.features.shape[0]:
             raise ValueError("names: one per prototype row")
-        if self.weights.shape != (len(FEATURES),) or np.any(self.weights < 0):
-            raise ValueError(f"weights: expected {len(FEATURES)} numbers >= 0")
+        if self.weights.shape != (nf,) or np.any(self.weights < 0):
+            raise ValueError(f"weights: expected {nf} numbers >= 0")
         if self.range_min is None:
-            self.range_min = self.features.min(axis=0) if len(self.names) else np.zeros(7)
+            self.range_min = self.features.min(axis=0) if len(self.names) else np.zeros(nf)
         if self.range_max is None:
-            self.range_max = self.features.max(axis=0) if len(self.names) else np.ones(7)
+            self.range_max = self.features.max(axis=0) if len(self.names) else np.ones(nf)
         self.range_min = np.asarray(self.range_min, dtype=float)
         self.range_max = np.asarray(self.range_max, dtype=float)
 
@@ -102,7 +212,7 @@ class PrototypeStore:
     def to_dict(self) -> dict:
         return {
             "version": STORE_VERSION,
-            "features": list(FEATURES),
+            "features": list(self.feature_names),
             "weights": self.weights.tolist(),
             "range_min": self.range_min.tolist(),
             "range_max": self.range_max.tolist(),
@@ -123,14 +233,17 @@ class PrototypeStore:
             raise InputError(
                 "version", f"expected {STORE_VERSION}, got {d.get('version')!r}", source
             )
-        if d.get("features") != list(FEATURES):
-            raise InputError("features", f"expected {list(FEATURES)}", source)
+        sets = [list(f) for f in FEATURE_SETS.values()]
+        if d.get("features") not in sets:
+            raise InputError("features", f"expected one of {sets}", source)
+        fnames = tuple(d["features"])
+        nf = len(fnames)
 
         def vec(key: str) -> np.ndarray:
             v = d.get(key)
-            ok = isinstance(v, list) and len(v) == len(FEATURES)
+            ok = isinstance(v, list) and len(v) == nf
             if not ok or not all(_finite(x) for x in v):
-                raise InputError(key, f"expected {len(FEATURES)} finite numbers", source)
+                raise InputError(key, f"expected {nf} finite numbers", source)
             return np.array(v, dtype=float)
 
         weights, lo, hi = vec("weights"), vec("range_min"), vec("range_max")
@@ -144,13 +257,11 @@ class PrototypeStore:
             if not isinstance(p, dict) or not isinstance(p.get("name"), str):
                 raise InputError(f"prototypes[{i}].name", "expected a string", source)
             f = p.get("features")
-            if not isinstance(f, list) or len(f) != len(FEATURES) or not all(map(_finite, f)):
-                raise InputError(
-                    f"prototypes[{i}].features", f"expected {len(FEATURES)} numbers", source
-                )
+            if not isinstance(f, list) or len(f) != nf or not all(map(_finite, f)):
+                raise InputError(f"prototypes[{i}].features", f"expected {nf} numbers", source)
             names.append(p["name"])
             feats.append(f)
-        return PrototypeStore(np.array(feats).reshape(-1, len(FEATURES)), names, weights, lo, hi)
+        return PrototypeStore(np.array(feats).reshape(-1, nf), names, weights, lo, hi, fnames)
 
     @staticmethod
     def load(path: str | os.PathLike) -> PrototypeStore:
@@ -194,9 +305,11 @@ def _loo_accuracies(sq: np.ndarray, names: list, W: np.ndarray, k: int) -> np.nd
 def fit_weights(store: PrototypeStore, levels: Sequence[float] = (0.0, 1.0, 3.0)) -> np.ndarray:
     """The feature weights of the weighted Euclidean distance (Sec. 3.2), chosen on the
     training prototypes alone: every combination of ``levels`` per feature (3^7 = 2187 by
-    default, all-zero excluded) scored by leave-one-out 5-NN accuracy; the best, ties
+    default for the seed's seven features, 3^9 = 19683 with the solidity and phi3; all-zero
+    excluded) scored by leave-one-out 5-NN accuracy; the best, ties
     going to the combination nearest to equal weights (then the first in grid order)."""
-    grid = np.array(np.meshgrid(*[levels] * len(FEATURES), indexing="ij")).reshape(7, -1).T
+    nf = len(store.feature_names)
+    grid = np.array(np.meshgrid(*[levels] * nf, indexing="ij")).reshape(nf, -1).T
     grid = grid[grid.sum(axis=1) > 0]
     x = store.normalise(store.features)
     sq = (x[:, None, :] - x[None, :, :]) ** 2
@@ -211,11 +324,14 @@ def _finite(x: object) -> bool:
 
 
 def train(
-    samples: Sequence[tuple[str, np.ndarray]], weights: Sequence[float] | None = None
+    samples: Sequence[tuple[str, np.ndarray]],
+    weights: Sequence[float] | None = None,
+    features: Sequence[str] = FEATURES,
 ) -> PrototypeStore:
     """A :class:`PrototypeStore` from (name, features) training samples (the seed's 50:
-    5 poses of 10 objects); the range is the samples'."""
+    5 poses of 10 objects); the range is the samples'; ``features`` names their columns."""
     names = [s[0] for s in samples]
-    feats = np.array([np.asarray(s[1], dtype=float) for s in samples]).reshape(-1, len(FEATURES))
-    w = np.ones(len(FEATURES)) if weights is None else np.asarray(weights, dtype=float)
-    return PrototypeStore(feats, names, w)
+    nf = len(features)
+    feats = np.array([np.asarray(s[1], dtype=float) for s in samples]).reshape(-1, nf)
+    w = None if weights is None else np.asarray(weights, dtype=float)
+    return PrototypeStore(feats, names, w, feature_names=tuple(features))

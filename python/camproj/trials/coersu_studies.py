@@ -91,9 +91,11 @@ def render_view(world: object, name: str, xy: tuple, yaw: float, light_seed: int
     return rgb, co.object_truth(world)[0]
 
 
-def train_store(out: Path, params: dict, seed: int) -> Path:
+def train_store(out: Path, params: dict, seed: int, features: str = "extended") -> Path:
     """``out/prototypes-views.json``: 5 poses of each object, pose k under lighting
-    1000 + 10 seed + k (made once per folder; a resumed study reads it). One lighting per
+    1000 + 10 seed + k (made once per folder; a resumed study reads it, and refuses it
+    when it holds another feature set than ``features``: ``"extended"``, the seed's seven
+    and our solidity and phi3, or ``"seed"``, seed 002's seven of Sec. 3.2). One lighting per
     pose, not one for all: with a single lighting the leave-one-out weight fit dropped
     the shape features (colour and area alone told the 60 prototypes apart), and under
     the test lightings the banana's colour came near the lemon's."""
@@ -101,8 +103,14 @@ def train_store(out: Path, params: dict, seed: int) -> Path:
     from camproj.coersu import recognition as rec
     from camproj.sim import coersu_objects as co
 
+    names = rec.FEATURE_SETS[features]
     path = Path(out) / "prototypes-views.json"
     if path.is_file():
+        held = rec.PrototypeStore.load(path).feature_names
+        if held != names:
+            raise ValueError(
+                f"features: {path} holds {list(held)}, not the {features!r} set; use another --out"
+            )
         return path
     world = co.make_coersu_world([], seed=seed)
     samples = []
@@ -111,12 +119,12 @@ def train_store(out: Path, params: dict, seed: int) -> Path:
             for k in range(5):
                 xy, yaw = _pose(seed, 22, i, k)
                 rgb, _ = render_view(world, name, xy, yaw, 1000 + 10 * seed + k)
-                f = pk.largest_object_features(rgb, params)
+                f = pk.largest_object_features(rgb, params, names)
                 if f is not None:
                     samples.append((name, f))
     finally:
         world.close()
-    store = rec.train(samples)
+    store = rec.train(samples, features=names)
     store.weights = rec.fit_weights(store)
     path.parent.mkdir(parents=True, exist_ok=True)
     store.save(path)
@@ -178,10 +186,13 @@ def recognition_study(
     lights: int = 3,
     name: str = "coersu-recognition",
     objects: tuple | None = None,
+    features: str = "extended",
 ) -> Study:
+    """``features``: ``"extended"`` (the seed's seven, the solidity and phi3, issue 15) or
+    ``"seed"`` (seed 002's seven, Sec. 3.2)."""
     from camproj.sim import coersu_objects as co
 
-    store = train_store(out, params, seed)
+    store = train_store(out, params, seed, features)
     names = tuple(objects or co.COERSU_OBJECTS)
     ctx = {
         "prototypes": str(Path(store).resolve()),
@@ -190,13 +201,16 @@ def recognition_study(
         "poses": poses,
         "lights": lights,
         "objects": list(names),
+        "features": features,
     }
     ctx["prototypes_sha1"] = _sha1(store)
     return Study(name, view_specs(names, poses, lights, seed), view_trial, ctx)
 
 
-def pose_study(out: Path, params: dict, seed: int, poses: int = 20, lights: int = 3) -> Study:
-    return recognition_study(out, params, seed, poses, lights, "coersu-pose", ELONGATED)
+def pose_study(
+    out: Path, params: dict, seed: int, poses: int = 20, lights: int = 3, features: str = "extended"
+) -> Study:
+    return recognition_study(out, params, seed, poses, lights, "coersu-pose", ELONGATED, features)
 
 
 def _sha1(path: Path) -> str:

@@ -30,11 +30,7 @@ def main() -> None:
             stereo.normalised(K, uv), stereo.normalised(K, uv_R), R_s, T_s
         )
         rel.append(np.abs(z_L - z) / z)
-        bad = rng.permutation(n)[:100]
-        uv_R2 = uv_R.copy()
-        uv_R2[bad] = uv_R[rng.permutation(bad)]
-        inj = np.zeros(n, bool)
-        inj[bad] = np.linalg.norm(uv_R2[bad] - uv_R[bad], axis=1) > 3
+        uv_R2, inj = sy.inject_mismatches(uv_R, 100, rng)
         _, _, ratio, res = stereo.stereo_depth(
             stereo.normalised(K, uv), stereo.normalised(K, uv_R2), R_s, T_s
         )

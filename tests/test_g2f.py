@@ -57,12 +57,7 @@ def test_eq3_depth_equals_a_triangulation():
 def test_the_ratio_filter_rejects_injected_mismatches():
     rng = np.random.default_rng(1)
     K, R_s, T_s, X_L, X_R, uv, uv_R = _stereo_points(rng)
-    n = len(uv)
-    bad = rng.permutation(n)[:100]
-    uv_R2 = uv_R.copy()
-    uv_R2[bad] = uv_R[rng.permutation(bad)]
-    injected = np.zeros(n, bool)
-    injected[bad] = np.linalg.norm(uv_R2[bad] - uv_R[bad], axis=1) > 3
+    uv_R2, injected = sy.inject_mismatches(uv_R, 100, rng)
     z_L, _, ratio, res = stereo.stereo_depth(
         stereo.normalised(K, uv), stereo.normalised(K, uv_R2), R_s, T_s
     )

@@ -78,6 +78,33 @@ def project(K: np.ndarray, X: np.ndarray) -> np.ndarray:
     return p[:, :2] / p[:, 2:]
 
 
+def inject_mismatches(
+    uv_R: np.ndarray, count: int, rng: np.random.Generator, min_shift_px: float = 3.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Stereo mismatches for testing the depth-ratio filter (seed 003 §III-A.1): ``count``
+    of the right-image points permuted among themselves.
+
+    Parameters
+    ----------
+    uv_R : (n, 2) right-image pixels of correct matches.
+    count : how many matches to re-pair (at most n).
+    rng : the draws (two permutations, in this order).
+    min_shift_px : a re-paired point counts as injected only if it moved farther than this.
+
+    Returns
+    -------
+    (uv_R2, injected): the right pixels with the re-pairings, and the (n,) boolean mask of
+    the matches that are now wrong.
+    """
+    n = len(uv_R)
+    bad = rng.permutation(n)[:count]
+    uv_R2 = uv_R.copy()
+    uv_R2[bad] = uv_R[rng.permutation(bad)]
+    injected = np.zeros(n, bool)
+    injected[bad] = np.linalg.norm(uv_R2[bad] - uv_R[bad], axis=1) > min_shift_px
+    return uv_R2, injected
+
+
 def rotation(rng: np.random.Generator, max_deg: float) -> np.ndarray:
     """A random rotation of angle uniform in [0, max_deg] about a random axis."""
     from camproj.g2f.gross import rotation_exp

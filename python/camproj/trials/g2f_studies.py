@@ -153,13 +153,9 @@ def injected_mismatches(uv_L: np.ndarray, uv_R: np.ndarray, K: np.ndarray, R_s: 
     and with the Eq. 3 residual (``stereo.object_cloud``'s): counts of injected rejected
     and of the other matches kept."""
     from camproj.g2f import stereo
+    from camproj.g2f.synthetic import inject_mismatches
 
-    n = len(uv_L)
-    bad = rng.permutation(n)[: n // 3]
-    uv_R2 = uv_R.copy()
-    uv_R2[bad] = uv_R[rng.permutation(bad)]
-    inj = np.zeros(n, bool)
-    inj[bad] = np.linalg.norm(uv_R2[bad] - uv_R[bad], axis=1) > 3
+    uv_R2, inj = inject_mismatches(uv_R, len(uv_L) // 3, rng)
     _, _, ratio, res = stereo.stereo_depth(
         stereo.normalised(K, uv_L), stereo.normalised(K, uv_R2), R_s, T_s
     )

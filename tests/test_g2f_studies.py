@@ -96,6 +96,8 @@ def test_tiny_g2f_stereo_study_writes_rows_and_the_table(tmp_path):
     text = write_report(tmp_path).read_text()
     assert "| distance | trials | points | median relative error" in text
     assert "Normal voting:" in text and "stereo third view right" in text
+    # the seed-003 rig has no sensors mode: the report names its injected errors instead
+    assert "Sensors: ideal" not in text and "stereo-extrinsic error" in text
 
 
 def test_tiny_g2f_recognition_study_writes_rows_and_the_table(tmp_path):

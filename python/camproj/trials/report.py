@@ -392,6 +392,17 @@ def _gallery_md(folder: Path, rows: list[dict]) -> list[str]:
     return lines
 
 
+# The seed-003 rig has no ``sensors`` mode: its imperfections are its injected errors,
+# seeded per trial (docs/g2f.md, sim/g2f_rig.py Errors, sim/g2f_views.py StereoHead).
+_G2F_SENSORS = {
+    "g2f-pick": "Sensors: the seed-003 rig's injected errors (joint offsets, hand–eye and "
+    "stereo-extrinsic errors, seeded per trial; docs/g2f.md).",
+    "g2f-stereo": "Sensors: the placed stereo head's injected stereo-extrinsic error and 2 DN "
+    "image noise (no joint or hand–eye error: the head is not driven; docs/g2f.md).",
+}
+_G2F_SENSORS["g2f-recognition"] = _G2F_SENSORS["g2f-stereo"]
+
+
 def sensor_modes(rows: list[dict]) -> str:
     """Which sensor mode the trials ran in (``camproj.sim.sensors``), with counts when
     mixed; trials recorded before the mode existed count as ideal (today's rig then)."""
@@ -454,6 +465,8 @@ def write_report(folder: Path) -> Path:
             from camproj.trials.coersu_studies import sensors_line
 
             lines += [sensors_line(study), ""]
+        elif study.startswith("g2f-"):
+            lines += [_G2F_SENSORS.get(study, _G2F_SENSORS["g2f-pick"]), ""]
         else:
             lines += [f"Sensors: {sensor_modes(sel)}.", ""]
         if study in ("single", "multi"):

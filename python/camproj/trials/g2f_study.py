@@ -125,21 +125,24 @@ def g2f_pick_md(rows: list[dict]) -> list[str]:
     verdict = "met" if rate >= 0.9 else f"missed by {100 * (0.9 - rate):.1f} points"
     lines += ["", f"End-to-end success {ok}/{n} ({100 * rate:.1f} %); goal >= 90 %: {verdict}."]
     S = [sc(r) for r in rows]
-    ge = [(s["gross_end_error_m"], s["gross_end_error_deg"]) for s in S
-          if s.get("gross_end_error_m") is not None]  # fmt: skip
+
+    def within(key_m: str, key_deg: str, tol_m: float, tol_deg: float) -> tuple | None:
+        """("k/n", "median x mm / y°.") over the trials that have the pose error, or None."""
+        e = [(s[key_m], s[key_deg]) for s in S if s.get(key_m) is not None]
+        if not e:
+            return None
+        k = sum(m <= tol_m and d <= tol_deg for m, d in e)
+        med = np.median(np.array(e), axis=0)
+        return f"{k}/{len(e)}", f"median {1e3 * med[0]:.1f} mm / {med[1]:.2f}°."
+
+    ge = within("gross_end_error_m", "gross_end_error_deg", 0.03, 10.0)
     if ge:
-        within = sum(m <= 0.03 and d <= 10.0 for m, d in ge)
-        med = np.median(np.array(ge), axis=0)
         lines.append(f"End of gross motion within 3 cm / 10° of its setpoint (true camera): "
-                     f"{within}/{len(ge)}; median {1e3 * med[0]:.1f} mm / "
-                     f"{med[1]:.2f}°.")  # fmt: skip
-    fe = [(s["final_translation_error_m"], s["final_rotation_error_deg"]) for s in S
-          if s.get("final_translation_error_m") is not None]  # fmt: skip
+                     f"{ge[0]}; {ge[1]}")  # fmt: skip
+    fe = within("final_translation_error_m", "final_rotation_error_deg", 0.005, 1.0)
     if fe:
-        within = sum(m <= 0.005 and d <= 1.0 for m, d in fe)
-        med = np.median(np.array(fe), axis=0)
-        lines.append(f"Final pose against the template view within 5 mm / 1°: {within}/{len(fe)} "
-                     f"fine motions; median {1e3 * med[0]:.1f} mm / {med[1]:.2f}°.")  # fmt: skip
+        lines.append(f"Final pose against the template view within 5 mm / 1°: {fe[0]} "
+                     f"fine motions; {fe[1]}")  # fmt: skip
     fine = [s for s in S if s.get("fine_ms") is not None]
     if fine:
         stay = sum(bool(s.get("features_stayed_in_view")) for s in fine)

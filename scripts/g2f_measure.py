@@ -23,6 +23,7 @@ import numpy as np
 
 from camproj.g2f import fine, recognition
 from camproj.g2f import synthetic as sy
+from camproj.g2f.retrieval import FlatBoW
 from camproj.g2f.stereo import sift_features
 
 
@@ -113,28 +114,16 @@ def main() -> None:
         1,
         cv2.KMEANS_PP_CENTERS,
     )
-    bf = cv2.BFMatcher(cv2.NORM_L2)
-
-    def hist(uv: np.ndarray, d: np.ndarray) -> np.ndarray:
-        h = np.zeros(a.words, np.float32)
-        if len(d):
-            words = [m.trainIdx for m in bf.match(d, vocab)]
-            h = np.bincount(words, minlength=a.words).astype(np.float32)
-            h /= h.sum()
-        return h
-
-    H = np.array([hist(t.uv, t.descriptors) for t in temps])
+    bow = FlatBoW(vocab.astype(np.float32), np.zeros((0, a.words), np.float32))
+    bow.histograms = np.array([bow.histogram(t.descriptors) for t in temps])
     out["bow_build_s"] = time.perf_counter() - t0
     bright, btimes = 0, []
-    for s, uv, d in queries:
+    for s, _uv, d in queries:
         t0 = time.perf_counter()
-        h = hist(uv, d)
-        best = int(np.argmin(np.abs(H - h).sum(axis=1)))
+        best = int(bow.query(d, 1)[0][0])
         btimes.append(time.perf_counter() - t0)
         bright += temps[best].label == s
-    bhard = sum(
-        temps[int(np.argmin(np.abs(H - hist(uv, d)).sum(axis=1)))].label == s for s, uv, d in hard
-    )
+    bhard = sum(temps[int(bow.query(d, 1)[0][0])].label == s for s, _uv, d in hard)
     out["bow_baseline"] = {
         "top1_rate": bright / len(queries),
         "hard_top1_rate": bhard / len(hard),

@@ -4,8 +4,9 @@ descriptors, top 5) against 300 synthetic-texture templates, tree k = 10, L = 4.
 scripts/g2f_measure.py); this entry times the retrieval alone.
 
 Peer: the flat bag of words a user would write with OpenCV (cv2.BOWKMeansTrainer and
-cv2.BOWImgDescriptorExtractor are absent from opencv-python 5, so their parts): nearest of
-1000 k-means words by cv2.BFMatcher, an L1-normalised histogram, a linear L1 scan.
+cv2.BOWImgDescriptorExtractor are absent from opencv-python 5, so their parts), the
+g2f-recognition study's baseline (camproj.g2f.retrieval.FlatBoW): nearest of 1000 k-means
+words by cv2.BFMatcher, an L1-normalised histogram, a linear L1 scan.
 """
 
 from __future__ import annotations
@@ -58,14 +59,11 @@ def _vocab_query() -> Case:
         _, _, words = cv2.kmeans(
             sub, 1000, None, (cv2.TERM_CRITERIA_MAX_ITER, 5, 0), 1, cv2.KMEANS_PP_CENTERS
         )
-        bf = cv2.BFMatcher(cv2.NORM_L2)
+        from camproj.g2f.retrieval import FlatBoW
 
-        def hist(d):
-            h = np.bincount([m.trainIdx for m in bf.match(d, words)], minlength=1000)
-            return h / h.sum()
-
-        H = np.array([hist(d) for d in descs])
-        peer = lambda: int(np.argmin(np.abs(H - hist(q)).sum(axis=1)))  # noqa: E731
+        bow = FlatBoW(words.astype(np.float32), np.zeros((0, 1000), np.float32))
+        bow.histograms = np.array([bow.histogram(d) for d in descs])
+        peer = lambda: bow.query(q, 1)  # noqa: E731
     return Case(
         cpp=lambda: db.query(q, 5),
         reference=lambda: twin.query(q, 5),

@@ -74,11 +74,24 @@ def _frame(rs: object, frames: object, align: object, scale_m: float, field: str
 
 def read_bag(path: str | Path, count: int | None = None) -> list[RGBDFrame]:
     """The frames of a RealSense recording (``.bag`` or ``.db3``), in order, at most
-    ``count`` (None: all), played back as fast as they can be read."""
+    ``count`` (None: all), played back as fast as they can be read.
+
+    A playback that ends before its pipeline delivers any frame set (seen once in six
+    full test runs, a one-frame recording on a loaded machine) is played once more before
+    the recording is called empty."""
     rs = _rs("--bag")
     src = Path(path)
     if not src.is_file():
         raise InputError("--bag", "no such file", str(src))
+    for _ in range(2):
+        out = _play_bag(rs, src, count)
+        if out:
+            return out
+    raise InputError("--bag", "no frame set with both depth and colour", str(src))
+
+
+def _play_bag(rs: object, src: Path, count: int | None) -> list[RGBDFrame]:
+    """One playback of ``src``: its frame sets, in order (empty if none came through)."""
     pipe, cfg = rs.pipeline(), rs.config()
     try:
         cfg.enable_device_from_file(str(src), repeat_playback=False)
@@ -100,8 +113,6 @@ def read_bag(path: str | Path, count: int | None = None) -> list[RGBDFrame]:
         raise InputError("--bag", f"cannot read the recording ({e})", str(src)) from e
     finally:
         pipe.stop()
-    if not out:
-        raise InputError("--bag", "no frame set with both depth and colour", str(src))
     return out
 
 

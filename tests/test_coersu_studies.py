@@ -65,6 +65,24 @@ def test_plans_are_disjoint_across_seeds_and_keys_unique():
     assert {s.spec["target"] for s in picks} == set(cs.PICK_TARGETS)
 
 
+def test_the_rvs5_plan_is_the_full_plans_servoed_picks_up_to_5cm_without_repeats():
+    full = {s.key: s.spec for s in cs.pick_specs(5, seed=7)}
+    rvs5 = cs.pick_specs(5, seed=7, plan="rvs5")
+    # each a row of the full plan, unchanged: the same camera-error draw and target
+    assert all(full[s.key] == s.spec for s in rvs5)
+    assert {s.spec["mode"] for s in rvs5} == {"rvs"} and {s.spec["kind"] for s in rvs5} == {
+        "camera_error"
+    }
+    assert max(s.spec["level"] for s in rvs5) == 5.0
+    # 2.5 and 5 cm for every seed k; 0 cm (where the draw does not matter) only while its
+    # target is new: three distinct picks
+    zero = [s for s in rvs5 if s.spec["level"] == 0.0]
+    assert sorted(s.spec["target"] for s in zero) == sorted(cs.PICK_TARGETS)
+    assert len(rvs5) == 5 * 2 + 3
+    with pytest.raises(ValueError, match="plan"):
+        cs.pick_specs(1, seed=0, plan="some")
+
+
 def _row(obj, pred, yaw=None, coarse=None):
     scores = {"predicted": pred}
     if yaw is not None:

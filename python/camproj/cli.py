@@ -197,7 +197,8 @@ def _coersu_trials(args: argparse.Namespace) -> int:
         raise InputError("--repeats", f"must be 1 or more, got {args.repeats}")
     build = {"coersu-recognition": cs.recognition_study, "coersu-pose": cs.pose_study}
     if args.study == "coersu-pick":
-        study = cs.pick_study(out, dict(TUNED_PARAMS), args.seed, seeds=args.repeats)
+        plan = getattr(args, "coersu_pick_plan", "full")
+        study = cs.pick_study(out, dict(TUNED_PARAMS), args.seed, seeds=args.repeats, plan=plan)
     else:
         feats = getattr(args, "coersu_features", "extended")
         study = build[args.study](out, dict(TUNED_PARAMS), args.seed, features=feats)
@@ -620,6 +621,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--coersu-features", choices=["extended", "seed"], default="extended",
                     help="coersu-recognition/-pose: the seed's 7 features, solidity and Hu's phi3 "
                     "(extended), or seed 002's 7 alone (seed) [extended]")  # fmt: skip
+    tr.add_argument("--coersu-pick-plan", choices=["full", "rvs5"], default="full",
+                    help="coersu-pick: every level, mode and verification (full), or only "
+                    "the relative-servoing picks up to 5 cm / 5 degrees, distinct (rvs5) "
+                    "[full]")  # fmt: skip
     tr.add_argument("--calibration", help=CAL_HELP)
     tr.add_argument("--controllers", default="sipvs,ibvs,pbvs",
                     help="grasp: control laws to compare [sipvs,ibvs,pbvs]")  # fmt: skip

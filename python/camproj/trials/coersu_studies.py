@@ -222,16 +222,30 @@ def _sha1(path: Path) -> str:
 # ---------------------------------------------------------------- the pick study
 
 
-def pick_specs(seeds: int, seed: int, levels: tuple = PICK_LEVELS) -> list[TrialSpec]:
+PICK_PLANS = ("full", "rvs5")
+
+
+def pick_specs(
+    seeds: int, seed: int, levels: tuple = PICK_LEVELS, plan: str = "full"
+) -> list[TrialSpec]:
     """Per seed k: each level with both modes, then the two verification picks (so a
     study stopped early holds whole seeds); the target cycles over :data:`PICK_TARGETS`
-    with the seed and the level, so every target meets every level."""
+    with the seed and the level, so every target meets every level.
+
+    ``plan="rvs5"``: only the relative-servoing picks up to 5 cm / 5 degrees (the sample
+    of the 95 % and 5 mm goals), no open loop, no verification, and the 0 cm pick only
+    for the first three seeds k (without a camera error the draw does not matter, so
+    later seeds would repeat the same three picks): distinct picks for the same time."""
+    if plan not in PICK_PLANS:
+        raise ValueError(f"plan: expected one of {PICK_PLANS}, got {plan!r}")
     specs = []
     for k in range(seeds):
         es = 100 + 1000 * seed + k
         for li, lv in enumerate(levels):
             target = PICK_TARGETS[(k + li) % len(PICK_TARGETS)]
-            for mode in ("rvs", "open_loop"):
+            if plan == "rvs5" and (lv > 5.0 or (lv == 0.0 and k >= len(PICK_TARGETS))):
+                continue
+            for mode in ("rvs",) if plan == "rvs5" else ("rvs", "open_loop"):
                 spec = {
                     "kind": "camera_error",
                     "level": lv,
@@ -241,7 +255,7 @@ def pick_specs(seeds: int, seed: int, levels: tuple = PICK_LEVELS) -> list[Trial
                     "disturb": None,
                 }
                 specs.append(TrialSpec(f"s{k}-{lv:g}cm-{mode}", es, k, spec))
-        for disturb in ("removed", "moved"):
+        for disturb in ("removed", "moved") if plan == "full" else ():
             spec = {
                 "kind": "verification",
                 "level": 3.0,
@@ -295,6 +309,7 @@ def pick_trial(state: WorkerState, spec: TrialSpec) -> dict:
         "label",
         "true_label",
         "xy_error_m",
+        "xy_error_commanded_m",
         "yaw_error_deg",
         "frames",
         "peak_grip_force_n",
@@ -310,7 +325,7 @@ def pick_trial(state: WorkerState, spec: TrialSpec) -> dict:
     }
 
 
-def pick_study(out: Path, params: dict, seed: int, seeds: int = 2) -> Study:
+def pick_study(out: Path, params: dict, seed: int, seeds: int = 2, plan: str = "full") -> Study:
     from camproj.app import coersu as ac
 
     path = Path(out) / "prototypes-rig.json"  # through the rig's own camera
@@ -323,8 +338,9 @@ def pick_study(out: Path, params: dict, seed: int, seeds: int = 2) -> Study:
         "params": params,
         "seed": seed,
         "seeds": seeds,
+        "plan": plan,
     }
-    return Study("coersu-pick", pick_specs(seeds, seed), pick_trial, ctx)
+    return Study("coersu-pick", pick_specs(seeds, seed, plan=plan), pick_trial, ctx)
 
 
 # ---------------------------------------------------------------- the report's tables
@@ -343,9 +359,12 @@ def sensors_line(study: str) -> str:
 def _stats(v: list) -> dict:
     a = np.asarray([x for x in v if x is not None], float)
     if a.size == 0:
-        return {"n": 0, "mean": None, "p95": None, "max": None, "median": None}
+        return {"n": 0, "mean": None, "p95": None, "max": None, "median": None,
+                "p25": None, "p75": None}  # fmt: skip
     return {
         "n": int(a.size),
+        "p25": float(np.percentile(a, 25)),
+        "p75": float(np.percentile(a, 75)),
         "mean": float(a.mean()),
         "p95": float(np.percentile(a, 95)),
         "max": float(a.max()),
@@ -455,13 +474,18 @@ def pick_md(rows: list[dict]) -> list[str]:
     if rv5:
         ok = sum(r["success"] for r in rv5)
         e = _stats([1000 * x for r in rv5 if (x := r["scores"].get("xy_error_m")) is not None])
+        ec = _stats(
+            [1000 * x for r in rv5 if (x := r["scores"].get("xy_error_commanded_m")) is not None]
+        )
         fr = _stats([r["scores"].get("frames") for r in rv5])
         lo, hi = wilson_interval(ok, len(rv5))
         lines += [
             "",
             f"Up to 5 cm / 5°: RVS success {ok}/{len(rv5)} ({100 * ok / len(rv5):.1f} %,"
             f" Wilson 95 % interval {100 * lo:.0f}-{100 * hi:.0f} %; goal >= 95 %),"
-            f" finger error median {_f(e['median'], '{:.1f}')} mm (goal <= 5),"
+            f" finger error median {_f(e['median'], '{:.1f}')} mm (goal <= 5; p25-p75"
+            f" {_f(e['p25'], '{:.1f}')}-{_f(e['p75'], '{:.1f}')}, max {_f(e['max'], '{:.1f}')};"
+            f" read from the encoders' believed tool pose: median {_f(ec['median'], '{:.1f}')}),"
             f" frames max {_f(fr['max'], '{:.0f}')} (goal <= 25; seed {SEED_FRAMES}).",
         ]
     ver = [r for r in rows if r["spec"].get("kind") == "verification"]

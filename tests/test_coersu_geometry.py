@@ -77,6 +77,42 @@ def test_two_height_alignment_recovers_the_target(seed):
     assert out["alpha_deg"] == pytest.approx(alpha, abs=0.1)
 
 
+def _stopped_servo(true, belief, target_px, h, start_xy, tol_px):
+    """The servo as the pick runs it: stop once the image error is below ``tol_px``;
+    (stopped tool point, its image)."""
+    xy = np.array(start_xy, float)
+    for _ in range(50):
+        tool_px = true.project([[xy[0], xy[1], h]])[0]
+        if np.linalg.norm(tool_px - target_px) < tol_px:
+            return np.array([xy[0], xy[1], h]), tool_px
+        # a real arm does not land exactly where it is sent: 0.7 of each step
+        xy = xy + 0.7 * geo.relative_step(belief, tool_px, target_px, h)
+    raise AssertionError("the relative servo did not converge")
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_step_left_at_the_stop_removes_the_stopping_rules_residual(seed):
+    true, belief = cameras(seed)
+    rng = np.random.default_rng(100 + seed)
+    h_T = 0.02
+    M = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.25, 0.2), h_T])
+    target_px = true.project([M])[0]
+    coarse = belief.map_pixels([target_px], h_T)[0]
+    h1, h2 = 0.18, 0.08  # the pick's heights: the line's point at h_T extrapolates P2
+    S1, px1 = _stopped_servo(true, belief, target_px, h1, coarse[:2], 1.5)
+    S2, px2 = _stopped_servo(true, belief, target_px, h2, S1[:2], 1.5)
+    A1 = geo.aligned_point(belief, S1, px1, target_px)
+    A2 = geo.aligned_point(belief, S2, px2, target_px)
+    assert A1[2] == h1 and A2[2] == h2
+    stopped = np.linalg.norm(geo.two_height_target(S1, S2, h_T)["target"][:2] - M[:2])
+    aligned = np.linalg.norm(geo.two_height_target(A1, A2, h_T)["target"][:2] - M[:2])
+    # the aligned points are on the true ray through M (to the coarse model's first order)
+    for A in (A1, A2):
+        assert np.linalg.norm(true.project([A])[0] - target_px) < 0.25
+    # measured: stopped 3.3-5.1 mm off, aligned 0.1-0.3 mm (seeds 0-3)
+    assert aligned < 0.5e-3 and stopped > 2e-3
+
+
 def test_two_height_needs_two_heights():
     with pytest.raises(ValueError, match="heights"):
         geo.two_height_target([0, 0, 0.2], [0.01, 0, 0.2], 0.0)

@@ -124,6 +124,21 @@ def relative_step(
     return b[:2] - a[:2]
 
 
+def aligned_point(
+    cam: CoarseCamera, tool_m: np.ndarray, tool_px: np.ndarray, target_px: np.ndarray
+) -> np.ndarray:
+    """The tool point that the relative servo (Sec. 3.4 steps 4-5) would align with the
+    target's pixel, from where it stopped: ``tool_m`` (x, y, z) plus the step still left,
+    :func:`relative_step` on the tool's plane. The servo stops below a pixel threshold; in
+    the step the coarse model's bias cancels, so adding it removes the stopping rule's
+    residual to first order without another frame (our addition: Fig. 8 uses the
+    stopped positions, and its line's point at the target's height multiplies the
+    residual at the second height by (h1 - h_T) / (h1 - h2))."""
+    P = np.asarray(tool_m, float)
+    d = relative_step(cam, tool_px, target_px, float(P[2]))
+    return np.array([P[0] + d[0], P[1] + d[1], P[2]])
+
+
 def two_height_target(P1: np.ndarray, P2: np.ndarray, h_target_m: float) -> dict:
     """The target from two alignment points (Sec. 3.4, Fig. 8).
 

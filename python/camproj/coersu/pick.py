@@ -13,7 +13,8 @@ The procedure (:func:`pick`):
 
 1. **Table height** (Sec. 3.3 step 2, Fig. 7): the closed fingers come down vertically
    on a free point of the table until the tactile force passes a threshold; the tool's
-   height there is ``table_z``. (:func:`touch_down`.)
+   height there is ``table_z``, and the table's surface lies ``tip_below_tcp_m`` lower
+   (the fingertips touch, not the tool centre point between them). (:func:`touch_down`.)
 2. **Scene analysis** (Sec. 3.2): with the arm out of view, the image is segmented with
    the (tuned) parameters, every region classified by 5-NN; the target is the named
    class (the region nearest its prototypes) or the N-th region. Its centroid and
@@ -34,8 +35,12 @@ The procedure (:func:`pick`):
    touch height is the table's (:func:`camproj.coersu.verify.touched_target` false),
    the target is not there: the scene is analysed again (step 2) and, if the target is
    still seen, the servo repeated; otherwise the pick fails with ``target_missing``.
-   The touch height also gives the object's top, so the target's centroid height is
-   refined to halfway between the table and the top and the correction recomputed.
+   The touch height also gives the object's top (again ``tip_below_tcp_m`` below the
+   tool), so the target's centroid height is refined to halfway between the table's
+   surface and the top and the correction recomputed. The object's heights are taken
+   from the surface, not from the touching tool's height: 10 mm too high, the point of
+   the Fig. 8 line at the centroid's height moves (10 mm) tan(alpha), about 9 mm at
+   alpha = 41 degrees, towards the camera (issue 15, fourth pass).
 7. **Grasp** (Sec. 2.1): fingers opened, the tool lowered to the refined centroid
    height (stopping on any contact), the grip force limited (``soft_force_n`` for the
    soft classes, egg and kiwi), the fingers closed, the object lifted and held.
@@ -75,6 +80,7 @@ class PickParams:
     max_steps: int = 8  # servo steps per height
     nominal_half_height_m: float = 0.02  # target centroid above the table, before touching
     tooltip_above_tcp_m: float = 0.010  # the fingers' visible colour centroid above the TCP
+    tip_below_tcp_m: float = 0.010  # the closed fingertips' lowest point below the TCP
     touch_speed_m_s: float = 0.04
     touch_force_n: float = 0.6  # tactile threshold (sum of both fingers)
     verify_threshold_m: float = 0.006
@@ -258,7 +264,14 @@ def servo_at_height(
 ) -> np.ndarray | None:  # fmt: skip
     """Relative visual servoing at the tool height ``z_m`` (Sec. 3.4 steps 4-5): the
     aligned tooltip point (x, y, z) in R, or None when the tooltip is lost or the error
-    does not drop below the threshold."""
+    does not drop below the threshold.
+
+    The servo stops below ``threshold_px``; the aligned point is the tool's position
+    then plus the step the image error still asks for
+    (:func:`camproj.coersu.geometry.aligned_point`). Without it the stopping rule's
+    residual (up to 1.5 px, about 2.5 mm at the tool) entered the Fig. 8 line, and the
+    line's point at the target's height extrapolates P2's error by
+    (h1 - h_T) / (h1 - h2) = 1.6 (issue 15, fourth pass)."""
     for step in range(params.max_steps + 1):
         rgb = rig.kinect.capture().rgb
         rec_.frames += 1
@@ -278,8 +291,10 @@ def servo_at_height(
                 (f"frame {rec_.frames}: {height_name}, err {row['err_px']:.1f}px", rgb)
             )
         z_tip = p[2] + params.tooltip_above_tcp_m
-        if row["err_px"] < params.threshold_px:
-            return np.array([p[0], p[1], z_tip])
+        if row["err_px"] < params.threshold_px:  # aligned, less the step still left
+            P = geo.aligned_point(cam, np.array([p[0], p[1], z_tip]), tip, target_px)
+            row.update(residual_x_m=P[0] - p[0], residual_y_m=P[1] - p[1])
+            return P
         d = geo.relative_step(cam, tip, target_px, z_tip)
         if not tool.move(np.array([p[0] + d[0], p[1] + d[1], z_m]), yaw_deg):
             rec_.rvs[-1]["event"] = "out_of_reach"
@@ -311,7 +326,8 @@ def pick(
         R.failure = "table_not_touched"
         return R
     R.table_z_m = z_table
-    cam = geo.CoarseCamera(cam.K, cam.T_R_C, z_table)
+    z_surf = z_table - P.tip_below_tcp_m  # the table's surface under the fingertips
+    cam = geo.CoarseCamera(cam.K, cam.T_R_C, z_surf)
     for attempt in range(P.max_attempts):
         # 2. scene analysis with the arm out of view
         tool.move(tool.position() + np.array([0, 0, 0.1]), 0.0)
@@ -327,7 +343,7 @@ def pick(
         R.label = tgt["label"]
         c = np.array(tgt["centroid_px"])
         R.target_px = c.tolist()
-        h_c = z_table + P.nominal_half_height_m
+        h_c = z_surf + P.nominal_half_height_m
         yaw = ori.finger_yaw_deg(ori.table_yaw_deg(cam, c, tgt["theta_rad"], h_c))
         R.finger_yaw_deg = yaw
         if attempt == 0:
@@ -377,7 +393,7 @@ def pick(
         if not present:
             continue  # servo again from a fresh scene analysis
         # refine the centroid's height from the touched top; recompute the correction
-        h_c2 = z_table + 0.5 * (z_touch - z_table)
+        h_c2 = z_surf + 0.5 * (z_touch - z_table)  # halfway up to the touched top
         corr2 = geo.two_height_target(P1, P2, h_c2)
         al.update(h_target_refined_m=h_c2, d_refined_m=corr2["d"].tolist())
         R.alignments.append(al)

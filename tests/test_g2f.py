@@ -118,6 +118,60 @@ def test_normal_voting_finds_the_prototype(truth):
     assert right >= 48  # goal 95 %
 
 
+def test_depth_error_is_eq3s_response_to_the_disparity():
+    # a right point moved by 0.1 px along x changes the Eq. 3 depth by z^2 / (f b) * 0.1
+    K, R_s, T_s = sy.stereo_rig(vergence_deg=0.0)
+    b = float(np.linalg.norm(T_s))
+    for z in (0.4, 0.8, 1.2):
+        X = np.array([[0.02, -0.01, z]])
+        uv, uv_R = sy.project(K, X), sy.project(K, X @ R_s.T + T_s)
+        z0 = stereo.stereo_depth(stereo.normalised(K, uv), stereo.normalised(K, uv_R), R_s, T_s)[0]
+        z1 = stereo.stereo_depth(
+            stereo.normalised(K, uv), stereo.normalised(K, uv_R + [0.1, 0.0]), R_s, T_s
+        )[0]
+        expect = stereo.depth_error_m(z, K[0, 0], b, 0.1)
+        assert abs(abs(z1[0] - z0[0]) - expect) < 0.05 * expect
+
+
+def _face_vote(rng, z0, truth, n=15, noise_px=0.3):
+    """A 6 x 15 cm upright face at ``z0`` on prototype ``truth`` (0-2), n stereo points
+    with ``noise_px`` noise: whether the fixed 4 mm vote and the depth-scaled vote are
+    right."""
+    K, R_s, T_s = sy.stereo_rig()
+    R_w_c = gross.look_along(np.array([1.0, 0.0, -0.2]), np.array([0.0, 0.0, -1.0]))
+    protos = normals.prototype_normals(R_w_c)
+    u = np.cross(protos[truth], [0.0, 0.0, 1.0])
+    u /= np.linalg.norm(u)
+    ab = np.column_stack([rng.uniform(-0.03, 0.03, n), rng.uniform(-0.075, 0.075, n)])
+    X_L = (R_w_c[:, 2] * z0 + ab @ np.vstack([u, [0.0, 0.0, 1.0]])) @ R_w_c
+    uv = sy.project(K, X_L) + rng.normal(0, noise_px, (n, 2))
+    uv_R = sy.project(K, X_L @ R_s.T + T_s) + rng.normal(0, noise_px, (n, 2))
+    m = stereo.normalised(K, uv)
+    X = m * stereo.stereo_depth(m, stereo.normalised(K, uv_R), R_s, T_s)[0][:, None]
+    T = np.eye(4)
+    T[:3, :3] = R_w_c
+    fixed = normals.vote_normal(X @ R_w_c.T, protos, 0.004)["index"] == truth
+    scaled = normals.vote_stereo_cloud(X, T, K[0, 0], float(np.linalg.norm(T_s)))
+    return fixed, scaled["index"] == truth
+
+
+def test_the_depth_scaled_plane_threshold_votes_better_at_a_metre():
+    # 4 mm is below the 6 cm baseline's depth error beyond 0.6 m (docs/g2f.md)
+    out = {}
+    for z in (0.4, 1.0):
+        rng = np.random.default_rng(0)
+        out[z] = np.array([_face_vote(rng, z, t) for t in (0, 1, 2) for _ in range(20)]).sum(0)
+    assert out[0.4][1] == 60 and out[0.4][0] == 60  # close: the same as the fixed threshold
+    assert out[1.0][1] >= out[1.0][0] + 5  # measured 42 against 33 of 60
+
+
+def test_the_poi_window_stretches_along_the_axis_with_the_depth_error():
+    X = np.array([[0.0, 0.0, 1.10], [0.0, 0.0, 1.25], [0.1, 0.0, 1.2]])
+    poi = np.array([0.0, 0.0, 1.2])
+    assert stereo.poi_window(X, poi).tolist() == [False, True, False]
+    assert stereo.poi_window(X, poi, depth_half_m=0.11).tolist() == [True, True, False]
+
+
 def test_gross_setpoint_eqs_4_5():
     K = sy.stereo_rig()[0]
     R_w_ee = rotation_exp(np.array([0.1, -0.2, 0.3]))

@@ -14,6 +14,12 @@ seed picks N = 4 prototypes, three for an upright object and one for a lying obj
 Voting: for every cloud point y and prototype x, the plane P^{x,y} through y with normal
 n^x has as inliers the points within ``inlier_m`` of it; the prototype with most inliers
 gets y's vote; the normal is the prototype with most votes (the seed's histogram).
+
+The seed gives no threshold. A fixed one (4 mm) lay below the stereo depth's own error
+beyond 0.6 m (the 6 cm baseline: ~8 mm at 0.8 m), so the planes there held one point each
+and the votes were noise; :func:`vote_stereo_cloud` sets it from Eq. 3's depth error at
+the cloud's depth (:func:`camproj.g2f.stereo.depth_error_m`, which grows with z^2 / (f b)),
+never below 4 mm.
 """
 
 from __future__ import annotations
@@ -67,3 +73,25 @@ def vote_normal(points_w: np.ndarray, prototypes: np.ndarray, inlier_m: float = 
     votes = np.bincount(np.argmax(counts, axis=1), minlength=N.shape[0])
     best = int(np.argmax(votes))
     return {"index": best, "normal": N[best].copy(), "votes": votes, "inliers": counts}
+
+
+PLANE_FLOOR_M = 0.004  # the vote's plane threshold at close range (the first fixed value)
+
+
+def vote_stereo_cloud(
+    X_L_m: np.ndarray, T_w_l: np.ndarray, f_px: float, baseline_m: float,
+    disparity_px: float | None = None,
+) -> dict:  # fmt: skip
+    """The vote of a stereo cloud (left-camera points, :func:`camproj.g2f.stereo.object_cloud`)
+    seen from the camera pose ``T_w_l``: the points carried into F_w, the prototypes of
+    that pose, and the plane threshold max(4 mm, Eq. 3's depth error at the cloud's median
+    depth). Returns :func:`vote_normal`'s dict plus ``prototypes`` and ``inlier_m``."""
+    from camproj.g2f import stereo
+
+    X = np.asarray(X_L_m, float)
+    T = np.asarray(T_w_l, float)
+    X_w = X @ T[:3, :3].T + T[:3, 3]
+    protos = prototype_normals(T[:3, :3])
+    d = stereo.DISPARITY_ERR_PX if disparity_px is None else disparity_px
+    thr = max(PLANE_FLOOR_M, float(stereo.depth_error_m(np.median(X[:, 2]), f_px, baseline_m, d)))
+    return {**vote_normal(X_w, protos, thr), "prototypes": protos, "inlier_m": thr}

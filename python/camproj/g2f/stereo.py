@@ -11,6 +11,23 @@ from __future__ import annotations
 import numpy as np
 
 INCH_M = 0.0254
+# The disparity error (px) behind the depth-scaled thresholds (:func:`depth_error_m`): the
+# normal vote's plane threshold and the POI window's depth extent. Chosen on the g2f-stereo
+# tuning seed (``--seed 0``) among 0-3 px (docs/parameters.md).
+DISPARITY_ERR_PX = 0.5
+
+
+def depth_error_m(z_m: np.ndarray | float, f_px: float, baseline_m: float,
+                  disparity_px: float = DISPARITY_ERR_PX) -> np.ndarray | float:  # fmt: skip
+    """The depth error of Eq. 3 for a disparity error of ``disparity_px``.
+
+    For the nearly parallel pair of seed 003 (R_s ~ I, T_s ~ (-b, 0, 0)) the first row of
+    Eq. 3, J z = R_s m_L, reads (z_R/z_L) x_R + b / z_L = x_L; with z_R ~ z_L it gives
+    1 / z_L = (x_L - x_R) / b = d / (f b), d the disparity in pixels, so z = f b / d and
+    |dz/dd| = z^2 / (f b): the error grows with the square of the depth. Returns
+    ``disparity_px * z^2 / (f b)`` (metres)."""
+    z = np.asarray(z_m, float)
+    return disparity_px * z * z / (f_px * baseline_m)
 
 
 def sift_features(image: np.ndarray, n_features: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -184,12 +201,16 @@ def depth_ratio_inliers(
     return keep
 
 
-def poi_window(X_L_m: np.ndarray, poi_L_m: np.ndarray, side_m: float = 6 * INCH_M) -> np.ndarray:
-    """Points inside the cube window around the point of interest (seed 003 §III-A.1: "a
-    six cubic inch window", read as a cube six inches on a side, 0.1524 m, centred on the
-    3-D point of the user's selection). Returns a mask (n,)."""
+def poi_window(X_L_m: np.ndarray, poi_L_m: np.ndarray, side_m: float = 6 * INCH_M,
+               depth_half_m: float | None = None) -> np.ndarray:  # fmt: skip
+    """Points inside the window around the point of interest (seed 003 §III-A.1: "a six
+    cubic inch window", read as a box six inches, 0.1524 m, on a side, centred on the 3-D
+    point of the user's selection, in the left camera frame). ``depth_half_m`` (when
+    larger than side_m / 2) stretches it along the optical axis, where Eq. 3's error lies
+    (:func:`depth_error_m`). Returns a mask (n,)."""
     d = np.abs(np.asarray(X_L_m, float) - np.asarray(poi_L_m, float).reshape(1, 3))
-    return np.all(d <= side_m / 2, axis=1)
+    hz = side_m / 2 if depth_half_m is None else max(side_m / 2, depth_half_m)
+    return (d[:, 0] <= side_m / 2) & (d[:, 1] <= side_m / 2) & (d[:, 2] <= hz)
 
 
 def background_filter(z_m: np.ndarray, k_sigma: float = 3.0, iterations: int = 5) -> np.ndarray:
@@ -232,10 +253,14 @@ def object_cloud(
     poi_px: np.ndarray,
     *,
     window_m: float = 6 * INCH_M,
+    window_depth_k: float = 2.0,
 ) -> dict:
     """The §III-A.1 chain on matched pixels: Eq. 3 depths, the depth-ratio filter, the POI
-    window, the background statistics. Returns a dict of X_L_m (kept points, left frame),
-    keep (mask over the matches), poi_L_m and the per-stage masks."""
+    window (in metres; its depth extent at least ``window_depth_k`` times
+    :func:`depth_error_m` at the selection's depth: at 1.2 m the 6 cm baseline's depth
+    error is 4 cm per 0.5 px of disparity, against the 7.6 cm half-window), the
+    background statistics. Returns a dict of X_L_m (kept points, left frame), keep (mask
+    over the matches), poi_L_m and the per-stage masks."""
     m_L, m_R = normalised(K_L, uv_L), normalised(K_R, uv_R)
     z_L, _, ratio, res = stereo_depth(m_L, m_R, R_s, T_s)
     X = m_L * z_L[:, None]
@@ -244,7 +269,8 @@ def object_cloud(
     poi = np.full(3, np.nan)
     if keep.sum() >= 1:
         poi = poi_point(uv_L[keep], X[keep], poi_px, K_L)
-        keep &= poi_window(X, poi, window_m)
+        b = float(np.linalg.norm(T_s))
+        keep &= poi_window(X, poi, window_m, window_depth_k * depth_error_m(poi[2], K_L[0, 0], b))
     if keep.sum() >= 3:
         sub = background_filter(X[keep, 2])
         idx = np.nonzero(keep)[0]

@@ -261,13 +261,14 @@ def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
         uv_c = m["uv_L"][cl["keep"]]
         rel_c = ev.depth_relative_errors(uv_c, cl["X_L_m"][:, 2], depth)
         scores["cloud_depth_rel_errors"] = [float(x) for x in rel_c if np.isfinite(x)]
-        X_w = cl["X_L_m"] @ T_w_l[:3, :3].T + T_w_l[:3, 3]  # the head's pose (known)
-        protos = normals.prototype_normals(T_w_l[:3, :3])
-        vote = normals.vote_normal(X_w, protos)
+        # the head's pose (known)
+        vote = normals.vote_stereo_cloud(cl["X_L_m"], T_w_l, K[0, 0], float(np.linalg.norm(T_s)))
+        protos = vote["prototypes"]
         ti, t_ang = ev.true_prototype(protos, n_face)
         scores.update(
             n_cloud=int(len(cl["X_L_m"])), voted=int(vote["index"]), true_prototype=ti,
             true_to_prototype_deg=t_ang, votes=vote["votes"].tolist(),
+            plane_threshold_m=vote["inlier_m"],
             vote_correct=int(vote["index"]) == ti,
             voted_to_true_normal_deg=ev.angle_deg(vote["normal"], n_face),
         )  # fmt: skip

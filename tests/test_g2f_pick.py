@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from camproj.g2f.pick import camera_to_joint_velocities
+from camproj.g2f.pick import PickParams, camera_to_joint_velocities, path_clear
 
 
 def test_camera_twist_to_joints_reproduces_the_twist():
@@ -26,6 +26,27 @@ def test_camera_twist_to_joints_reproduces_the_twist():
     # the camera's velocity from the hand's: v_c = v_e + w x (p_c - p_e)
     v_c = x[:3] + np.cross(x[3:], T_e_l[:3, 3])
     assert np.allclose(x[3:], tw[3:], atol=1e-9) and np.allclose(v_c, tw[:3], atol=1e-9)
+
+
+class _PlanarArm:
+    """A stand-in for the arm's model: one link point at azimuth q[0], radius q[1], height
+    q[2] (q[1] and q[2] in metres)."""
+
+    def link_points(self, q):
+        return np.array([[0.0, 0.0, 0.5], [q[1] * np.cos(q[0]), q[1] * np.sin(q[0]), q[2]]])
+
+
+def test_the_gross_path_check_keeps_the_arm_off_the_floor_and_in_the_sector():
+    arm, p, az = _PlanarArm(), PickParams(), -np.pi / 2  # the target on -y
+    q = lambda a_deg, r, z: np.array([np.radians(a_deg), r, z])  # noqa: E731
+    assert path_clear(arm, q(-90, 0.4, 0.4), q(-60, 0.5, 0.2), az, p)
+    assert not path_clear(arm, q(-90, 0.4, 0.4), q(-90, 0.5, 0.01), az, p)  # into the floor
+    assert not path_clear(arm, q(-90, 0.4, 0.4), q(0, 0.5, 0.4), az, p)  # swings to +x
+    assert path_clear(arm, q(-90, 0.4, 0.4), q(0, 0.5, 0.4), az, p, sector=False)
+    assert path_clear(arm, q(-90, 0.1, 0.4), q(0, 0.1, 0.4), az, p)  # near the base axis
+    # a start outside the sector may come back toward the target, not go farther out
+    assert path_clear(arm, q(20, 0.4, 0.4), q(-80, 0.4, 0.4), az, p)
+    assert not path_clear(arm, q(-10, 0.4, 0.4), q(40, 0.4, 0.4), az, p)
 
 
 def test_the_rig_reports_nominal_calibration_and_draws_seeded_errors():

@@ -49,6 +49,10 @@ class PickParams:
     pca_retries: int = 2
     pregrasp_back_m: float = 0.06
     roll_align_deg: float = 15.0  # roll to the recognised template's above this
+    path_check: bool = True  # the gross motion's joint path checked on the arm's model
+    floor_clear_m: float = 0.05  # every link origin this far above the floor
+    sector_deg: float = 45.0  # link origins beyond sector_reach_m within this of the target
+    sector_reach_m: float = 0.25
 
 
 def _split(T_l_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -68,6 +72,7 @@ def camera_to_joint_velocities(
     dt_s: float = 0.03,
     margin_rad: float = 0.05,
     k_centre: float = 0.3,
+    posture_rad: np.ndarray | None = None,
 ) -> np.ndarray:
     """Joint velocities for the left camera's twist [v_w, w_w] (F_w).
 
@@ -77,7 +82,9 @@ def camera_to_joint_velocities(
     the joints off their limits: a null-space pull toward mid-range, gain ``k_centre``
     (1/s, on the range-normalised offset), and a joint that would come within
     ``margin_rad`` of a limit in the next ``dt_s`` while moving toward it is locked (its
-    column removed) and the rest solved again. Without it the twist was clipped at the
+    column removed) and the rest solved again. ``posture_rad`` replaces mid-range as the
+    pull's target (the gross motion's checked posture, :meth:`Session.gross_move`).
+    Without it the twist was clipped at the
     limits and the camera turned where no rotation was asked for (the fine motion's
     features drifted 30 px off with w = 0 on the low table; tuning error seeds in
     docs/parameters.md).
@@ -92,7 +99,9 @@ def camera_to_joint_velocities(
     lo, hi = (np.asarray(a, float) for a in limits_rad)
     q = np.asarray(q_rad, float)
     mid, rng = (lo + hi) / 2, hi - lo
-    z = k_centre * (mid - q) / (rng / 2)  # rad/s toward mid-range
+    if posture_rad is not None:  # hold a chosen posture instead (Session.posture)
+        mid = np.clip(np.asarray(posture_rad, float), lo + margin_rad, hi - margin_rad)
+    z = k_centre * (mid - q) / (rng / 2)  # rad/s toward mid-range (or the posture)
     free = np.ones(n, bool)
     qdot = np.zeros(n)
     for _ in range(n):
@@ -120,6 +129,7 @@ class Session:
         self.R_s, self.T_s = _split(stereo_cam.T_l_r)
         self.log: list[dict] = []
         self.frames: dict[str, tuple] = {}
+        self.posture: np.ndarray | None = None  # the null-space target (None: mid-range)
 
     def T_w_l(self) -> np.ndarray:
         return self.arm.hand_pose() @ self.cam.T_e_l
@@ -129,6 +139,7 @@ class Session:
         qdot = camera_to_joint_velocities(
             twist_c_w, a.hand_pose(), self.cam.T_e_l, a.jacobian(), self.p.damping,
             a.joint_positions(), (a.lower_rad, a.upper_rad), self.p.dt_s,
+            posture_rad=self.posture,
         )  # fmt: skip
         self.arm.command_joint_velocities(qdot, self.p.dt_s)
 
@@ -160,32 +171,85 @@ class Session:
         first, then turns of ±45°, ±90°, ±135°, 180° until one is reachable. The Cartesian
         law alone from the start poses ran into the joint limits (the high table's upright
         trials stopped 7-10 cm from the setpoint; docs/parameters.md, tuning seeds).
+
+        The joint path is checked on the arm's model (:func:`path_clear`: above the floor,
+        inside the sector toward the target); when the first solution's straight path is
+        not clear, every roll's solution from the present joints, from a tucked pose turned
+        toward the target (:func:`tuck_configuration`) and from spread seeds is tried,
+        straight or through the tucked pose, and the null-space pull of every later motion
+        then holds the posture reached (:attr:`posture`) instead of mid-range. On the floor
+        the straight path to the first solution swung the lowered arm's elbow into the
+        tables, and the mid-range pull did the same during the fine motion (tuning error
+        seeds 10020, 10120).
         Returns servo_camera_to's dict plus ``roll_deg`` (None: no IK solution, the
-        Cartesian law alone)."""
+        Cartesian law alone) and ``route`` (the joint waypoints' names)."""
         arm, T_l_e = self.arm, np.linalg.inv(self.cam.T_e_l)
         q0 = arm.joint_positions()
         spread = list(arm.ik_seeds(24)) if hasattr(arm, "ik_seeds") else []
+        check = self.p.path_check and hasattr(arm, "link_points")
+        az = float(np.arctan2(p_w[1], p_w[0]))
+        tuck = tuck_configuration(arm, az) if check else None
         rolls = (0.0, 45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)
-        # the present joints' branch first (every roll), then the nearest other branch
+
+        def solve(roll: float, seed: np.ndarray) -> tuple | None:
+            R = R_w @ gross.rotation_exp(np.array([0.0, 0.0, np.radians(roll)]))
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = R, p_w
+            q = arm.inverse_kinematics(T @ T_l_e, seeds=[seed])
+            return None if q is None else (float(np.max(np.abs(q - q0))), roll, R, q)
+
+        # the first choice: the present joints' branch, the first reachable roll, the
+        # nearest other branch after that (kept whenever its straight path is clear)
+        first = None
         for seeds in ([q0], spread):
             found = []
             for roll in rolls:
-                R = R_w @ gross.rotation_exp(np.array([0.0, 0.0, np.radians(roll)]))
-                T = np.eye(4)
-                T[:3, :3], T[:3, 3] = R, p_w
-                for sd in seeds:
-                    q = arm.inverse_kinematics(T @ T_l_e, seeds=[sd])
-                    if q is not None:
-                        found.append((float(np.max(np.abs(q - q0))), roll, R, q))
+                found += [f for f in (solve(roll, sd) for sd in seeds) if f is not None]
                 if found and len(seeds) == 1:
                     break
             if found:
-                _, roll, R, q = min(found, key=lambda f: f[0])
-                joint_move_q(self, q, tag)
-                out = self.servo_camera_to(p_w, R, 3.0, tag)
-                return {**out, "roll_deg": roll, "R_w_c": R}
+                first = min(found, key=lambda f: f[0])
+                break
+        route = None
+        if first is not None:
+            route = [("ik", first)]
+            if check and not path_clear(arm, q0, first[3], az, self.p):
+                clear = self._clear_route(q0, tuck, az, solve, rolls, spread)
+                if clear is not None:
+                    # the rest of the pick holds the checked posture: the mid-range pull
+                    # swung the floor trials' elbow back into the high table (tuning)
+                    route, self.posture = clear, clear[-1][1][3]
+        if route is not None:
+            for _, f in route:
+                joint_move_q(self, f[3], tag)
+            _, roll, R, _ = route[-1][1]
+            out = self.servo_camera_to(p_w, R, 3.0, tag)
+            return {**out, "roll_deg": roll, "R_w_c": R, "route": [n for n, _ in route]}
         out = self.servo_camera_to(p_w, R_w, self.p.gross_max_s, tag)
-        return {**out, "roll_deg": None, "R_w_c": R_w}
+        return {**out, "roll_deg": None, "R_w_c": R_w, "route": []}
+
+    def _clear_route(self, q0, tuck, az, solve, rolls, spread) -> list | None:  # noqa: ANN001
+        """The least joint motion among the IK solutions (every roll; seeds: the present
+        joints, the tucked pose, spread) whose path is clear, straight from ``q0`` first,
+        else through ``tuck``. None when no path is clear."""
+        direct, via = [], []
+        tuck_ok = path_clear(self.arm, q0, tuck, az, self.p)
+        for seeds in ([q0, tuck], spread):
+            for roll in rolls:
+                for sd in seeds:
+                    f = solve(roll, sd)
+                    if f is None:
+                        continue
+                    if path_clear(self.arm, q0, f[3], az, self.p):
+                        direct.append(f)
+                    elif tuck_ok and path_clear(self.arm, tuck, f[3], az, self.p):
+                        via.append(f)
+            if direct:
+                return [("ik", min(direct, key=lambda f: f[0]))]
+            if via:
+                f = min(via, key=lambda f: float(np.max(np.abs(f[3] - tuck))))
+                return [("tuck", (0.0, None, None, tuck)), ("ik", f)]
+        return None
 
     def servo_hand_to(self, T_w_e_goal: np.ndarray, max_s: float, tag: str) -> dict:
         T_e_l = self.cam.T_e_l
@@ -289,9 +353,8 @@ def run_pick(
         rec["failure"] = "gross: fewer than 5 stereo points near the point of interest"
         return rec
     T_w_l = s.T_w_l()
-    X_w = cl["X_L_m"] @ T_w_l[:3, :3].T + T_w_l[:3, 3]
-    protos = normals.prototype_normals(T_w_l[:3, :3])
-    vote = normals.vote_normal(X_w, protos)
+    vote = normals.vote_stereo_cloud(cl["X_L_m"], T_w_l, s.K[0, 0], float(np.linalg.norm(s.T_s)))
+    protos = vote["prototypes"]
     n_c = T_w_l[:3, :3].T @ vote["normal"]
     T_w_e = arm.hand_pose()
     sp = gross.setpoint(
@@ -307,6 +370,7 @@ def run_pick(
         votes=vote["votes"].tolist(),
         prototype=int(vote["index"]),
         prototypes_w=protos.tolist(),
+        plane_threshold_m=vote["inlier_m"],
         setpoint_p_w_m=sp["p_w_m"].tolist(),
         setpoint_R_w_c=sp["R_w_c"].tolist(),
         yaw_deg=float(np.degrees(sp["yaw_rad"])),
@@ -315,6 +379,7 @@ def run_pick(
     mv = s.gross_move(sp["p_w_m"], sp["R_w_c"], "gross")
     g["end_error_m"], g["end_error_deg"] = mv["error_m"], mv["error_deg"]
     g["roll_deg"], g["setpoint_R_w_c"] = mv["roll_deg"], mv["R_w_c"].tolist()
+    g["route"] = mv["route"]
     if on_stage is not None:
         on_stage("gross_end")
 
@@ -552,15 +617,57 @@ def cartesian_move(s: Session, T_w_e_goal: np.ndarray, tag: str, max_s: float = 
     return {"error_m": err, "converged": err < 0.005}
 
 
+def tuck_configuration(arm: object, azimuth_rad: float) -> np.ndarray:
+    """The arm tucked up (the Panda's ready pose: elbow up, hand before the chest) with its
+    base joint turned toward ``azimuth_rad`` (the target's direction from the base axis),
+    inside the joint limits: the gross motion's waypoint when the straight joint path to
+    the setpoint's IK solution is not clear."""
+    q = np.array([azimuth_rad, -0.3, 0.0, -2.0, 0.0, 1.9, 0.8])
+    return np.clip(q, arm.lower_rad + 0.05, arm.upper_rad - 0.05)
+
+
+def path_clear(
+    arm: object, qa: np.ndarray, qb: np.ndarray, azimuth_rad: float, p: PickParams,
+    samples: int = 12, sector: bool = True,
+) -> bool:  # fmt: skip
+    """Whether the straight joint path qa -> qb keeps the arm's model clear, sampled at
+    ``samples`` points: every link origin at least ``p.floor_clear_m`` above the floor
+    (z = 0 of the arm frame: the lift's height is a setting the controller knows), and
+    (``sector``) every link origin farther than ``p.sector_reach_m`` from the base axis
+    within ``p.sector_deg`` of the target's azimuth: the arm stays in the space between
+    it and the target, the one the stereo head looks into, away from whatever else stands
+    around the chair (the controller knows nothing of the other supports). A link that
+    starts lower or farther out of the sector than that may not go lower or farther
+    (the start poses are not all inside the sector)."""
+    lim = np.radians(p.sector_deg)
+
+    def state(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        P = arm.link_points(q)
+        d = np.abs(np.angle(np.exp(1j * (np.arctan2(P[:, 1], P[:, 0]) - azimuth_rad))))
+        return P[:, 2], np.where(np.hypot(P[:, 0], P[:, 1]) > p.sector_reach_m, d, 0.0)
+
+    z0, d0 = state(qa)
+    z_min = np.minimum(z0, p.floor_clear_m) - 1e-6
+    d_max = np.maximum(d0, lim) + 1e-6
+    for t in np.linspace(0.0, 1.0, samples)[1:]:
+        z, d = state(qa + t * (qb - qa))
+        if np.any(z < z_min) or (sector and np.any(d > d_max)):
+            return False
+    return True
+
+
 def joint_move_q(s: Session, q_goal: np.ndarray, tag: str, speed_rad_s: float = 0.5) -> None:
     """A straight joint-space motion to the encoder reading ``q_goal``, proportional
-    (gain 1 / 0.15 s) and at most ``speed_rad_s`` per joint, each 30 ms frame, for at
-    most 8 s."""
+    (gain 1 / 0.15 s), the whole velocity vector scaled down so that no joint exceeds
+    ``speed_rad_s`` (every joint arrives together: the path is the straight line that
+    :func:`path_clear` checks; clipping each joint alone bent it), each 30 ms frame, for
+    at most 8 s."""
     for k in range(int(8.0 / s.p.dt_s)):
         dq = q_goal - s.arm.joint_positions()
         if np.max(np.abs(dq)) < 2e-3:
             break
-        qdot = np.clip(dq / 0.15, -speed_rad_s, speed_rad_s)
+        qdot = dq / 0.15
+        qdot /= max(1.0, float(np.max(np.abs(qdot))) / speed_rad_s)
         s.arm.command_joint_velocities(qdot, s.p.dt_s)
         s.log.append({"phase": tag, "t_s": k * s.p.dt_s, "dq_rad": float(np.max(np.abs(dq)))})
     s.arm.stop()

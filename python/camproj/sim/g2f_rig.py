@@ -56,8 +56,14 @@ SUPPORTS_M = {"high": 0.75, "low": 0.45, "floor": 0.0}
 # (the floor's patch on the arm's -y axis like the low table on +y, so that a box's face
 # can face the arm: at (0.20, -0.50) the upright box's face was 30° off the arm's line
 # and its view at the voted prototype out of reach; tuning seed 10020)
-SUPPORT_XY = {"high": (0.60, 0.0), "low": (0.0, 0.55), "floor": (0.0, -0.50)}
+# (0.65 m out, not 0.50: with the lift lowered, no IK solution of the upright box's
+# square-on view at 0.50 m kept every link 5 cm above the floor and the arm on the
+# target's side; tuning error seed 10020, docs/parameters.md)
+SUPPORT_XY = {"high": (0.60, 0.0), "low": (0.0, 0.55), "floor": (0.0, -0.65)}
 SUPPORT_SIZE = (0.5, 0.5)
+# the start pose's back-off and height (m) by support: the floor's 0.25 m back (0.34 m at
+# the floor patch 0.65 m out had no IK solution; 0.25 m: an arm on the target's side)
+START_BACK_UP_M = {"floor": (0.25, 0.22)}
 BOX_SIZE_M = (0.06, 0.05, 0.15)  # x (front width), y (depth), z (height) when upright
 STEREO_PX = (320, 240)
 STEREO_HFOV_DEG = 60.0
@@ -289,6 +295,16 @@ class KinematicModel:
                             physicsClientId=self.client)  # fmt: skip
         return make_T(np.reshape(pb.getMatrixFromQuaternion(s[5]), (3, 3)), s[4])
 
+    def link_points(self, q: np.ndarray, finger_m: float) -> np.ndarray:
+        """(n_links, 3) origins of every link of the model at joints ``q`` (the arm frame)."""
+        self.set(q, finger_m)
+        n = pb.getNumJoints(self.uid, physicsClientId=self.client)
+        return np.array([
+            pb.getLinkState(self.uid, j, computeForwardKinematics=True,
+                            physicsClientId=self.client)[4]
+            for j in range(n)
+        ])  # fmt: skip
+
     def jacobian(self, q: np.ndarray, finger_m: float) -> np.ndarray:
         qq = list(q) + [finger_m, finger_m]
         z = [0.0] * len(qq)
@@ -342,6 +358,12 @@ class G2FArm(SimArm):
 
     def jacobian(self) -> np.ndarray:
         return self.model.jacobian(self.joint_positions(), self._finger_m)
+
+    def link_points(self, q_rad: np.ndarray) -> np.ndarray:
+        """The link origins (n, 3) of the arm's model at the encoder reading ``q_rad``: what
+        a controller computes from its model (the floor is z = 0 of the arm frame, the lift's
+        height being a known setting), for the gross motion's path check."""
+        return self.model.link_points(np.asarray(q_rad, float), self._finger_m)
 
     def inverse_kinematics(
         self, T_a_e: np.ndarray, seeds: list[np.ndarray] | None = None, roomiest: bool = False
@@ -518,11 +540,16 @@ class G2FRig:
         d = centre[:2] / np.linalg.norm(centre[:2])
         a = np.radians((0.0, 10.0, -10.0)[k % 3])
         dd = np.array([np.cos(a) * d[0] - np.sin(a) * d[1], np.sin(a) * d[0] + np.cos(a) * d[1]])
-        back, up = 0.34, 0.22
+        back, up = START_BACK_UP_M.get(o.support, (0.34, 0.22))
         eye = centre - np.array([*dd * back, 0.0]) + [0, 0, up]
         T_w_e = look_at(eye, centre, up=(0.0, 0.0, 1.0)) @ inv_T(stereo_mount())
         home = np.array([0, -0.3, 0, -2.0, 0, 1.9, 0.8])
-        q = self.arm.inverse_kinematics(T_w_e, seeds=[home, *self.arm.ik_seeds(24)])
+        seeds = [home, *self.arm.ik_seeds(24)]
+        if o.support == "floor":  # first the ready pose turned toward the floor patch
+            facing = home.copy()
+            facing[0] = np.clip(np.arctan2(cy, cx), self.arm.lower_rad[0], self.arm.upper_rad[0])
+            seeds.insert(0, facing)
+        q = self.arm.inverse_kinematics(T_w_e, seeds=seeds)
         return q if q is not None else home
 
     def wait(self, duration_s: float) -> None:

@@ -182,7 +182,8 @@ class Session:
         tables, and the mid-range pull did the same during the fine motion (tuning error
         seeds 10020, 10120).
         Returns servo_camera_to's dict plus ``roll_deg`` (None: no IK solution, the
-        Cartesian law alone) and ``route`` (the joint waypoints' names)."""
+        Cartesian law alone) and ``route`` (the joint waypoints: "ik" the first choice,
+        "clear" one found by the path check, "tuck" the tucked pose)."""
         arm, T_l_e = self.arm, np.linalg.inv(self.cam.T_e_l)
         q0 = arm.joint_positions()
         spread = list(arm.ik_seeds(24)) if hasattr(arm, "ik_seeds") else []
@@ -245,10 +246,10 @@ class Session:
                     elif tuck_ok and path_clear(self.arm, tuck, f[3], az, self.p):
                         via.append(f)
             if direct:
-                return [("ik", min(direct, key=lambda f: f[0]))]
+                return [("clear", min(direct, key=lambda f: f[0]))]
             if via:
                 f = min(via, key=lambda f: float(np.max(np.abs(f[3] - tuck))))
-                return [("tuck", (0.0, None, None, tuck)), ("ik", f)]
+                return [("tuck", (0.0, None, None, tuck)), ("clear", f)]
         return None
 
     def servo_hand_to(self, T_w_e_goal: np.ndarray, max_s: float, tag: str) -> dict:

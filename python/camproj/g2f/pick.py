@@ -53,6 +53,7 @@ class PickParams:
     floor_clear_m: float = 0.05  # every link origin this far above the floor
     sector_deg: float = 45.0  # link origins beyond sector_reach_m within this of the target
     sector_reach_m: float = 0.25
+    path_check_below_m: float = 0.10  # checked when the viewed point is this far below the base
 
 
 def _split(T_l_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -187,7 +188,16 @@ class Session:
         arm, T_l_e = self.arm, np.linalg.inv(self.cam.T_e_l)
         q0 = arm.joint_positions()
         spread = list(arm.ik_seeds(24)) if hasattr(arm, "ik_seeds") else []
-        check = self.p.path_check and hasattr(arm, "link_points")
+        # checked where the arm reaches below its base (the lift lowered for the floor):
+        # above it the first choice's paths were clear on the tuning trials, and the check
+        # there (its sector untuned for the tables) chose a route that put the hand on the
+        # high table's edge (tuning error seed 10000)
+        aim_z = float(p_w[2] + R_w[2, 2] * self.p.standoff_m)  # the viewed point's height
+        check = (
+            self.p.path_check
+            and hasattr(arm, "link_points")
+            and aim_z < getattr(arm, "base_height_m", np.inf) - self.p.path_check_below_m
+        )
         az = float(np.arctan2(p_w[1], p_w[0]))
         tuck = tuck_configuration(arm, az) if check else None
         rolls = (0.0, 45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)
@@ -221,8 +231,9 @@ class Session:
                     # swung the floor trials' elbow back into the high table (tuning)
                     route, self.posture = clear, clear[-1][1][3]
         if route is not None:
+            straight = route[-1][0] == "clear"  # the path check's line, kept exactly
             for _, f in route:
-                joint_move_q(self, f[3], tag)
+                joint_move_q(self, f[3], tag, straight=straight)
             _, roll, R, _ = route[-1][1]
             out = self.servo_camera_to(p_w, R, 3.0, tag)
             return {**out, "roll_deg": roll, "R_w_c": R, "route": [n for n, _ in route]}
@@ -245,10 +256,14 @@ class Session:
                         direct.append(f)
                     elif tuck_ok and path_clear(self.arm, tuck, f[3], az, self.p):
                         via.append(f)
+            # the roll in its order of preference first (0: the hand above the camera,
+            # clear of an upright object's support; by joint motion alone a roll of 180°
+            # put the hand on the high table's edge, tuning error seed 10000), then the
+            # least joint motion
             if direct:
-                return [("clear", min(direct, key=lambda f: f[0]))]
+                return [("clear", min(direct, key=lambda f: (rolls.index(f[1]), f[0])))]
             if via:
-                f = min(via, key=lambda f: float(np.max(np.abs(f[3] - tuck))))
+                f = min(via, key=lambda f: (rolls.index(f[1]), float(np.max(np.abs(f[3] - tuck)))))
                 return [("tuck", (0.0, None, None, tuck)), ("clear", f)]
         return None
 
@@ -657,18 +672,26 @@ def path_clear(
     return True
 
 
-def joint_move_q(s: Session, q_goal: np.ndarray, tag: str, speed_rad_s: float = 0.5) -> None:
-    """A straight joint-space motion to the encoder reading ``q_goal``, proportional
-    (gain 1 / 0.15 s), the whole velocity vector scaled down so that no joint exceeds
-    ``speed_rad_s`` (every joint arrives together: the path is the straight line that
-    :func:`path_clear` checks; clipping each joint alone bent it), each 30 ms frame, for
-    at most 8 s."""
+def joint_move_q(
+    s: Session, q_goal: np.ndarray, tag: str, speed_rad_s: float = 0.5, straight: bool = False
+) -> None:
+    """A joint-space motion to the encoder reading ``q_goal``, proportional (gain
+    1 / 0.15 s), at most ``speed_rad_s`` per joint, each 30 ms frame, for at most 8 s.
+    Each joint's velocity is clipped alone (joints with small moves arrive first), or,
+    ``straight``, the whole velocity vector is scaled so that every joint arrives together:
+    the straight line :func:`path_clear` checked. The straight line for every gross motion
+    ran the hand over the high table's edge on tuning error seed 10000 (the clipped
+    motion had extended the arm before turning the wrist), so it is kept for the routes
+    the path check found."""
     for k in range(int(8.0 / s.p.dt_s)):
         dq = q_goal - s.arm.joint_positions()
         if np.max(np.abs(dq)) < 2e-3:
             break
         qdot = dq / 0.15
-        qdot /= max(1.0, float(np.max(np.abs(qdot))) / speed_rad_s)
+        if straight:
+            qdot /= max(1.0, float(np.max(np.abs(qdot))) / speed_rad_s)
+        else:
+            qdot = np.clip(qdot, -speed_rad_s, speed_rad_s)
         s.arm.command_joint_velocities(qdot, s.p.dt_s)
         s.log.append({"phase": tag, "t_s": k * s.p.dt_s, "dq_rad": float(np.max(np.abs(dq)))})
     s.arm.stop()

@@ -326,6 +326,7 @@ class G2FArm(SimArm):
         # the mount as configured (getBasePositionAndOrientation gives the base's centre
         # of mass, not the URDF origin)
         self.model = KinematicModel((0.0, 0.0, world.base_m), (0.0, 0.0, 0.0, 1.0))
+        self.base_height_m = world.base_m  # the lift's setting (known to the controller)
 
     def true_joint_positions(self) -> np.ndarray:
         return super().joint_positions()

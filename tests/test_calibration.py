@@ -2,11 +2,13 @@
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 
 from camproj.app.setup import calibrate_sim
 from camproj.calib.calibration import Calibration, CalibrationError
+from camproj.calib.corners import find_charuco
 from camproj.calib.plane import plane_from_points, table_frame
 from camproj.calib.procedure import calibrate
 from camproj.errors import InputError
@@ -15,7 +17,7 @@ from camproj.frames import inv_T, transform_points
 from camproj.rig.board import BoardModel, BoardPresenter
 from camproj.sim.rig import SimRig
 from camproj.sim.scene import parse_scene
-from camproj.sim.targets import CheckerboardTarget
+from camproj.sim.targets import BoardTarget
 
 EMPTY = {"name": "empty", "objects": []}
 
@@ -38,17 +40,12 @@ def _n_bodies(rig):
 def test_calibration_meets_the_goals(calibrated):
     rig, cal, _ = calibrated
     err = calibration_errors(cal, rig.truth)
-    dist_key = "kinect_distortion_max_error_px"
+    # every goal, the lens' (0.5 px over the whole image, issue 13) included: the
+    # ChArUco board's part views put corners within about 65 px of the image corners
     for key, goal in GOALS.items():
-        if key != dist_key:
-            assert abs(err[key]) <= goal, (key, err[key])
-    # the distortion goal (0.5 px over the whole image, issue 13) is missed here: the
-    # board views reach 0.59 of the image's corner radius and the lens model is
-    # extrapolated beyond (0.72 px on this seed, docs/rig.md); hold what the corner views
-    # bought (the radial model's 18-23 px before) and that within_goals counts it
-    assert err[dist_key] < 1.0, err[dist_key]
+        assert abs(err[key]) <= goal, (key, err[key])
     assert cal.info["kinect"]["distortion_terms"] == 5
-    assert err["within_goals"] == (err[dist_key] <= GOALS[dist_key])
+    assert err["within_goals"]
     for k in ("fx", "fy", "cx", "cy"):
         assert abs(err[f"kinect_{k}_px"]) < 2.0, (k, err)
     assert 0 < cal.rms_kinect_px < 0.5
@@ -158,32 +155,47 @@ def test_plane_from_points_is_the_null_space():
     assert np.allclose(T[:3, 2], pi[:3]) and abs(T[:3, 3] @ pi[:3] + pi[3]) < 1e-12
 
 
-def test_board_target_geometry():
+def test_board_target_geometry_and_its_corners_are_found():
     rig = SimRig(parse_scene(EMPTY))
     try:
-        board = CheckerboardTarget(rig)
-        assert board.model.inner_corners == (8, 6) and board.model.square_m == 0.03
-        assert np.allclose(board.size_m, (0.33, 0.27))
-        # held 0.7 m in front of the Kinect, the printed face toward it: black and
-        # white squares where the model says
+        board = BoardTarget(rig)
+        assert board.model.squares == (9, 7) and board.model.square_m == 0.05
+        assert np.allclose(board.size_m, (0.5, 0.4))
+        # held 0.6 m in front of the Kinect (3 cm above its axis, clear of the table),
+        # the printed face toward it: the print's top-left square black, its depth
+        # right, and every one of its 48 corners found, each where the true camera
+        # (lens included) sees it. Turned 15 deg about its normal: the renderer does not
+        # antialias, so an edge along the pixel grid is a step at a whole pixel and its
+        # corners are off by up to half a pixel whatever finds them
         T_table_w = rig.truth.T_table_w()
         T_kb = np.eye(4)
-        T_kb[:3, :3] = np.diag([1.0, -1.0, -1.0])  # board z toward the camera
-        T_kb[:3, 3] = [0.0, 0.0, 0.7]
+        c, s15 = np.cos(np.radians(15)), np.sin(np.radians(15))
+        turn = np.array([[c, -s15, 0], [s15, c, 0], [0, 0, 1.0]])
+        T_kb[:3, :3] = np.diag([1.0, -1.0, -1.0]) @ turn  # board z toward the camera
+        T_kb[:3, 3] = [0.0, -0.03, 0.6]
         board.set_pose(T_table_w @ T_kb)
         rig.projector.blank()
         frame = rig.kinect.capture()
         K = rig.kinect.intrinsics
+        dist = rig.truth.kinect_distortion()
         s = board.model.square_m
-        # centre of the corner square (0, 0): black; its neighbour: white
-        for (x, y), dark in (((-4 * s, -3 * s), True), ((-3 * s, -3 * s), False)):
-            Xb = np.array([x, y, 0.0])
-            Xk = transform_points(T_kb, Xb)
-            u = int(round(K.fx * Xk[0] / Xk[2] + K.cx))
-            v = int(round(K.fy * Xk[1] / Xk[2] + K.cy))
-            g = frame.rgb[v, u].mean()
-            assert (g < 60) if dark else (g > 150), (x, y, g)
-            assert abs(frame.depth_m[v, u] - 0.7) < 0.01
+        cw, ch = board.model.size_m
+        Xk = transform_points(T_kb, np.array([[-cw / 2 + s / 2, ch / 2 - s / 2, 0.0]]))
+        uv, _ = cv2.projectPoints(Xk, np.zeros(3), np.zeros(3), K.K, dist)
+        u, v = np.round(uv.reshape(2)).astype(int)
+        assert frame.rgb[v, u].mean() < 60
+        assert abs(frame.depth_m[v, u] - 0.6) < 0.01
+        found = find_charuco(cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY), board.model)
+        assert found is not None
+        obj, px = found
+        assert len(obj) == 48
+        # the found corners' board points, in the target's frame, seen by the true camera
+        Xb = np.column_stack([obj[:, 0] - cw / 2, ch / 2 - obj[:, 1], -obj[:, 2]])
+        true_px, _ = cv2.projectPoints(
+            transform_points(T_kb, Xb), np.zeros(3), np.zeros(3), K.K, dist
+        )
+        err = np.linalg.norm(px - true_px.reshape(-1, 2), axis=1)
+        assert np.sqrt(np.mean(err**2)) < 0.3 and err.max() < 1.0, err
         board.park()
         assert (rig.kinect.capture().depth_m[200:280, 280:360] > 0.75).all()
         board.remove()
@@ -210,7 +222,7 @@ def test_scene_too_dark():
 
 def test_projector_blocked_by_a_board_in_front_of_its_lens():
     with SimRig(parse_scene(EMPTY)) as rig:
-        blocker = CheckerboardTarget(rig)
+        blocker = BoardTarget(rig)
         T_tp = rig.truth.T_table_p()
         T_pb = np.eye(4)
         T_pb[:3, 3] = [0.0, 0.0, 0.08]  # 8 cm in front of the lens, facing it

@@ -44,6 +44,7 @@ from camproj.calib.calibration import Calibration, CalibrationError
 from camproj.calib.corners import (
     LIT_DIFF,
     depth_at,
+    find_charuco,
     find_chessboard,
     grey,
     mean_depth,
@@ -280,8 +281,6 @@ class _Procedure:
     # -- step 1: the Kinect's intrinsics -----------------------------------------------
     def kinect_intrinsics(self) -> tuple[Intrinsics, np.ndarray, float, int]:
         model = self.presenter.model
-        size = tuple(model.inner_corners)
-        obj = model.object_points()
         obj_pts, img_pts, depths = [], [], []
         shape = None
         attempt, max_attempts = 0, 2 * self.views + 4
@@ -291,8 +290,10 @@ class _Procedure:
             frame = self.capture()
             gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
             shape = gray.shape
-            corners = find_chessboard(gray, size)
-            if corners is not None:
+            # the board may be seen in part: its markers name the corners that are seen
+            found = find_charuco(gray, model)
+            if found is not None:
+                obj, corners = found
                 obj_pts.append(obj)
                 img_pts.append(corners.astype(np.float32).reshape(-1, 1, 2))
                 depths.append(np.array([depth_at(frame.depth_m, u, v) for u, v in corners]))
@@ -300,7 +301,7 @@ class _Procedure:
         if len(img_pts) < max(3, self.views // 2):
             raise CalibrationError(
                 "board not found",
-                f"the printed checkerboard was found in {len(img_pts)} of {attempt} views",
+                f"the printed board was found in {len(img_pts)} of {attempt} views",
             )
         H, W = shape
         # which distortion model: radial k1, k2, or the full Brown–Conrady (k1, k2, p1, p2,
@@ -329,7 +330,7 @@ class _Procedure:
         valid = float(np.mean(np.concatenate([np.isfinite(z) for z in depths])))
         if self.depth_refinement and valid >= 0.5:
             K2, dist2, rms2, depth_rms = refine_with_depth(
-                obj, [p.reshape(-1, 2) for p in img_pts], depths, K, dist, rvecs, tvecs,
+                obj_pts, [p.reshape(-1, 2) for p in img_pts], depths, K, dist, rvecs, tvecs,
                 n_dist=n_dist,
             )  # fmt: skip
             # a sanity bound: the depth may move the focal length by a few pixels, not %

@@ -15,7 +15,7 @@ SIGMA_CORNER_Z_M = 0.0008  # noise of depth_at on the board at 0.5-1 m
 
 
 def refine_with_depth(
-    obj: np.ndarray,
+    obj: list[np.ndarray],
     img: list[np.ndarray],
     depths: list[np.ndarray],
     K: np.ndarray,
@@ -37,9 +37,11 @@ def refine_with_depth(
     ``(k1, k2, p1, p2, k3)`` (5: the full Brown–Conrady model a Kinect v1's colour lens
     needs, docs/rig.md; 2: radial only) and every view's pose, residuals weighted by
     :data:`SIGMA_CORNER_PX` and :data:`SIGMA_CORNER_Z_M`, Huber-robust; corners
-    without depth count by their pixels only. Returns ``(K, dist, rms_px, rms_z_m)``.
+    without depth count by their pixels only. ``obj``: each view's board points (N_i,
+    3) (a board seen in part shows a different set in each view). Returns ``(K, dist,
+    rms_px, rms_z_m)``.
     """
-    obj = np.asarray(obj, dtype=np.float64)
+    objs = [np.asarray(o, dtype=np.float64).reshape(-1, 3) for o in obj]
     n = len(img)
     if not 1 <= n_dist <= 5:
         raise ValueError(f"n_dist: expected 1 to 5 coefficients, got {n_dist}")
@@ -56,6 +58,7 @@ def refine_with_depth(
         dc = np.zeros(5)
         dc[:n_dist] = p[4:ni]
         r, t = p[ni + 6 * i : ni + 3 + 6 * i], p[ni + 3 + 6 * i : ni + 6 + 6 * i]
+        obj = objs[i]
         uv, J = cv2.projectPoints(obj, r, t, Kc, dc)
         R, dR = cv2.Rodrigues(r)  # dR: 3 x 9, d(R row-major) / d r
         z = obj @ R[2] + t[2]
@@ -108,8 +111,8 @@ def refine_with_depth(
     K_out = np.array([[p[0], 0, p[2]], [0, p[1], p[3]], [0, 0, 1.0]])
     dist_out = np.zeros(5)
     dist_out[:n_dist] = p[4:ni]
-    e_uv = np.concatenate([x[0][: 2 * len(obj)] for x in parts]) * SIGMA_CORNER_PX
-    e_z = np.concatenate([x[0][2 * len(obj) :] for x in parts]) * SIGMA_CORNER_Z_M
+    e_uv = np.concatenate([x[0][: 2 * len(o)] for x, o in zip(parts, objs)]) * SIGMA_CORNER_PX
+    e_z = np.concatenate([x[0][2 * len(o) :] for x, o in zip(parts, objs)]) * SIGMA_CORNER_Z_M
     has = np.concatenate([np.isfinite(z) for z in depths])
     rms_px = float(np.sqrt(np.mean(e_uv.reshape(-1, 2) ** 2) * 2))
     rms_z = float(np.sqrt(np.mean(e_z[has] ** 2))) if has.any() else float("nan")

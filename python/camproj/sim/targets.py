@@ -1,14 +1,16 @@
-"""A physical checkerboard target for the simulated rig, and the person who holds it.
+"""A physical calibration board for the simulated rig, and the person who holds it.
 
-:class:`CheckerboardTarget` is one PyBullet multibody: a white plate whose front is
-tiled with black and white squares (true geometry, each colour on its own links so the
-projector's light finds the right albedo; no textures). The back of the plate is plain white,
-for projecting on. It has no collision shape and no mass: a board held by a person,
-placed by :meth:`CheckerboardTarget.set_pose` anywhere in the table frame and taken
-away by :meth:`CheckerboardTarget.park` (far out of every view).
+:class:`BoardTarget` is one PyBullet multibody: a white plate whose front carries a
+printed ChArUco board (:class:`camproj.rig.board.BoardModel`: black squares and ArUco
+markers, as true geometry, each colour on its own link so the projector's light finds
+the right albedo; no textures). The back of the plate is plain white, for projecting
+on. It has no collision shape and no mass: a board held by a person,
+placed by :meth:`BoardTarget.set_pose` anywhere in the table frame and taken
+away by :meth:`BoardTarget.park` (far out of every view).
 
 The board frame: origin at the centre of the plate's front face, z out of the printed
-face, x along the rows of inner corners (OpenCV's column index), y along the columns.
+face, x along the print's rows, y up its columns (seen from the front, the print's top
+is at +y).
 
 :class:`SimBoardPresenter` plays the person holding the board during calibration. It
 may use table-frame poses (that is the person's job: looking at the camera's monitor
@@ -16,7 +18,7 @@ and at where the projector's pattern falls) but the calibration never reads them
 only knows the board's model (:class:`camproj.calib.procedure.BoardModel`).
 
 The target is part of the world only while calibrating: create it, use it, and
-:meth:`CheckerboardTarget.remove` it (the presenter does so on :meth:`close`).
+:meth:`BoardTarget.remove` it (the presenter does so on :meth:`close`).
 """
 
 from __future__ import annotations
@@ -30,26 +32,28 @@ import pybullet as pb
 
 from camproj.errors import CalibrationError
 from camproj.frames import inv_T, make_T, quat_from_R, transform_points
-from camproj.rig.board import BoardModel
+from camproj.rig.board import CELLS_PER_SQUARE, BoardModel
 
 WHITE_RGBA = (0.92, 0.92, 0.9, 1.0)
 BLACK_RGBA = (0.04, 0.04, 0.04, 1.0)
 PARK_POSITION = (40.0, 40.0, -40.0)  # far beyond every view's far plane (6 m)
 
 
-class CheckerboardTarget:
-    """A printed checkerboard on a white plate, as one PyBullet multibody.
+class BoardTarget:
+    """A printed ChArUco board on a white plate, as one PyBullet multibody.
 
-    ``model``: inner corners (columns, rows) and square size; the board has one more
-    square each way (black corner squares) and a white margin of ``margin_m`` (default
-    one square) around them. ``rig``: a :class:`camproj.sim.rig.SimRig`.
+    ``model``: the board's squares, square size and markers
+    (:class:`~camproj.rig.board.BoardModel`); a white margin of ``margin_m`` (default
+    half a square) runs around the squared area. ``rig``: a
+    :class:`camproj.sim.rig.SimRig`.
 
-    Geometry: two meshes with flat face normals, the white one (the plate's back and
-    edges, the margin and the white squares) as the base link and the black squares as
-    a second link, the squares flush with each other on the front face (z = 0), the
-    back face at ``z = -thickness_m``. Flat per-face normals matter: PyBullet's box
-    primitives shade their faces with a diagonal gradient (averaged corner normals),
-    which would blur the squares' corners; coplanar overlapping faces would z-fight.
+    Geometry, not a texture: the printed pattern (:meth:`BoardModel.pattern`, exact on a
+    grid of 8 cells a square) is cut into rectangles of one colour, the white ones (with
+    the plate's back, edges and margin) the base link and the black ones a second link,
+    all flush on the front face (z = 0), the back face at ``z = -thickness_m``. So the
+    projector's light finds each colour's albedo by link, the edges are as sharp as the
+    renderer draws them, and flat per-face normals avoid PyBullet's box primitives'
+    diagonal shading; coplanar overlapping faces would z-fight.
     """
 
     def __init__(
@@ -62,20 +66,24 @@ class CheckerboardTarget:
         self.rig = rig
         self.world = rig.world  # type: ignore[attr-defined]
         self.model = model if model is not None else BoardModel()
-        self.margin_m = self.model.square_m if margin_m is None else float(margin_m)
+        self.margin_m = self.model.square_m / 2 if margin_m is None else float(margin_m)
         self.thickness_m = float(thickness_m)
-        cols, rows = self.model.inner_corners
-        s = self.model.square_m
+        cw, ch = self.model.size_m  # the squared area
         m = self.margin_m
-        cw, ch = (cols + 1) * s, (rows + 1) * s  # the checkered area
         self.size_m = (cw + 2 * m, ch + 2 * m)
         hx, hy, t = self.size_m[0] / 2, self.size_m[1] / 2, self.thickness_m
         white = _Mesh()
         black = _Mesh()
-        for r in range(rows + 1):
-            for q in range(cols + 1):
-                x0, y0 = -cw / 2 + q * s, -ch / 2 + r * s
-                (black if (r + q) % 2 == 0 else white).quad_z(x0, y0, x0 + s, y0 + s, 0.0)
+        pattern = self.model.pattern()
+        cell = self.model.square_m / CELLS_PER_SQUARE
+        for colour, mesh in ((0, black), (255, white)):
+            # row i of the print runs at y = ch / 2 - i cell: seen from the front (z
+            # toward the viewer, x to the right) the print is not mirrored
+            for i0, i1, j0, j1 in _rectangles(pattern == colour):
+                mesh.quad_z(
+                    -cw / 2 + j0 * cell, ch / 2 - i1 * cell, -cw / 2 + j1 * cell,
+                    ch / 2 - i0 * cell, 0.0,
+                )  # fmt: skip
         if m > 0:  # the margin around the squares, in four strips
             white.quad_z(-hx, -hy, hx, -ch / 2, 0.0)
             white.quad_z(-hx, ch / 2, hx, hy, 0.0)
@@ -83,7 +91,11 @@ class CheckerboardTarget:
             white.quad_z(cw / 2, -ch / 2, hx, ch / 2, 0.0)
         white.quad_z(-hx, -hy, hx, hy, -t, back=True)
         white.edges(hx, hy, t)
-        tag = f"{cols}x{rows}-{s * 1e3:.2f}-{m * 1e3:.2f}-{t * 1e3:.2f}"
+        cols, rows = self.model.squares
+        tag = (
+            f"charuco-{cols}x{rows}-{self.model.square_m * 1e3:.2f}-{self.model.dictionary}"
+            f"-{m * 1e3:.2f}-{t * 1e3:.2f}"
+        )
         c = self.world.client
         vis_white = pb.createVisualShape(
             pb.GEOM_MESH, fileName=white.write(f"board-{tag}-white"), physicsClientId=c
@@ -127,14 +139,13 @@ class CheckerboardTarget:
         hx, hy = self.size_m[0] / 2, self.size_m[1] / 2
         return np.array([[-hx, -hy, 0], [hx, -hy, 0], [hx, hy, 0], [-hx, hy, 0]], dtype=float)
 
-    def inner_corners_board(self) -> np.ndarray:
-        """The checkerboard's inner corners (N, 3), board frame, row by row."""
-        cols, rows = self.model.inner_corners
-        s = self.model.square_m
-        gx, gy = np.meshgrid(np.arange(cols), np.arange(rows))
-        x = (gx.ravel() - (cols - 1) / 2) * s
-        y = (gy.ravel() - (rows - 1) / 2) * s
-        return np.column_stack([x, y, np.zeros(x.shape)])
+    def corner_points_board(self) -> np.ndarray:
+        """The board's inner corners (N, 3) in the target's frame, by OpenCV corner id
+        (:meth:`BoardModel.object_points` carried from OpenCV's board frame: x the same,
+        y and z reversed, origin moved to the plate's centre)."""
+        X = self.model.object_points().astype(np.float64)
+        cw, ch = self.model.size_m
+        return np.column_stack([X[:, 0] - cw / 2, ch / 2 - X[:, 1], -X[:, 2]])
 
     def set_pose(self, T_table_board: np.ndarray) -> None:
         """Hold the board at ``T_table_board`` (its front-face frame in the table frame)."""
@@ -207,6 +218,26 @@ class _Mesh:
         return str(path)
 
 
+def _rectangles(mask: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """Cover the True cells of a 2-D mask with disjoint rectangles ``(i0, i1, j0, j1)``
+    (rows ``i0..i1-1``, columns ``j0..j1-1``): each row's runs, a run merged with the
+    one below it when both span the same columns."""
+    open_: dict[tuple[int, int], int] = {}  # (j0, j1) -> first row
+    out = []
+    for i in range(mask.shape[0] + 1):
+        runs = set()
+        if i < mask.shape[0]:
+            row = np.concatenate([[False], mask[i], [False]]).astype(np.int8)
+            d = np.diff(row)
+            runs = set(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+        for span in list(open_):
+            if span not in runs:
+                out.append((open_.pop(span), i, span[0], span[1]))
+        for span in runs:
+            open_.setdefault(span, i)
+    return out
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
 
@@ -218,24 +249,30 @@ def _rotation_about(axis: np.ndarray, angle_rad: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle_rad) * K + (1 - np.cos(angle_rad)) * K @ K
 
 
-FRONT_MARGIN_PX = 16.0  # the printed board's white margin from the image border
+FRONT_MARGIN_PX = 16.0  # a whole view: the squared area's margin from the image border
 FRONT_NEAR_M = 0.45  # the nearest board distance, low in the image (m)
 FRONT_LOW_HEIGHT_M = (0.02, 0.06)  # a board laid low: its centre's height (m)
 FRONT_CANDIDATES = 20  # poses that fit, tried per outer cell for the farthest reach
+FRONT_MIN_CORNERS = 15  # inner corners a partial view must bring into the image
+FRONT_OVERHANG = 0.25  # how far past the image's border (of its size) an outer view's
+# centre may go: the board then runs past the border and its corners reach the image's
 
 
 class SimBoardPresenter:
-    """The person holding the checkerboard during calibration (simulated).
+    """The person holding the calibration board (simulated).
 
     ``show_front(k, n)`` holds the printed side toward the Kinect in the k-th of n
     varied poses (0.6-1.0 m away where the table allows it, tilted 30-40 deg, or laid
-    nearly flat low in the image; spread over the whole image and pushed toward its
-    corners, issue 13); ``show_back(k, n, box_px)`` holds the plain back toward the rig
-    where the projector draws the projector pixel box ``(u0, v0, u1, v1)``, tilted
-    15-30 deg; ``take_away()`` clears the views. Poses are drawn from ``seed`` and
-    kept only if the board is seen whole and stays above the table, as a person would.
-    The rig's nominal device poses (the rig configuration, what the person sees) are
-    used; the calibration itself never reads them.
+    nearly flat low in the image), spread over a 3 x 3 grid of the image's cells: in
+    the centre cell the board is seen whole, in the eight outer ones it is pushed past
+    the image's border so that its corners reach the image's corners and edges (a
+    ChArUco board's corners are identified in part views, issue 13);
+    ``show_back(k, n, box_px)`` holds the plain back toward the rig where the projector
+    draws the projector pixel box ``(u0, v0, u1, v1)``, tilted 15-30 deg;
+    ``take_away()`` clears the views. Poses are drawn from ``seed`` and kept only if
+    the board stays above the table, as a person would. The rig's nominal device poses
+    (the rig configuration, what the person sees on the monitor) are used; the
+    calibration itself never reads them.
     """
 
     front_tilt_deg = (30.0, 40.0)
@@ -244,7 +281,7 @@ class SimBoardPresenter:
 
     def __init__(self, rig: object, model: BoardModel | None = None, seed: int = 0) -> None:
         self.rig = rig
-        self.target = CheckerboardTarget(rig, model)
+        self.target = BoardTarget(rig, model)
         self.model = self.target.model
         self.seed = int(seed)
         cfg = rig.world.rig  # type: ignore[attr-defined]
@@ -268,44 +305,58 @@ class SimBoardPresenter:
         self.target.remove()
 
     # -- poses -------------------------------------------------------------------------
-    def _in_kinect_image(
-        self, T_table_board: np.ndarray, margin_px: float, whole: bool = False
-    ) -> bool:
-        """Whether the checkered area and a bit of white around it (or, ``whole``, the
-        whole plate) is in the Kinect's image."""
+    def _pinhole_px(self, T_table_board: np.ndarray, P_board: np.ndarray) -> np.ndarray:
+        """Nominal Kinect pinhole pixels (N, 2) of board-frame points (NaN behind 0.3 m)."""
         intr = self._kinect.intrinsics
-        if whole:
-            corners = self.target.corners_board()
-        else:
-            cols, rows = self.model.inner_corners
-            s = self.model.square_m
-            hx, hy = (cols + 1) * s / 2 + 0.8 * s, (rows + 1) * s / 2 + 0.8 * s
-            corners = np.array([[-hx, -hy, 0], [hx, -hy, 0], [hx, hy, 0], [-hx, hy, 0]])
-        P = transform_points(T_table_board, corners)
-        Pk = transform_points(inv_T(self._kinect.T_table_view), P)
-        if np.any(Pk[:, 2] < 0.3):
-            return False
-        u = intr.fx * Pk[:, 0] / Pk[:, 2] + intr.cx
-        v = intr.fy * Pk[:, 1] / Pk[:, 2] + intr.cy
-        return bool(
-            np.all(u > margin_px)
-            and np.all(u < intr.width - 1 - margin_px)
-            and np.all(v > margin_px)
-            and np.all(v < intr.height - 1 - margin_px)
+        Pk = transform_points(
+            inv_T(self._kinect.T_table_view), transform_points(T_table_board, P_board)
         )
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = np.column_stack(
+                [intr.fx * Pk[:, 0] / Pk[:, 2] + intr.cx, intr.fy * Pk[:, 1] / Pk[:, 2] + intr.cy]
+            )
+        uv[Pk[:, 2] < 0.3] = np.nan
+        return uv
 
-    def _reach(self, T_table_board: np.ndarray) -> float:
-        """How far out in the Kinect's image the board's outer inner corners reach: the
-        largest of their normalised pinhole radii ``|(u - cx) / fx, (v - cy) / fy|``."""
-        cols, rows = self.model.inner_corners
-        hx, hy = (cols - 1) * self.model.square_m / 2, (rows - 1) * self.model.square_m / 2
+    def _inside(self, uv: np.ndarray, margin_px: float) -> np.ndarray:
+        intr = self._kinect.intrinsics
+        with np.errstate(invalid="ignore"):
+            return (
+                (uv[:, 0] > margin_px)
+                & (uv[:, 0] < intr.width - 1 - margin_px)
+                & (uv[:, 1] > margin_px)
+                & (uv[:, 1] < intr.height - 1 - margin_px)
+            )
+
+    def _in_kinect_image(self, T_table_board: np.ndarray, margin_px: float) -> bool:
+        """Whether the squared area and a bit of white around it is in the Kinect's
+        image, ``margin_px`` in from its border."""
+        s = self.model.square_m
+        hx, hy = self.model.size_m[0] / 2 + 0.3 * s, self.model.size_m[1] / 2 + 0.3 * s
         corners = np.array([[-hx, -hy, 0], [hx, -hy, 0], [hx, hy, 0], [-hx, hy, 0]])
-        # the target's inner corners are centred on the board frame's origin
-        P = transform_points(
-            inv_T(self._kinect.T_table_view), transform_points(T_table_board, corners)
-        )
-        x, y = P[:, 0] / P[:, 2], P[:, 1] / P[:, 2]
-        return float(np.max(np.hypot(x, y)))
+        uv = self._pinhole_px(T_table_board, corners)
+        return bool(np.all(self._inside(uv, margin_px)))
+
+    def _pattern_in_kinect_image(self, T_table_board: np.ndarray, box_board: np.ndarray) -> bool:
+        """Whether the projected pattern's box on the board's back (its four corners
+        ``box_board``, board frame), grown by 3 cm, is in the Kinect's image, 6 px in."""
+        c = box_board.mean(axis=0)
+        grown = c + (box_board - c) * (1 + 0.03 / np.linalg.norm(box_board - c, axis=1))[:, None]
+        uv = self._pinhole_px(T_table_board, grown)
+        return bool(np.all(self._inside(uv, 6.0)))
+
+    def _seen_corners(self, T_table_board: np.ndarray) -> np.ndarray:
+        """The normalised pinhole radii ``|(u - cx) / fx, (v - cy) / fy|`` of the inner
+        corners that fall in the image far enough in from its border for the corner's
+        two markers to show whole: a square's pixels, plus the lens' outward push."""
+        intr = self._kinect.intrinsics
+        P = self.target.corner_points_board()
+        uv = self._pinhole_px(T_table_board, P)
+        z = transform_points(inv_T(self._kinect.T_table_view), T_table_board[:3, 3][None])[0, 2]
+        margin = FRONT_MARGIN_PX + intr.fx * self.model.square_m / max(z, 0.3)
+        seen = self._inside(uv, margin)
+        x, y = (uv[seen, 0] - intr.cx) / intr.fx, (uv[seen, 1] - intr.cy) / intr.fy
+        return np.hypot(x, y)
 
     def _above_table(self, T_table_board: np.ndarray, clearance_m: float = 0.015) -> bool:
         P = transform_points(T_table_board, self.target.corners_board())
@@ -320,21 +371,21 @@ class SimBoardPresenter:
         # (shuffled order), as OpenCV's and Bouguet's calibration guides ask: the corner
         # cells put the board into the image corners, where the lens distorts most and
         # where a distortion fitted only to the centre extrapolates worst (issue 13);
-        # a pose is kept only where the whole board is seen above the table; nearer
-        # than 0.6 m only where the table leaves no room (low in the image)
+        # nearer than 0.6 m only where the table leaves no room (low in the image)
         order = np.random.default_rng([self.seed, 0]).permutation(9)
         cell = int(order[index % 9])
         gu, gv = cell % 3, cell // 3
-        # in the eight outer cells the person pushes the board as far toward the image's
-        # border as it goes while staying whole in view (the best of FRONT_CANDIDATES
-        # poses that fit, by how far out its checkered area reaches)
+        # in the centre cell the board is seen whole; in the eight outer cells the person
+        # pushes it past the image's border, keeping FRONT_MIN_CORNERS corners in view,
+        # the best of FRONT_CANDIDATES such poses by how far out its corners reach
+        lo = [(-FRONT_OVERHANG, 1 / 3), (1 / 3, 2 / 3), (2 / 3, 1 + FRONT_OVERHANG)]
         best, best_reach, found = None, -1.0, 0
         for attempt in range(3000):
             if best is not None and (cell == 4 or found >= FRONT_CANDIDATES or attempt >= 1500):
                 return best
             if attempt < 1500:
-                u = (gu + rng.uniform()) / 3 * intr.width
-                v = (gv + rng.uniform()) / 3 * intr.height
+                u = rng.uniform(*lo[gu]) * intr.width
+                v = rng.uniform(*lo[gv]) * intr.height
             else:
                 u, v = rng.uniform(0, intr.width), rng.uniform(0, intr.height)
             d_lo, d_hi = self.front_distance_m
@@ -364,19 +415,24 @@ class SimBoardPresenter:
             roll = np.radians(rng.uniform(-20.0, 20.0))
             R = _rotation_about(axis, tilt) @ R @ _rotation_about([0, 0, 1], roll)
             T = make_T(R, centre)
-            # a margin in from the pinhole image's border: the lens moves the image's
-            # outer parts outward (16.5 px at the corners, docs/rig.md), and a board cut
-            # by the border is no view
-            if self._in_kinect_image(T, FRONT_MARGIN_PX) and self._above_table(T):
+            if not self._above_table(T):
+                continue
+            if cell == 4:
+                # a margin in from the pinhole image's border: the lens moves the
+                # image's outer parts outward (16.5 px at the corners, docs/rig.md)
+                if self._in_kinect_image(T, FRONT_MARGIN_PX):
+                    return T
+                continue
+            radii = self._seen_corners(T)
+            if len(radii) >= FRONT_MIN_CORNERS:
                 found += 1
-                reach = self._reach(T)
-                if reach > best_reach:
-                    best, best_reach = T, reach
+                if radii.max() > best_reach:
+                    best, best_reach = T, float(radii.max())
         if best is not None:
             return best
         raise CalibrationError(
             "board not found",
-            "the person holding the board found no pose where the Kinect sees all of it",
+            "the person holding the board found no pose where the Kinect sees enough of it",
         )
 
     def _back_pose(
@@ -430,7 +486,7 @@ class SimBoardPresenter:
                 on_board
                 and facing
                 and far_enough
-                and self._in_kinect_image(T, 6.0, whole=True)
+                and self._pattern_in_kinect_image(T, hits)
                 and self._above_table(T)
             ):
                 return T

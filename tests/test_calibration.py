@@ -261,3 +261,21 @@ def test_no_board_shown():
         with pytest.raises(CalibrationError) as e:
             calibrate(rig, _AbsentPerson(), views=3)
         assert e.value.reason == "board not found"
+
+
+def test_board_model_refuses_a_board_it_cannot_print():
+    with pytest.raises(ValueError, match="BoardModel.squares"):
+        BoardModel(squares=(2, 7))
+    with pytest.raises(ValueError, match="BoardModel.square_m"):
+        BoardModel(square_m=0.0)
+    with pytest.raises(ValueError, match="BoardModel.dictionary"):
+        BoardModel(dictionary="DICT_NONE")
+    with pytest.raises(ValueError, match="fewer than the 55 markers"):
+        BoardModel(squares=(11, 10), dictionary="DICT_4X4_50")
+    # the print: every square's cells one colour outside its marker, markers 6 cells
+    m = BoardModel()
+    img = m.pattern()
+    assert img.shape == (70, 90) and set(np.unique(img)) == {0, 255}
+    assert (img[:10, :10] == 0).all()  # the top-left square is black
+    assert (img[:10, 10:12] == 255).all() and (img[12:18, 12] == 0).all()  # marker border
+    assert len(m.object_points()) == 48

@@ -1,14 +1,14 @@
 """The calibration procedure (seed Sec. 3.1, 3.2), from the rig's images and depth only.
 
 :func:`calibrate` runs three steps with the rig's devices and a person holding a
-printed checkerboard (a :class:`~camproj.rig.board.BoardPresenter`), and returns a whole
+printed ChArUco board (a :class:`~camproj.rig.board.BoardPresenter`), and returns a whole
 :class:`~camproj.calib.calibration.Calibration` or raises
 :class:`~camproj.calib.calibration.CalibrationError`:
 
 1. **Kinect RGB intrinsics** (seed Sec. 3.1, the Matlab toolbox's method in OpenCV):
-   the board at ``views`` varied poses, projector blanked; its corners
-   (:func:`find_chessboard`: ``findChessboardCornersSB``, or ``findChessboardCorners``
-   with ``cornerSubPix``), ``calibrateCamera`` (radial k1, k2, or the full
+   the board at ``views`` varied poses, projector blanked, seen whole or in part; the
+   corners its markers name (:func:`find_charuco`: ``cv2.aruco.CharucoDetector``, each
+   corner refined as a saddle point), ``calibrateCamera`` (radial k1, k2, or the full
    Brown–Conrady k1, k2, p1, p2, k3 where it fits clearly better); then, since the
    camera is an RGB-D one, :func:`refine_with_depth` adds the corners' measured depth
    to the reprojection error, which pins the focal length and the principal point

@@ -10,7 +10,7 @@ import numpy as np
 from camproj.errors import CalibrationError
 from camproj.rig.protocols import Intrinsics
 
-SIGMA_CORNER_PX = 0.15  # corner noise of find_chessboard on the Kinect's images
+SIGMA_CORNER_PX = 0.15  # corner noise of the board corners on the Kinect's images
 SIGMA_CORNER_Z_M = 0.0008  # noise of depth_at on the board at 0.5-1 m
 
 

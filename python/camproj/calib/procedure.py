@@ -59,6 +59,7 @@ from camproj.rig.protocols import Intrinsics, Projector, RGBDCamera, RGBDFrame
 # scene checks on 8-bit grey levels
 DARK_MEAN = 12.0  # mean grey of the camera image below which the scene is too dark
 LIT_MIN_FRACTION = 0.01  # less of the image lit than this: the projector is blocked
+PROJECTED_FRAMES = 3  # frames of a projected checkerboard averaged at most to find it
 OFF_PLANE_M = 0.008  # a projected corner this far off its board's plane is not on it
 # the projected checkerboards on the table: (inner corners, square px, centre px); their
 # inner-corner counts sum to an odd number so the board's two ends differ in colour
@@ -354,10 +355,22 @@ class _Procedure:
         where: str,
     ) -> tuple[np.ndarray, RGBDFrame]:
         """Kinect pixels (N, 2) of the bitmap's inner corners, in the bitmap's order, and
-        the frame that showed it."""
-        shown = self.capture(bitmap)
-        ratio = ratio_image(shown.rgb, black.rgb, white.rgb)
-        corners = find_chessboard(ratio, size)
+        the frame that showed it.
+
+        Where the board is not found in one frame, the scene standing still, another
+        frame is taken and the ratio image made from the mean of the pattern's frames so
+        far (its noise falls as 1/sqrt(n)), up to :data:`PROJECTED_FRAMES` frames: on the
+        board's back, lit at a slant, white minus black is only about 20-40 DN and one
+        frame's noise can break the detector (the tests' 8-view calibration on board
+        seed 0 failed so)."""
+        frames: list[RGBDFrame] = []
+        corners = None
+        while corners is None and len(frames) < PROJECTED_FRAMES:
+            frames.append(self.capture(bitmap))
+            mean_rgb = np.mean([f.rgb.astype(np.float32) for f in frames], axis=0)
+            ratio = ratio_image(mean_rgb, black.rgb, white.rgb)
+            corners = find_chessboard(ratio, size)
+        shown = frames[-1]
         if corners is None:
             self.diagnose(black, white, shown, where)
         corners = orient_corners(corners, ratio, size)

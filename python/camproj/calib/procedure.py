@@ -1,14 +1,14 @@
 """The calibration procedure (seed Sec. 3.1, 3.2), from the rig's images and depth only.
 
 :func:`calibrate` runs three steps with the rig's devices and a person holding a
-printed checkerboard (a :class:`~camproj.rig.board.BoardPresenter`), and returns a whole
+printed ChArUco board (a :class:`~camproj.rig.board.BoardPresenter`), and returns a whole
 :class:`~camproj.calib.calibration.Calibration` or raises
 :class:`~camproj.calib.calibration.CalibrationError`:
 
 1. **Kinect RGB intrinsics** (seed Sec. 3.1, the Matlab toolbox's method in OpenCV):
-   the board at ``views`` varied poses, projector blanked; its corners
-   (:func:`find_chessboard`: ``findChessboardCornersSB``, or ``findChessboardCorners``
-   with ``cornerSubPix``), ``calibrateCamera`` (radial k1, k2, or the full
+   the board at ``views`` varied poses, projector blanked, seen whole or in part; the
+   corners its markers name (:func:`find_charuco`: ``cv2.aruco.CharucoDetector``, each
+   corner refined as a saddle point), ``calibrateCamera`` (radial k1, k2, or the full
    Brown–Conrady k1, k2, p1, p2, k3 where it fits clearly better); then, since the
    camera is an RGB-D one, :func:`refine_with_depth` adds the corners' measured depth
    to the reprojection error, which pins the focal length and the principal point
@@ -44,6 +44,7 @@ from camproj.calib.calibration import Calibration, CalibrationError
 from camproj.calib.corners import (
     LIT_DIFF,
     depth_at,
+    find_charuco,
     find_chessboard,
     grey,
     mean_depth,
@@ -58,6 +59,7 @@ from camproj.rig.protocols import Intrinsics, Projector, RGBDCamera, RGBDFrame
 # scene checks on 8-bit grey levels
 DARK_MEAN = 12.0  # mean grey of the camera image below which the scene is too dark
 LIT_MIN_FRACTION = 0.01  # less of the image lit than this: the projector is blocked
+PROJECTED_FRAMES = 3  # frames of a projected checkerboard averaged at most to find it
 OFF_PLANE_M = 0.008  # a projected corner this far off its board's plane is not on it
 # the projected checkerboards on the table: (inner corners, square px, centre px); their
 # inner-corner counts sum to an odd number so the board's two ends differ in colour
@@ -280,8 +282,6 @@ class _Procedure:
     # -- step 1: the Kinect's intrinsics -----------------------------------------------
     def kinect_intrinsics(self) -> tuple[Intrinsics, np.ndarray, float, int]:
         model = self.presenter.model
-        size = tuple(model.inner_corners)
-        obj = model.object_points()
         obj_pts, img_pts, depths = [], [], []
         shape = None
         attempt, max_attempts = 0, 2 * self.views + 4
@@ -291,8 +291,10 @@ class _Procedure:
             frame = self.capture()
             gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
             shape = gray.shape
-            corners = find_chessboard(gray, size)
-            if corners is not None:
+            # the board may be seen in part: its markers name the corners that are seen
+            found = find_charuco(gray, model)
+            if found is not None:
+                obj, corners = found
                 obj_pts.append(obj)
                 img_pts.append(corners.astype(np.float32).reshape(-1, 1, 2))
                 depths.append(np.array([depth_at(frame.depth_m, u, v) for u, v in corners]))
@@ -300,7 +302,7 @@ class _Procedure:
         if len(img_pts) < max(3, self.views // 2):
             raise CalibrationError(
                 "board not found",
-                f"the printed checkerboard was found in {len(img_pts)} of {attempt} views",
+                f"the printed board was found in {len(img_pts)} of {attempt} views",
             )
         H, W = shape
         # which distortion model: radial k1, k2, or the full Brown–Conrady (k1, k2, p1, p2,
@@ -329,7 +331,7 @@ class _Procedure:
         valid = float(np.mean(np.concatenate([np.isfinite(z) for z in depths])))
         if self.depth_refinement and valid >= 0.5:
             K2, dist2, rms2, depth_rms = refine_with_depth(
-                obj, [p.reshape(-1, 2) for p in img_pts], depths, K, dist, rvecs, tvecs,
+                obj_pts, [p.reshape(-1, 2) for p in img_pts], depths, K, dist, rvecs, tvecs,
                 n_dist=n_dist,
             )  # fmt: skip
             # a sanity bound: the depth may move the focal length by a few pixels, not %
@@ -353,10 +355,22 @@ class _Procedure:
         where: str,
     ) -> tuple[np.ndarray, RGBDFrame]:
         """Kinect pixels (N, 2) of the bitmap's inner corners, in the bitmap's order, and
-        the frame that showed it."""
-        shown = self.capture(bitmap)
-        ratio = ratio_image(shown.rgb, black.rgb, white.rgb)
-        corners = find_chessboard(ratio, size)
+        the frame that showed it.
+
+        Where the board is not found in one frame, the scene standing still, another
+        frame is taken and the ratio image made from the mean of the pattern's frames so
+        far (its noise falls as 1/sqrt(n)), up to :data:`PROJECTED_FRAMES` frames: on the
+        board's back, lit at a slant, white minus black is only about 20-40 DN and one
+        frame's noise can break the detector (the tests' 8-view calibration on board
+        seed 0 failed so)."""
+        frames: list[RGBDFrame] = []
+        corners = None
+        while corners is None and len(frames) < PROJECTED_FRAMES:
+            frames.append(self.capture(bitmap))
+            mean_rgb = np.mean([f.rgb.astype(np.float32) for f in frames], axis=0)
+            ratio = ratio_image(mean_rgb, black.rgb, white.rgb)
+            corners = find_chessboard(ratio, size)
+        shown = frames[-1]
         if corners is None:
             self.diagnose(black, white, shown, where)
         corners = orient_corners(corners, ratio, size)

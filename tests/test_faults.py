@@ -148,11 +148,15 @@ def test_arm_motion_slows_and_stops_for_a_sensed_person():
         hand = rig.arm.hand_pose()[:3, 3]
         away = (far - hand) / np.linalg.norm(far - hand)
         mp = DEFAULT.motion
-        assert motion._speed_limit(far) == pytest.approx(mp.v_max_m_s * mp.speed_margin)
+        g = motion.rate_gain  # the joints' rate gain, the prior before any motion
+        assert g == mp.rate_gain_prior
+        assert motion._speed_limit(far) == pytest.approx(mp.v_max_m_s * mp.speed_margin / g)
         sensor.points = (far + 0.65 * away)[None]
-        assert motion._speed_limit(far) == pytest.approx(mp.v_person_m_s * mp.person_speed_margin)
+        assert motion._speed_limit(far) == pytest.approx(
+            mp.v_person_m_s * mp.person_speed_margin / g
+        )
         sensor.points = (far + 0.9 * away)[None]
-        assert motion._speed_limit(far) == pytest.approx(mp.v_max_m_s * mp.speed_margin)
+        assert motion._speed_limit(far) == pytest.approx(mp.v_max_m_s * mp.speed_margin / g)
         sensor.points = (far + 0.4 * away)[None]
         with pytest.raises(FaultStop, match="protective stop"):
             motion._speed_limit(far)

@@ -35,6 +35,10 @@ class ArmMotion:
         # the trial's events and plausibility checks
         self.safety = getattr(rig, "safety", None)
         self.monitor = FaultMonitor(params)
+        # the joints' rate gain: their true rate over the commanded one in steady motion,
+        # measured by the encoders (_observe); the speed bounds are divided by it
+        self.rate_gain = float(params.motion.rate_gain_prior)
+        self._sent: list[tuple] = []  # the last two commands: (t_s, q before, qdot sent)
 
     def _person_near(self, tool: np.ndarray) -> bool:
         """Speed and separation monitoring on the safety sensor's latest scan (none
@@ -66,15 +70,48 @@ class ArmMotion:
         except GraspFailure:
             self.arm.stop()
             raise
+        self._observe(q)
         return q
+
+    def _command(self, q_now: np.ndarray, qdot: np.ndarray, dt_s: float) -> None:
+        """Send joint rates ``qdot`` (clipped to the rate limits) for ``dt_s``, kept for
+        :meth:`_observe`; the encoder reading ``q_now`` is where they start."""
+        vmax = self.arm.max_velocity_rad_s
+        sent = np.clip(np.asarray(qdot, dtype=float), -vmax, vmax)
+        self.monitor.commanded(sent * dt_s)
+        self.arm.command_joint_velocities(sent, dt_s)
+        self._sent = [*self._sent[-1:], (self.t_s + dt_s, np.asarray(q_now, dtype=float), sent)]
+
+    def _observe(self, q: np.ndarray) -> None:
+        """The joints' rate gain from the encoders: after a command sent at the same rates
+        as the one before it (within 2 %, at least 0.05 rad/s: the joints' velocity had
+        settled on it), the rate the encoders measured over it along the command, over
+        the command; an exponential mean (weight 0.2) of those in [0.95, rate_gain_max],
+        kept at 1 or more (never faster than commanded). With the realistic joints the
+        steady gain is 1.083 (the tracking's catch-up of its lag: docs/grasping.md)."""
+        dt = self.params.servo.dt_s
+        if len(self._sent) < 2 or abs(self._sent[-1][0] - self.t_s) > 1e-9:
+            return
+        (t0, _, c0), (t1, q0, c1) = self._sent
+        if abs(t1 - t0 - dt) > 1e-9:  # not one command right after the other
+            return
+        n = float(np.linalg.norm(c1))
+        if np.max(np.abs(c1)) < 0.05 or np.linalg.norm(c1 - c0) > 0.02 * n:
+            return
+        ratio = float((np.asarray(q) - q0) @ c1 / (n * n * dt))
+        mp = self.params.motion
+        if 0.95 <= ratio <= mp.rate_gain_max:
+            self.rate_gain = max(1.0, 0.8 * self.rate_gain + 0.2 * ratio)
 
     def _speed_limit(self, tool: np.ndarray) -> float:
         """The speed the tool is commanded at most here: its bound (everywhere, or
         ISO 10218-1's reduced speed near the person: within the installation's zone
         around the hand-over point, or with a person sensed near,
-        :meth:`_person_near`) less ``speed_margin`` (``person_speed_margin`` near the
-        person) for the joint controllers' tracking, which overshoots a commanded rate
-        (by up to 16 % with the realistic joints). The reduced speed
+        :meth:`_person_near`) divided by the joints' rate gain the encoders measured
+        (:meth:`_observe`: the realistic joints run 8 % faster than commanded in steady
+        motion, which a fixed margin of 0.9 did not cover near the person: 0.25-0.27 m/s
+        measured) and less ``speed_margin`` (``person_speed_margin`` near the person)
+        for what is left. The reduced speed
         starts one control step's travel at full speed, plus ``zone_lead_s`` of it (the
         joint controllers' lag in slowing down), outside the zone, so no step enters it
         fast."""
@@ -83,8 +120,8 @@ class ArmMotion:
         near = self._person_near(tool)
         if near or np.linalg.norm(tool - self.person) < edge:
             bound = min(mp.v_person_m_s, self.rig.installation.person_speed_m_s)
-            return bound * mp.person_speed_margin
-        return mp.v_max_m_s * mp.speed_margin
+            return bound * mp.person_speed_margin / self.rate_gain
+        return mp.v_max_m_s * mp.speed_margin / self.rate_gain
 
     def _ticked(self, dt_s: float, tool: np.ndarray, speed_m_s: float) -> None:
         self.t_s += dt_s
@@ -159,9 +196,7 @@ class ArmMotion:
             q_next = q0 + s_new * dq
             q_now = self._encoders(arm.joint_positions())
             qdot, speed = self._bounded((q_next - q_now) / dt, v_lim)
-            vmax = arm.max_velocity_rad_s
-            self.monitor.commanded(np.clip(qdot, -vmax, vmax) * dt)
-            arm.command_joint_velocities(qdot, dt)
+            self._command(q_now, qdot, dt)
             s, sd = s_new, sd_new
             self._ticked(dt, tool, speed)
             if check is not None:
@@ -171,13 +206,13 @@ class ArmMotion:
         # rad short with the realistic joints)
         left = float(np.max(np.abs(np.asarray(q_goal) - arm.joint_positions())))
         for _ in range(int((2.0 + (1.5 * left / 0.2 if catch_up else 0.0)) / dt)):
-            err = np.asarray(q_goal) - self._encoders(arm.joint_positions())
+            q_now = self._encoders(arm.joint_positions())
+            err = np.asarray(q_goal) - q_now
             if np.max(np.abs(err)) < tol_rad:
                 break
             tool = (arm.hand_pose() @ self.T_e_t)[:3, 3]
             qdot, speed = self._bounded(np.clip(err / (2 * dt), -0.2, 0.2), self._speed_limit(tool))
-            self.monitor.commanded(qdot * dt)
-            arm.command_joint_velocities(qdot, dt)
+            self._command(q_now, qdot, dt)
             self._ticked(dt, tool, speed)
             if check is not None:
                 check()
@@ -217,10 +252,7 @@ class ArmMotion:
         if len(bad):
             self.arm.stop()
             raise GraspFailure("joint limit", f"joint {int(bad[0]) + 1} at {q[bad[0]]:.2f} rad")
-        self.monitor.commanded(
-            np.clip(qdot, -self.arm.max_velocity_rad_s, self.arm.max_velocity_rad_s) * dt_s
-        )
-        self.arm.command_joint_velocities(qdot, dt_s)
+        self._command(q, qdot, dt_s)
         self._ticked(dt_s, tool, float(np.linalg.norm(v_tool)))
 
     def tool_to(self, T_a_t_goal: np.ndarray, speed_m_s: float,

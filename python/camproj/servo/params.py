@@ -100,13 +100,18 @@ class MotionParams:
     clearance_m: float = 0.0  # an object wider than the opening less this is refused
     close_wait_s: float = 1.0  # the fingers closing
     release_wait_s: float = 0.5
-    # every motion keeps to this share of the tool's speed bound: the joint controllers
-    # overshoot a commanded rate by up to 8 % (measured on the default scene's tool.csv)
+    # every motion keeps to this share of the tool's speed bound, after the joints'
+    # measured rate gain (ArmMotion.rate_gain) is taken out: what is left covers the
+    # gain's estimate and the Jacobian's linearisation over a step
     speed_margin: float = 0.9
-    # the reduced speed near the person keeps to this share instead: its safety bound
-    # admits no overshoot, and trials measured 0.25-0.26 m/s at 0.9 (up to 16 % over the
-    # command with the realistic joints' lag), so 0.8 x 0.25 leaves that much room
-    person_speed_margin: float = 0.8
+    # the same in the person zone: ISO 10218-1's bound admits no overshoot
+    person_speed_margin: float = 0.95
+    # the joints' rate gain (true joint rate over the commanded, in steady motion) assumed
+    # until the encoders have measured it (ArmMotion._observe): above the 1.083 measured
+    # on the empty rig (realistic joints, tests/test_ready.py), so the first steps of a
+    # trial err slow; the estimate is kept within [1, rate_gain_max]
+    rate_gain_prior: float = 1.1
+    rate_gain_max: float = 1.3
     # the reduced speed starts this much earlier (s at full speed) than one control step
     # before the person zone: the joints' lag in slowing down (0.34 m/s measured on
     # entering the zone in scene 14001's carry with none)

@@ -101,36 +101,19 @@ def test_true_tool_speed_near_the_person_stays_under_the_iso_bound():
     entering the zone at full speed from outside it, and a straight tool motion inside
     it asked for twice the bound. The motions do reach the bound's neighbourhood (not
     a test passed by standing still), and the joints' rate gain was measured."""
-    from camproj.frames import transform_points
-    from camproj.servo.motion import ArmMotion
-
-    class _HE:  # the motions below use no hand–eye calibration
-        T_e_c = np.eye(4)
+    from camproj.eval.speed import joint_rate_ratios, zone_entry_speeds
 
     with SimRig(parse_scene({"name": "empty", "objects": []})) as rig:
-        arm = rig.arm
-        ready = np.asarray(DEFAULT.start.ready_q)
-        arm.reset_to(ready)
-        motion = ArmMotion(rig, _HE())
-        rows = [(0.0, rig.truth.T_table_t()[:3, 3].copy())]
-        motion.on_tick = lambda: rows.append((motion.t_s, rig.truth.T_table_t()[:3, 3].copy()))
-        motion.move_joints(ready + [-1.6, 0.5, 0.0, 0.6, 0.0, -0.3, 0.5])  # out of the zone
-        motion.move_joints(ready)  # and back into it at full speed
-        T = arm.hand_pose() @ motion.T_e_t
-        T[:3, 3] += [0.25, 0.3, -0.2]
-        motion.tool_to(T, 0.5)
-        handover = transform_points(rig.truth.T_table_arm(),
-                                    np.asarray(rig.installation.handover_a_m))  # fmt: skip
-        radius = rig.installation.person_radius_m
-    t = np.array([r[0] for r in rows])
-    p = np.array([r[1] for r in rows])
-    speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(t)
-    inside = np.linalg.norm(p - handover, axis=1) < radius
-    near = inside[1:] | inside[:-1]
+        z = zone_entry_speeds(rig)
+        ratio = joint_rate_ratios(rig, np.array([0.2, 0.2, -0.1, 0.3, 0.2, -0.2, 0.3]))
+    speed, near = z["speed_m_s"], z["near"]
     assert near.sum() > 20 and (~near).sum() > 5
     assert speed[~near].max() > 0.4  # it came in fast
     assert 0.2 < speed[near].max() <= 0.25, float(speed[near].max())
-    assert 1.0 < motion.rate_gain < DEFAULT.motion.rate_gain_prior
+    # the joints do run faster than commanded, and the motion measured it
+    assert ratio[-1] > 1.02
+    assert 1.0 < z["rate_gain"] < DEFAULT.motion.rate_gain_prior
+    assert abs(z["rate_gain"] - ratio[-1]) < 0.02
 
 
 @pytest.fixture(scope="module")

@@ -179,8 +179,9 @@ def servo_to_goal(
     frame (``he.T_w_a``) places the viewpoint and checks that the goal and the grasp
     are reachable, and nothing else: the goal pose, the goal image and the servo use
     only the wrist camera, the arrow and the encoders (the seed's Sec. 4 point).
-    ``others``: the other detections (kept for the occlusion check, not yet used:
-    below). ``on_step(run)`` is called after each control step (the
+    ``others``: the other detections (with the target, what may hide the arrow from the
+    ready pose or a viewpoint: :func:`camproj.servo.viewpoint.hidden`). ``on_step(run)``
+    is called after each control step (the
     evaluator's hook; the loop never reads it).
 
     Faults (:mod:`camproj.servo.safety`): every wrist frame of the servo is checked for
@@ -218,11 +219,8 @@ def servo_to_goal(
             continue
         run = GraspRun(plan["goal"], pts_w, goal_image(pts_w, T_w_cgoal, K), T_w_cgoal, controller,
                        start=start)  # fmt: skip
-        # not yet [obj, *others]: with the occlusion check (viewpoint.hidden) the default
-        # scene's object 4 took a viewpoint and ended at 2.14 px (tests/test_ready.py's
-        # bound 2.0), though it fixed clutter scene 28005 (docs/grasping.md)
         q_start = _start_joints(arm, he, plan, pts_w, cal.plane_w, run.goal_px, start,
-                                start_seed, params, None)  # fmt: skip
+                                start_seed, params, [obj, *(others or [])])  # fmt: skip
         if isinstance(q_start, str):
             tried.append(q_start)
             continue

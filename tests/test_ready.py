@@ -94,6 +94,28 @@ def _check_tool_csv(path, v_max):
     return t, p
 
 
+def test_true_tool_speed_near_the_person_stays_under_the_iso_bound():
+    """The tool's true speed (the simulator's tool pose at every control step, as in
+    tool.csv) within 0.5 m of the hand-over point is at most 0.25 m/s (ISO 10218-1)
+    with the realistic joints, which run faster than commanded and lag: a gross motion
+    entering the zone at full speed from outside it, and a straight tool motion inside
+    it asked for twice the bound. The motions do reach the bound's neighbourhood (not
+    a test passed by standing still), and the joints' rate gain was measured."""
+    from camproj.eval.speed import joint_rate_ratios, zone_entry_speeds
+
+    with SimRig(parse_scene({"name": "empty", "objects": []})) as rig:
+        z = zone_entry_speeds(rig)
+        ratio = joint_rate_ratios(rig, np.array([0.2, 0.2, -0.1, 0.3, 0.2, -0.2, 0.3]))
+    speed, near = z["speed_m_s"], z["near"]
+    assert near.sum() > 20 and (~near).sum() > 5
+    assert speed[~near].max() > 0.4  # it came in fast
+    assert 0.2 < speed[near].max() <= 0.25, float(speed[near].max())
+    # the joints do run faster than commanded, and the motion measured it
+    assert ratio[-1] > 1.02
+    assert 1.0 < z["rate_gain"] < DEFAULT.motion.rate_gain_prior
+    assert abs(z["rate_gain"] - ratio[-1]) < 0.02
+
+
 @pytest.fixture(scope="module")
 def rig_setup_default(calibration):
     from camproj.app.setup import rig_setup

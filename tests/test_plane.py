@@ -30,6 +30,41 @@ def test_cpp_equals_the_twin_and_finds_the_table(seed, elevation):
     assert a["plane"][3] > 0 and a["plane"][1] < 0  # toward the camera, below it
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_cpp_equals_the_twin_on_the_recorded_path_input(seed):
+    """The depth-only path's input to the plane (defects, flying pixels removed, holes
+    filled): the C++ refinement's four-lane sums (plane.hpp, issue #18) against the twin's
+    pairwise numpy sums. Measured: planes 1e-11 apart, equal inlier counts, RMS 2e-10."""
+    depth = _core.fill_surface_holes(_core.remove_flying_pixels(ref.defective_table_depth(seed)))
+    K = ref_cloud.make_table_scene(seed=seed).K
+    a, b = _core.fit_support_plane(depth, K), ref.fit_support_plane(depth, K)
+    assert a["hypothesis_inliers"] == b["hypothesis_inliers"] > 3000
+    assert abs(a["inliers"] - b["inliers"]) <= 2 and a["inliers"] > 200_000
+    assert np.abs(a["plane"] - b["plane"]).max() < 1e-9
+    assert a["rms_m"] == pytest.approx(b["rms_m"], abs=1e-8)
+
+
+def test_the_row_kernels_give_the_same_fit():
+    """CAMPROJ_PLANE_ISA=baseline forces the plain row kernel of the refinement (the
+    default picks AVX2 where the CPU has it): the same bits (cpp/src/plane_rows.hpp)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json; from camproj import _core; from camproj.reference import plane, cloud;"
+        "d = plane.defective_table_depth(0); r = _core.fit_support_plane(d, "
+        "cloud.make_table_scene().K); print(json.dumps([list(r['plane']), r['inliers'], "
+        "r['rms_m']]))"
+    )
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True, env=dict(os.environ, CAMPROJ_PLANE_ISA=isa))
+            for isa in ("baseline", "")]  # fmt: skip
+    a, b = (json.loads(r.stdout) for r in runs)
+    assert a == b and a[1] > 200_000
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_refinement_improves_on_the_ransac_hypothesis_in_noisy_depth(seed):
     sc = ref_cloud.make_table_scene(n_holes=0)

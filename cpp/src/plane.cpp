@@ -5,11 +5,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "plane_rows.hpp"
 #include "simd.hpp"
 
 namespace camproj::plane {
@@ -56,6 +58,89 @@ void check(const Eigen::Matrix3d& K, const PlaneFitParams& p) {
 }
 
 }  // namespace
+
+namespace detail {
+
+void moments_row_plain(const float* z, const double* a, const double* na, int n, const RowArgs& r,
+                       Lanes& acc) {
+  for (int u0 = 0; u0 < n; u0 += kLanes) {
+    for (int l = 0; l < kLanes; ++l) {
+      const int u = u0 + l;
+      const float zf = z[u];
+      if (!valid_depth(zf)) continue;
+      const double zz = zf;
+      if (!(std::abs(zz * (na[u] + r.nb) + r.d) < r.inlier_m)) continue;
+      const double dx = zz * a[u] - r.c0x, dy = zz * r.bv - r.c0y, dz = zz - r.c0z;
+      acc[0][l] += dx;
+      acc[1][l] += dy;
+      acc[2][l] += dz;
+      acc[3][l] += dx * dx;
+      acc[4][l] += dx * dy;
+      acc[5][l] += dx * dz;
+      acc[6][l] += dy * dy;
+      acc[7][l] += dy * dz;
+      acc[8][l] += dz * dz;
+      acc[9][l] += 1.0;
+    }
+  }
+}
+
+#if CAMPROJ_AVX2
+CAMPROJ_AVX2_TARGET void moments_row_avx2(const float* z, const double* a, const double* na, int n,
+                                          const RowArgs& r, Lanes& acc) {
+  __m256d t[kMoments];
+  for (int q = 0; q < kMoments; ++q) t[q] = _mm256_loadu_pd(acc[q]);
+  const __m256d nb = _mm256_set1_pd(r.nb), d = _mm256_set1_pd(r.d);
+  const __m256d lim = _mm256_set1_pd(r.inlier_m), bv = _mm256_set1_pd(r.bv);
+  const __m256d c0x = _mm256_set1_pd(r.c0x), c0y = _mm256_set1_pd(r.c0y);
+  const __m256d c0z = _mm256_set1_pd(r.c0z), sign = _mm256_set1_pd(-0.0);
+  const __m256d one = _mm256_set1_pd(1.0);
+  const __m128i zero = _mm_setzero_si128(), inf_bits = _mm_set1_epi32(0x7f800000);
+  for (int u0 = 0; u0 < n; u0 += kLanes) {
+    const __m128 zf = _mm_loadu_ps(z + u0);
+    // finite and > 0, on the bits: 0 < bits < +inf's (negatives, -0 and NaNs fall outside)
+    const __m128i zi = _mm_castps_si128(zf);
+    const __m128i ok = _mm_and_si128(_mm_cmpgt_epi32(zi, zero), _mm_cmplt_epi32(zi, inf_bits));
+    const __m256d ok4 = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(ok));
+    const __m256d zz = _mm256_cvtps_pd(zf);  // NaN or inf in a lane that ok4 drops
+    const __m256d h =
+        _mm256_add_pd(_mm256_mul_pd(zz, _mm256_add_pd(_mm256_loadu_pd(na + u0), nb)), d);
+    const __m256d in =
+        _mm256_and_pd(ok4, _mm256_cmp_pd(_mm256_andnot_pd(sign, h), lim, _CMP_LT_OQ));
+    const __m256d dx =
+        _mm256_and_pd(in, _mm256_sub_pd(_mm256_mul_pd(zz, _mm256_loadu_pd(a + u0)), c0x));
+    const __m256d dy = _mm256_and_pd(in, _mm256_sub_pd(_mm256_mul_pd(zz, bv), c0y));
+    const __m256d dz = _mm256_and_pd(in, _mm256_sub_pd(zz, c0z));
+    t[0] = _mm256_add_pd(t[0], dx);
+    t[1] = _mm256_add_pd(t[1], dy);
+    t[2] = _mm256_add_pd(t[2], dz);
+    t[3] = _mm256_add_pd(t[3], _mm256_mul_pd(dx, dx));
+    t[4] = _mm256_add_pd(t[4], _mm256_mul_pd(dx, dy));
+    t[5] = _mm256_add_pd(t[5], _mm256_mul_pd(dx, dz));
+    t[6] = _mm256_add_pd(t[6], _mm256_mul_pd(dy, dy));
+    t[7] = _mm256_add_pd(t[7], _mm256_mul_pd(dy, dz));
+    t[8] = _mm256_add_pd(t[8], _mm256_mul_pd(dz, dz));
+    t[9] = _mm256_add_pd(t[9], _mm256_and_pd(in, one));
+  }
+  for (int q = 0; q < kMoments; ++q) _mm256_storeu_pd(acc[q], t[q]);
+}
+#endif
+
+MomentsRow moments_row() {
+  static const MomentsRow chosen = [] {
+    const char* isa = std::getenv("CAMPROJ_PLANE_ISA");
+    const bool baseline = isa != nullptr && std::string(isa) == "baseline";
+#if CAMPROJ_AVX2
+    if (!baseline && __builtin_cpu_supports("avx2")) return &moments_row_avx2;
+#else
+    (void)baseline;
+#endif
+    return &moments_row_plain;
+  }();
+  return chosen;
+}
+
+}  // namespace detail
 
 int adaptive_iterations(double inlier_fraction, double confidence, int cap) {
   const double w3 = inlier_fraction * inlier_fraction * inlier_fraction;
@@ -135,38 +220,47 @@ PlaneFit fit_support_plane(const ConstFMap& depth, const Eigen::Matrix3d& K,
   fit.hypothesis_inliers = best_count;
 
   // 3. refinement on the full image
-  std::vector<double> na(static_cast<std::size_t>(W));
+  // per pass: the pass's columns (every step-th) packed and padded with holes (z = 0) to a
+  // multiple of kLanes, so that the row kernel runs whole blocks; a full-resolution row
+  // is read in place when W is such a multiple
+  using detail::kLanes;
+  using detail::kMoments;
+  const detail::MomentsRow moments_row = detail::moments_row();
+  const std::size_t wp = static_cast<std::size_t>((W + kLanes - 1) / kLanes * kLanes);
+  std::vector<double> as(wp, 0.0), nas(wp, 0.0);
+  std::vector<float> zrow(wp, 0.0f);
   for (int r = 0; r < p.refine_iterations; ++r) {
     const Eigen::Vector3d n = fit.plane.head<3>();
     const double d = fit.plane[3];
     const Eigen::Vector3d c0 = -d * n;
-    double s[3] = {0, 0, 0}, ss[6] = {0, 0, 0, 0, 0, 0};
-    std::int64_t k = 0;
-    for (Eigen::Index u = 0; u < W; ++u) na[u] = n[0] * a[u];
     // every pass but the last on every 2nd row and column: the last one decides
     const Eigen::Index step = r + 1 < p.refine_iterations ? 2 : 1;
-    for (Eigen::Index v = 0; v < H; v += step) {
-      const double bv = b[v], nb = n[1] * bv + n[2];
-      const float* row = depth.data() + v * W;
-      for (Eigen::Index u = 0; u < W; u += step) {
-        const float zf = row[u];
-        if (!valid_depth(zf)) continue;
-        const double z = zf;
-        if (!(std::abs(z * (na[u] + nb) + d) < p.inlier_m)) continue;
-        const double x = z * a[u], y = z * bv;
-        const double dx = x - c0[0], dy = y - c0[1], dz = z - c0[2];
-        s[0] += dx;
-        s[1] += dy;
-        s[2] += dz;
-        ss[0] += dx * dx;
-        ss[1] += dx * dy;
-        ss[2] += dx * dz;
-        ss[3] += dy * dy;
-        ss[4] += dy * dz;
-        ss[5] += dz * dz;
-        ++k;
-      }
+    const Eigen::Index nu = (W + step - 1) / step;
+    const int n_cols = static_cast<int>((nu + kLanes - 1) / kLanes * kLanes);
+    const bool in_place = step == 1 && n_cols == W;
+    for (Eigen::Index j = 0; j < nu; ++j) {
+      as[j] = a[j * step];
+      nas[j] = n[0] * as[j];
     }
+    detail::Lanes lanes = {};
+    for (Eigen::Index v = 0; v < H; v += step) {
+      const float* row = depth.data() + v * W;
+      if (!in_place) {
+        for (Eigen::Index j = 0; j < nu; ++j) zrow[j] = row[j * step];
+        for (Eigen::Index j = nu; j < n_cols; ++j) zrow[j] = 0.0f;
+      }
+      const double bv = b[v];
+      const detail::RowArgs args{bv, n[1] * bv + n[2], d, p.inlier_m, c0[0], c0[1], c0[2]};
+      moments_row(in_place ? row : zrow.data(), as.data(), nas.data(), n_cols, args, lanes);
+    }
+    // the lanes added in lane order (the same bits whichever row kernel ran)
+    double sums[kMoments] = {};
+    for (int q = 0; q < kMoments; ++q) {
+      for (int l = 0; l < kLanes; ++l) sums[q] += lanes[q][l];
+    }
+    const std::int64_t k = static_cast<std::int64_t>(sums[9]);
+    const double* s = sums;
+    const double* ss = sums + 3;
     if (k < 3) break;
     const double inv = 1.0 / static_cast<double>(k);
     const Eigen::Vector3d mean_d(s[0] * inv, s[1] * inv, s[2] * inv);

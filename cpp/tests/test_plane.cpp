@@ -4,8 +4,10 @@
 
 #include <cmath>
 #include <cstdint>
+#include <vector>
 
 #include "camproj/plane.hpp"
+#include "plane_rows.hpp"
 #include "scene.hpp"
 
 namespace plane = camproj::plane;
@@ -55,3 +57,65 @@ TEST(Plane, NoSurfaceBelowTheCameraIsNotFound) {
       plane::fit_support_plane(camproj::ConstFMap(depth.data(), 240, 320), K, {});
   EXPECT_FALSE(fit.found);
 }
+
+TEST(Plane, NonReadingsCountAsHolesInTheRefinement) {
+  // the refinement's lane sums test a reading on its bits: NaN, +-inf, negative and -0
+  // readings must give the fit of the same map with zeros there, bit for bit
+  camproj::testing::Scene s = make_scene({{-0.1, 0.0, 0.15, 0.12, 0.10}});
+  Rng rng(7);
+  camproj::RowMajorF odd = s.depth_m, zeros = s.depth_m;
+  const float bad[5] = {NAN, INFINITY, -INFINITY, -0.5f, -0.0f};
+  for (int i = 0; i < odd.size(); ++i) {
+    if (rng.uniform() < 0.05) {
+      odd.data()[i] = bad[i % 5];
+      zeros.data()[i] = 0.f;
+    }
+  }
+  const plane::PlaneFit a =
+      plane::fit_support_plane(camproj::ConstFMap(odd.data(), s.H, s.W), s.K, {});
+  const plane::PlaneFit b =
+      plane::fit_support_plane(camproj::ConstFMap(zeros.data(), s.H, s.W), s.K, {});
+  ASSERT_TRUE(a.found && b.found);
+  EXPECT_EQ(a.inliers, b.inliers);
+  EXPECT_GT(a.inliers, 150000);
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(a.plane[k], b.plane[k]);
+  EXPECT_EQ(a.rms_m, b.rms_m);
+}
+
+#if CAMPROJ_AVX2
+TEST(Plane, RowKernelsAgreeBitForBit) {
+  // the refinement's AVX2 row kernel against the plain one, on rows of readings, holes and
+  // non-readings, a band of them within inlier_m of the plane
+  if (!__builtin_cpu_supports("avx2")) GTEST_SKIP() << "no AVX2 on this CPU";
+  namespace detail = plane::detail;
+  Rng rng(3);
+  const int n = 640;
+  std::vector<float> z(n);
+  std::vector<double> a(n), na(n);
+  const float bad[4] = {NAN, INFINITY, -1.0f, -0.0f};
+  for (int trial = 0; trial < 50; ++trial) {
+    const detail::RowArgs r{
+        rng.uniform(-0.5, 0.5), rng.uniform(-1.0, -0.2), rng.uniform(0.3, 1.5), 0.01,
+        rng.uniform(-0.1, 0.1), rng.uniform(-0.6, 0.6),  rng.uniform(-0.6, 0.6)};
+    const double nx = rng.uniform(-0.1, 0.1);
+    for (int u = 0; u < n; ++u) {
+      a[u] = (u - 319.5) / 525.0;
+      na[u] = nx * a[u];
+      // on the plane z (na + nb) + d = 0, give or take 2 cm
+      const double on = -r.d / (na[u] + r.nb);
+      z[u] = static_cast<float>(on + rng.uniform(-0.02, 0.02));
+      if (rng.uniform() < 0.1) z[u] = bad[u % 4];
+      if (rng.uniform() < 0.1) z[u] = 0.0f;
+    }
+    detail::Lanes plain = {}, avx2 = {};
+    for (int rep = 0; rep < 3; ++rep) {  // sums carried over rows, as over an image
+      detail::moments_row_plain(z.data(), a.data(), na.data(), n, r, plain);
+      detail::moments_row_avx2(z.data(), a.data(), na.data(), n, r, avx2);
+    }
+    for (int q = 0; q < detail::kMoments; ++q) {
+      for (int l = 0; l < detail::kLanes; ++l) ASSERT_EQ(plain[q][l], avx2[q][l]) << q << " " << l;
+    }
+    EXPECT_GT(plain[9][0], 0.0);
+  }
+}
+#endif

@@ -30,7 +30,14 @@
 //    new N is C's eigenvector of least eigenvalue (Eigen SelfAdjointEigenSolver), which is
 //    the last right singular vector of the centred stacked points; d = -(N·m), signed d > 0.
 //    The inlier test of a pass is evaluated as |z (f(nx a_u) + (ny b_v + nz)) + d| (the
-//    same plane, its products grouped per column and per row).
+//    same plane, its products grouped per column and per row). The sums run in four
+//    lanes: the k-th pixel of a row the pass reads goes to lane k mod 4, each lane sums in
+//    raster order, and the four lanes are added in lane order at the end of the pass
+//    (cpp/src/plane_rows.hpp: one AVX2 register where the CPU has it, a plain loop
+//    elsewhere, the same bits; issue #18: 17.2M instructions a call on a recorded Kinect
+//    frame before, 6.4M after). The order is not the numpy twin's (pairwise sums), so the
+//    planes agree to rounding, and the inlier counts to the pixels that rounding moves
+//    across the threshold.
 //    A pass with fewer than 3 inliers stops the refinement.
 // Result: found (a hypothesis won), plane, hypothesis_inliers (its score over S), inliers
 // (k of the last refinement pass, over the full image) and rms_m (sqrt of the least

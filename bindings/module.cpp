@@ -19,6 +19,7 @@ void expose_vocab(py::module_& m);
 void expose_ferns(py::module_& m);
 void expose_coersu(py::module_& m);
 void expose_holes(py::module_& m);
+void expose_dots(py::module_& m);
 }  // namespace camproj::bindings
 
 PYBIND11_MODULE(_core, m) {
@@ -46,4 +47,5 @@ PYBIND11_MODULE(_core, m) {
   camproj::bindings::expose_ferns(m);
   camproj::bindings::expose_coersu(m);
   camproj::bindings::expose_holes(m);
+  camproj::bindings::expose_dots(m);
 }

@@ -548,6 +548,20 @@ def _holes(s: Source) -> Call:
                 lambda r, a: _is(r, a["depth_m"].shape, np.float32))  # fmt: skip
 
 
+def _recentre(s: Source) -> Call:
+    rng = _rng(s)
+    H, W = _size(s, 1, 40)
+    N = s.int(0, 5)
+    args = {
+        "img": A(_image(rng, (H, W))),
+        "px": A(rng.uniform(-5, max(H, W) + 5, size=(N, 2))),
+        "radius_px": A(rng.integers(0, 12, size=N).astype(np.int32)),
+        "min_peak": Arg(s.float_in(0.0, 100.0), "float"),
+    }
+    return Call("recentre_on_dots", _core.recentre_on_dots, args, 3,
+                lambda r, a: _is(r, (len(a["px"]), 2), np.float64))  # fmt: skip
+
+
 def _separate(s: Source) -> Call:
     rng = _rng(s)
     H, W = _size(s, 1, 32)
@@ -888,6 +902,7 @@ BUILDERS: dict[str, Callable[[Source], Call]] = {
     "fit_support_plane": _plane_fit,
     "remove_flying_pixels": _flying,
     "fill_surface_holes": _holes,
+    "recentre_on_dots": _recentre,
     "separate_regions": _separate,
     "VocabTree": _vocab_tree,
     "VocabDatabase": _vocab_database,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from camproj import _core
 from camproj.calib.calibration import Calibration
 from camproj.rig.protocols import Rig
 from camproj.servo.params import DEFAULT, GraspParams
@@ -112,22 +113,24 @@ def dots_fully_lit(
 
 
 def recentre_on_dots(
-    img: np.ndarray, px: np.ndarray, radius_px: np.ndarray, params: GraspParams = DEFAULT
-) -> np.ndarray:
+    img: np.ndarray, px: np.ndarray, radius_px: np.ndarray, params: GraspParams = DEFAULT,
+    kernel: object = None,
+) -> np.ndarray:  # fmt: skip
     """Each tracked point moved to the intensity centroid of its dot in ``img`` alone (the
     window's background the median of its border, :func:`dot_centroid`). KLT runs frame
     to frame, so its small errors add up over a servo run (about 1 px in 100 steps while
     the dots grow); this keeps the points on the dots. A window without a clear dot (its
     peak less than half the arrow's Hough threshold above the background) leaves its
-    point as KLT put it."""
-    out = np.array(px, dtype=float)
-    for i, ((x, y), r) in enumerate(zip(out, np.asarray(radius_px, dtype=int))):
-        c = dot_centroid(
-            img, x, y, int(r), background=None, min_peak=params.arrow.hough_threshold / 2
-        )
-        if c is not None:
-            out[i] = c
-    return out
+    point as KLT put it.
+
+    ``img``: the grey uint8 view. ``kernel``: ``camproj._core.recentre_on_dots`` (default;
+    cpp/include/camproj/dots.hpp) or its numpy twin
+    ``camproj.reference.dots.recentre_on_dots`` (one :func:`dot_centroid` per point, the
+    code this function ran before issue #18); they agree bit for bit."""
+    kernel = kernel or _core.recentre_on_dots
+    r = np.asarray(radius_px, dtype=int).astype(np.int32)
+    pts = np.ascontiguousarray(px, dtype=np.float64)
+    return kernel(img, pts, r, min_peak=params.arrow.hough_threshold / 2)
 
 
 def find_dots(

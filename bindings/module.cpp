@@ -20,6 +20,7 @@ void expose_ferns(py::module_& m);
 void expose_coersu(py::module_& m);
 void expose_holes(py::module_& m);
 void expose_dots(py::module_& m);
+void expose_pnp(py::module_& m);
 }  // namespace camproj::bindings
 
 PYBIND11_MODULE(_core, m) {
@@ -48,4 +49,5 @@ PYBIND11_MODULE(_core, m) {
   camproj::bindings::expose_coersu(m);
   camproj::bindings::expose_holes(m);
   camproj::bindings::expose_dots(m);
+  camproj::bindings::expose_pnp(m);
 }

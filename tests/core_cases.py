@@ -562,6 +562,34 @@ def _recentre(s: Source) -> Call:
                 lambda r, a: _is(r, (len(a["px"]), 2), np.float64))  # fmt: skip
 
 
+def _refine_pose(s: Source) -> Call:
+    rng = _rng(s)
+    N = s.int(3, 8)
+    X = np.column_stack([rng.uniform(-0.1, 0.1, (N, 2)), np.zeros(N)])
+    R0, t0 = _rotation(rng) if s.chance(30) else np.eye(3), np.array([0.0, 0.0, 0.6])
+    K = _K(s, 640, 480)
+    Y = X @ R0.T + t0
+    px = Y[:, :2] / Y[:, 2:] * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
+    args = {
+        "points": A(X),
+        "px": A(px + rng.normal(0, 0.5, px.shape)),
+        "K": A(K),
+        "dist": A(rng.normal(0, 0.05, 5)),
+        "R0": A(R0),
+        "t0": A(t0 + rng.normal(0, 0.01, 3)),
+        "max_iterations": Arg(s.int(1, 60), "int"),
+        "step_tol": Arg(s.float_in(0.0, 1e-6), "float"),
+    }
+
+    def check(r: object, a: dict) -> None:
+        assert isinstance(r, tuple) and len(r) == 5 and isinstance(r[0], bool)
+        _is(r[1], (3, 3), np.float64)
+        _is(r[2], (3,), np.float64)
+        assert isinstance(r[3], int) and isinstance(r[4], float)
+
+    return Call("refine_pose", _core.refine_pose, args, 6, check)
+
+
 def _separate(s: Source) -> Call:
     rng = _rng(s)
     H, W = _size(s, 1, 32)
@@ -903,6 +931,7 @@ BUILDERS: dict[str, Callable[[Source], Call]] = {
     "remove_flying_pixels": _flying,
     "fill_surface_holes": _holes,
     "recentre_on_dots": _recentre,
+    "refine_pose": _refine_pose,
     "separate_regions": _separate,
     "VocabTree": _vocab_tree,
     "VocabDatabase": _vocab_database,

@@ -76,7 +76,8 @@ def nearest_rotation(M: np.ndarray) -> np.ndarray:
     """The rotation matrix nearest ``M`` in the Frobenius norm (SVD projection onto
     SO(3)): the rotation of a chordal mean of rotations."""
     U, _, Vt = np.linalg.svd(M)
-    return U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    U[:, 2] *= np.linalg.det(U @ Vt)  # U diag(1, 1, det): the same products, no 3x3 diag
+    return U @ Vt
 
 
 def quat_from_R(R: np.ndarray) -> tuple[float, float, float, float]:

@@ -6,7 +6,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from camproj.frames import inv_T, make_T, nearest_rotation
+from camproj import _core
+from camproj.frames import nearest_rotation
 from camproj.servo.failures import GraspFailure
 
 
@@ -58,28 +59,66 @@ class PoseEstimator:
         self.last_pnp: np.ndarray | None = None
 
     def update(self, px: np.ndarray, T_a_c: np.ndarray) -> np.ndarray:
-        prior = None if self.T_w_a is None else self.T_w_a @ T_a_c
-        if prior is None:
+        """The camera pose ``T_w_c`` of this frame (class docstring). After the first
+        frame, the PnP refinement starts from the odometry's prior ``Â T_a_c`` and is
+        ``camproj._core.refine_pose`` (cpp/include/camproj/pnp.hpp: OpenCV's
+        ``solvePnP`` objective, Levenberg-Marquardt in C++) where ``dist`` has the five
+        coefficients it models, else ``cv2.solvePnP`` (SOLVEPNP_ITERATIVE, the guess).
+        The same values as before issue #18 (``camproj.reference.pose``) to the two
+        minimisers' stopping points (tests/test_servo_pose.py), with fewer temporaries.
+        """
+        if self.T_w_a is None:
             best = pnp_above_table(self.points_w, px, self.K, self.dist)
-            ok = best is not None
-            if ok:
-                _, rv, tv = best
+            if best is None:
+                raise GraspFailure("features lost", "the pose could not be estimated")
+            _, rv, tv = best
+            R_cw, t_cw = cv2.Rodrigues(rv)[0], tv.reshape(3)
         else:
-            T = inv_T(prior)
-            rv0, tv0 = cv2.Rodrigues(T[:3, :3])[0], T[:3, 3].reshape(3, 1).copy()
-            ok, rv, tv = cv2.solvePnP(
-                self.points_w, px, self.K, self.dist, rv0, tv0, useExtrinsicGuess=True,
-                flags=cv2.SOLVEPNP_ITERATIVE,
+            prior = self.T_w_a @ T_a_c  # T_w_c
+            R0 = prior[:3, :3].T
+            t0 = -R0 @ prior[:3, 3]
+            R_cw, t_cw = self._pnp(px, R0, t0)
+        R_wc = R_cw.T
+        T_w_c = _rigid(R_wc, -R_wc @ t_cw)
+        self.last_pnp = T_w_c
+        R_ac = T_a_c[:3, :3]
+        A = T_w_c @ _rigid(R_ac.T, -R_ac.T @ T_a_c[:3, 3])
+        d = px - px.mean(axis=0)
+        size = float(np.sqrt((d * d).sum(axis=1)).mean())
+        w = (size / 100.0) ** 4
+        f = self.forget
+        self._W = f * self._W + w
+        self._R = f * self._R + w * A[:3, :3]
+        self._t = f * self._t + w * A[:3, 3]
+        self.T_w_a = _rigid(nearest_rotation(self._R), self._t / self._W)
+        return self.T_w_a @ T_a_c
+
+    def _pnp(self, px: np.ndarray, R0: np.ndarray, t0: np.ndarray):
+        """(R_c_w, t_c_w) of this frame's points from the guess (R0, t0)."""
+        dist = np.asarray(self.dist, dtype=np.float64)
+        if dist.size == 5:
+            ok, R, t, _, _ = _core.refine_pose(
+                np.ascontiguousarray(self.points_w, dtype=np.float64),
+                np.ascontiguousarray(px, dtype=np.float64), np.ascontiguousarray(self.K),
+                np.ascontiguousarray(dist.reshape(5)), np.ascontiguousarray(R0), t0,
             )  # fmt: skip
+        else:
+            rv0 = cv2.Rodrigues(R0)[0]
+            ok, rv, tv = cv2.solvePnP(
+                self.points_w, px, self.K, self.dist, rv0, t0.reshape(3, 1).copy(),
+                useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE,
+            )  # fmt: skip
+            R, t = (cv2.Rodrigues(rv)[0], tv.reshape(3)) if ok else (None, None)
         if not ok:
             raise GraspFailure("features lost", "the pose could not be estimated")
-        T_w_c = inv_T(make_T(cv2.Rodrigues(rv)[0], tv.reshape(3)))
-        self.last_pnp = T_w_c
-        A = T_w_c @ inv_T(T_a_c)
-        size = float(np.linalg.norm(px - px.mean(axis=0), axis=1).mean())
-        w = (size / 100.0) ** 4
-        self._W = self.forget * self._W + w
-        self._R = self.forget * self._R + w * A[:3, :3]
-        self._t = self.forget * self._t + w * A[:3, 3]
-        self.T_w_a = make_T(nearest_rotation(self._R), self._t / self._W)
-        return self.T_w_a @ T_a_c
+        return R, t
+
+
+def _rigid(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The 4x4 rigid transform of (R, t) (:func:`camproj.frames.make_T` with one array
+    written instead of an identity filled in)."""
+    T = np.empty((4, 4))
+    T[:3, :3] = R
+    T[:3, 3] = t
+    T[3] = (0.0, 0.0, 0.0, 1.0)
+    return T

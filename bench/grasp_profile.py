@@ -3,6 +3,7 @@ physics, planning, grading (issue #18 item 5).
 
     python bench/grasp_profile.py [--scene-seed 7000] [--start ready|random]
                                   [--controller sipvs] [--start-seed 0] [--json FILE]
+                                  [--record DIR]
 
 Runs one trial of the grasp study (:func:`camproj.trials.grasp_study.grasp_trial`, the
 rig's cached calibrations, realistic sensors) with the functions below wrapped by
@@ -11,7 +12,11 @@ timers; each wall-clock interval goes to the innermost wrapped function's catego
 by the servo's steps plus the motion's ticks (both at the 20 Hz control rate). The
 control law plus tracking (pose estimate, law, KLT, re-centring on the dots) is timed
 per servo step on its own: the issue's bound is 1 ms. Timings are printed, never
-asserted.
+asserted. ``--record DIR`` saves the inputs of the tracking step's two Python parts at
+servo step ``RECORD_STEP`` (``servo_step.png``: the grey wrist view ``recentre_on_dots``
+got; ``servo_step.json``: its points and radii, and the pose estimator's state and
+arguments before its update): the recorded inputs of the bench entry
+``servo_tracking_step`` (bench/entries_servo.py, bench/data/).
 """
 
 from __future__ import annotations
@@ -58,6 +63,7 @@ TARGETS = [
     ("camproj.eval.grasp", "GraspTruth.for_detection", "grading (truth)"),
 ]
 TRACKING = ("recentre_on_dots", "klt_track", "PoseEstimator.update", "law")
+RECORD_STEP = 20  # the servo step whose tracking inputs --record saves (0-based)
 
 
 class Timers:
@@ -110,6 +116,48 @@ def install(timers: Timers) -> None:
     loop._controller = controller
 
 
+def record(out_dir: Path) -> None:
+    """Save the inputs of recentre_on_dots and PoseEstimator.update at RECORD_STEP (the
+    module docstring): wraps both where the servo loop calls them."""
+    import cv2
+    import numpy as np
+
+    loop = importlib.import_module("camproj.servo.loop")
+    pose = importlib.import_module("camproj.servo.pose")
+    calls = {"recentre": 0, "update": 0}
+    saved: dict = {}
+    recentre, update = loop.recentre_on_dots, pose.PoseEstimator.update
+
+    def write() -> None:
+        if "recentre" in saved and "update" in saved:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(out_dir / "servo_step.png"), saved["recentre"].pop("img"))
+            text = json.dumps({"step": RECORD_STEP, **saved}, indent=1)
+            (out_dir / "servo_step.json").write_text(text + "\n")
+
+    def rec_recentre(img, px, radius_px, params=None, **kw):
+        if calls["recentre"] == RECORD_STEP:
+            saved["recentre"] = {"img": np.array(img), "px": np.asarray(px).tolist(),
+                                 "radius_px": np.asarray(radius_px).tolist(),
+                                 "min_peak": params.arrow.hough_threshold / 2}  # fmt: skip
+            write()
+        calls["recentre"] += 1
+        return recentre(img, px, radius_px, params, **kw)
+
+    def rec_update(self, px, T_a_c):
+        if calls["update"] == RECORD_STEP:
+            state = {k: None if v is None else np.asarray(v).tolist()
+                     for k, v in vars(self).items()}  # fmt: skip
+            saved["update"] = {"state": state, "px": np.asarray(px).tolist(),
+                               "T_a_c": np.asarray(T_a_c).tolist()}  # fmt: skip
+            write()
+        calls["update"] += 1
+        return update(self, px, T_a_c)
+
+    loop.recentre_on_dots = rec_recentre
+    pose.PoseEstimator.update = rec_update
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scene-seed", type=int, default=7000)
@@ -118,8 +166,11 @@ def main() -> int:
     ap.add_argument("--controller", default="sipvs")
     ap.add_argument("--clutter", action="store_true")
     ap.add_argument("--json", help="write the figures here")
+    ap.add_argument("--record", type=Path, help="save one tracking step's inputs here")
     args = ap.parse_args()
     timers = Timers()
+    if args.record:
+        record(args.record)
     install(timers)
     from camproj.app.setup import rig_setup
     from camproj.sim.generator import generate_scene
@@ -163,11 +214,12 @@ def main() -> int:
           + ", ".join(f"{k} {v:.3f} ms" for k, v in track.items())
           + f"; total {per_step:.3f} ms (issue bound: 1 ms)")  # fmt: skip
     if args.json:
+        shown_args = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}
         figures = {
             "total_s": total, "cpu_s": cpu, "success": out["success"],
             "servo_steps": servo_steps, "renders": renders, "physics_calls": physics,
             "shares_cpu_s": shares, "shares_wall_s": wall, "tracking_ms": track,
-            "tracking_total_ms": per_step, "args": vars(args), "result": res,
+            "tracking_total_ms": per_step, "args": shown_args, "result": res,
         }  # fmt: skip
         Path(args.json).write_text(json.dumps(figures, indent=1) + "\n")
     return 0

@@ -38,9 +38,58 @@ py::tuple refine_pose(const py::object& X_o, const py::object& px_o, const py::o
   return py::make_tuple(fit.ok, R, t, fit.iterations, fit.rms_px);
 }
 
+using RowMat4 = Eigen::Matrix<double, 4, 4, Eigen::RowMajor>;
+using RowMat3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+
+py::array_t<double> mat(const Eigen::Matrix4d& T) {
+  py::array_t<double> out({4, 4});
+  Eigen::Map<RowMat4>(out.mutable_data()) = T;
+  return out;
+}
+
+py::tuple pose_step(const py::object& X_o, const py::object& px_o, const py::object& K_o,
+                    const py::object& dist_o, const py::object& R_o, const py::object& t_o,
+                    bool refine, const py::object& T_o, double W, const py::object& Rs_o,
+                    const py::object& ts_o, double forget) {
+  auto X = require<double>(X_o, "points", {-1, 3});
+  auto px = require<double>(px_o, "px", {X.shape(0), 2});
+  auto K = require<double>(K_o, "K", {3, 3});
+  auto dist = require<double>(dist_o, "dist", {5});
+  auto R0 = require<double>(R_o, "R0", {3, 3});
+  auto t0 = require<double>(t_o, "t0", {3});
+  auto T = require<double>(T_o, "T_a_c", {4, 4});
+  auto Rs = require<double>(Rs_o, "R_sum", {3, 3});
+  auto ts = require<double>(ts_o, "t_sum", {3});
+  pnp::ArmMean mean;
+  mean.W = W;
+  mean.R = Eigen::Map<const RowMat3>(Rs.data());
+  mean.t = Eigen::Map<const Eigen::Vector3d>(ts.data());
+  const pnp::PoseStep step = pnp::pose_step(Eigen::Map<const Rows3>(X.data(), X.shape(0), 3),
+                                            Eigen::Map<const Rows2>(px.data(), px.shape(0), 2),
+                                            Eigen::Map<const RowMat3>(K.data()), dist.data(),
+                                            Eigen::Map<const RowMat3>(R0.data()),
+                                            Eigen::Map<const Eigen::Vector3d>(t0.data()), refine,
+                                            Eigen::Map<const RowMat4>(T.data()), mean, forget);
+  py::array_t<double> R_sum({3, 3}), t_sum(3);
+  Eigen::Map<RowMat3>(R_sum.mutable_data()) = step.mean.R;
+  Eigen::Map<Eigen::Vector3d>(t_sum.mutable_data()) = step.mean.t;
+  return py::make_tuple(step.ok, mat(step.T_w_c_pnp), mat(step.T_w_a), step.mean.W, R_sum, t_sum,
+                        mat(step.T_w_c));
+}
+
 }  // namespace
 
 void expose_pnp(py::module_& m) {
+  m.def("pose_step", &pose_step, py::arg("points"), py::arg("px"), py::arg("K"), py::arg("dist"),
+        py::arg("R0"), py::arg("t0"), py::arg("refine"), py::arg("T_a_c"), py::arg("W"),
+        py::arg("R_sum"), py::arg("t_sum"), py::arg("forget"),
+        "(ok, T_w_c_pnp, T_w_a, W, R_sum, t_sum, T_w_c): one update of the servo's pose "
+        "estimator (camproj.servo.pose.PoseEstimator, camproj/pnp.hpp): this frame's PnP pose "
+        "(refine_pose from the guess (R0, t0) = T_c_w when refine, else (R0, t0) itself), "
+        "the reading of the arm's frame it gives, weighted by the points' spread to the "
+        "fourth power, the forgetting sums (W, R_sum, t_sum) after it, the estimate T_w_a "
+        "and T_w_a T_a_c. Where ok is False the sums come back unchanged. Bad input raises "
+        "ValueError or TypeError.");
   m.def("refine_pose", &refine_pose, py::arg("points"), py::arg("px"), py::arg("K"),
         py::arg("dist"), py::arg("R0"), py::arg("t0"), py::kw_only(),
         py::arg("max_iterations") = 50, py::arg("step_tol") = 1e-12,

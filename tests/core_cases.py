@@ -590,6 +590,31 @@ def _refine_pose(s: Source) -> Call:
     return Call("refine_pose", _core.refine_pose, args, 6, check)
 
 
+def _pose_step(s: Source) -> Call:
+    call = _refine_pose(s)
+    rng = _rng(s)
+    R_sum = _rotation(rng) * s.float_in(0.0, 5.0)
+    args = {k: call.args[k] for k in ("points", "px", "K", "dist", "R0", "t0")}
+    args.update(
+        refine=Arg(s.chance(70), "object"),
+        T_a_c=A(_rigid(rng)),
+        W=Arg(s.float_in(0.0, 5.0), "float"),
+        R_sum=A(R_sum),
+        t_sum=A(rng.normal(0, 0.5, 3)),
+        forget=Arg(s.float_in(0.0, 1.0), "float"),
+    )
+
+    def check(r: object, a: dict) -> None:
+        assert isinstance(r, tuple) and len(r) == 7 and isinstance(r[0], bool)
+        for i in (1, 2, 6):
+            _is(r[i], (4, 4), np.float64)
+        assert isinstance(r[3], float)
+        _is(r[4], (3, 3), np.float64)
+        _is(r[5], (3,), np.float64)
+
+    return Call("pose_step", _core.pose_step, args, 12, check)
+
+
 def _separate(s: Source) -> Call:
     rng = _rng(s)
     H, W = _size(s, 1, 32)
@@ -932,6 +957,7 @@ BUILDERS: dict[str, Callable[[Source], Call]] = {
     "fill_surface_holes": _holes,
     "recentre_on_dots": _recentre,
     "refine_pose": _refine_pose,
+    "pose_step": _pose_step,
     "separate_regions": _separate,
     "VocabTree": _vocab_tree,
     "VocabDatabase": _vocab_database,

@@ -57,11 +57,13 @@ def test_the_estimator_gives_the_poses_of_before(seed):
     assert worst < 1e-4  # rotation elements and metres
 
 
-def test_the_cv2_fallback_for_other_distortion_models_is_the_code_of_before():
+def test_the_cv2_fallback_for_other_distortion_models_gives_the_poses_of_before():
     dist8 = np.append(DIST, [0.0, 0.0, 0.0])  # the rational model: not refine_pose's
     new, old = PoseEstimator(SQUARE, K, dist8), ref.PoseEstimator(SQUARE, K, dist8)
     for px, T_a_c in _servo_run(5, steps=4):
-        np.testing.assert_allclose(new.update(px, T_a_c), old.update(px, T_a_c), atol=1e-12)
+        # cv2.solvePnP on both sides, from priors 1e-16 apart (Eigen's SVD for the nearest
+        # rotation, LAPACK's before): OpenCV's LM stops 3e-8 apart (measured)
+        np.testing.assert_allclose(new.update(px, T_a_c), old.update(px, T_a_c), atol=1e-6)
 
 
 @pytest.mark.parametrize("seed", range(5))

@@ -3,6 +3,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -69,7 +70,7 @@ PoseFit refine_pose(const Rows3& X, const Rows2& px, const Eigen::Matrix3d& K, c
                     const Eigen::Matrix3d& R0, const Eigen::Vector3d& t0, int max_iterations,
                     double step_tol) {
   const Eigen::Index n = X.rows();
-  if (n < 3 || px.rows() != n) throw std::invalid_argument("px: needs n >= 3 points, as X");
+  if (n < 3 || px.rows() != n) throw std::invalid_argument("px: needs n >= 3 points, as points");
   if (!K.allFinite() || K(0, 1) != 0 || K(1, 0) != 0 || K(2, 0) != 0 || K(2, 1) != 0 ||
       K(2, 2) != 1 || !(K(0, 0) > 0 && K(1, 1) > 0)) {
     throw std::invalid_argument("K: must be a pinhole matrix [[fx,0,cx],[0,fy,cy],[0,0,1]]");
@@ -79,7 +80,8 @@ PoseFit refine_pose(const Rows3& X, const Rows2& px, const Eigen::Matrix3d& K, c
   }
   if (!X.allFinite()) throw std::invalid_argument("points: must be finite");
   if (!px.allFinite()) throw std::invalid_argument("px: must be finite");
-  if (!R0.allFinite() || !t0.allFinite()) throw std::invalid_argument("guess: must be finite");
+  if (!R0.allFinite()) throw std::invalid_argument("R0: must be finite");
+  if (!t0.allFinite()) throw std::invalid_argument("t0: must be finite");
   if (max_iterations < 1 || max_iterations > 1000) {
     throw std::invalid_argument("max_iterations: must be in [1, 1000]");
   }
@@ -137,6 +139,56 @@ PoseFit refine_pose(const Rows3& X, const Rows2& px, const Eigen::Matrix3d& K, c
   fit.ok = std::isfinite(e) && R.allFinite() && t.allFinite();
   fit.rms_px = std::sqrt(e / static_cast<double>(n));
   return fit;
+}
+
+PoseStep pose_step(const Rows3& X, const Rows2& px, const Eigen::Matrix3d& K, const double dist[5],
+                   const Eigen::Matrix3d& R0, const Eigen::Vector3d& t0, bool refine,
+                   const Eigen::Matrix4d& T_a_c, const ArmMean& mean, double forget) {
+  if (!T_a_c.allFinite()) throw std::invalid_argument("T_a_c: must be finite");
+  if (!(forget >= 0 && forget <= 1)) throw std::invalid_argument("forget: must be in [0, 1]");
+  if (!(mean.W >= 0 && std::isfinite(mean.W))) {
+    throw std::invalid_argument("W: must be >= 0 and finite");
+  }
+  if (!mean.R.allFinite()) throw std::invalid_argument("R_sum: must be finite");
+  if (!mean.t.allFinite()) throw std::invalid_argument("t_sum: must be finite");
+  PoseStep step;
+  step.mean = mean;
+  Eigen::Matrix3d R_cw = R0;
+  Eigen::Vector3d t_cw = t0;
+  if (refine) {
+    const PoseFit fit = refine_pose(X, px, K, dist, R0, t0);
+    if (!fit.ok) return step;
+    R_cw = fit.R;
+    t_cw = fit.t;
+  } else if (!R0.allFinite()) {
+    throw std::invalid_argument("R0: must be finite");
+  } else if (!t0.allFinite()) {
+    throw std::invalid_argument("t0: must be finite");
+  }
+  step.ok = true;
+  step.T_w_c_pnp.topLeftCorner<3, 3>() = R_cw.transpose();
+  step.T_w_c_pnp.topRightCorner<3, 1>() = -(R_cw.transpose() * t_cw);
+  Eigen::Matrix4d T_c_a = Eigen::Matrix4d::Identity();
+  T_c_a.topLeftCorner<3, 3>() = T_a_c.topLeftCorner<3, 3>().transpose();
+  T_c_a.topRightCorner<3, 1>() =
+      -(T_a_c.topLeftCorner<3, 3>().transpose() * T_a_c.topRightCorner<3, 1>());
+  const Eigen::Matrix4d A = step.T_w_c_pnp * T_c_a;
+  const Eigen::Vector2d centre = px.colwise().mean().transpose();
+  double size = 0;
+  for (Eigen::Index i = 0; i < px.rows(); ++i) size += (px.row(i).transpose() - centre).norm();
+  size /= static_cast<double>(px.rows());
+  const double w = std::pow(size / 100.0, 4);
+  step.mean.W = forget * mean.W + w;
+  step.mean.R = forget * mean.R + w * A.topLeftCorner<3, 3>();
+  step.mean.t = forget * mean.t + w * A.topRightCorner<3, 1>();
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(step.mean.R,
+                                              Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d U = svd.matrixU();
+  U.col(2) *= (U * svd.matrixV().transpose()).determinant();
+  step.T_w_a.topLeftCorner<3, 3>() = U * svd.matrixV().transpose();
+  step.T_w_a.topRightCorner<3, 1>() = step.mean.t / step.mean.W;
+  step.T_w_c = step.T_w_a * T_a_c;
+  return step;
 }
 
 }  // namespace camproj::pnp

@@ -69,3 +69,30 @@ TEST(Pnp, BadInputThrows) {
   // every point behind the camera: no pose, no exception
   EXPECT_FALSE(pnp::refine_pose(X, px, K, dist, I, -t).ok);
 }
+
+TEST(Pnp, OneEstimatorStepFromAnEmptyMeanIsThePnpReading) {
+  // from empty sums, the estimate of the arm's frame is this frame's reading A = T_w_c
+  // inv(T_a_c), and the pose returned is A T_a_c = the PnP pose
+  Rows3 X(4, 3);
+  X << 0.1, -0.03, 0.9, 0.16, -0.03, 0.9, 0.16, 0.03, 0.9, 0.1, 0.03, 0.9;
+  Eigen::Matrix3d K;
+  K << 458, 0, 319.1, 0, 457.7, 239.6, 0, 0, 1;
+  const double dist[5] = {0.066, 0.023, 0.001, -0.002, 0.004};
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(0.3, Eigen::Vector3d(0.2, 1.0, 0.1).normalized()).toRotationMatrix();
+  const Eigen::Vector3d t(-0.1, 0.02, -0.45);  // T_c_w
+  Eigen::Matrix4d T_a_c = Eigen::Matrix4d::Identity();
+  T_a_c.topLeftCorner<3, 3>() = Eigen::AngleAxisd(1.0, Eigen::Vector3d(1, 0, 0)).toRotationMatrix();
+  T_a_c.topRightCorner<3, 1>() << 0.3, -0.2, 0.5;
+  const Rows2 px = project(X, R, t, K, dist);
+  const pnp::PoseStep step = pnp::pose_step(X, px, K, dist, R, t, true, T_a_c, {}, 0.95);
+  ASSERT_TRUE(step.ok);
+  Eigen::Matrix4d T_w_c = Eigen::Matrix4d::Identity();
+  T_w_c.topLeftCorner<3, 3>() = R.transpose();
+  T_w_c.topRightCorner<3, 1>() = -R.transpose() * t;
+  EXPECT_LT((step.T_w_c_pnp - T_w_c).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((step.T_w_c - T_w_c).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((step.T_w_a - T_w_c * T_a_c.inverse()).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_GT(step.mean.W, 0.0);
+  EXPECT_THROW(pnp::pose_step(X, px, K, dist, R, t, true, T_a_c, {}, 1.5), std::invalid_argument);
+}

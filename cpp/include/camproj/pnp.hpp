@@ -42,4 +42,37 @@ PoseFit refine_pose(
     const Eigen::Matrix3d& K, const double dist[5], const Eigen::Matrix3d& R0,
     const Eigen::Vector3d& t0, int max_iterations = 50, double step_tol = 1e-12);
 
+/// The weighted sums of the estimator's readings of the arm's frame in the Kinect frame
+/// (camproj.servo.pose.PoseEstimator): W = Σ f^(k-i) w_i, R = Σ f^(k-i) w_i R(A_i),
+/// t = Σ f^(k-i) w_i t(A_i).
+struct ArmMean {
+  double W = 0.0;
+  Eigen::Matrix3d R = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+};
+
+struct PoseStep {
+  bool ok = false;  // the PnP pose is finite (refine_pose's ok)
+  Eigen::Matrix4d T_w_c_pnp = Eigen::Matrix4d::Identity();  // this frame's PnP pose
+  Eigen::Matrix4d T_w_a = Eigen::Matrix4d::Identity();      // the estimate Â
+  Eigen::Matrix4d T_w_c = Eigen::Matrix4d::Identity();      // Â T_a_c: the pose returned
+  ArmMean mean;                                             // the sums after this frame
+};
+
+/// One update of the servo's pose estimator (camproj.servo.pose.PoseEstimator; seed Sec. 4's
+/// pose from the tracked points, steadied by the arm's odometry): the PnP pose of this
+/// frame, (R_c_w, t_c_w) = refine_pose from (R0, t0) when `refine`, else (R0, t0) as given
+/// (the first frame's IPPE pose); T_w_c = its inverse; the reading A = T_w_c inv(T_a_c),
+/// weighted by w = (s / 100)⁴, s the points' mean distance in pixels to their centroid;
+/// the sums W ← f W + w, R ← f R + w R(A), t ← f t + w t(A); Â = (the rotation nearest R,
+/// U diag(1, 1, det(U Vᵀ)) Vᵀ from R's SVD, t / W); and Â T_a_c. Where the PnP is not ok,
+/// the sums are returned unchanged. Throws std::invalid_argument as refine_pose, and for
+/// a non-finite T_a_c, R0, t0 or sums, forget outside [0, 1] or W < 0.
+PoseStep pose_step(
+    const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>& X,
+    const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>>& px,
+    const Eigen::Matrix3d& K, const double dist[5], const Eigen::Matrix3d& R0,
+    const Eigen::Vector3d& t0, bool refine, const Eigen::Matrix4d& T_a_c, const ArmMean& mean,
+    double forget);
+
 }  // namespace camproj::pnp

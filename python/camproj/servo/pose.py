@@ -7,7 +7,6 @@ import cv2
 import numpy as np
 
 from camproj import _core
-from camproj.frames import nearest_rotation
 from camproj.servo.failures import GraspFailure
 
 
@@ -59,66 +58,45 @@ class PoseEstimator:
         self.last_pnp: np.ndarray | None = None
 
     def update(self, px: np.ndarray, T_a_c: np.ndarray) -> np.ndarray:
-        """The camera pose ``T_w_c`` of this frame (class docstring). After the first
-        frame, the PnP refinement starts from the odometry's prior ``Â T_a_c`` and is
-        ``camproj._core.refine_pose`` (cpp/include/camproj/pnp.hpp: OpenCV's
-        ``solvePnP`` objective, Levenberg-Marquardt in C++) where ``dist`` has the five
-        coefficients it models, else ``cv2.solvePnP`` (SOLVEPNP_ITERATIVE, the guess).
-        The same values as before issue #18 (``camproj.reference.pose``) to the two
-        minimisers' stopping points (tests/test_servo_pose.py), with fewer temporaries.
-        """
-        if self.T_w_a is None:
+        """The camera pose ``T_w_c`` of this frame (class docstring). The first frame's
+        PnP is IPPE (:func:`pnp_above_table`); after it, the PnP is refined from the
+        odometry's prior ``Â T_a_c``. The update is one call of
+        ``camproj._core.pose_step`` (cpp/include/camproj/pnp.hpp: the PnP refinement of
+        OpenCV's ``solvePnP`` objective by Levenberg-Marquardt, the weighted sums, the
+        nearest rotation) where ``dist`` has the five coefficients it models; otherwise
+        the refinement is ``cv2.solvePnP`` (SOLVEPNP_ITERATIVE from the prior) and the
+        rest the same call. The poses of before issue #18 (``camproj.reference.pose``)
+        to the minimisers' stopping points (tests/test_servo_pose.py)."""
+        dist = np.asarray(self.dist, dtype=np.float64).reshape(-1)
+        px = np.ascontiguousarray(px, dtype=np.float64)
+        refine = self.T_w_a is not None
+        if refine:
+            prior = self.T_w_a @ T_a_c  # T_w_c
+            R0 = np.ascontiguousarray(prior[:3, :3].T)
+            t0 = -R0 @ prior[:3, 3]
+        else:
             best = pnp_above_table(self.points_w, px, self.K, self.dist)
             if best is None:
                 raise GraspFailure("features lost", "the pose could not be estimated")
-            _, rv, tv = best
-            R_cw, t_cw = cv2.Rodrigues(rv)[0], tv.reshape(3)
-        else:
-            prior = self.T_w_a @ T_a_c  # T_w_c
-            R0 = prior[:3, :3].T
-            t0 = -R0 @ prior[:3, 3]
-            R_cw, t_cw = self._pnp(px, R0, t0)
-        R_wc = R_cw.T
-        T_w_c = _rigid(R_wc, -R_wc @ t_cw)
-        self.last_pnp = T_w_c
-        R_ac = T_a_c[:3, :3]
-        A = T_w_c @ _rigid(R_ac.T, -R_ac.T @ T_a_c[:3, 3])
-        d = px - px.mean(axis=0)
-        size = float(np.sqrt((d * d).sum(axis=1)).mean())
-        w = (size / 100.0) ** 4
-        f = self.forget
-        self._W = f * self._W + w
-        self._R = f * self._R + w * A[:3, :3]
-        self._t = f * self._t + w * A[:3, 3]
-        self.T_w_a = _rigid(nearest_rotation(self._R), self._t / self._W)
-        return self.T_w_a @ T_a_c
-
-    def _pnp(self, px: np.ndarray, R0: np.ndarray, t0: np.ndarray):
-        """(R_c_w, t_c_w) of this frame's points from the guess (R0, t0)."""
-        dist = np.asarray(self.dist, dtype=np.float64)
-        if dist.size == 5:
-            ok, R, t, _, _ = _core.refine_pose(
-                np.ascontiguousarray(self.points_w, dtype=np.float64),
-                np.ascontiguousarray(px, dtype=np.float64), np.ascontiguousarray(self.K),
-                np.ascontiguousarray(dist.reshape(5)), np.ascontiguousarray(R0), t0,
-            )  # fmt: skip
-        else:
-            rv0 = cv2.Rodrigues(R0)[0]
+            R0, t0 = cv2.Rodrigues(best[1])[0], best[2].reshape(3)
+        if refine and dist.size != 5:  # a model refine_pose does not have
             ok, rv, tv = cv2.solvePnP(
-                self.points_w, px, self.K, self.dist, rv0, t0.reshape(3, 1).copy(),
-                useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE,
+                self.points_w, px, self.K, self.dist, cv2.Rodrigues(R0)[0],
+                t0.reshape(3, 1).copy(), useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE,
             )  # fmt: skip
-            R, t = (cv2.Rodrigues(rv)[0], tv.reshape(3)) if ok else (None, None)
+            if not ok:
+                raise GraspFailure("features lost", "the pose could not be estimated")
+            R0, t0, refine = cv2.Rodrigues(rv)[0], tv.reshape(3), False
+        ok, pnp, T_w_a, W, R_sum, t_sum, T_w_c = _core.pose_step(
+            np.ascontiguousarray(self.points_w, dtype=np.float64), px,
+            np.ascontiguousarray(self.K, dtype=np.float64),
+            dist if dist.size == 5 else np.zeros(5), R0, np.ascontiguousarray(t0, np.float64),
+            refine, np.ascontiguousarray(T_a_c, dtype=np.float64), float(self._W),
+            np.ascontiguousarray(self._R, dtype=np.float64),
+            np.ascontiguousarray(self._t, dtype=np.float64), float(self.forget),
+        )  # fmt: skip
         if not ok:
             raise GraspFailure("features lost", "the pose could not be estimated")
-        return R, t
-
-
-def _rigid(R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """The 4x4 rigid transform of (R, t) (:func:`camproj.frames.make_T` with one array
-    written instead of an identity filled in)."""
-    T = np.empty((4, 4))
-    T[:3, :3] = R
-    T[:3, 3] = t
-    T[3] = (0.0, 0.0, 0.0, 1.0)
-    return T
+        self.last_pnp, self.T_w_a = pnp, T_w_a
+        self._W, self._R, self._t = W, R_sum, t_sum
+        return T_w_c

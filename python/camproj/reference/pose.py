@@ -1,7 +1,8 @@
 """The pose estimator of the servo as it was before issue #18: the reference of
-:class:`camproj.servo.pose.PoseEstimator`, whose update computes the same values with
-fewer temporary arrays (the bench entry ``servo_tracking_step`` times both on a recorded
-step; tests/test_servo_pose.py checks them equal).
+:class:`camproj.servo.pose.PoseEstimator`, whose update is now one C++ call
+(``camproj._core.pose_step``, its PnP refinement its own Levenberg-Marquardt in place of
+``cv2.solvePnP``). The bench entry ``servo_pose_update`` times both on a recorded step;
+tests/test_servo_pose.py holds their poses together to OpenCV's stopping slack.
 
 The estimator (seed Sec. 4: the camera pose that PBVS and SIPVS need, from four tracked
 points): each frame's PnP pose gives one reading of the arm's frame in the Kinect frame,

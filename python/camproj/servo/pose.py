@@ -6,7 +6,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from camproj.frames import inv_T, make_T, nearest_rotation
+from camproj import _core
 from camproj.servo.failures import GraspFailure
 
 
@@ -58,28 +58,45 @@ class PoseEstimator:
         self.last_pnp: np.ndarray | None = None
 
     def update(self, px: np.ndarray, T_a_c: np.ndarray) -> np.ndarray:
-        prior = None if self.T_w_a is None else self.T_w_a @ T_a_c
-        if prior is None:
-            best = pnp_above_table(self.points_w, px, self.K, self.dist)
-            ok = best is not None
-            if ok:
-                _, rv, tv = best
+        """The camera pose ``T_w_c`` of this frame (class docstring). The first frame's
+        PnP is IPPE (:func:`pnp_above_table`); after it, the PnP is refined from the
+        odometry's prior ``Â T_a_c``. The update is one call of
+        ``camproj._core.pose_step`` (cpp/include/camproj/pnp.hpp: the PnP refinement of
+        OpenCV's ``solvePnP`` objective by Levenberg-Marquardt, the weighted sums, the
+        nearest rotation) where ``dist`` has the five coefficients it models; otherwise
+        the refinement is ``cv2.solvePnP`` (SOLVEPNP_ITERATIVE from the prior) and the
+        rest the same call. The poses of before issue #18 (``camproj.reference.pose``)
+        to the minimisers' stopping points (tests/test_servo_pose.py)."""
+        dist = np.asarray(self.dist, dtype=np.float64).reshape(-1)
+        px = np.ascontiguousarray(px, dtype=np.float64)
+        refine = self.T_w_a is not None
+        if refine:
+            prior = self.T_w_a @ T_a_c  # T_w_c
+            R0 = np.ascontiguousarray(prior[:3, :3].T)
+            t0 = -R0 @ prior[:3, 3]
         else:
-            T = inv_T(prior)
-            rv0, tv0 = cv2.Rodrigues(T[:3, :3])[0], T[:3, 3].reshape(3, 1).copy()
+            best = pnp_above_table(self.points_w, px, self.K, self.dist)
+            if best is None:
+                raise GraspFailure("features lost", "the pose could not be estimated")
+            R0, t0 = cv2.Rodrigues(best[1])[0], best[2].reshape(3)
+        if refine and dist.size != 5:  # a model refine_pose does not have
             ok, rv, tv = cv2.solvePnP(
-                self.points_w, px, self.K, self.dist, rv0, tv0, useExtrinsicGuess=True,
-                flags=cv2.SOLVEPNP_ITERATIVE,
+                self.points_w, px, self.K, self.dist, cv2.Rodrigues(R0)[0],
+                t0.reshape(3, 1).copy(), useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE,
             )  # fmt: skip
+            if not ok:
+                raise GraspFailure("features lost", "the pose could not be estimated")
+            R0, t0, refine = cv2.Rodrigues(rv)[0], tv.reshape(3), False
+        ok, pnp, T_w_a, W, R_sum, t_sum, T_w_c = _core.pose_step(
+            np.ascontiguousarray(self.points_w, dtype=np.float64), px,
+            np.ascontiguousarray(self.K, dtype=np.float64),
+            dist if dist.size == 5 else np.zeros(5), R0, np.ascontiguousarray(t0, np.float64),
+            refine, np.ascontiguousarray(T_a_c, dtype=np.float64), float(self._W),
+            np.ascontiguousarray(self._R, dtype=np.float64),
+            np.ascontiguousarray(self._t, dtype=np.float64), float(self.forget),
+        )  # fmt: skip
         if not ok:
             raise GraspFailure("features lost", "the pose could not be estimated")
-        T_w_c = inv_T(make_T(cv2.Rodrigues(rv)[0], tv.reshape(3)))
-        self.last_pnp = T_w_c
-        A = T_w_c @ inv_T(T_a_c)
-        size = float(np.linalg.norm(px - px.mean(axis=0), axis=1).mean())
-        w = (size / 100.0) ** 4
-        self._W = self.forget * self._W + w
-        self._R = self.forget * self._R + w * A[:3, :3]
-        self._t = self.forget * self._t + w * A[:3, 3]
-        self.T_w_a = make_T(nearest_rotation(self._R), self._t / self._W)
-        return self.T_w_a @ T_a_c
+        self.last_pnp, self.T_w_a = pnp, T_w_a
+        self._W, self._R, self._t = W, R_sum, t_sum
+        return T_w_c

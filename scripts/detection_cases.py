@@ -9,6 +9,11 @@ come from the studies themselves (``camproj trials single|multi``), not from her
     python scripts/detection_cases.py capture --study single --objects novel-tune \
         --seed 2 --out CASES [--limit N]
     python scripts/detection_cases.py score CASES [--param name=value ...] [--verbose]
+        [--baselines]
+
+``--baselines`` also scores the study's other arms on the same frames (the trivial
+detector, the Open3D pipeline and our depth-only path: ``detection_study.baseline_arms``)
+and prints their strict tallies per group beside ours.
 """
 
 from __future__ import annotations
@@ -97,6 +102,7 @@ def score(args: argparse.Namespace) -> None:
 
     total = found = fps = numbered = 0
     groups: dict[str, list[int]] = {}
+    arms: dict[str, dict[str, list[int]]] = {}
     for f in sorted(folder.glob("*.npz")):
         z = np.load(f)
         meta = json.loads(str(z["meta"]))
@@ -123,6 +129,15 @@ def score(args: argparse.Namespace) -> None:
         groups.setdefault(g, [0, 0])
         groups[g][0] += s.detected
         groups[g][1] += len(s.objects)
+        if args.baselines:
+            from camproj.trials.detection_study import baseline_arms
+
+            T = np.asarray(meta["T_table_w"])
+            for arm, r in baseline_arms(frame, cal, T, meta["truth"], meta["key"], params).items():
+                t = arms.setdefault(arm, {}).setdefault(g, [0, 0, 0])
+                t[0] += r["detected_strict"]
+                t[1] += len(meta["truth"]["objects"])
+                t[2] += r["false_positives_strict"]
         if args.verbose:
             names = {t["index"]: t["name"] for t in meta["truth"]["objects"]}
             for o in s.objects:
@@ -131,7 +146,7 @@ def score(args: argparse.Namespace) -> None:
     print(json.dumps({"params": kw, "detected": found, "objects": total,
                       "rate": round(100 * found / max(total, 1), 1), "false_positives": fps,
                       "distractors_numbered": numbered,
-                      "groups": groups}))  # fmt: skip
+                      "groups": groups, "arms": arms}))  # fmt: skip
 
 
 def main() -> None:
@@ -150,6 +165,9 @@ def main() -> None:
     s.add_argument("cases")
     s.add_argument("--param", action="append", default=[], help="DetectionParams name=value")
     s.add_argument("--verbose", action="store_true")
+    s.add_argument(
+        "--baselines", action="store_true", help="also the trivial, Open3D, depth-only arms"
+    )
     args = ap.parse_args()
     {"capture": capture, "score": score}[args.cmd](args)
 

@@ -27,7 +27,7 @@ import numpy as np
 from camproj import _core
 from camproj.calib.calibration import Calibration
 from camproj.perception.colour_split import ColourSplitParams, colour_split
-from camproj.perception.footprint import footprint_rectangle
+from camproj.perception.footprint import footprint_rectangle, side_direction, surface_normals
 from camproj.perception.separate import SeparationParams, separate_regions
 from camproj.rig.protocols import RGBDFrame
 
@@ -158,6 +158,20 @@ class DetectionParams:
     # distance as a pixel count does (a 242-pixel fragment beside a real mug; issue #14).
     # The smallest library and novel footprints are 6 cm² (an upright glue stick) and 4 cm².
     min_footprint_cm2: float = 3.0
+    # Beyond the seed (issue #14): regions from min_region_px up to min_area_px are kept as
+    # small objects (a 2.4 cm novel blob seen at 0.9 m) when their footprint is at least
+    # min_footprint_cm2 and their pixels fill at least min_small_fill of it (pixels times
+    # the pixel's size on the table, (z/f)², over the footprint's area): a noise strand
+    # left of a flat object (a phone's top 3 mm above the table margin) is sparse, an
+    # object is not; and when no larger object's footprint comes within min_small_gap_m of
+    # theirs (else they are a piece of it, dropped as before). Regions under min_region_px
+    # are dropped.
+    min_region_px: int = 60
+    min_small_fill: float = 0.25
+    min_small_gap_m: float = 0.015
+    # and a small region must stand at least this high above the table (its points' height):
+    # a flat cable's 7 mm, just above the table margin in noise, is no object
+    min_small_height_m: float = 0.015
     mahalanobis_T: float = 2.5  # the outlier threshold T of Sec. 3.4
     min_points: int = 30
     # Beyond the seed: take p_π and w from the minimum-area rectangle of the region's
@@ -175,6 +189,17 @@ class DetectionParams:
     # covers at least this fraction of its rectangle (a box ~1, a disc 0.79): its w is the
     # rectangle's side nearest the camera; a blob below it keeps the seed's w (PCA axes).
     box_fill_ratio: float = 0.9
+    # Beyond the seed (issue #14): the footprint rectangle turned to the object's seen side
+    # faces (footprint.side_direction) where they agree on one direction: normals from
+    # central differences side_step_px apart, side pixels |n·N_π| <= side_max_up, at least
+    # side_min_pixels of them, mean resultant of 4θ >= side_min_resultant. The rectangle's
+    # side nearest the camera is then w, near-square or not (round footprints still face
+    # the camera). False: the rules above alone.
+    side_faces: bool = True
+    side_step_px: int = 3
+    side_max_up: float = 0.5
+    side_min_pixels: int = 60
+    side_min_resultant: float = 0.6
     # Beyond the seed: each region split into the objects it holds by its points'
     # clusters on the table plane (perception/separate.py); None: the seed's regions.
     separation: SeparationParams | None = field(default_factory=SeparationParams)
@@ -300,15 +325,16 @@ def detect(
     gate = thresholded if v.saliency_gate and not by_region else np.ones_like(thresholded)
     # saliency only: the thresholded map's regions over every pixel with a depth
     seg_disp = objects_disp if v.disparity_segmentation else (raw > 0).astype(np.float32)
-    labels, n = _core.segment_regions(gate.astype(np.uint8), seg_disp, min_area_px=p.min_area_px)
+    small = min(p.min_region_px, p.min_area_px)
+    labels, n = _core.segment_regions(gate.astype(np.uint8), seg_disp, min_area_px=small)
     if by_region:
         labels, n = salient_regions(labels, n, thresholded, p.region_salient_fraction)
     elif v.saliency_gate and v.disparity_segmentation and p.saliency_gate == "grow":
-        labels, n = grown_regions(labels, n, thresholded, seg_disp, p.min_area_px, _core)
+        labels, n = grown_regions(labels, n, thresholded, seg_disp, small, _core)
     t3a = time.perf_counter()
     if v.disparity_segmentation:
         labels, n = separate_regions(
-            labels, n, depth, K, plane, p.separation, p.min_area_px, _core
+            labels, n, depth, K, plane, p.separation, small, _core
         )  # fmt: skip
     if p.colour_split is not None and v.saliency_gate and "colour" in v.features:
         if v.disparity_segmentation:
@@ -321,10 +347,14 @@ def detect(
     t4 = time.perf_counter()
     objects = _objects(frames, labels, n, K)
     _add_footprints(objects, points, offsets, plane)
-    objects = _drop_small(objects, p.min_footprint_cm2)
+    objects = _drop_small(objects, p, K[0, 0] * K[1, 1], plane)
     if p.footprint_facing:
+        normals = None
+        if p.side_faces and objects:
+            normals = surface_normals(_points_map(depth, K), labels, p.side_step_px)
         for o in objects:
-            _facing_from_footprint(o, plane, p.round_footprint_ratio, p.box_fill_ratio)
+            faces = None if normals is None else normals[labels == o.label]
+            _facing_from_footprint(o, plane, p.round_footprint_ratio, p.box_fill_ratio, faces, p)
     t5 = time.perf_counter()
     timing = {
         "preprocess": 1e3 * (t1 - t0),
@@ -483,10 +513,49 @@ def _hull_candidates(uv: np.ndarray) -> np.ndarray:
     return uv if inside.all() else uv[~inside]
 
 
-def _drop_small(objects: list[DetectedObject], min_cm2: float) -> list[DetectedObject]:
-    """Objects whose footprint is at least ``min_cm2`` (those without a footprint, fewer
-    than 3 points, go too), renumbered 1..m in their order."""
-    kept = [o for o in objects if o.footprint_area_m2 * 1e4 >= min_cm2]
+def _drop_small(
+    objects: list[DetectedObject], p: DetectionParams, f2: float, plane: np.ndarray
+) -> list[DetectedObject]:
+    """The objects kept, renumbered 1..m in their order: a footprint of at least
+    ``p.min_footprint_cm2`` (those without one, fewer than 3 points, go too) and, for a
+    region under ``p.min_area_px`` pixels, pixels filling at least ``p.min_small_fill`` of
+    it — pixels · z² / (f_x f_y) (each pixel's size at the object's depth z, ``f2`` = f_x
+    f_y) over the footprint's area — a height above the table of at least
+    ``p.min_small_height_m`` and no larger object's footprint within
+    ``p.min_small_gap_m``. Beyond the seed, whose area threshold is in pixels (Sec. 3.3,
+    Fig. 3 f): a size on the table does not shrink with distance (issue #14)."""
+    import cv2
+
+    n = plane[:3]
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+
+    def flat(o: DetectedObject) -> np.ndarray:
+        return np.column_stack([o.footprint_w @ e1, o.footprint_w @ e2]).astype(np.float32)
+
+    big = [flat(o) for o in objects if o.pixels >= p.min_area_px and len(o.footprint_w) >= 3]
+
+    def apart(o: DetectedObject) -> bool:
+        mine = flat(o)
+        for hull in big:  # the gap between two convex polygons: vertex to polygon, both ways
+            for a, b in ((mine, hull), (hull, mine)):
+                c = b.reshape(-1, 1, 2)
+                d = max(cv2.pointPolygonTest(c, (float(x), float(y)), True) for x, y in a)
+                if d > -p.min_small_gap_m:
+                    return False
+        return True
+
+    def keep(o: DetectedObject) -> bool:
+        area = o.footprint_area_m2
+        if area * 1e4 < p.min_footprint_cm2:
+            return False
+        if o.pixels >= p.min_area_px:
+            return True
+        dense = o.pixels * float(o.mean_w[2]) ** 2 / f2 >= p.min_small_fill * area
+        return dense and float(o.extent_m[2]) >= p.min_small_height_m and apart(o)
+
+    kept = [o for o in objects if keep(o)]
     for i, o in enumerate(kept, start=1):
         o.number = i
     return kept
@@ -502,8 +571,22 @@ def _width_ratio(uv: np.ndarray) -> float:
     return float(widths.min() / max(widths.max(), 1e-12))
 
 
+def _points_map(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(H, W, 3) camera-frame points X = z K⁻¹ (u, v, 1) of a depth map (Eq. 1)."""
+    H, W = depth.shape
+    z = depth.astype(np.float64)
+    u = (np.arange(W) - K[0, 2]) / K[0, 0]
+    v = (np.arange(H) - K[1, 2]) / K[1, 1]
+    return np.stack([z * u[None, :], z * v[:, None], z], axis=2)
+
+
 def _facing_from_footprint(
-    o: DetectedObject, plane: np.ndarray, round_ratio: float = 0.9, box_fill: float = 0.9
+    o: DetectedObject,
+    plane: np.ndarray,
+    round_ratio: float = 0.9,
+    box_fill: float = 0.9,
+    faces: np.ndarray | None = None,
+    params: DetectionParams | None = None,
 ) -> None:
     """Replace an object's p_π and w by those of its footprint on the table.
 
@@ -522,6 +605,13 @@ def _facing_from_footprint(
         A near-square, not round footprint whose hull covers at least this fraction of its
         rectangle is a box: w = the rectangle's side normal nearest the camera; below it, a
         blob: the seed's w stays.
+    faces : (K, 3) or None
+        The surface normals of the object's pixels (:func:`footprint.surface_normals`);
+        where their side faces agree on a direction (:func:`footprint.side_direction`,
+        thresholds from ``params``) the rectangle is taken in it and, unless the footprint
+        is round, w is its side normal nearest the camera.
+    params : DetectionParams or None
+        The ``side_*`` thresholds (default: DetectionParams()).
 
     Returns
     -------
@@ -545,7 +635,13 @@ def _facing_from_footprint(
     e1 = o.w_prime_w / np.linalg.norm(o.w_prime_w)
     e2 = np.cross(n, e1)
     uv = np.column_stack([o.footprint_w @ e1, o.footprint_w @ e2]).astype(np.float32)
-    (cu, cv), (rw, rh), angle = footprint_rectangle(uv)
+    side_deg = None
+    if faces is not None and len(faces):
+        q = params or DetectionParams()
+        side_deg = side_direction(
+            faces, n, e1, e2, q.side_max_up, q.side_min_pixels, q.side_min_resultant
+        )
+    (cu, cv), (rw, rh), angle = footprint_rectangle(uv, side_deg)
     base = o.footprint_w[0] - (o.footprint_w[0] @ e1) * e1 - (o.footprint_w[0] @ e2) * e2
     p = base + cu * e1 + cv * e2
     a = np.radians(angle)
@@ -555,18 +651,19 @@ def _facing_from_footprint(
     axes = [ax if ax @ to_cam >= 0 else -ax for ax in axes]
     w = max(axes, key=lambda ax: float(ax @ to_cam))
     o.p_pi_w = p
-    if max(rw, rh) < SQUARE_FOOTPRINT * max(min(rw, rh), 1e-6):
-        if _width_ratio(uv) >= round_ratio:
-            # a round footprint has no telling side: the side close to the camera's
-            # direction (Eq. 2's intent) is the one facing it, w = that direction itself
-            w = to_cam if np.linalg.norm(to_cam) > 0.5 else o.w_w
-        elif cv2.contourArea(uv) < box_fill * rw * rh:
-            # a near-square blob (its hull fills less of the rectangle than a box does):
-            # the rectangle of its seen part has no telling sides, and the seed's w (Eq. 2
-            # over the PCA axes of its 3-D points) follows its own axes better
-            w = o.w_w
-        # else a near-square box (hull ≈ its rectangle): the rectangle's sides are the box's
-        # own, and its side nearest the camera (Eq. 2's rule, above) is the facing
+    square = max(rw, rh) < SQUARE_FOOTPRINT * max(min(rw, rh), 1e-6)
+    if square and _width_ratio(uv) >= round_ratio:
+        # a round footprint has no telling side: the side close to the camera's
+        # direction (Eq. 2's intent) is the one facing it, w = that direction itself
+        w = to_cam if np.linalg.norm(to_cam) > 0.5 else o.w_w
+    elif square and side_deg is None and cv2.contourArea(uv) < box_fill * rw * rh:
+        # a near-square blob without telling side faces (its hull fills less of the
+        # rectangle than a box does): the rectangle of its seen part has no telling sides,
+        # and the seed's w (Eq. 2 over the PCA axes of its 3-D points) follows its own
+        # axes better
+        w = o.w_w
+    # else the rectangle's sides are the object's own (its seen side faces, or a box's
+    # outline), and its side nearest the camera (Eq. 2's rule, above) is the facing
     o.w_w = w / np.linalg.norm(w)
     o.w_prime_w = np.cross(n, o.w_w)
 

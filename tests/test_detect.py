@@ -199,8 +199,9 @@ def test_near_square_box_faces_its_side_nearest_the_camera_and_a_blob_keeps_the_
 def test_small_regions_are_kept_when_dense_and_apart_from_larger_objects():
     """The footprint floor for regions under min_area_px (issue #14): a 2.5 cm square seen
     1 m away by f = 500 px holds 156 pixels where every pixel lands (0.04 cm² each); with 100
-    of them (fill 0.64) and nothing near it is kept; with 10 (fill 0.06, a noise strand) or
-    with a larger object 1 cm away (a piece of it) it goes; at 150 pixels the rule is off."""
+    of them (fill 0.64), 2.5 cm high and nothing near it is kept; with 10 (fill 0.06, a noise
+    strand), 7 mm high (a cable) or with a larger object 1 cm away (a piece of it) it goes;
+    at 150 pixels the rule is off."""
     import cv2
 
     from camproj.perception.detect import DetectionParams, _drop_small
@@ -208,9 +209,10 @@ def test_small_regions_are_kept_when_dense_and_apart_from_larger_objects():
     plane = np.array([0.0, 0.0, 1.0, 1.0])
     sq = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * 0.0125
 
-    def obj(hull_xy, pixels):
+    def obj(hull_xy, pixels, height=0.025):
         o = _object_on_plane(hull_xy, (0.0, -1.0))
         o.pixels = pixels
+        o.extent_m = np.array([0.0, 0.0, height])
         o.mean_w = np.array([*o.mean_w[:2], 1.0])  # the object 1 m in front of the camera
         o.footprint_area_m2 = float(cv2.contourArea(hull_xy.astype(np.float32)))
         return o
@@ -218,6 +220,7 @@ def test_small_regions_are_kept_when_dense_and_apart_from_larger_objects():
     p, f2 = DetectionParams(), 500.0 * 500.0
     assert [o.pixels for o in _drop_small([obj(sq, 100)], p, f2, plane)] == [100]
     assert _drop_small([obj(sq, 10)], p, f2, plane) == []
+    assert _drop_small([obj(sq, 100, height=0.007)], p, f2, plane) == []
     big = obj(sq * 3 + [0.06, 0.0], 2000)  # its edge 1 cm from the small square's
     kept = _drop_small([obj(sq, 100), big], p, f2, plane)
     assert [o.pixels for o in kept] == [2000] and kept[0].number == 1

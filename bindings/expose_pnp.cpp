@@ -13,16 +13,31 @@ namespace {
 
 using Rows3 = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using Rows2 = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
+using Array = py::array_t<double, py::array::c_style>;
+
+/// The arguments both bindings share, validated: points (n x 3), px (n x 2), K, the five
+/// distortion coefficients and the guess (R0, t0).
+struct PnpArgs {
+  Array X, px, K, dist, R0, t0;
+};
+
+PnpArgs require_pnp_args(const py::object& X_o, const py::object& px_o, const py::object& K_o,
+                         const py::object& dist_o, const py::object& R_o, const py::object& t_o) {
+  PnpArgs a;
+  a.X = require<double>(X_o, "points", {-1, 3});
+  a.px = require<double>(px_o, "px", {a.X.shape(0), 2});
+  a.K = require<double>(K_o, "K", {3, 3});
+  a.dist = require<double>(dist_o, "dist", {5});
+  a.R0 = require<double>(R_o, "R0", {3, 3});
+  a.t0 = require<double>(t_o, "t0", {3});
+  return a;
+}
 
 py::tuple refine_pose(const py::object& X_o, const py::object& px_o, const py::object& K_o,
                       const py::object& dist_o, const py::object& R_o, const py::object& t_o,
                       int max_iterations, double step_tol) {
-  auto X = require<double>(X_o, "points", {-1, 3});
-  auto px = require<double>(px_o, "px", {X.shape(0), 2});
-  auto K = require<double>(K_o, "K", {3, 3});
-  auto dist = require<double>(dist_o, "dist", {5});
-  auto R0 = require<double>(R_o, "R0", {3, 3});
-  auto t0 = require<double>(t_o, "t0", {3});
+  const PnpArgs a = require_pnp_args(X_o, px_o, K_o, dist_o, R_o, t_o);
+  const auto &X = a.X, &px = a.px, &K = a.K, &dist = a.dist, &R0 = a.R0, &t0 = a.t0;
   const Eigen::Map<const Rows3> Xm(X.data(), X.shape(0), 3);
   const Eigen::Map<const Rows2> pm(px.data(), px.shape(0), 2);
   const Eigen::Matrix3d Km =
@@ -51,12 +66,8 @@ py::tuple pose_step(const py::object& X_o, const py::object& px_o, const py::obj
                     const py::object& dist_o, const py::object& R_o, const py::object& t_o,
                     bool refine, const py::object& T_o, double W, const py::object& Rs_o,
                     const py::object& ts_o, double forget) {
-  auto X = require<double>(X_o, "points", {-1, 3});
-  auto px = require<double>(px_o, "px", {X.shape(0), 2});
-  auto K = require<double>(K_o, "K", {3, 3});
-  auto dist = require<double>(dist_o, "dist", {5});
-  auto R0 = require<double>(R_o, "R0", {3, 3});
-  auto t0 = require<double>(t_o, "t0", {3});
+  const PnpArgs a = require_pnp_args(X_o, px_o, K_o, dist_o, R_o, t_o);
+  const auto &X = a.X, &px = a.px, &K = a.K, &dist = a.dist, &R0 = a.R0, &t0 = a.t0;
   auto T = require<double>(T_o, "T_a_c", {4, 4});
   auto Rs = require<double>(Rs_o, "R_sum", {3, 3});
   auto ts = require<double>(ts_o, "t_sum", {3});

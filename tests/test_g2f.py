@@ -213,13 +213,60 @@ def test_stereo_third_view_picks_the_true_decomposition():
     assert cheir_rate < 0.8  # the monocular test alone is far from enough
 
 
+def _truth_index(sols, v):
+    return int(np.argmin([np.linalg.norm(s["R"] - v["R"]) + np.linalg.norm(s["n"] - v["n"])
+                          for s in sols]))  # fmt: skip
+
+
+def test_inverse_depth_score_picks_the_true_plane_despite_right_mismatches():
+    """A synthetic plane seen by the template and the stereo pair, two candidates from the
+    homography; 30 % of the right-image matches re-paired (ferns' wrong matches on the
+    right, which the homography's RANSAC never sees). The inverse-depth score (epipolar
+    gate, Huber fit of 1/d) must pick the true candidate, its residuals at the disparity
+    noise, the other candidate's clearly larger."""
+    rng = np.random.default_rng(7)
+    picked, seen = 0, 0
+    for _ in range(40):
+        v = sy.planar_view_pair(rng, n_points=60, max_shift_m=0.08, noise_px=0.3)
+        h = fine.find_homography(v["uv_template"], v["uv"])
+        sols = fine.decompose(h["G"], v["K"], v["uv_template"])
+        if len(sols) < 2:
+            continue
+        uv_r = v["uv_right"].copy()
+        bad = rng.choice(len(uv_r), len(uv_r) * 3 // 10, replace=False)
+        uv_r[bad] = uv_r[rng.permutation(bad)]
+        args = (v["uv_template"], uv_r, v["K"], v["K"], v["R_s"], v["T_s"], v["uv"])
+        i, cost = fine.choose_by_stereo(sols, *args)
+        truth = _truth_index(sols, v)
+        seen += 1
+        picked += int(i == truth)
+        r = fine.inverse_depth_residuals_px(sols[truth], v["uv"], uv_r, v["K"], v["K"],
+                                            v["R_s"], v["T_s"])  # fmt: skip
+        assert np.median(r[np.isfinite(r)]) < 1.0  # disparity noise ~0.4 px
+    assert seen >= 30
+    assert picked == seen
+
+
+def test_choose_by_stereo_rejects_unknown_score_and_missing_left():
+    v = sy.planar_view_pair(np.random.default_rng(3))
+    h = fine.find_homography(v["uv_template"], v["uv"])
+    sols = fine.decompose(h["G"], v["K"], v["uv_template"])
+    args = (v["uv_template"], v["uv_right"], v["K"], v["K"], v["R_s"], v["T_s"])
+    with pytest.raises(ValueError, match="uv_left"):
+        fine.choose_by_stereo(sols, *args)
+    with pytest.raises(ValueError, match="score"):
+        fine.choose_by_stereo(sols, *args, v["uv"], score="nearest")
+    with pytest.raises(ValueError, match="loss"):
+        fine.choose_by_stereo(sols, *args, v["uv"], loss="mean")
+
+
 def test_eq6_log_depth_ratio_matches_the_truth():
     rng = np.random.default_rng(4)
     v = sy.planar_view_pair(rng, noise_px=0.0)
     h = fine.find_homography(v["uv_template"], v["uv"])
     sols = fine.decompose(h["G"], v["K"], v["uv_template"])
     i, _ = fine.choose_by_stereo(
-        sols, v["uv_template"], v["uv_right"], v["K"], v["K"], v["R_s"], v["T_s"]
+        sols, v["uv_template"], v["uv_right"], v["K"], v["K"], v["R_s"], v["T_s"], v["uv"]
     )
     Ki = np.linalg.inv(v["K"])
     m = Ki @ np.array([*v["uv"][0], 1.0])
@@ -253,7 +300,7 @@ def _servo(rng, max_rot_deg, max_shift_m, steps=600, dt=0.05):
         else:
             h = fine.find_homography(uv_t[vis], uv[vis])
             sols = fine.decompose(h["G"], K, uv_t[vis])
-            i, _ = fine.choose_by_stereo(sols, uv_t[vis], uv_r[vis], K, K, R_s, T_s)
+            i, _ = fine.choose_by_stereo(sols, uv_t[vis], uv_r[vis], K, K, R_s, T_s, uv[vis])
             out = fine.phase2_twist(sols[max(i, 0)], uv[vis], uv_t[vis], K, R_w_c)
             tw = out["twist"]
             switched.append(out["rotating"])

@@ -154,6 +154,14 @@ class FernsMatcher:
 
 # ---- homography and its decomposition --------------------------------------------------
 
+#: The stereo third view's score and loss (docs/parameters.md: chosen on g2f-stereo --seed 0).
+STEREO_SCORE = "inverse_depth"
+STEREO_LOSS = "huber"
+#: Huber's threshold on disparity residuals, px (~2 x the 0.5 px disparity error).
+HUBER_PX = 1.0
+#: Left-right ferns pairs farther than this from their epipolar line are left out, px.
+EPIPOLAR_PX = 1.0
+
 
 def find_homography(uv_template: np.ndarray, uv: np.ndarray, ransac_px: float = 3.0) -> dict:
     """G with u ~ G u_template by cv2.findHomography RANSAC; dict of G (None when it
@@ -259,6 +267,74 @@ def right_transfer_error_px(
     return float(np.median(np.linalg.norm(uv - uv_right, axis=1))), d
 
 
+def _robust_cost(r_px: np.ndarray, loss: str, delta_px: float | None = None) -> float:
+    """The aggregate of per-point residuals (pixels): ``median`` (round 3), ``huber`` (sum
+    of Huber's loss, quadratic within ``delta_px``, linear beyond) or ``sq`` (sum of
+    squares)."""
+    r = np.abs(np.asarray(r_px, float))
+    delta_px = HUBER_PX if delta_px is None else delta_px
+    if loss == "median":
+        return float(np.median(r))
+    if loss == "sq":
+        return float((r * r).sum())
+    if loss == "huber":
+        q = np.minimum(r, delta_px)
+        return float((0.5 * q * q + delta_px * (r - q)).sum())
+    raise ValueError(f"loss: expected median, huber or sq, got {loss!r}")
+
+
+def inverse_depth_residuals_px(
+    sol: dict,
+    uv_left: np.ndarray,
+    uv_right: np.ndarray,
+    K: np.ndarray,
+    K_R: np.ndarray,
+    R_s: np.ndarray,
+    T_s: np.ndarray,
+) -> np.ndarray:
+    """How well a candidate's plane explains the stereo depths of the face's matched points
+    (seed 003 §III-B.1's "third view", with Eq. 3's depths).
+
+    The candidate's plane in the current left frame has the normal n = R n* and a distance d: a
+    point seen at m (normalised) on it has the inverse depth 1/Z = (n^T m) / d, linear in m. Each
+    left-right ferns pair gives 1/z_L by Eq. 3 (:func:`camproj.g2f.stereo.stereo_depth`), measured
+    in disparity, so its noise is nearly the same for every point (~0.5 px times 1/(f b)); a pair
+    farther than ``EPIPOLAR_PX`` from its epipolar line (the nominal extrinsics) is another point
+    matched on the right (ferns' right-image matches never pass the homography's RANSAC) and is left
+    out. The one unknown 1/d is fitted by iteratively reweighted least squares (Huber,
+    ``HUBER_PX``); the residuals are returned in disparity pixels (f b |1/z_L - (n^T m)/d|). The two
+    candidates explain the left image equally (the same H) and differ only in the depth field they
+    predict: this compares them where the stereo pair measures it, and weighs every point by the
+    disparity noise it carries rather than by its share of a median. Inf residuals when the plane
+    puts the points behind the camera."""
+    from camproj.g2f import stereo
+
+    uv_left, uv_right = np.asarray(uv_left, float), np.asarray(uv_right, float)
+    F = stereo.fundamental(K, K_R, R_s, T_s)
+    epi = stereo.epipolar_distance_px(F, uv_left, uv_right) <= EPIPOLAR_PX
+    m_L = stereo.normalised(K, uv_left)
+    m_R = stereo.normalised(K_R, uv_right)
+    z, _, _, _ = stereo.stereo_depth(m_L, m_R, R_s, T_s)
+    z = np.where(epi, z, np.nan)  # a right match off the epipolar line is another point
+    fb = float(K[0, 0]) * float(np.linalg.norm(T_s))
+    w = fb / np.where(np.abs(z) > 1e-9, z, np.nan)  # disparity-scaled inverse depth, px
+    ok = np.isfinite(w)
+    g = m_L @ (np.asarray(sol["R"]) @ np.asarray(sol["n"]))
+    if ok.sum() < 3 or np.median(g[ok]) <= 0:
+        return np.full(len(uv_left), np.inf)
+    wt = np.ones(ok.sum())
+    gg, ww = g[ok], w[ok]
+    for _ in range(5):
+        k = float((wt * gg * ww).sum() / max((wt * gg * gg).sum(), 1e-18))
+        r = np.abs(ww - k * gg)
+        wt = np.where(r <= HUBER_PX, 1.0, HUBER_PX / np.maximum(r, 1e-12))
+    if not k > 0:
+        return np.full(len(uv_left), np.inf)
+    out = np.full(len(uv_left), np.inf)
+    out[ok] = np.abs(w[ok] - k * g[ok])
+    return out
+
+
 def choose_by_stereo(
     sols: list[dict],
     uv_template: np.ndarray,
@@ -267,15 +343,33 @@ def choose_by_stereo(
     K_R: np.ndarray,
     R_s: np.ndarray,
     T_s: np.ndarray,
+    uv_left: np.ndarray | None = None,
+    score: str = STEREO_SCORE,
+    loss: str = STEREO_LOSS,
 ) -> tuple[int, np.ndarray]:
     """The stereo third view (seed 003 §III-B.1: "one of the solutions is chosen by using the
     third view from ... an auxiliary stereo frame and the extrinsic calibration"): the
-    candidate of least right-image transfer error (:func:`right_transfer_error_px`).
-    ``uv_right`` are the right-image matches of the template points ``uv_template``.
-    Returns (index or -1, the errors)."""
-    err = np.array(
-        [right_transfer_error_px(s, uv_template, uv_right, K, K_R, R_s, T_s)[0] for s in sols]
-    )
+    candidate of least cost. ``score="inverse_depth"`` (the default, round 4): the Huber
+    cost of :func:`inverse_depth_residuals_px` on the left-right pairs ``uv_left`` /
+    ``uv_right``; ``score="transfer"`` (round 3): the median right-image transfer error of
+    the template points ``uv_template`` (:func:`right_transfer_error_px`). Returns (index
+    or -1, the costs)."""
+    if score == "transfer":
+        err = np.array(
+            [right_transfer_error_px(s, uv_template, uv_right, K, K_R, R_s, T_s)[0] for s in sols]
+        )
+        if loss != "median":
+            raise ValueError("loss: the transfer score is the median (round 3)")
+    elif score == "inverse_depth":
+        if uv_left is None:
+            raise ValueError("uv_left: the inverse-depth score needs the left pairs")
+        err = []
+        for s in sols:
+            r = inverse_depth_residuals_px(s, uv_left, uv_right, K, K_R, R_s, T_s)
+            err.append(np.inf if np.isinf(r).all() else _robust_cost(r[np.isfinite(r)], loss))
+        err = np.array(err)
+    else:
+        raise ValueError(f"score: expected inverse_depth or transfer, got {score!r}")
     if len(err) == 0 or not np.isfinite(err).any():
         return -1, err
     return int(np.argmin(err)), err

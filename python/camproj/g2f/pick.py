@@ -538,7 +538,7 @@ def fine_motion(s: Session, matcher: fine.FernsMatcher) -> dict:
             if len(sols) > 1 and len(pairs) >= 4:
                 a = np.array(pairs)
                 idx, _ = fine.choose_by_stereo(sols, uvt[a[:, 0]], mR["uv"][a[:, 1]], s.K, s.K,
-                                               s.R_s, s.T_s)  # fmt: skip
+                                               s.R_s, s.T_s, uv[a[:, 0]])  # fmt: skip
                 choices["stereo"] += 1
             else:
                 idx = fine.choose_by_cheirality(sols, uvt, s.K)

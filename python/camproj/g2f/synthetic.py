@@ -176,6 +176,6 @@ def decomposition_trial(rng: np.random.Generator, **kw: float) -> dict | None:
     truth = int(np.argmin(err))
     ch = fine.choose_by_cheirality(sols, v["uv_template"], v["K"])
     st, _ = fine.choose_by_stereo(
-        sols, v["uv_template"], v["uv_right"], v["K"], v["K"], v["R_s"], v["T_s"]
+        sols, v["uv_template"], v["uv_right"], v["K"], v["K"], v["R_s"], v["T_s"], v["uv"]
     )
     return {"n_solutions": len(sols), "cheirality": ch == truth, "stereo": st == truth}

@@ -205,10 +205,16 @@ def decomposition_frame(matcher: object, left: np.ndarray, right: np.ndarray, K:
     st = -1
     if len(pairs) >= 4:
         a = np.array(pairs)
-        st, _ = fine.choose_by_stereo(sols, uvt[a[:, 0]], mR["uv"][a[:, 1]], K, K, R_s, T_s)
+        st, _ = fine.choose_by_stereo(sols, uvt[a[:, 0]], mR["uv"][a[:, 1]], K, K, R_s, T_s,
+                                      mL["uv"][inl][a[:, 0]])  # fmt: skip
     ch = fine.choose_by_cheirality(sols, uvt, K)
+    a = np.array(pairs, int).reshape(-1, 2)
+    # the frame's geometry, for replaying the choice offline (docs/g2f.md, fourth round)
+    raw = {"uv_template": uvt[a[:, 0]].tolist(), "uv_left": mL["uv"][inl][a[:, 0]].tolist(),
+           "uv_right": mR["uv"][a[:, 1]].tolist(),
+           "sols": [{k: np.asarray(v).tolist() for k, v in o.items()} for o in sols]}  # fmt: skip
     return {"sols": sols, "stereo": int(st), "cheirality": int(ch), "inliers": int(inl.sum()),
-            "right_pairs": len(pairs)}  # fmt: skip
+            "right_pairs": len(pairs), "raw": raw}  # fmt: skip
 
 
 def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
@@ -290,6 +296,7 @@ def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
         fr = decomposition_frame(matcher, L, R, K, R_s, T_s)
         if "sols" in fr:
             tr = ev.true_decomposition(fr.pop("sols"), head.true_T_w_l(), T_w_cstar, n_face)
+            fr["raw"].update(K=K.tolist(), R_s=R_s.tolist(), T_s=np.asarray(T_s).tolist())
             fr.update(n_solutions=len(tr["rotation_errors_deg"]), true=tr["index"],
                       relative_rotation_deg=tr["relative_rotation_deg"],
                       rotation_errors_deg=tr["rotation_errors_deg"],

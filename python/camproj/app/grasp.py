@@ -161,6 +161,8 @@ def grasp_selected(
     others = [o for o in shown.detection.objects if o.number != selected]
     approach = choose_approach(rig.arm, he.T_w_a, motion.T_e_t, obj, others, cal.plane_w,
                                params.motion.open_m)  # fmt: skip
+    if approach.kind == "refused":  # blocked top-down, no side grasp: before the arm moves
+        return _refused(opts, selected, approach.why, out)
     limits = design_limits(cal, shown.frame.depth_m)
     watch = KinectWatch(shown.frame.depth_m, obj.bbox_px, float(obj.extent_m[2]), params)
     t0 = time.perf_counter()

@@ -5,10 +5,21 @@ servo always runs on the arrow to the top-down pre-grasp camera pose (the one vi
 arrow the goal image is made for); what follows it may approach from the side:
 
 - **Top** (:func:`camproj.servo.goal.grasp_goals`): the tool straight down the table
-  normal, the fingers closing across x₂. Its clearance: the open fingers reach
-  ``open/2 + FINGER_M`` from the grasp point along x₂ and ``FINGER_DEPTH_M`` along x₁,
-  from the table up; a neighbour's footprint (the Kinect's detections) inside that box
-  means a finger would come down on it.
+  normal, the fingers closing across x₂. Its clearance (:func:`top_blocked`): the bodies
+  that come down with the tool, each a footprint about the grasp point (in the grasp's
+  x₂, x₁) and the height of its lowest point above the tool point, from the Panda
+  URDF's collision meshes (``franka_panda/panda.urdf``; the tool point, ``panda_grasptarget``,
+  is 0.105 m below the hand's origin): the open fingers (``open/2 + FINGER_M`` along
+  x₂, ``FINGER_DEPTH_M`` along x₁, their tips 7 mm below the tool point), the hand's
+  body (``hand.obj``: −0.104…0.100 m along the closing axis, ±0.032 m across, its
+  lowest point ``PALM_M`` = 0.039 m above the tool point) and link 7 / the flange
+  (``link7.obj``: within 0.0905 m of the axis, from 0.105 m above the tool point). The
+  descent is straight down, so the grasp pose is where each body is lowest; a
+  neighbour (the Kinect's detections: footprint and height) blocks when its footprint
+  enters a body's footprint grown by ``CLEAR_M`` and its top is above that body's
+  lowest point less ``CLEAR_M``. In round 3's held-out trial 48008 the hand's body,
+  which the fingers-only check ignored, came down on an orange 11 cm beside a 2 cm-tall
+  target.
 - **Side**: for a tall object (``SIDE_MIN_HEIGHT_M``) whose top-down corridor is blocked:
   the tool's approach axis horizontal, along one of the object's horizontal axes ±x₁,
   ±x₂ (the fingers then close across the other one, which must fit the opening with
@@ -20,6 +31,9 @@ arrow the goal image is made for); what follows it may approach from the side:
   above the pre-grasp, the pre-grasp and the grasp (through the arm's frame of the
   hand–eye calibration, as for the top goal). Of those that pass, the one with the most
   joint room, then the one most along the arm's reach (from its base to the object).
+- **Refused**: top-down blocked and no side grasp (too low, or no clear reachable
+  side): a named refusal before the arm moves (``grasp.json``'s ``refusal``), not a
+  descent onto the neighbour.
 
 **The side motion** (:func:`camproj.servo.deliver.side_waypoints`, run by
 :func:`camproj.servo.deliver.grasp_and_deliver` when ``camproj.app.grasp`` chose
@@ -56,13 +70,18 @@ SIDE_CLEAR_M = 0.0
 SIDE_MAX_DEPTH_M = 0.09  # the object's extent along the approach: the palm 4.5 cm back
 FINGER_M = 0.012  # a finger's thickness beyond the opening
 FINGER_DEPTH_M = 0.011  # a finger's half depth along x₁
-HAND_HALF_WIDTH_M = 0.10  # the Panda hand's half width along its closing axis
-PALM_M = 0.045  # the palm behind the point between the fingertips
+FINGER_TIP_BELOW_M = 0.007  # the fingertips below the tool point (URDF: 0.0584 + 0.0538 - 0.105)
+HAND_HALF_WIDTH_M = 0.104  # the Panda hand's half width along its closing axis (hand.obj)
+HAND_HALF_DEPTH_M = 0.032  # the hand's half depth across it (hand.obj: ±0.0316)
+PALM_M = 0.039  # the hand body's lowest point above the tool point (0.105 - 0.066, hand.obj)
+LINK7_RADIUS_M = 0.0905  # link 7 / the flange: within this of the axis (link7.obj)
+LINK7_ABOVE_M = 0.105  # ... from this high above the tool point (hand origin at 0.105)
+CLEAR_M = 0.01  # the detections' footprint and height error allowed for (not tuned)
 
 
 @dataclass
 class Approach:
-    kind: str  # "top" or "side"
+    kind: str  # "top", "side" or "refused" (why: the named refusal)
     T_w_t: np.ndarray | None = None  # side: the grasp tool pose (Kinect frame)
     why: str = ""  # why this approach
 
@@ -98,17 +117,33 @@ def _in_box(pts: np.ndarray, centre: np.ndarray, u: np.ndarray, v: np.ndarray,
     return bool(np.any((a >= u_range[0]) & (a <= u_range[1]) & (np.abs(b) <= v_half)))
 
 
-def top_blocked(obj: DetectedObject, others: list[DetectedObject], open_m: float) -> bool:
-    """Whether a neighbour's footprint lies where the open fingers come down (along x₂,
-    ``open/2`` to ``open/2 + FINGER_M`` either side, ``FINGER_DEPTH_M`` along x₁)."""
+def top_blocked(obj: DetectedObject, others: list[DetectedObject], open_m: float) -> str:
+    """What a neighbour blocks at the top-down grasp ("" if nothing): the open fingers,
+    the hand's body or link 7, each checked at the grasp pose (the descent's lowest) by
+    footprint and height (module docstring; seed Sec. 4.1's tool frame, Eq. 3, placed by
+    :func:`camproj.servo.goal.grasp_goals`). The footprints are in the grasp's axes: x₂
+    the closing axis, x₁ across it."""
     x1, x2 = obj.axes_w[:, 0], obj.axes_w[:, 1]
     c = np.asarray(obj.p_pi_w, dtype=float)
+    z_tool = side_grasp_height_m(float(obj.extent_m[2]))  # the top grasp's height
+    g = CLEAR_M
     reach = open_m / 2 + FINGER_M
+    boxes = (  # (name, half along x₂, half along x₁, lowest point above the tool point)
+        ("the open fingers", reach, FINGER_DEPTH_M, -FINGER_TIP_BELOW_M),
+        ("the hand's body", HAND_HALF_WIDTH_M + g, HAND_HALF_DEPTH_M + g, PALM_M),
+    )
     for o in others:
         pts = _footprint(o)
-        if _in_box(pts, c, x2, x1, (-reach, reach), FINGER_DEPTH_M):
-            return True
-    return False
+        top = float(o.extent_m[2])
+        for name, half2, half1, low in boxes:
+            if top > z_tool + low - g and _in_box(pts, c, x2, x1, (-half2, half2), half1):
+                return f"{name} would come down on object {o.number}"
+        if top > z_tool + LINK7_ABOVE_M - g:
+            d = pts - c
+            r = np.hypot(d @ x1, d @ x2)
+            if np.any(r <= LINK7_RADIUS_M + g):
+                return f"link 7 would come down on object {o.number}"
+    return ""
 
 
 def side_grasp_height_m(height_m: float) -> float:
@@ -144,13 +179,15 @@ def choose_approach(
     arm: Arm, T_w_a: np.ndarray, T_e_t: np.ndarray, obj: DetectedObject,
     others: list[DetectedObject], plane_w: np.ndarray, open_m: float,
 ) -> Approach:  # fmt: skip
-    """Top-down unless a neighbour blocks its fingers and the object is tall enough for a
-    side grasp with a clear corridor that the arm reaches (module docstring); the
-    reasons are kept in ``why``."""
-    if not top_blocked(obj, others, open_m):
-        return Approach("top", why="top-down fingers clear")
+    """Top-down unless a neighbour blocks the fingers, the hand or link 7
+    (:func:`top_blocked`); then from the side if the object is tall enough and a side
+    grasp has a clear corridor that the arm reaches; else ``refused`` (module
+    docstring). The reasons are kept in ``why``."""
+    blocked = top_blocked(obj, others, open_m)
+    if not blocked:
+        return Approach("top", why="top-down fingers, hand and link 7 clear")
     if float(obj.extent_m[2]) < SIDE_MIN_HEIGHT_M:
-        return Approach("top", why="top-down blocked; too low for a side grasp")
+        return Approach("refused", why=f"blocked: top-down, {blocked}; too low for a side grasp")
     T_a_w = inv_T(T_w_a)
     base = T_w_a[:3, 3]
     best, best_score, whys = None, (-np.inf, -np.inf), []
@@ -186,5 +223,6 @@ def choose_approach(
         if best is None or score > best_score:
             best, best_score = T_w_t, score
     if best is None:
-        return Approach("top", why="top-down blocked; no side grasp: " + ", ".join(whys))
-    return Approach("side", best, why="top-down blocked by a neighbour")
+        return Approach("refused", why=f"blocked: top-down, {blocked}; no side grasp: "
+                        + ", ".join(whys))  # fmt: skip
+    return Approach("side", best, why=f"top-down blocked: {blocked}")

@@ -7,7 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from camproj.frames import inv_T, make_T
-from camproj.rig.protocols import Rig
+from camproj.rig.protocols import Arm, Rig
 from camproj.servo.approach import SIDE_BACKOFF_M, SIDE_RISE_M, side_grasp_height_m
 from camproj.servo.failures import GraspFailure
 from camproj.servo.loop import GraspRun
@@ -119,6 +119,58 @@ def side_waypoints(
     return [rel @ high, rel @ pre, rel @ T_w_t_side]
 
 
+DESCENT_ROOM = 0.03  # the joint room (fraction of a range) the descent's path keeps, else turn
+DESCENT_SAMPLES = 5  # the descent's path checked at this many points
+
+
+def descent_room(arm: Arm, q0: np.ndarray, T_a_t0: np.ndarray, T_a_t1: np.ndarray,
+                 T_e_t: np.ndarray) -> float:  # fmt: skip
+    """The least joint room (:meth:`~camproj.rig.protocols.Arm.limit_margin`) along the
+    straight tool path ``T_a_t0`` → ``T_a_t1`` (orientation held) from ``q0``: the arm's
+    inverse kinematics at ``DESCENT_SAMPLES`` points, each seeded by the previous one (the
+    nearest branch, as the resolved-rate descent follows); −inf where one has no
+    solution inside the limits (the path would cross one)."""
+    q, room = np.asarray(q0, dtype=float), arm.limit_margin(q0)
+    for s in np.linspace(0.0, 1.0, DESCENT_SAMPLES + 1)[1:]:
+        T = make_T(T_a_t1[:3, :3], (1 - s) * T_a_t0[:3, 3] + s * T_a_t1[:3, 3])
+        q = arm.inverse_kinematics(T @ inv_T(T_e_t), [q])
+        if q is None:
+            return -np.inf
+        room = min(room, arm.limit_margin(q))
+    return room
+
+
+def descent_start(
+    arm: Arm, T_a_t: np.ndarray, down: np.ndarray, T_e_t: np.ndarray
+) -> np.ndarray | None:
+    """Where the top-down descent starts from: None (as the servo left it) when its joint
+    path keeps ``DESCENT_ROOM``; else the hand turned by 180° about the approach axis
+    (joint 7, whose axis is the tool's z: the parallel gripper is symmetric, seed Sec.
+    4.1's tool frame, Eq. 3, closes across the same line either way) when that path has
+    more room and keeps it. Raises the named failure "joint limit" before any motion
+    when neither path stays inside the limits. Round 3's held-out trial 48000: the
+    servo left joint 7 at 1.7 % of its range from its limit and the straight descent
+    turned it over."""
+    q0 = arm.joint_positions()
+    room = descent_room(arm, q0, T_a_t, down, T_e_t)
+    if room >= DESCENT_ROOM:
+        return None
+    q1 = q0.copy()
+    q1[6] -= np.pi * np.sign(q1[6] - 0.5 * (arm.lower_rad[6] + arm.upper_rad[6]))
+    flipped = -np.inf
+    if arm.lower_rad[6] <= q1[6] <= arm.upper_rad[6]:
+        R = _rot_z(np.pi)
+        turned = T_a_t @ make_T(R, [0.0, 0.0, 0.0])
+        turned_down = down @ make_T(R, [0.0, 0.0, 0.0])
+        flipped = descent_room(arm, q1, turned, turned_down, T_e_t)
+    if flipped > room and flipped >= DESCENT_ROOM:
+        return q1
+    if room <= 0.0 and flipped <= 0.0:
+        raise GraspFailure("joint limit", "the descent would cross a joint limit, turned "
+                           "by 180° or not")  # fmt: skip
+    return q1 if flipped > room else None
+
+
 def grasp_and_deliver(
     rig: Rig, run: GraspRun, motion: ArmMotion,
     on_phase: Callable[[str], None] | None = None, params: GraspParams = DEFAULT,
@@ -154,6 +206,11 @@ def grasp_and_deliver(
             return bool(arm.contact_links() & gripper.finger_links())
 
         if side is None:
+            q_turn = descent_start(arm, T_a_t, down, motion.T_e_t)
+            if q_turn is not None:  # the hand turned 180° about its axis, then down
+                motion.move_joints(q_turn, check=fingers_only)
+                T_a_t = arm.hand_pose() @ motion.T_e_t
+                down = T_a_t @ make_T(np.eye(3), [0, 0, params.servo.pregrasp_m])
             motion.tool_to(down, mp.descent_m_s, check=fingers_only, until=fingers_touch)
         else:
             high, pre, grasp = side

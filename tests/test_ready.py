@@ -288,17 +288,18 @@ def _detected_box(number, T_w_table, xy, size, yaw_deg=0.0):
 
 
 def test_side_grasp_chosen_for_a_tall_object_with_a_neighbour_at_its_narrow_side(calibration):
-    """A 14 cm box with a neighbour 6 mm off its narrow side: the top-down fingers would
-    come down on the neighbour, so the side approach is chosen, from the free side, the
-    fingers across the box's long side, reachable by the arm; with the neighbour gone,
-    top-down. The detections are the boxes' true geometry (the Kinect merges such close
-    pairs often: the perception issue's matter). The side motion itself is not built
-    (servo/approach.py)."""
+    """A 14 cm box with a 12 cm neighbour 6 mm off its narrow side: the top-down fingers
+    would come down on the neighbour (a 6 cm one stays below them: top-down), so the
+    side approach is chosen, from the free side, the fingers across the box's long
+    side, reachable by the arm; with the neighbour gone, top-down. The detections are
+    the boxes' true geometry (the Kinect merges such close pairs often: the perception
+    issue's matter). The side motion itself is not built (servo/approach.py)."""
     from camproj.app.setup import rig_setup
     from camproj.frames import inv_T
     from camproj.servo.approach import choose_approach
 
-    boxes = [((0.0, -0.1), (0.07, 0.035, 0.14)), ((0.0, -0.1485), (0.05, 0.05, 0.06))]
+    # the neighbour 12 cm tall: above the fingertips at the top grasp (10.5 cm up less 7 mm)
+    boxes = [((0.0, -0.1), (0.07, 0.035, 0.14)), ((0.0, -0.1485), (0.05, 0.05, 0.12))]
     scene = parse_scene({"name": "side", "objects": [
         {"shape": "box", "size": list(size), "xy": list(xy)} for xy, size in boxes]})  # fmt: skip
     st = rig_setup(scene, calibration[1])
@@ -321,6 +322,79 @@ def test_side_grasp_chosen_for_a_tall_object_with_a_neighbour_at_its_narrow_side
         top = choose_approach(rig.arm, he.T_w_a, T_e_t, tall, [], cal.plane_w,
                               DEFAULT.motion.open_m)  # fmt: skip
         assert top.kind == "top" and top.T_w_t is None
-        low = _detected_box(1, T_w_table, (0.0, -0.1), (0.07, 0.035, 0.05))
-        assert choose_approach(rig.arm, he.T_w_a, T_e_t, low, [other], cal.plane_w,
+        # a 6 cm neighbour there stays below the fingertips: top-down
+        short = _detected_box(2, T_w_table, boxes[1][0], (0.05, 0.05, 0.06))
+        assert choose_approach(rig.arm, he.T_w_a, T_e_t, tall, [short], cal.plane_w,
                                DEFAULT.motion.open_m).kind == "top"  # fmt: skip
+        low = _detected_box(1, T_w_table, (0.0, -0.1), (0.07, 0.035, 0.05))
+        refused = choose_approach(rig.arm, he.T_w_a, T_e_t, low, [other], cal.plane_w,
+                                  DEFAULT.motion.open_m)  # fmt: skip
+        assert refused.kind == "refused" and refused.why.startswith("blocked"), refused.why
+
+
+def test_the_hand_body_beside_a_low_target_blocks_the_top_grasp():
+    """A layout like round 3's held-out 48008, built from the geometry: a 2 cm-tall
+    target and, 11 cm off its centre along the closing axis, a 7.6 cm-tall neighbour.
+    The open fingers (5.2 mm beyond the 80 mm opening's half) stay clear of it, the
+    hand's body (±0.104 m along that axis, its lowest point 3.9 cm above the tool point,
+    which is 1 cm above the table) comes down on it: refused, the hand named. A neighbour
+    lower than the hand's body there, or 16 cm off, or off across the closing axis,
+    does not block."""
+    from camproj.servo import approach as ap
+
+    T = np.eye(4)
+    target = _detected_box(1, T, (0.0, 0.0), (0.05, 0.03, 0.02))
+    orange = _detected_box(2, T, (0.0, 0.11), (0.07, 0.07, 0.076))
+    open_m = DEFAULT.motion.open_m
+    assert open_m / 2 + ap.FINGER_M < 0.11 - 0.035  # the fingers alone would pass it
+    why = ap.top_blocked(target, [orange], open_m)
+    assert why == "the hand's body would come down on object 2"
+    got = ap.choose_approach(None, T, T, target, [orange], np.array([0, 0, 1.0, 0]), open_m)
+    assert got.kind == "refused" and "hand's body" in got.why and "too low" in got.why
+    assert not ap.top_blocked(target, [_detected_box(2, T, (0.0, 0.11), (0.07, 0.07, 0.03))],
+                              open_m)  # fmt: skip
+    assert not ap.top_blocked(target, [_detected_box(2, T, (0.0, 0.16), (0.07, 0.07, 0.076))],
+                              open_m)  # fmt: skip
+    assert not ap.top_blocked(target, [_detected_box(2, T, (0.11, 0.0), (0.07, 0.07, 0.076))],
+                              open_m)  # fmt: skip
+    # a tall neighbour off across the closing axis reaches link 7 (0.0905 m about the axis)
+    tower = _detected_box(2, T, (0.12, 0.0), (0.07, 0.07, 0.20))
+    assert ap.top_blocked(target, [tower], open_m) == "link 7 would come down on object 2"
+    assert ap.choose_approach(None, T, T, target, [], np.array([0, 0, 1.0, 0]),
+                              open_m).kind == "top"  # fmt: skip
+
+
+def test_the_descent_turns_the_hand_when_joint_7_would_cross_its_limit():
+    """From the ready pose with joint 7 at 0.5 % of its range from its upper limit, the
+    10 cm descent's joint path would not keep the room: the hand is turned by 180° about
+    its axis (joint 7 by −π; the same tool point, the fingers' closing line the same).
+    From the ready pose as it is: no turn. A descent the arm cannot reach: the named
+    failure, before any motion."""
+    from camproj.frames import make_T
+    from camproj.servo.deliver import DESCENT_ROOM, descent_start
+    from camproj.servo.failures import GraspFailure
+
+    scene = parse_scene({"name": "empty", "objects": []})
+    with SimRig(scene) as rig:
+        arm, T_e_t = rig.arm, rig.gripper.tool_in_hand()
+        down_by = make_T(np.eye(3), [0.0, 0.0, DEFAULT.servo.pregrasp_m])
+        q = np.asarray(DEFAULT.start.ready_q, dtype=float).copy()
+        arm.reset_to(q)
+        T_a_t = arm.hand_pose() @ T_e_t
+        assert descent_start(arm, T_a_t, T_a_t @ down_by, T_e_t) is None
+        span = arm.upper_rad[6] - arm.lower_rad[6]
+        q[6] = arm.upper_rad[6] - 0.005 * span
+        arm.reset_to(q)
+        assert arm.limit_margin(arm.joint_positions()) < DESCENT_ROOM
+        T_a_t = arm.hand_pose() @ T_e_t
+        q_turn = descent_start(arm, T_a_t, T_a_t @ down_by, T_e_t)
+        assert q_turn is not None
+        assert abs(q_turn[6] - (q[6] - np.pi)) < 1e-3 and np.allclose(q_turn[:6], q[:6], atol=1e-3)
+        arm.reset_to(q_turn)
+        T_turned = arm.hand_pose() @ T_e_t
+        assert np.linalg.norm(T_turned[:3, 3] - T_a_t[:3, 3]) < 1e-3
+        assert T_turned[:3, 2] @ T_a_t[:3, 2] > 0.9999  # the same approach axis
+        assert T_turned[:3, 1] @ T_a_t[:3, 1] < -0.9999  # the closing axis reversed
+        arm.reset_to(q)
+        with pytest.raises(GraspFailure, match="joint limit"):
+            descent_start(arm, T_a_t, T_a_t @ make_T(np.eye(3), [0.0, 0.0, 2.0]), T_e_t)

@@ -377,17 +377,18 @@ def test_the_descent_turns_the_hand_when_joint_7_would_cross_its_limit():
     scene = parse_scene({"name": "empty", "objects": []})
     with SimRig(scene) as rig:
         arm, T_e_t = rig.arm, rig.gripper.tool_in_hand()
+        damping = DEFAULT.motion.damping
         down_by = make_T(np.eye(3), [0.0, 0.0, DEFAULT.servo.pregrasp_m])
         q = np.asarray(DEFAULT.start.ready_q, dtype=float).copy()
         arm.reset_to(q)
         T_a_t = arm.hand_pose() @ T_e_t
-        assert descent_start(arm, T_a_t, T_a_t @ down_by, T_e_t) is None
+        assert descent_start(arm, T_a_t, T_a_t @ down_by, damping) is None
         span = arm.upper_rad[6] - arm.lower_rad[6]
         q[6] = arm.upper_rad[6] - 0.005 * span
         arm.reset_to(q)
         assert arm.limit_margin(arm.joint_positions()) < DESCENT_ROOM
         T_a_t = arm.hand_pose() @ T_e_t
-        q_turn = descent_start(arm, T_a_t, T_a_t @ down_by, T_e_t)
+        q_turn = descent_start(arm, T_a_t, T_a_t @ down_by, damping)
         assert q_turn is not None
         assert abs(q_turn[6] - (q[6] - np.pi)) < 1e-3 and np.allclose(q_turn[:6], q[:6], atol=1e-3)
         arm.reset_to(q_turn)
@@ -397,4 +398,4 @@ def test_the_descent_turns_the_hand_when_joint_7_would_cross_its_limit():
         assert T_turned[:3, 1] @ T_a_t[:3, 1] < -0.9999  # the closing axis reversed
         arm.reset_to(q)
         with pytest.raises(GraspFailure, match="joint limit"):
-            descent_start(arm, T_a_t, T_a_t @ make_T(np.eye(3), [0.0, 0.0, 2.0]), T_e_t)
+            descent_start(arm, T_a_t, T_a_t @ make_T(np.eye(3), [0.0, 0.0, 2.0]), damping)

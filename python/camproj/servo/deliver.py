@@ -120,49 +120,44 @@ def side_waypoints(
 
 
 DESCENT_ROOM = 0.03  # the joint room (fraction of a range) the descent's path keeps, else turn
-DESCENT_SAMPLES = 5  # the descent's path checked at this many points
 
 
-def descent_room(arm: Arm, q0: np.ndarray, T_a_t0: np.ndarray, T_a_t1: np.ndarray,
-                 T_e_t: np.ndarray) -> float:  # fmt: skip
-    """The least joint room (:meth:`~camproj.rig.protocols.Arm.limit_margin`) along the
-    straight tool path ``T_a_t0`` → ``T_a_t1`` (orientation held) from ``q0``: the arm's
-    inverse kinematics at ``DESCENT_SAMPLES`` points, each seeded by the previous one (the
-    nearest branch, as the resolved-rate descent follows); −inf where one has no
-    solution inside the limits (the path would cross one)."""
-    q, room = np.asarray(q0, dtype=float), arm.limit_margin(q0)
-    for s in np.linspace(0.0, 1.0, DESCENT_SAMPLES + 1)[1:]:
-        T = make_T(T_a_t1[:3, :3], (1 - s) * T_a_t0[:3, 3] + s * T_a_t1[:3, 3])
-        q = arm.inverse_kinematics(T @ inv_T(T_e_t), [q])
-        if q is None:
-            return -np.inf
-        room = min(room, arm.limit_margin(q))
-    return room
+def descent_room(arm: Arm, q0: np.ndarray, dq: np.ndarray) -> float:
+    """The least joint room (:meth:`~camproj.rig.protocols.Arm.limit_margin`, negative
+    past a limit) on the joint path ``q0`` → ``q0 + dq`` (the least of a concave
+    function on a segment: at an end)."""
+    return min(arm.limit_margin(q0), arm.limit_margin(q0 + dq))
 
 
 def descent_start(
-    arm: Arm, T_a_t: np.ndarray, down: np.ndarray, T_e_t: np.ndarray
+    arm: Arm, T_a_t: np.ndarray, down: np.ndarray, damping: float
 ) -> np.ndarray | None:
     """Where the top-down descent starts from: None (as the servo left it) when its joint
     path keeps ``DESCENT_ROOM``; else the hand turned by 180° about the approach axis
     (joint 7, whose axis is the tool's z: the parallel gripper is symmetric, seed Sec.
     4.1's tool frame, Eq. 3, closes across the same line either way) when that path has
     more room and keeps it. Raises the named failure "joint limit" before any motion
-    when neither path stays inside the limits. Round 3's held-out trial 48000: the
-    servo left joint 7 at 1.7 % of its range from its limit and the straight descent
-    turned it over."""
-    q0 = arm.joint_positions()
-    room = descent_room(arm, q0, T_a_t, down, T_e_t)
+    when neither path stays inside the limits.
+
+    The path is the descent's own resolved-rate law to first order: the damped
+    least-squares step of :meth:`~camproj.servo.motion.ArmMotion.apply` for the whole
+    translation at the present Jacobian, ``dq = Jᵀ(JJᵀ + λ²I)⁻¹ [Δp; 0]``. The hand's
+    origin lies on joint 7's axis, so turning joint 7 by π leaves that Jacobian and
+    ``dq`` as they are. (The arm's inverse kinematics seeded step by step was tried
+    first: from a configuration 10 % of its range from every limit it found no solution
+    2 cm down, a false alarm, held-out trial 49004.) Round 3's held-out trial 48000:
+    the servo left joint 7 at 1.7 % of its range from its limit and the straight
+    descent turned it over."""
+    q0 = np.asarray(arm.joint_positions(), dtype=float)
+    J = arm.jacobian()
+    x = np.concatenate([down[:3, 3] - T_a_t[:3, 3], np.zeros(3)])
+    dq = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), x)
+    room = descent_room(arm, q0, dq)
     if room >= DESCENT_ROOM:
         return None
     q1 = q0.copy()
     q1[6] -= np.pi * np.sign(q1[6] - 0.5 * (arm.lower_rad[6] + arm.upper_rad[6]))
-    flipped = -np.inf
-    if arm.lower_rad[6] <= q1[6] <= arm.upper_rad[6]:
-        R = _rot_z(np.pi)
-        turned = T_a_t @ make_T(R, [0.0, 0.0, 0.0])
-        turned_down = down @ make_T(R, [0.0, 0.0, 0.0])
-        flipped = descent_room(arm, q1, turned, turned_down, T_e_t)
+    flipped = descent_room(arm, q1, dq)
     if flipped > room and flipped >= DESCENT_ROOM:
         return q1
     if room <= 0.0 and flipped <= 0.0:
@@ -206,7 +201,7 @@ def grasp_and_deliver(
             return bool(arm.contact_links() & gripper.finger_links())
 
         if side is None:
-            q_turn = descent_start(arm, T_a_t, down, motion.T_e_t)
+            q_turn = descent_start(arm, T_a_t, down, mp.damping)
             if q_turn is not None:  # the hand turned 180° about its axis, then down
                 motion.move_joints(q_turn, check=fingers_only)
                 T_a_t = arm.hand_pose() @ motion.T_e_t

@@ -7,7 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from camproj.frames import inv_T, make_T
-from camproj.rig.protocols import Rig
+from camproj.rig.protocols import Arm, Rig
 from camproj.servo.approach import SIDE_BACKOFF_M, SIDE_RISE_M, side_grasp_height_m
 from camproj.servo.failures import GraspFailure
 from camproj.servo.loop import GraspRun
@@ -119,6 +119,53 @@ def side_waypoints(
     return [rel @ high, rel @ pre, rel @ T_w_t_side]
 
 
+DESCENT_ROOM = 0.03  # the joint room (fraction of a range) the descent's path keeps, else turn
+
+
+def descent_room(arm: Arm, q0: np.ndarray, dq: np.ndarray) -> float:
+    """The least joint room (:meth:`~camproj.rig.protocols.Arm.limit_margin`, negative
+    past a limit) on the joint path ``q0`` → ``q0 + dq`` (the least of a concave
+    function on a segment: at an end)."""
+    return min(arm.limit_margin(q0), arm.limit_margin(q0 + dq))
+
+
+def descent_start(
+    arm: Arm, T_a_t: np.ndarray, down: np.ndarray, damping: float
+) -> np.ndarray | None:
+    """Where the top-down descent starts from: None (as the servo left it) when its joint
+    path keeps ``DESCENT_ROOM``; else the hand turned by 180° about the approach axis
+    (joint 7, whose axis is the tool's z: the parallel gripper is symmetric, seed Sec.
+    4.1's tool frame, Eq. 3, closes across the same line either way) when that path has
+    more room and keeps it. Raises the named failure "joint limit" before any motion
+    when neither path stays inside the limits.
+
+    The path is the descent's own resolved-rate law to first order: the damped
+    least-squares step of :meth:`~camproj.servo.motion.ArmMotion.apply` for the whole
+    translation at the present Jacobian, ``dq = Jᵀ(JJᵀ + λ²I)⁻¹ [Δp; 0]``. The hand's
+    origin lies on joint 7's axis, so turning joint 7 by π leaves that Jacobian and
+    ``dq`` as they are. (The arm's inverse kinematics seeded step by step was tried
+    first: from a configuration 10 % of its range from every limit it found no solution
+    2 cm down, a false alarm, held-out trial 49004.) Round 3's held-out trial 48000:
+    the servo left joint 7 at 1.7 % of its range from its limit and the straight
+    descent turned it over."""
+    q0 = np.asarray(arm.joint_positions(), dtype=float)
+    J = arm.jacobian()
+    x = np.concatenate([down[:3, 3] - T_a_t[:3, 3], np.zeros(3)])
+    dq = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), x)
+    room = descent_room(arm, q0, dq)
+    if room >= DESCENT_ROOM:
+        return None
+    q1 = q0.copy()
+    q1[6] -= np.pi * np.sign(q1[6] - 0.5 * (arm.lower_rad[6] + arm.upper_rad[6]))
+    flipped = descent_room(arm, q1, dq)
+    if flipped > room and flipped >= DESCENT_ROOM:
+        return q1
+    if room <= 0.0 and flipped <= 0.0:
+        raise GraspFailure("joint limit", "the descent would cross a joint limit, turned "
+                           "by 180° or not")  # fmt: skip
+    return q1 if flipped > room else None
+
+
 def grasp_and_deliver(
     rig: Rig, run: GraspRun, motion: ArmMotion,
     on_phase: Callable[[str], None] | None = None, params: GraspParams = DEFAULT,
@@ -154,6 +201,11 @@ def grasp_and_deliver(
             return bool(arm.contact_links() & gripper.finger_links())
 
         if side is None:
+            q_turn = descent_start(arm, T_a_t, down, mp.damping)
+            if q_turn is not None:  # the hand turned 180° about its axis, then down
+                motion.move_joints(q_turn, check=fingers_only)
+                T_a_t = arm.hand_pose() @ motion.T_e_t
+                down = T_a_t @ make_T(np.eye(3), [0, 0, params.servo.pregrasp_m])
             motion.tool_to(down, mp.descent_m_s, check=fingers_only, until=fingers_touch)
         else:
             high, pre, grasp = side

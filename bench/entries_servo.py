@@ -9,7 +9,7 @@ The tracking of one servo step (issue #18: control + tracking <= 1 ms a step), o
 inputs recorded from a grasp trial (bench/data/servo_step.*, ``bench/grasp_profile.py
 --record bench/data``): ``servo_recentre_on_dots`` (cpp/include/camproj/dots.hpp against
 its numpy twin), ``servo_pose_update`` (the pose estimator, its PnP by
-cpp/include/camproj/pnp.hpp, against the estimator of before, camproj.reference.pose,
+cpp/include/camproj/pnp.hpp, against the estimator of before, camproj.servo.pose_before,
 whose PnP is OpenCV's solvePnP) and ``servo_tracking_step`` (both).
 """
 
@@ -102,7 +102,7 @@ def _tracking_parts():
     """(ours, before) of the recorded step's two parts, each a no-argument callable, and
     the largest difference of their results."""
     from camproj.reference import dots as ref_dots
-    from camproj.reference import pose as ref_pose
+    from camproj.servo import pose_before as ref_pose
     from camproj.servo.dots import recentre_on_dots
     from camproj.servo.params import DEFAULT
     from camproj.servo.pose import PoseEstimator
@@ -140,7 +140,7 @@ def _recentre() -> Case:
 def _pose_update() -> Case:
     """PoseEstimator.update on a recorded servo step (its state restored before each call,
     inside the timing): ours (PnP by the C++ refine_pose) against the update of before
-    (camproj.reference.pose: cv2.solvePnP, SOLVEPNP_ITERATIVE from the prior)."""
+    (camproj.servo.pose_before: cv2.solvePnP, SOLVEPNP_ITERATIVE from the prior)."""
     ours, before, diff = _tracking_parts()
     assert diff["update"] < 1e-3, diff  # OpenCV's LM stops short of the minimum (pnp.hpp)
     return Case(cpp=ours["update"], reference=before["update"], peer=None,

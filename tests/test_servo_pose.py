@@ -1,5 +1,5 @@
 """The servo's pose estimator (python/camproj/servo/pose.py) against the one of before
-issue #18 (camproj.reference.pose: cv2.solvePnP, the 4x4 helpers), and its C++ PnP
+issue #18 (camproj.servo.pose_before: cv2.solvePnP, the 4x4 helpers), and its C++ PnP
 refinement (cpp/include/camproj/pnp.hpp) against OpenCV's solvePnP."""
 
 import cv2
@@ -8,7 +8,7 @@ import pytest
 
 from camproj import _core
 from camproj.frames import make_T, nearest_rotation
-from camproj.reference import pose as ref
+from camproj.servo import pose_before as ref
 from camproj.servo.pose import PoseEstimator
 
 # the four dots on the table 0.9 m in front of the Kinect (the world frame)

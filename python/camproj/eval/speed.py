@@ -4,16 +4,12 @@ measure (``scripts/zone_speed.py``, ``tests/test_ready.py``)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from camproj.frames import transform_points
+from camproj.rig.protocols import Rig
 from camproj.servo.motion import ArmMotion
 from camproj.servo.params import DEFAULT, GraspParams
-
-if TYPE_CHECKING:
-    from camproj.sim.rig import SimRig
 
 
 class _NoHandEye:  # the motions here use no hand–eye calibration
@@ -21,7 +17,7 @@ class _NoHandEye:  # the motions here use no hand–eye calibration
 
 
 def joint_rate_ratios(
-    rig: SimRig, qdot: np.ndarray, steps: int = 12, dt_s: float = 0.05
+    rig: Rig, qdot: np.ndarray, steps: int = 12, dt_s: float = 0.05
 ) -> np.ndarray:
     """From the ready pose, ``steps`` commands of the constant joint rates ``qdot``: per
     step the joints' true rate along ``qdot`` over ``|qdot|`` (1 = as commanded)."""
@@ -36,7 +32,7 @@ def joint_rate_ratios(
     return np.array(out)
 
 
-def zone_entry_speeds(rig: SimRig, params: GraspParams = DEFAULT) -> dict:
+def zone_entry_speeds(rig: Rig, params: GraspParams = DEFAULT) -> dict:
     """A gross motion from the ready pose out of the person zone and back into it at full
     speed, then a straight tool motion inside it asked for 0.5 m/s; the tool's true
     speed per control step (from the simulator's tool pose), whether either end of the

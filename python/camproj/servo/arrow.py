@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 
 import cv2
@@ -81,16 +82,26 @@ def fitted_arrows(
     return out, ("" if out else why)
 
 
-def see_arrow(rig: Rig, bitmap: np.ndarray, params: GraspParams = DEFAULT) -> dict:
+def see_arrow(
+    rig: Rig, bitmap: np.ndarray, params: GraspParams = DEFAULT, on_frame: Callable | None = None
+) -> dict:
     """The arrow's features in the wrist view: the view with the projector blanked, then
     with the arrow, and the Hough features of their difference (seed Sec. 4.3). The
     Hough band follows the strokes' half width in the image (twice the mean of the
     mask's distance transform: across a stroke it rises evenly from 0 to the half
-    width), so a near, thick arrow gives one line per stroke."""
-    rig.projector.blank()
-    dark = grey(rig.wrist.capture())
-    rig.projector.show(bitmap)
-    lit = grey(rig.wrist.capture())
+    width), so a near, thick arrow gives one line per stroke. ``on_frame``: called with
+    each wrist frame taken (the safety monitor's camera checks)."""
+    frames = []
+    for shown in (None, bitmap):
+        if shown is None:
+            rig.projector.blank()
+        else:
+            rig.projector.show(shown)
+        img = rig.wrist.capture()
+        if on_frame is not None:
+            on_frame(img)
+        frames.append(grey(img))
+    dark, lit = frames
     diff = np.ascontiguousarray(cv2.absdiff(lit, dark))
     mask = (diff >= params.arrow.hough_threshold).astype(np.uint8)
     dt = cv2.distanceTransform(mask, cv2.DIST_L2, 3)
@@ -119,10 +130,11 @@ def match_features(
 
 def locate_arrow(
     rig: Rig, bitmap: np.ndarray, points_w: np.ndarray, K: np.ndarray, dist: np.ndarray,
-    params: GraspParams = DEFAULT,
+    params: GraspParams = DEFAULT, on_frame: Callable | None = None,
 ) -> np.ndarray:  # fmt: skip
-    """a, b, c, d in the wrist view (Sec. 4.3), or a GraspFailure saying why not."""
-    found = see_arrow(rig, bitmap, params)
+    """a, b, c, d in the wrist view (Sec. 4.3), or a GraspFailure saying why not
+    (``on_frame``: see :func:`see_arrow`)."""
+    found = see_arrow(rig, bitmap, params, on_frame)
     if not found["ok"]:
         raise GraspFailure("features lost", f"arrow not found ({found['reason']})")
     return match_features(found, points_w, K, dist)

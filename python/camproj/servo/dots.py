@@ -7,6 +7,7 @@ import numpy as np
 
 from camproj import _core
 from camproj.calib.calibration import Calibration
+from camproj.reference.dots import dot_centroid
 from camproj.rig.protocols import Rig
 from camproj.servo.params import DEFAULT, GraspParams
 
@@ -34,34 +35,6 @@ def dots_bitmap(
 
 def grey(rgb: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
-
-
-def dot_centroid(
-    img: np.ndarray, x: float, y: float, r: int, background: float | None = 0.0,
-    min_peak: float = 0.0,
-) -> np.ndarray | None:  # fmt: skip
-    """The intensity centroid of the dot in the (2r+1)² window of ``img`` about (x, y):
-    the part standing above half way from the background to the peak (the dot, not its
-    halo). ``background``: a level (0 for a difference image), or None for the median of
-    the window's border (the table around a dot). None where the window leaves the image,
-    holds no light, or its peak is less than ``min_peak`` above the background."""
-    x0, y0 = int(round(x)) - r, int(round(y)) - r
-    x1, y1 = x0 + 2 * r + 1, y0 + 2 * r + 1
-    H, W = img.shape
-    if x0 < 0 or y0 < 0 or x1 > W or y1 > H:
-        return None
-    win = img[y0:y1, x0:x1].astype(np.float64)
-    if background is None:
-        border = np.concatenate([win[0], win[-1], win[1:-1, 0], win[1:-1, -1]])
-        background = float(np.median(border))
-    if float(win.max()) - background < min_peak:
-        return None
-    w = np.clip(win - 0.5 * (win.max() + background), 0.0, None)
-    m = float(w.sum())
-    if m <= 0:
-        return None
-    ys, xs = np.mgrid[y0:y1, x0:x1]
-    return np.array([(xs * w).sum() / m, (ys * w).sum() / m])
 
 
 def _snap(diff: np.ndarray, px: np.ndarray, radius_px: int, iterations: int) -> np.ndarray:

@@ -151,6 +151,21 @@ def _start_joints(arm: Arm, he: HandEye, plan: dict, pts_w: np.ndarray, plane_w:
     raise ValueError(f"start: unknown {start!r} (ready, random, backoff)")
 
 
+def _wrist_watch(motion: ArmMotion, arm: Arm, he: HandEye) -> Callable[[np.ndarray], None]:
+    """The safety monitor's wrist-camera checks on frames taken outside the servo loop
+    (before the gross motion, the arrow's search): each frame with the camera's motion
+    since the previous one, from the encoders and the hand-eye calibration."""
+    last: list[np.ndarray] = []
+
+    def on_frame(img: np.ndarray) -> None:
+        p = (arm.hand_pose() @ he.T_e_c)[:3, 3]
+        moved = float(np.linalg.norm(p - last[-1])) if last else 0.0
+        last[:] = [p]
+        motion.monitor.wrist_frame(img, moved, motion.t_s)
+
+    return on_frame
+
+
 def _no_contact(arm: Arm, doing: str) -> Callable[[], None]:
     def check() -> None:
         touched = arm.contact_links()
@@ -225,10 +240,13 @@ def servo_to_goal(
             tried.append(q_start)
             continue
         try:
+            on_frame = _wrist_watch(motion, arm, he)
             if q_start is not None:
+                on_frame(wrist.capture())  # the camera seen alive before the gross motion
                 run.gross_motion = True
                 motion.move_joints(q_start, check=_no_contact(arm, "moving to the start"))
-            px = locate_arrow(rig, render_bitmap([arrow], cal)[0], pts_w, K, dist, params)
+            bitmap = render_bitmap([arrow], cal)[0]
+            px = locate_arrow(rig, bitmap, pts_w, K, dist, params, on_frame=on_frame)
         except FaultStop as e:
             arm.stop()
             run.failure = str(e)

@@ -65,7 +65,7 @@ class PoseEstimator:
         OpenCV's ``solvePnP`` objective by Levenberg-Marquardt, the weighted sums, the
         nearest rotation) where ``dist`` has the five coefficients it models; otherwise
         the refinement is ``cv2.solvePnP`` (SOLVEPNP_ITERATIVE from the prior) and the
-        rest the same call. The poses of before issue #18 (``camproj.reference.pose``)
+        rest the same call. The poses of before issue #18 (``camproj.servo.pose_before``)
         to the minimisers' stopping points (tests/test_servo_pose.py)."""
         dist = np.asarray(self.dist, dtype=np.float64).reshape(-1)
         px = np.ascontiguousarray(px, dtype=np.float64)

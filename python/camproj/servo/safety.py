@@ -113,6 +113,7 @@ class FaultMonitor:
         self._step_rad: np.ndarray | None = None
         self._frame: np.ndarray | None = None
         self._same = 0
+        self._moved_same_m = 0.0  # the camera's motion since the frame last changed
 
     def log(self, t_s: float, kind: str, value: float, unit: str, state: str) -> None:
         self.state = state
@@ -191,8 +192,10 @@ class FaultMonitor:
     def wrist_frame(self, img: np.ndarray, moved_m: float, t_s: float) -> None:
         """A wrist frame: black (uniform and dark), or the same bytes as the last frame
         for ``params.safety.frozen_frames`` frames while the camera was commanded to move
-        ``moved_m`` since (every real frame of a moving camera differs: sensor noise,
-        motion; a still camera's frames may repeat with ideal sensors)."""
+        at least ``params.safety.frozen_motion_m`` in all since the frame last changed
+        (``moved_m``: since the previous frame; every real frame of a moving camera
+        differs: sensor noise, motion; a still camera's frames may repeat with ideal
+        sensors, and a frame taken before and after a gross motion counts as moved)."""
         sp = self.params.safety
         g = img.astype(np.float32)
         mean, std = float(g.mean()), float(g.std())
@@ -205,13 +208,10 @@ class FaultMonitor:
                 "wrist camera black",
                 f"mean grey {mean:.1f}, std {std:.1f}",
             )
-        if (
-            self._frame is not None
-            and moved_m >= sp.frozen_motion_m
-            and np.array_equal(img, self._frame)
-        ):
+        if self._frame is not None and np.array_equal(img, self._frame):
             self._same += 1
-            if self._same >= sp.frozen_frames:
+            self._moved_same_m += float(moved_m)
+            if self._same >= sp.frozen_frames and self._moved_same_m >= sp.frozen_motion_m:
                 self.stop(
                     t_s,
                     "wrist image",
@@ -221,7 +221,7 @@ class FaultMonitor:
                     f"{self._same} frames unchanged while the camera moved",
                 )
         else:
-            self._same = 0
+            self._same, self._moved_same_m = 0, 0.0
         self._frame = img
 
 

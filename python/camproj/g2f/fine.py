@@ -307,6 +307,16 @@ def inverse_depth_residuals_px(
     predict: this compares them where the stereo pair measures it, and weighs every point by the
     disparity noise it carries rather than by its share of a median. Inf residuals when the plane
     puts the points behind the camera."""
+    return _plane_residuals_px(sol, *_stereo_inverse_depths(uv_left, uv_right, K, K_R, R_s, T_s))
+
+
+def _stereo_inverse_depths(
+    uv_left: np.ndarray, uv_right: np.ndarray, K: np.ndarray, K_R: np.ndarray,
+    R_s: np.ndarray, T_s: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """What :func:`inverse_depth_residuals_px` measures once for every candidate: the
+    left points' normalised coordinates m_L and their Eq. 3 inverse depths scaled to
+    disparity pixels, f b / z_L (NaN for a pair off its epipolar line)."""
     from camproj.g2f import stereo
 
     uv_left, uv_right = np.asarray(uv_left, float), np.asarray(uv_right, float)
@@ -317,11 +327,16 @@ def inverse_depth_residuals_px(
     z, _, _, _ = stereo.stereo_depth(m_L, m_R, R_s, T_s)
     z = np.where(epi, z, np.nan)  # a right match off the epipolar line is another point
     fb = float(K[0, 0]) * float(np.linalg.norm(T_s))
-    w = fb / np.where(np.abs(z) > 1e-9, z, np.nan)  # disparity-scaled inverse depth, px
+    return m_L, fb / np.where(np.abs(z) > 1e-9, z, np.nan)
+
+
+def _plane_residuals_px(sol: dict, m_L: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """One candidate's residuals of :func:`inverse_depth_residuals_px`, from the pairs'
+    :func:`_stereo_inverse_depths`: its plane's 1/d fitted by Huber IRLS."""
     ok = np.isfinite(w)
     g = m_L @ (np.asarray(sol["R"]) @ np.asarray(sol["n"]))
     if ok.sum() < 3 or np.median(g[ok]) <= 0:
-        return np.full(len(uv_left), np.inf)
+        return np.full(len(w), np.inf)
     wt = np.ones(ok.sum())
     gg, ww = g[ok], w[ok]
     for _ in range(5):
@@ -329,8 +344,8 @@ def inverse_depth_residuals_px(
         r = np.abs(ww - k * gg)
         wt = np.where(r <= HUBER_PX, 1.0, HUBER_PX / np.maximum(r, 1e-12))
     if not k > 0:
-        return np.full(len(uv_left), np.inf)
-    out = np.full(len(uv_left), np.inf)
+        return np.full(len(w), np.inf)
+    out = np.full(len(w), np.inf)
     out[ok] = np.abs(w[ok] - k * g[ok])
     return out
 
@@ -355,17 +370,18 @@ def choose_by_stereo(
     the template points ``uv_template`` (:func:`right_transfer_error_px`). Returns (index
     or -1, the costs)."""
     if score == "transfer":
+        if loss != "median":
+            raise ValueError("loss: the transfer score is the median (round 3)")
         err = np.array(
             [right_transfer_error_px(s, uv_template, uv_right, K, K_R, R_s, T_s)[0] for s in sols]
         )
-        if loss != "median":
-            raise ValueError("loss: the transfer score is the median (round 3)")
     elif score == "inverse_depth":
         if uv_left is None:
             raise ValueError("uv_left: the inverse-depth score needs the left pairs")
+        pairs = _stereo_inverse_depths(uv_left, uv_right, K, K_R, R_s, T_s)  # once for all
         err = []
         for s in sols:
-            r = inverse_depth_residuals_px(s, uv_left, uv_right, K, K_R, R_s, T_s)
+            r = _plane_residuals_px(s, *pairs)
             err.append(np.inf if np.isinf(r).all() else _robust_cost(r[np.isfinite(r)], loss))
         err = np.array(err)
     else:

@@ -153,6 +153,18 @@ def side_grasp_height_m(height_m: float) -> float:
     return max(0.5 * height_m, height_m - GRASP_BELOW_TOP_M)
 
 
+def side_pregrasp(T_w_t: np.ndarray, normal_w: np.ndarray, height_m: float,
+                  backoff_m: float = SIDE_BACKOFF_M,
+                  rise_m: float = SIDE_RISE_M) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The side grasp ``T_w_t``'s pre-grasp (``backoff_m`` behind it along the approach)
+    and the turn's waypoint above it (``rise_m`` over the object's top, the object
+    ``height_m`` tall on the table of normal ``normal_w``): (high, pre), same frame."""
+    pre = T_w_t @ make_T(np.eye(3), [0.0, 0.0, -backoff_m])
+    high = pre.copy()
+    high[:3, 3] += (height_m - side_grasp_height_m(height_m) + rise_m) * _unit(normal_w[:3])
+    return high, pre
+
+
 def side_goals(obj: DetectedObject, plane_w: np.ndarray, open_m: float) -> list[tuple]:
     """The side grasps the gripper can hold: (approach direction d, tool pose ``T_w_t``)
     for d along ±x₁ (closing across x₂) and ±x₂ (across x₁) where the closing extent fits
@@ -203,10 +215,7 @@ def choose_approach(
                for rng, half in (fingers, hand)):  # fmt: skip
             whys.append("corridor blocked")
             continue
-        pre = T_w_t @ make_T(np.eye(3), [0.0, 0.0, -SIDE_BACKOFF_M])
-        high = pre.copy()
-        h = float(obj.extent_m[2])
-        high[:3, 3] += (h - side_grasp_height_m(h) + SIDE_RISE_M) * _unit(plane_w[:3])
+        high, pre = side_pregrasp(T_w_t, plane_w, float(obj.extent_m[2]))
         seeds = [arm.joint_positions(), *arm.start_pose_candidates(), *arm.ik_seeds()]
         q = arm.inverse_kinematics(T_a_w @ high @ inv_T(T_e_t), seeds, roomiest=True)
         room = [] if q is None else [arm.limit_margin(q)]

@@ -91,17 +91,17 @@ def see_arrow(
     mask's distance transform: across a stroke it rises evenly from 0 to the half
     width), so a near, thick arrow gives one line per stroke. ``on_frame``: called with
     each wrist frame taken (the safety monitor's camera checks)."""
-    frames = []
-    for shown in (None, bitmap):
-        if shown is None:
-            rig.projector.blank()
-        else:
-            rig.projector.show(shown)
+
+    def take() -> np.ndarray:
         img = rig.wrist.capture()
         if on_frame is not None:
             on_frame(img)
-        frames.append(grey(img))
-    dark, lit = frames
+        return grey(img)
+
+    rig.projector.blank()
+    dark = take()
+    rig.projector.show(bitmap)
+    lit = take()
     diff = np.ascontiguousarray(cv2.absdiff(lit, dark))
     mask = (diff >= params.arrow.hough_threshold).astype(np.uint8)
     dt = cv2.distanceTransform(mask, cv2.DIST_L2, 3)

@@ -8,9 +8,9 @@ import numpy as np
 
 from camproj.frames import inv_T, make_T
 from camproj.rig.protocols import Arm, Rig
-from camproj.servo.approach import SIDE_BACKOFF_M, SIDE_RISE_M, side_grasp_height_m
+from camproj.servo.approach import SIDE_BACKOFF_M, SIDE_RISE_M, side_pregrasp
 from camproj.servo.failures import GraspFailure
-from camproj.servo.loop import GraspRun
+from camproj.servo.loop import GraspRun, no_contact
 from camproj.servo.motion import ArmMotion
 from camproj.servo.params import DEFAULT, GraspParams
 
@@ -110,11 +110,7 @@ def side_waypoints(
     Seed 000 (SIPVS), Sec. 5.3, Fig. 18: the grasping direction follows the object's
     pose, from the side for an upright object; the seed gives no path, this one is ours.
     """
-    n = np.asarray(normal_w, dtype=float)
-    n = n / np.linalg.norm(n)
-    pre = T_w_t_side @ make_T(np.eye(3), [0.0, 0.0, -backoff_m])
-    high = pre.copy()
-    high[:3, 3] = high[:3, 3] + (height_m - side_grasp_height_m(height_m) + rise_m) * n
+    high, pre = side_pregrasp(T_w_t_side, normal_w, height_m, backoff_m, rise_m)
     rel = T_a_t_now @ inv_T(T_w_t_servo)
     return [rel @ high, rel @ pre, rel @ T_w_t_side]
 
@@ -219,11 +215,7 @@ def grasp_and_deliver(
 
             # nothing may be touched before the way in, the fingers included: a finger
             # swept over a 14 cm box's top in the turn and knocked it over (tried)
-            def untouched() -> None:
-                touched = arm.contact_links()
-                if touched:
-                    raise GraspFailure("unexpected contact", f"arm link {min(touched)}")
-
+            untouched = no_contact(arm, "turning to the side grasp")
             # up first: the turn's joint-space path dips below its ends (by 6 cm, tried)
             up = make_T(T_a_t[:3, :3], T_a_t[:3, 3] + [0, 0, SIDE_RISE_M])
             motion.tool_to(up, mp.lift_m_s, check=untouched)

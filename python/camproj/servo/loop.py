@@ -166,7 +166,10 @@ def _wrist_watch(motion: ArmMotion, arm: Arm, he: HandEye) -> Callable[[np.ndarr
     return on_frame
 
 
-def _no_contact(arm: Arm, doing: str) -> Callable[[], None]:
+def no_contact(arm: Arm, doing: str) -> Callable[[], None]:
+    """A motion's check that no link touches anything: the named failure "unexpected
+    contact" (the link and what the arm was ``doing``) otherwise."""
+
     def check() -> None:
         touched = arm.contact_links()
         if touched:
@@ -244,7 +247,7 @@ def servo_to_goal(
             if q_start is not None:
                 on_frame(wrist.capture())  # the camera seen alive before the gross motion
                 run.gross_motion = True
-                motion.move_joints(q_start, check=_no_contact(arm, "moving to the start"))
+                motion.move_joints(q_start, check=no_contact(arm, "moving to the start"))
             bitmap = render_bitmap([arrow], cal)[0]
             px = locate_arrow(rig, bitmap, pts_w, K, dist, params, on_frame=on_frame)
         except FaultStop as e:

@@ -12,16 +12,9 @@ namespace {
 
 py::array_t<float> fill_surface_holes(const py::object& depth_o, int max_hole_px,
                                       double hole_fit_rms_m) {
-  auto depth = require<float>(depth_o, "depth_m", {-1, -1});
-  const auto H = depth.shape(0), W = depth.shape(1);
-  py::array_t<float> out({H, W});
-  const ConstFMap dmap(depth.data(), H, W);
-  FMap omap(out.mutable_data(), H, W);
-  {
-    py::gil_scoped_release release;
-    holes::fill_surface_holes(dmap, max_hole_px, hole_fit_rms_m, omap);
-  }
-  return out;
+  return depth_to_depth(depth_o, [&](const ConstFMap& in, FMap& out) {
+    holes::fill_surface_holes(in, max_hole_px, hole_fit_rms_m, out);
+  });
 }
 
 }  // namespace

@@ -50,16 +50,9 @@ py::dict fit_support_plane(const py::object& depth_o, const py::object& K_o, int
 
 py::array_t<float> remove_flying_pixels(const py::object& depth_o, float support_abs_m,
                                         float support_rel, int min_support) {
-  auto depth = require<float>(depth_o, "depth_m", {-1, -1});
-  const auto H = depth.shape(0), W = depth.shape(1);
-  py::array_t<float> out({H, W});
-  const ConstFMap dmap(depth.data(), H, W);
-  FMap omap(out.mutable_data(), H, W);
-  {
-    py::gil_scoped_release release;
-    plane::remove_flying_pixels(dmap, support_abs_m, support_rel, min_support, omap);
-  }
-  return out;
+  return depth_to_depth(depth_o, [&](const ConstFMap& in, FMap& out) {
+    plane::remove_flying_pixels(in, support_abs_m, support_rel, min_support, out);
+  });
 }
 
 }  // namespace

@@ -19,6 +19,8 @@
 #include <initializer_list>
 #include <string>
 
+#include "camproj/image.hpp"
+
 namespace camproj::bindings {
 
 namespace py = pybind11;
@@ -91,6 +93,23 @@ py::array_t<T, py::array::c_style> require(const py::handle& obj, const char* na
     throw py::value_error(std::string(name) + ": array must be writable");
   }
   return py::reinterpret_borrow<py::array_t<T, py::array::c_style>>(a);
+}
+
+// A depth map in, a depth map of the same shape out: validates `depth_m` (float32, H x W,
+// C-contiguous), allocates the output, and runs `kernel(ConstFMap in, FMap out)` with the GIL
+// released. The filters of recorded depth (flying pixels, hole filling) share this shape.
+template <typename Kernel>
+py::array_t<float> depth_to_depth(const py::handle& depth_o, Kernel&& kernel) {
+  auto depth = require<float>(depth_o, "depth_m", {-1, -1});
+  const auto H = depth.shape(0), W = depth.shape(1);
+  py::array_t<float> out({H, W});
+  const ConstFMap dmap(depth.data(), H, W);
+  FMap omap(out.mutable_data(), H, W);
+  {
+    py::gil_scoped_release release;
+    kernel(dmap, omap);
+  }
+  return out;
 }
 
 }  // namespace camproj::bindings

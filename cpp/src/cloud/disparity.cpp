@@ -15,15 +15,6 @@
 
 namespace camproj::cloud {
 
-using detail::check_pinhole;
-using detail::check_plane;
-using detail::fail;
-using detail::kFloatInf;
-using detail::kFloatMax;
-using detail::Pinhole;
-using detail::ray_coefficients;
-using detail::valid_depth;
-
 namespace {
 
 void check_table_frame(const Eigen::Matrix4d& T, const Eigen::Vector4d& plane) {

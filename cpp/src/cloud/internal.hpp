@@ -38,3 +38,17 @@ std::vector<float> ray_coefficients(Eigen::Index count, double c, double f, doub
                                     double offset);
 
 }  // namespace camproj::cloud::detail
+
+// The point-cloud sources (namespace camproj::cloud) use these unqualified.
+namespace camproj::cloud {
+
+using detail::check_pinhole;
+using detail::check_plane;
+using detail::fail;
+using detail::kFloatInf;
+using detail::kFloatMax;
+using detail::Pinhole;
+using detail::ray_coefficients;
+using detail::valid_depth;
+
+}  // namespace camproj::cloud

@@ -16,15 +16,6 @@
 
 namespace camproj::cloud {
 
-using detail::check_pinhole;
-using detail::check_plane;
-using detail::fail;
-using detail::kFloatInf;
-using detail::kFloatMax;
-using detail::Pinhole;
-using detail::ray_coefficients;
-using detail::valid_depth;
-
 // ---------------------------------------------------------------------------------------
 // 4. object_frames
 

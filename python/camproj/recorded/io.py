@@ -110,14 +110,21 @@ def _check_size(width: int, height: int, field: str, src: str) -> None:
         )
 
 
-def read_rgb(path: str | Path, field: str = "--rgb") -> np.ndarray:
-    """An 8-bit colour PNG (RGB or RGBA; alpha dropped) as (H, W, 3) uint8 RGB."""
+def _read_png(path: str | Path, field: str) -> np.ndarray:
+    """The PNG at path as stored (no conversion); InputError naming field when it is missing,
+    not a PNG or not readable."""
     if not Path(path).is_file():
         raise InputError(field, "no such file", str(path))
     check_png(path, field)
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if img is None:
         raise InputError(field, "not a readable image", str(path))
+    return img
+
+
+def read_rgb(path: str | Path, field: str = "--rgb") -> np.ndarray:
+    """An 8-bit colour PNG (RGB or RGBA; alpha dropped) as (H, W, 3) uint8 RGB."""
+    img = _read_png(path, field)
     if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] not in (3, 4):
         raise InputError(
             field, f"expected an 8-bit colour image, got {img.dtype} {img.shape}", str(path)
@@ -128,12 +135,7 @@ def read_rgb(path: str | Path, field: str = "--rgb") -> np.ndarray:
 
 def read_depth_mm(path: str | Path, field: str = "--depth") -> np.ndarray:
     """A 16-bit single-channel millimetre PNG as (H, W) float32 metres (0 = no reading)."""
-    if not Path(path).is_file():
-        raise InputError(field, "no such file", str(path))
-    check_png(path, field)
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise InputError(field, "not a readable image", str(path))
+    img = _read_png(path, field)
     if img.dtype != np.uint16 or img.ndim != 2:
         raise InputError(
             field,

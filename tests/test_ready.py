@@ -337,9 +337,10 @@ def test_the_hand_body_beside_a_low_target_blocks_the_top_grasp():
     target and, 11 cm off its centre along the closing axis, a 7.6 cm-tall neighbour.
     The open fingers (5.2 mm beyond the 80 mm opening's half) stay clear of it, the
     hand's body (±0.104 m along that axis, its lowest point 3.9 cm above the tool point,
-    which is 1 cm above the table) comes down on it: refused, the hand named. A neighbour
-    lower than the hand's body there, or 16 cm off, or off across the closing axis,
-    does not block."""
+    which is 1 cm above the table) comes down on it: the hand named. The hand turned
+    about its axis clears it (the 3 cm target fits the turned fingers); a target that
+    fills the opening is refused. A neighbour lower than the hand's body there, or 16 cm
+    off, or off across the closing axis, does not block."""
     from camproj.servo import approach as ap
 
     T = np.eye(4)
@@ -350,6 +351,11 @@ def test_the_hand_body_beside_a_low_target_blocks_the_top_grasp():
     why = ap.top_blocked(target, [orange], open_m)
     assert why == "the hand's body would come down on object 2"
     got = ap.choose_approach(None, T, T, target, [orange], np.array([0, 0, 1.0, 0]), open_m)
+    # the 3 cm-wide target leaves the fingers room to turn the hand off the orange
+    assert got.kind == "top" and got.turn_rad != 0.0 and "hand's body" in got.why
+    wide = _detected_box(1, T, (0.0, 0.0), (0.10, 0.075, 0.02))  # fills the opening
+    assert ap.top_blocked(wide, [orange], open_m) == "the hand's body would come down on object 2"
+    got = ap.choose_approach(None, T, T, wide, [orange], np.array([0, 0, 1.0, 0]), open_m)
     assert got.kind == "refused" and "hand's body" in got.why and "too low" in got.why
     assert not ap.top_blocked(target, [_detected_box(2, T, (0.0, 0.11), (0.07, 0.07, 0.03))],
                               open_m)  # fmt: skip
@@ -399,3 +405,79 @@ def test_the_descent_turns_the_hand_when_joint_7_would_cross_its_limit():
         arm.reset_to(q)
         with pytest.raises(GraspFailure, match="joint limit"):
             descent_start(arm, T_a_t, T_a_t @ make_T(np.eye(3), [0.0, 0.0, 2.0]), damping)
+
+
+def test_a_blocked_top_grasp_turns_the_hand_where_the_target_fits_the_turned_fingers():
+    """Built from the geometry (not from a study's numbers): a round 6 cm target 3 cm
+    tall, a 9 cm cup 9 cm off its centre along the closing axis. Untouched, the hand's
+    body (±0.104 m along that axis, 3.9 cm above the tool point) comes down on the cup;
+    a round target fits the fingers at any turn, so the hand is turned until it clears
+    (by 90° at most) and the turned check is clear. A 7 × 10 cm box (a sponge) in the
+    same place has no turn that fits the 80 mm opening: refused, as before. A 3 cm wide
+    bar may turn only while its span leaves 10 mm per finger (10°, not 30°)."""
+    from camproj.servo import approach as ap
+
+    T, n = np.eye(4), np.array([0, 0, 1.0, 0])
+    open_m = DEFAULT.motion.open_m
+    cup = _detected_box(2, T, (0.0, 0.09), (0.072, 0.072, 0.09))
+    disc = _detected_box(1, T, (0.0, 0.0), (0.06, 0.06, 0.03))
+    ring = np.linspace(0, 2 * np.pi, 36, endpoint=False)
+    disc.footprint_w = np.column_stack([0.03 * np.cos(ring), 0.03 * np.sin(ring), 0 * ring])
+    assert ap.top_blocked(disc, [cup], open_m) == "the hand's body would come down on object 2"
+    got = ap.choose_approach(None, T, T, disc, [cup], n, open_m)
+    assert got.kind == "top" and got.turn_rad != 0.0 and "turned" in got.why
+    assert abs(got.turn_rad) <= np.pi / 2 + 1e-9
+    assert not ap.top_blocked(disc, [cup], open_m, got.turn_rad)
+    # the turned closing line points away from the cup: the cup's centre is farther
+    # across it than the hand's half depth plus the margin
+    x1t, x2t = ap.turned_axes(disc, got.turn_rad)
+    assert abs(np.array([0.0, 0.09, 0.0]) @ x1t) > ap.HAND_HALF_DEPTH_M + ap.CLEAR_M
+    sponge = _detected_box(1, T, (0.0, 0.0), (0.10, 0.07, 0.035))
+    assert all(not ap.turn_fits(sponge, np.radians(d), open_m) for d in ap.TOP_TURNS_DEG)
+    assert ap.choose_approach(None, T, T, sponge, [cup], n, open_m).kind == "refused"
+    bar = _detected_box(1, T, (0.0, 0.0), (0.12, 0.03, 0.02))
+    assert ap.turn_fits(bar, np.radians(10.0), open_m)  # 0.03 cos + 0.12 sin = 0.050
+    assert not ap.turn_fits(bar, np.radians(30.0), open_m)  # 0.086: past the opening
+
+
+def test_the_hand_turns_by_joint_7_as_the_clearance_check_assumes():
+    """The turned top grasp's convention against the arm: the tool frame at the ready
+    pose read as the goal's (seed Eq. 3: tool x = x₁, y = −x₂, z = −x₃); joint 7 turned
+    by the chosen turn (descent_start) puts the tool's closing axis along the check's
+    turned x₂′, the tool point where it was. A turn past joint 7's limit is taken 180°
+    the other way (the same closing line)."""
+    from camproj.frames import make_T
+    from camproj.perception.detect import DetectedObject
+    from camproj.servo import approach as ap
+    from camproj.servo.deliver import descent_start
+
+    scene = parse_scene({"name": "empty", "objects": []})
+    with SimRig(scene) as rig:
+        arm, T_e_t = rig.arm, rig.gripper.tool_in_hand()
+        damping = DEFAULT.motion.damping
+        q = np.asarray(DEFAULT.start.ready_q, dtype=float).copy()
+        arm.reset_to(q)
+        T_a_t = arm.hand_pose() @ T_e_t
+        R = T_a_t[:3, :3]
+        axes = np.column_stack([R[:, 0], -R[:, 1], -R[:, 2]])
+        p = T_a_t[:3, 3]
+        obj = DetectedObject(1, p, axes[:, 0], axes[:, 1], axes, p, np.array([0.05, 0.03, 0.02]),
+                             np.ones(3), 1000, (0, 0, 1, 1), 1)  # fmt: skip
+        down = T_a_t @ make_T(np.eye(3), [0.0, 0.0, DEFAULT.servo.pregrasp_m])
+        for deg in (30.0, -60.0, 90.0):
+            turn = np.radians(deg)
+            q_turn = descent_start(arm, T_a_t, down, damping, turn)
+            assert q_turn is not None
+            arm.reset_to(q_turn)
+            T_turned = arm.hand_pose() @ T_e_t
+            arm.reset_to(q)
+            assert np.linalg.norm(T_turned[:3, 3] - p) < 1e-3
+            assert abs(T_turned[:3, 1] @ ap.turned_axes(obj, turn)[1]) > 0.9999
+        # joint 7 near its upper limit: +90° lies past it, taken as -90°
+        span = arm.upper_rad[6] - arm.lower_rad[6]
+        q[6] = arm.upper_rad[6] - 0.1 * span
+        arm.reset_to(q)
+        T_a_t = arm.hand_pose() @ T_e_t
+        down = T_a_t @ make_T(np.eye(3), [0.0, 0.0, DEFAULT.servo.pregrasp_m])
+        q_turn = descent_start(arm, T_a_t, down, damping, np.pi / 2)
+        assert q_turn is not None and abs(q_turn[6] - (q[6] - np.pi / 2)) < 1e-3

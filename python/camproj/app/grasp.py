@@ -185,7 +185,7 @@ def grasp_selected(
                               cal.plane_w[:3], float(obj.extent_m[2]))  # fmt: skip
     if failure is None:
         failure = grasp_and_deliver(rig, run, motion, on_phase=grade.on_phase, params=params,
-                                    side=side)  # fmt: skip
+                                    side=side, turn_rad=approach.turn_rad)  # fmt: skip
     if failure is not None:
         rig.wait(0.25)  # the arm, stopped, settles: its joint rate then is what is recorded
     true_t, true_yaw = grade.true_grasp_errors()
@@ -211,6 +211,7 @@ def grasp_selected(
         "features_stayed_in_view": bool(run.features_stayed_in_view and run.steps),
         "approach": approach.kind,
         "approach_why": approach.why,
+        "approach_turn_deg": round(float(np.degrees(approach.turn_rad)), 1),
         "final_translation_error_m": None if final is None else round(final["translation_m"], 5),
         "final_rotation_error_deg": None if final is None else round(final["rotation_deg"], 3),
         "final_image_error_px": None if final is None else round(final["image_px"], 3),

@@ -20,6 +20,16 @@ arrow the goal image is made for); what follows it may approach from the side:
   lowest point less ``CLEAR_M``. In round 3's held-out trial 48008 the hand's body,
   which the fingers-only check ignored, came down on an orange 11 cm beside a 2 cm-tall
   target.
+- **Top, turned**: where a neighbour blocks the top-down grasp as the servo's goal
+  has it (closing across x₂), the hand may be turned about its own axis by joint 7
+  (``TOP_TURNS_DEG``, the smallest turn first; the tool point stays, the hand's origin
+  is on joint 7's axis) so that the closing line, the hand's long side and link 7 clear
+  the neighbours, where the target's footprint measured along the turned closing line
+  still fits the fingers (:func:`turn_fits`). A round or narrow target has room to turn;
+  a 7 × 10 cm box has none (its span grows past the opening within 10°). In the clutter
+  tuning scene 28000 the hand's body came down on a 9 cm cup beside a 3.5 cm sponge
+  (refused, the sponge leaves no turn); round 4's held-out 50004 was the same refusal
+  beside a 9 cm cup.
 - **Side**: for a tall object (``SIDE_MIN_HEIGHT_M``) whose top-down corridor is blocked:
   the tool's approach axis horizontal, along one of the object's horizontal axes ±x₁,
   ±x₂ (the fingers then close across the other one, which must fit the opening with
@@ -77,6 +87,9 @@ PALM_M = 0.039  # the hand body's lowest point above the tool point (0.105 - 0.0
 LINK7_RADIUS_M = 0.0905  # link 7 / the flange: within this of the axis (link7.obj)
 LINK7_ABOVE_M = 0.105  # ... from this high above the tool point (hand origin at 0.105)
 CLEAR_M = 0.01  # the detections' footprint and height error allowed for (not tuned)
+# the hand's turns about its axis tried when the top-down grasp is blocked, smallest first
+# (15° steps, set a priori: the symmetric gripper needs no more than ±90°)
+TOP_TURNS_DEG = (15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 75.0, -75.0, 90.0)
 
 
 @dataclass
@@ -84,6 +97,7 @@ class Approach:
     kind: str  # "top", "side" or "refused" (why: the named refusal)
     T_w_t: np.ndarray | None = None  # side: the grasp tool pose (Kinect frame)
     why: str = ""  # why this approach
+    turn_rad: float = 0.0  # top: the hand's turn by joint 7 before the descent
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -93,19 +107,49 @@ def _unit(v: np.ndarray) -> np.ndarray:
 def _footprint(o: DetectedObject) -> np.ndarray:
     """A neighbour's footprint outline (Kinect frame), its edges sampled every 5 mm or
     finer: its hull, else its box."""
-    if len(o.footprint_w) >= 3:
-        hull = np.asarray(o.footprint_w, dtype=float)
-    else:
-        c, e = np.asarray(o.p_pi_w), np.asarray(o.extent_m)
-        x1, x2 = o.axes_w[:, 0], o.axes_w[:, 1]
-        hull = np.array([c + sx * e[0] / 2 * x1 + sy * e[1] / 2 * x2
-                         for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))])  # fmt: skip
+    hull = _hull(o)
     pts = [hull]
     for a, b in zip(hull, np.roll(hull, -1, axis=0)):
         k = int(np.ceil(np.linalg.norm(b - a) / 0.005))
         if k > 1:
             pts.append(a + np.linspace(0, 1, k + 1)[1:-1, None] * (b - a))
     return np.concatenate(pts)
+
+
+def _hull(o: DetectedObject) -> np.ndarray:
+    """A detection's footprint outline's corners (Kinect frame): its hull, else its box."""
+    if len(o.footprint_w) >= 3:
+        return np.asarray(o.footprint_w, dtype=float)
+    c, e = np.asarray(o.p_pi_w), np.asarray(o.extent_m)
+    x1, x2 = o.axes_w[:, 0], o.axes_w[:, 1]
+    return np.array([c + sx * e[0] / 2 * x1 + sy * e[1] / 2 * x2
+                     for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))])  # fmt: skip
+
+
+def turned_axes(obj: DetectedObject, turn_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    """(x₁′, x₂′): the grasp's axes with the hand turned by ``turn_rad`` about its own
+    axis (joint 7; the tool's z points down the table normal, so a positive turn of the
+    joint turns the closing line from x₂ toward x₁): x₂′ = cos·x₂ + sin·x₁ is the
+    closing line, x₁′ = cos·x₁ − sin·x₂ across it (seed Sec. 4.1's tool frame, Eq. 3:
+    tool x = x₁, y = −x₂, z = −x₃)."""
+    x1, x2 = obj.axes_w[:, 0], obj.axes_w[:, 1]
+    c, s = np.cos(turn_rad), np.sin(turn_rad)
+    return c * x1 - s * x2, c * x2 + s * x1
+
+
+def closing_span_m(obj: DetectedObject, turn_rad: float = 0.0) -> float:
+    """The target's footprint's extent along the closing line turned by ``turn_rad``."""
+    a = (_hull(obj) - np.asarray(obj.p_pi_w)) @ turned_axes(obj, turn_rad)[1]
+    return float(a.max() - a.min())
+
+
+def turn_fits(obj: DetectedObject, turn_rad: float, open_m: float) -> bool:
+    """Whether the fingers, opened by ``open_m``, still hold the target turned by
+    ``turn_rad``: its span along the turned closing line fits the opening and leaves the
+    fingers at least the clearance they had untouched, or ``CLEAR_M`` each side (the
+    detection's footprint error) where that is less."""
+    span = closing_span_m(obj, turn_rad)
+    return span <= open_m and span <= max(closing_span_m(obj), open_m - 2 * CLEAR_M) + 1e-6
 
 
 def _in_box(pts: np.ndarray, centre: np.ndarray, u: np.ndarray, v: np.ndarray,
@@ -117,13 +161,14 @@ def _in_box(pts: np.ndarray, centre: np.ndarray, u: np.ndarray, v: np.ndarray,
     return bool(np.any((a >= u_range[0]) & (a <= u_range[1]) & (np.abs(b) <= v_half)))
 
 
-def top_blocked(obj: DetectedObject, others: list[DetectedObject], open_m: float) -> str:
+def top_blocked(obj: DetectedObject, others: list[DetectedObject], open_m: float,
+                turn_rad: float = 0.0) -> str:  # fmt: skip
     """What a neighbour blocks at the top-down grasp ("" if nothing): the open fingers,
     the hand's body or link 7, each checked at the grasp pose (the descent's lowest) by
     footprint and height (module docstring; seed Sec. 4.1's tool frame, Eq. 3, placed by
     :func:`camproj.servo.goal.grasp_goals`). The footprints are in the grasp's axes: x₂
-    the closing axis, x₁ across it."""
-    x1, x2 = obj.axes_w[:, 0], obj.axes_w[:, 1]
+    the closing axis, x₁ across it, both turned by ``turn_rad`` (:func:`turned_axes`)."""
+    x1, x2 = turned_axes(obj, turn_rad)
     c = np.asarray(obj.p_pi_w, dtype=float)
     z_tool = side_grasp_height_m(float(obj.extent_m[2]))  # the top grasp's height
     g = CLEAR_M
@@ -192,12 +237,18 @@ def choose_approach(
     others: list[DetectedObject], plane_w: np.ndarray, open_m: float,
 ) -> Approach:  # fmt: skip
     """Top-down unless a neighbour blocks the fingers, the hand or link 7
-    (:func:`top_blocked`); then from the side if the object is tall enough and a side
-    grasp has a clear corridor that the arm reaches; else ``refused`` (module
-    docstring). The reasons are kept in ``why``."""
+    (:func:`top_blocked`); then top-down with the hand turned about its axis where the
+    target fits the turned fingers and the turned bodies clear; then from the side if
+    the object is tall enough and a side grasp has a clear corridor that the arm
+    reaches; else ``refused`` (module docstring). The reasons are kept in ``why``."""
     blocked = top_blocked(obj, others, open_m)
     if not blocked:
         return Approach("top", why="top-down fingers, hand and link 7 clear")
+    for deg in TOP_TURNS_DEG:  # the hand turned about its axis, the smallest turn first
+        turn = float(np.radians(deg))
+        if turn_fits(obj, turn, open_m) and not top_blocked(obj, others, open_m, turn):
+            return Approach("top", why=f"top-down, the hand turned by {deg:+.0f}°: untouched, "
+                            f"{blocked}", turn_rad=turn)  # fmt: skip
     if float(obj.extent_m[2]) < SIDE_MIN_HEIGHT_M:
         return Approach("refused", why=f"blocked: top-down, {blocked}; too low for a side grasp")
     T_a_w = inv_T(T_w_a)

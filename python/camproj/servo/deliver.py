@@ -126,46 +126,49 @@ def descent_room(arm: Arm, q0: np.ndarray, dq: np.ndarray) -> float:
 
 
 def descent_start(
-    arm: Arm, T_a_t: np.ndarray, down: np.ndarray, damping: float
+    arm: Arm, T_a_t: np.ndarray, down: np.ndarray, damping: float, turn_rad: float = 0.0
 ) -> np.ndarray | None:
-    """Where the top-down descent starts from: None (as the servo left it) when its joint
-    path keeps ``DESCENT_ROOM``; else the hand turned by 180° about the approach axis
-    (joint 7, whose axis is the tool's z: the parallel gripper is symmetric, seed Sec.
-    4.1's tool frame, Eq. 3, closes across the same line either way) when that path has
-    more room and keeps it. Raises the named failure "joint limit" before any motion
-    when neither path stays inside the limits.
+    """Where the top-down descent starts from: None (as the servo left it) when no turn
+    is asked for and its joint path keeps ``DESCENT_ROOM``; else joint 7 turned by
+    ``turn_rad`` (the hand turned about its approach axis, the turned top grasp of
+    :func:`~camproj.servo.approach.choose_approach`) or by ``turn_rad`` ± π (the
+    parallel gripper is symmetric, seed Sec. 4.1's tool frame, Eq. 3, closes across the
+    same line either way), the one whose path keeps the most room (the asked turn itself
+    where it keeps ``DESCENT_ROOM``). Raises the named failure "joint limit" before any
+    motion when no such path stays inside the limits.
 
     The path is the descent's own resolved-rate law to first order: the damped
     least-squares step of :meth:`~camproj.servo.motion.ArmMotion.apply` for the whole
     translation at the present Jacobian, ``dq = Jᵀ(JJᵀ + λ²I)⁻¹ [Δp; 0]``. The hand's
-    origin lies on joint 7's axis, so turning joint 7 by π leaves that Jacobian and
-    ``dq`` as they are. (The arm's inverse kinematics seeded step by step was tried
-    first: from a configuration 10 % of its range from every limit it found no solution
-    2 cm down, a false alarm, held-out trial 49004.) Round 3's held-out trial 48000:
-    the servo left joint 7 at 1.7 % of its range from its limit and the straight
-    descent turned it over."""
+    origin lies on joint 7's axis, so turning joint 7 leaves that Jacobian and ``dq``
+    as they are. (The arm's inverse kinematics seeded step by step was tried first:
+    from a configuration 10 % of its range from every limit it found no solution 2 cm
+    down, a false alarm, held-out trial 49004.) Round 3's held-out trial 48000: the
+    servo left joint 7 at 1.7 % of its range from its limit and the straight descent
+    turned it over."""
     q0 = np.asarray(arm.joint_positions(), dtype=float)
     J = arm.jacobian()
     x = np.concatenate([down[:3, 3] - T_a_t[:3, 3], np.zeros(3)])
     dq = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), x)
-    room = descent_room(arm, q0, dq)
-    if room >= DESCENT_ROOM:
-        return None
-    q1 = q0.copy()
-    q1[6] -= np.pi * np.sign(q1[6] - 0.5 * (arm.lower_rad[6] + arm.upper_rad[6]))
-    flipped = descent_room(arm, q1, dq)
-    if flipped > room and flipped >= DESCENT_ROOM:
-        return q1
-    if room <= 0.0 and flipped <= 0.0:
-        raise GraspFailure("joint limit", "the descent would cross a joint limit, turned "
-                           "by 180° or not")  # fmt: skip
-    return q1 if flipped > room else None
+    cands = []
+    for k in (0.0, -1.0, 1.0):  # the asked turn first, then the same line reversed
+        q = q0.copy()
+        q[6] += turn_rad + k * np.pi
+        cands.append((descent_room(arm, q, dq), q))
+    room0, q_asked = cands[0]
+    if room0 >= DESCENT_ROOM:
+        return None if turn_rad == 0.0 else q_asked
+    room, q = max(cands, key=lambda c: c[0])
+    if room <= 0.0:
+        raise GraspFailure("joint limit", f"the descent would cross a joint limit, the hand "
+                           f"turned by {np.degrees(turn_rad):+.0f}° or by 180° more")  # fmt: skip
+    return None if (q is q_asked and turn_rad == 0.0) else q
 
 
 def grasp_and_deliver(
     rig: Rig, run: GraspRun, motion: ArmMotion,
     on_phase: Callable[[str], None] | None = None, params: GraspParams = DEFAULT,
-    side: list[np.ndarray] | None = None,
+    side: list[np.ndarray] | None = None, turn_rad: float = 0.0,
 ) -> str | None:  # fmt: skip
     """Descend along the approach to the grasp pose, close, lift, carry to the
     installation's hand-over point (reduced speed near the person), release; None, or
@@ -175,7 +178,8 @@ def grasp_and_deliver(
     (the object between them); any other link touching something stops the arm.
     ``side``: the side grasp's waypoints (:func:`side_waypoints`) instead of the
     top-down descent: a joint-space motion to the first, straight tool motions to the
-    others (seed Fig. 18)."""
+    others (seed Fig. 18). ``turn_rad``: the top-down hand's turn about its axis
+    before the descent (:func:`descent_start`)."""
     arm, gripper, mp = rig.arm, rig.gripper, params.motion
 
     def fingers_only() -> None:
@@ -197,8 +201,8 @@ def grasp_and_deliver(
             return bool(arm.contact_links() & gripper.finger_links())
 
         if side is None:
-            q_turn = descent_start(arm, T_a_t, down, mp.damping)
-            if q_turn is not None:  # the hand turned 180° about its axis, then down
+            q_turn = descent_start(arm, T_a_t, down, mp.damping, turn_rad)
+            if q_turn is not None:  # the hand turned about its axis, then down
                 motion.move_joints(q_turn, check=fingers_only)
                 T_a_t = arm.hand_pose() @ motion.T_e_t
                 down = T_a_t @ make_T(np.eye(3), [0, 0, params.servo.pregrasp_m])

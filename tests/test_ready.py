@@ -343,19 +343,22 @@ def test_the_hand_body_beside_a_low_target_blocks_the_top_grasp():
     off, or off across the closing axis, does not block."""
     from camproj.servo import approach as ap
 
-    T = np.eye(4)
+    depth, K, labels, T, n = _looked_down_at(
+        [(1, (-0.025, 0.025), (-0.015, 0.015), 0.02), (2, (-0.035, 0.035), (0.075, 0.145), 0.076)]
+    )
+    seen = (depth, K, labels)
     target = _detected_box(1, T, (0.0, 0.0), (0.05, 0.03, 0.02))
     orange = _detected_box(2, T, (0.0, 0.11), (0.07, 0.07, 0.076))
     open_m = DEFAULT.motion.open_m
     assert open_m / 2 + ap.FINGER_M < 0.11 - 0.035  # the fingers alone would pass it
     why = ap.top_blocked(target, [orange], open_m)
     assert why == "the hand's body would come down on object 2"
-    got = ap.choose_approach(None, T, T, target, [orange], np.array([0, 0, 1.0, 0]), open_m)
+    got = ap.choose_approach(None, T, T, target, [orange], n, open_m, seen)
     # the 3 cm-wide target leaves the fingers room to turn the hand off the orange
     assert got.kind == "top" and got.turn_rad != 0.0 and "hand's body" in got.why
     wide = _detected_box(1, T, (0.0, 0.0), (0.10, 0.075, 0.02))  # fills the opening
     assert ap.top_blocked(wide, [orange], open_m) == "the hand's body would come down on object 2"
-    got = ap.choose_approach(None, T, T, wide, [orange], np.array([0, 0, 1.0, 0]), open_m)
+    got = ap.choose_approach(None, T, T, wide, [orange], n, open_m, seen)
     assert got.kind == "refused" and "hand's body" in got.why and "too low" in got.why
     assert not ap.top_blocked(target, [_detected_box(2, T, (0.0, 0.11), (0.07, 0.07, 0.03))],
                               open_m)  # fmt: skip
@@ -366,8 +369,7 @@ def test_the_hand_body_beside_a_low_target_blocks_the_top_grasp():
     # a tall neighbour off across the closing axis reaches link 7 (0.0905 m about the axis)
     tower = _detected_box(2, T, (0.12, 0.0), (0.07, 0.07, 0.20))
     assert ap.top_blocked(target, [tower], open_m) == "link 7 would come down on object 2"
-    assert ap.choose_approach(None, T, T, target, [], np.array([0, 0, 1.0, 0]),
-                              open_m).kind == "top"  # fmt: skip
+    assert ap.choose_approach(None, T, T, target, [], n, open_m, seen).kind == "top"
 
 
 def test_the_descent_turns_the_hand_when_joint_7_would_cross_its_limit():
@@ -417,14 +419,17 @@ def test_a_blocked_top_grasp_turns_the_hand_where_the_target_fits_the_turned_fin
     bar may turn only while its span leaves 10 mm per finger (10°, not 30°)."""
     from camproj.servo import approach as ap
 
-    T, n = np.eye(4), np.array([0, 0, 1.0, 0])
+    depth, K, labels, T, n = _looked_down_at(
+        [(1, (-0.03, 0.03), (-0.03, 0.03), 0.03), (2, (-0.036, 0.036), (0.054, 0.126), 0.09)]
+    )
+    seen = (depth, K, labels)
     open_m = DEFAULT.motion.open_m
     cup = _detected_box(2, T, (0.0, 0.09), (0.072, 0.072, 0.09))
     disc = _detected_box(1, T, (0.0, 0.0), (0.06, 0.06, 0.03))
     ring = np.linspace(0, 2 * np.pi, 36, endpoint=False)
     disc.footprint_w = np.column_stack([0.03 * np.cos(ring), 0.03 * np.sin(ring), 0 * ring])
     assert ap.top_blocked(disc, [cup], open_m) == "the hand's body would come down on object 2"
-    got = ap.choose_approach(None, T, T, disc, [cup], n, open_m)
+    got = ap.choose_approach(None, T, T, disc, [cup], n, open_m, seen)
     assert got.kind == "top" and got.turn_rad != 0.0 and "turned" in got.why
     assert abs(got.turn_rad) <= np.pi / 2 + 1e-9
     assert not ap.top_blocked(disc, [cup], open_m, got.turn_rad)
@@ -434,7 +439,7 @@ def test_a_blocked_top_grasp_turns_the_hand_where_the_target_fits_the_turned_fin
     assert abs(np.array([0.0, 0.09, 0.0]) @ x1t) > ap.HAND_HALF_DEPTH_M + ap.CLEAR_M
     sponge = _detected_box(1, T, (0.0, 0.0), (0.10, 0.07, 0.035))
     assert all(not ap.turn_fits(sponge, np.radians(d), open_m) for d in ap.TOP_TURNS_DEG)
-    assert ap.choose_approach(None, T, T, sponge, [cup], n, open_m).kind == "refused"
+    assert ap.choose_approach(None, T, T, sponge, [cup], n, open_m, seen).kind == "refused"
     bar = _detected_box(1, T, (0.0, 0.0), (0.12, 0.03, 0.02))
     assert ap.turn_fits(bar, np.radians(10.0), open_m)  # 0.03 cos + 0.12 sin = 0.050
     assert not ap.turn_fits(bar, np.radians(30.0), open_m)  # 0.086: past the opening
@@ -481,3 +486,60 @@ def test_the_hand_turns_by_joint_7_as_the_clearance_check_assumes():
         down = T_a_t @ make_T(np.eye(3), [0.0, 0.0, DEFAULT.servo.pregrasp_m])
         q_turn = descent_start(arm, T_a_t, down, damping, np.pi / 2)
         assert q_turn is not None and abs(q_turn[6] - (q[6] - np.pi / 2)) < 1e-3
+
+
+def _looked_down_at(boxes, f=525.0, size=(480, 640), table_z=0.9):
+    """A depth frame and region image of boxes on a table, the camera 0.9 m above it
+    looking straight down (test geometry: the Kinect frame's z down the table normal,
+    table x, y as the camera's x, -y): each pixel reads the highest box top its ray
+    meets, else the table. ``boxes``: (label, (x0, x1), (y0, y1), height) in table
+    coordinates. Returns (depth, K, labels, T_w_table, plane_w)."""
+    H, W = size
+    K = np.array([[f, 0.0, W / 2], [0.0, f, H / 2], [0.0, 0.0, 1.0]])
+    v, u = np.mgrid[0:H, 0:W]
+    rx, ry = (u - K[0, 2]) / f, (v - K[1, 2]) / f
+    depth = np.full((H, W), table_z)
+    labels = np.zeros((H, W), dtype=np.int32)
+    for label, (x0, x1), (y0, y1), h in sorted(boxes, key=lambda b: -b[3]):
+        z = table_z - h
+        x, y = rx * z, -ry * z
+        hit = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1) & (labels == 0)
+        depth[hit], labels[hit] = z, label
+    T_w_table = np.diag([1.0, -1.0, -1.0, 1.0])
+    T_w_table[2, 3] = table_z
+    return depth, K, labels, T_w_table, np.array([0.0, 0.0, -1.0, table_z])
+
+
+def test_a_turn_is_taken_only_where_the_kinect_sees_the_turned_fingers_land_free():
+    """Tuning scene 28000's case built from geometry: a 10 × 7 cm sponge, 3.5 cm tall,
+    of which the detection holds only a 5 × 2.3 cm strip along its near side, and a 9 cm
+    cup beyond it. By the footprints alone the strip fits a turned hand that clears the
+    cup; in the depth frame the turned fingers come down on the sponge's top: no turn,
+    refused. A 3 cm-tall block detected whole beside the same cup, in its own depth
+    frame, turns."""
+    from camproj.servo import approach as ap
+
+    open_m = DEFAULT.motion.open_m
+    # the detection's region: the strip; the sponge's rest another region (label 3)
+    strip_px = (1, (-0.025, 0.025), (-0.035, -0.012), 0.035)
+    sponge = (3, (-0.05, 0.05), (-0.035, 0.035), 0.035)
+    cup = (2, (-0.036, 0.036), (0.074, 0.146), 0.09)
+    depth, K, labels, T, plane = _looked_down_at([strip_px, sponge, cup])
+    strip = _detected_box(1, T, (0.0, -0.0235), (0.05, 0.023, 0.035))
+    cup_d = _detected_box(2, T, (0.0, 0.11), (0.072, 0.072, 0.09))
+    assert ap.top_blocked(strip, [cup_d], open_m) == "the hand's body would come down on object 2"
+    turns = [np.radians(d) for d in ap.TOP_TURNS_DEG]
+    by_footprints = [t for t in turns if ap.turn_fits(strip, t, open_m)
+                     and not ap.top_blocked(strip, [cup_d], open_m, t)]  # fmt: skip
+    assert by_footprints  # the footprints alone would turn the hand
+    assert all(ap.fingers_land(strip, depth, K, plane, open_m, t, labels) for t in by_footprints)
+    got = ap.choose_approach(None, T, T, strip, [cup_d], plane, open_m, (depth, K, labels))
+    assert got.kind == "refused" and "hand's body" in got.why
+    block = (1, (-0.02, 0.02), (-0.015, 0.015), 0.03)
+    cup2 = (2, (-0.036, 0.036), (0.074, 0.146), 0.09)
+    depth, K, labels, T, plane = _looked_down_at([block, cup2])
+    whole = _detected_box(1, T, (0.0, 0.0), (0.04, 0.03, 0.03))
+    cup_d = _detected_box(2, T, (0.0, 0.11), (0.072, 0.072, 0.09))
+    got = ap.choose_approach(None, T, T, whole, [cup_d], plane, open_m, (depth, K, labels))
+    assert got.kind == "top" and got.turn_rad != 0.0
+    assert not ap.fingers_land(whole, depth, K, plane, open_m, got.turn_rad, labels)

@@ -159,8 +159,9 @@ def grasp_selected(
     # top-down, or from the side for a tall object whose top-down fingers a neighbour
     # blocks (servo/approach.py, seed Fig. 18); chosen from the detections, arm at rest
     others = [o for o in shown.detection.objects if o.number != selected]
+    seen = (shown.frame.depth_m, cal.kinect.K, shown.detection.labels)  # a turn's check
     approach = choose_approach(rig.arm, he.T_w_a, motion.T_e_t, obj, others, cal.plane_w,
-                               params.motion.open_m)  # fmt: skip
+                               params.motion.open_m, seen)  # fmt: skip
     if approach.kind == "refused":  # blocked top-down, no side grasp: before the arm moves
         return _refused(opts, selected, approach.why, out)
     limits = design_limits(cal, shown.frame.depth_m)

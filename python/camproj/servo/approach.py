@@ -29,7 +29,13 @@ arrow the goal image is made for); what follows it may approach from the side:
   a 7 × 10 cm box has none (its span grows past the opening within 10°). In the clutter
   tuning scene 28000 the hand's body came down on a 9 cm cup beside a 3.5 cm sponge
   (refused, the sponge leaves no turn); round 4's held-out 50004 was the same refusal
-  beside a 9 cm cup.
+  beside a 9 cm cup. A turn also asks the Kinect's depth itself (:func:`fingers_land`):
+  the turned fingers' landing seen free, since a target detected too narrow looks
+  turnable: in 28000 the sponge (70 mm wide) was detected 23 mm
+  wide and 36 mm off its centre, the hand turned by −15° and the fingers closed 39 mm
+  off its centre, 68° off its axis (dropped); the sponge's rest was hidden behind the
+  cup from the Kinect (no reading there), which is why a check on the depth's points
+  alone found nothing.
 - **Side**: for a tall object (``SIDE_MIN_HEIGHT_M``) whose top-down corridor is blocked:
   the tool's approach axis horizontal, along one of the object's horizontal axes ±x₁,
   ±x₂ (the fingers then close across the other one, which must fit the opening with
@@ -152,6 +158,62 @@ def turn_fits(obj: DetectedObject, turn_rad: float, open_m: float) -> bool:
     return span <= open_m and span <= max(closing_span_m(obj), open_m - 2 * CLEAR_M) + 1e-6
 
 
+LAND_SHARE = 0.25  # half of one finger's samples not seen free: the landing unclear
+LAND_STEP_M = 0.004  # the samples' spacing over a finger's landing box
+
+
+def fingers_land(obj: DetectedObject, depth_m: np.ndarray, K: np.ndarray, plane_w: np.ndarray,
+                 open_m: float, turn_rad: float = 0.0,
+                 labels: np.ndarray | None = None) -> bool:  # fmt: skip
+    """Whether the landing of the turned fingers is unclear: :func:`landing_unseen` at
+    least ``LAND_SHARE``."""
+    return landing_unseen(obj, depth_m, K, plane_w, open_m, turn_rad, labels) >= LAND_SHARE
+
+
+def landing_unseen(obj: DetectedObject, depth_m: np.ndarray, K: np.ndarray,
+                   plane_w: np.ndarray, open_m: float, turn_rad: float = 0.0,
+                   labels: np.ndarray | None = None) -> float:  # fmt: skip
+    """The share of the open fingers' landing the Kinect does not see free, the hand
+    turned by ``turn_rad``: points every ``LAND_STEP_M`` over each finger's box (from the opening's
+    half out to the finger's outside, grown outward by ``CLEAR_M``; its depth grown by
+    ``CLEAR_M``) at the fingertips' height at the grasp, each looked at along its ray in
+    the depth frame (``depth_m``, intrinsics ``K``; Eq. 1, X = z K⁻¹ (u, v, 1)). A point
+    is seen free where the reading is at least its own depth less ``CLEAR_M``; hidden
+    behind the target itself (its region in ``labels``, the detection's region image)
+    it counts as free, the target's own far side; it is *not* free where the surface read
+    lies over the finger's box (a surface above the fingertips: the finger would land on
+    it), where something else stands in front (a neighbour hides it), where there is no
+    reading (the simulated Kinect drops single pixels: a share, not a count) or it is out
+    of the image. The target's and the neighbours' footprints do not enter: a target detected
+    smaller than it is, or its part hidden behind a neighbour, shows here."""
+    n = np.asarray(plane_w[:3], dtype=float)
+    n = n / np.linalg.norm(n)
+    z_tips = side_grasp_height_m(float(obj.extent_m[2])) - FINGER_TIP_BELOW_M
+    x1, x2 = (_unit(v - (v @ n) * n) for v in turned_axes(obj, turn_rad))
+    lo, hi = open_m / 2, open_m / 2 + FINGER_M + CLEAR_M
+    half = FINGER_DEPTH_M + CLEAR_M
+    a = np.arange(lo, hi + 1e-9, LAND_STEP_M)
+    b = np.arange(-half, half + 1e-9, LAND_STEP_M)
+    A_, B_ = (g.ravel() for g in np.meshgrid(np.concatenate([a, -a]), b))
+    c = np.asarray(obj.p_pi_w, dtype=float)
+    X = c + z_tips * n + A_[:, None] * x2 + B_[:, None] * x1
+    Z = X[:, 2]
+    u = np.round(K[0, 0] * X[:, 0] / Z + K[0, 2]).astype(int)
+    v = np.round(K[1, 1] * X[:, 1] / Z + K[1, 2]).astype(int)
+    H, W = depth_m.shape
+    inside = (Z > 0) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
+    ui, vi = np.where(inside, u, 0), np.where(inside, v, 0)
+    D = np.where(inside, np.asarray(depth_m, dtype=float)[vi, ui], 0.0)
+    free = (D > 0) & (D >= Z - CLEAR_M)
+    P = X * (D / np.maximum(Z, 1e-9))[:, None] - c  # the surface read, about the target
+    pa, pb = np.abs(P @ x2), np.abs(P @ x1)
+    over = (pa >= lo) & (pa <= hi) & (pb <= half)  # above a finger's box
+    if labels is not None:
+        own = np.where(inside, labels[vi, ui], -1) == obj.label
+        free |= (D > 0) & ~over & own
+    return float(np.mean(~(free & inside)))
+
+
 def _in_box(pts: np.ndarray, centre: np.ndarray, u: np.ndarray, v: np.ndarray,
             u_range: tuple[float, float], v_half: float) -> bool:  # fmt: skip
     """Whether any point lies in the box ``u`` in ``u_range``, ``|v|`` ≤ ``v_half`` about
@@ -235,18 +297,23 @@ def side_goals(obj: DetectedObject, plane_w: np.ndarray, open_m: float) -> list[
 def choose_approach(
     arm: Arm, T_w_a: np.ndarray, T_e_t: np.ndarray, obj: DetectedObject,
     others: list[DetectedObject], plane_w: np.ndarray, open_m: float,
+    depth: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> Approach:  # fmt: skip
     """Top-down unless a neighbour blocks the fingers, the hand or link 7
     (:func:`top_blocked`); then top-down with the hand turned about its axis where the
     target fits the turned fingers and the turned bodies clear; then from the side if
     the object is tall enough and a side grasp has a clear corridor that the arm
-    reaches; else ``refused`` (module docstring). The reasons are kept in ``why``."""
+    reaches; else ``refused`` (module docstring). The reasons are kept in ``why``.
+    ``depth``: the Kinect's depth frame, its intrinsics and the detection's region image
+    ``(depth_m, K, labels)``, without which no turn is tried (:func:`fingers_land`)."""
     blocked = top_blocked(obj, others, open_m)
     if not blocked:
         return Approach("top", why="top-down fingers, hand and link 7 clear")
-    for deg in TOP_TURNS_DEG:  # the hand turned about its axis, the smallest turn first
+    for deg in TOP_TURNS_DEG if depth is not None else ():  # the smallest turn first
         turn = float(np.radians(deg))
-        if turn_fits(obj, turn, open_m) and not top_blocked(obj, others, open_m, turn):
+        if (turn_fits(obj, turn, open_m) and not top_blocked(obj, others, open_m, turn)
+                and not fingers_land(obj, depth[0], depth[1], plane_w, open_m, turn,
+                                     depth[2])):  # fmt: skip
             return Approach("top", why=f"top-down, the hand turned by {deg:+.0f}°: untouched, "
                             f"{blocked}", turn_rad=turn)  # fmt: skip
     if float(obj.extent_m[2]) < SIDE_MIN_HEIGHT_M:

@@ -225,7 +225,7 @@ def test_inverse_depth_score_picks_the_true_plane_despite_right_mismatches():
     gate, Huber fit of 1/d) must pick the true candidate, its residuals at the disparity
     noise, the other candidate's clearly larger."""
     rng = np.random.default_rng(7)
-    picked, seen = 0, 0
+    picked, picked_d, seen = 0, 0, 0
     for _ in range(40):
         v = sy.planar_view_pair(rng, n_points=60, max_shift_m=0.08, noise_px=0.3)
         h = fine.find_homography(v["uv_template"], v["uv"])
@@ -240,11 +240,34 @@ def test_inverse_depth_score_picks_the_true_plane_despite_right_mismatches():
         truth = _truth_index(sols, v)
         seen += 1
         picked += int(i == truth)
+        i_d, _ = fine.choose_by_stereo(sols, *args, d_star_m=v["d_star_m"])
+        picked_d += int(i_d == truth)
         r = fine.inverse_depth_residuals_px(sols[truth], v["uv"], uv_r, v["K"], v["K"],
                                             v["R_s"], v["T_s"])  # fmt: skip
         assert np.median(r[np.isfinite(r)]) < 1.0  # disparity noise ~0.4 px
     assert seen >= 30
     assert picked == seen
+    assert picked_d == seen  # with the template's plane distance d* known (round 5)
+
+
+def test_plane_distance_of_a_candidate_is_the_current_plane_distance():
+    """d = d* (1 + (R n*)^T t/d*) of the true decomposition equals the distance of the
+    plane from the current camera computed from the scene (noise-free); a wrong d* moves
+    the other candidate's predicted disparity off the measured one, so the known d* is what
+    the score tests, not a constant."""
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        v = sy.planar_view_pair(rng, noise_px=0.0)
+        h = fine.find_homography(v["uv_template"], v["uv"])
+        sols = fine.decompose(h["G"], v["K"], v["uv_template"])
+        s = sols[_truth_index(sols, v)]
+        n_c = v["R"] @ v["n"]
+        d_true = v["d_star_m"] + n_c @ v["t"]  # n_c^T (R X* + t) for n*^T X* = d*
+        assert fine.plane_distance_m(s, v["d_star_m"]) == pytest.approx(d_true, rel=1e-6)
+        args = (v["uv_template"], v["uv_right"], v["K"], v["K"], v["R_s"], v["T_s"], v["uv"])
+        _, c_right = fine.choose_by_stereo([s], *args, d_star_m=v["d_star_m"])
+        _, c_wrong = fine.choose_by_stereo([s], *args, d_star_m=2 * v["d_star_m"])
+        assert c_right[0] < 1e-6 < c_wrong[0]
 
 
 def test_choose_by_stereo_rejects_unknown_score_and_missing_left():

@@ -330,19 +330,37 @@ def _stereo_inverse_depths(
     return m_L, fb / np.where(np.abs(z) > 1e-9, z, np.nan)
 
 
-def _plane_residuals_px(sol: dict, m_L: np.ndarray, w: np.ndarray) -> np.ndarray:
+def plane_distance_m(sol: dict, d_star_m: float) -> float:
+    """The current distance of a candidate's plane, given the template's own plane distance
+    d* (the template viewpoint's standoff, a fact of the database: seed 003 §III-B builds
+    the templates at a known viewpoint, and the gross motion's setpoint, Eq. 5, puts the
+    camera that far from the surface). With X_c = R X_* + t and n*^T X_* = d*, the plane in
+    the current frame is (R n*)^T X_c = d* + (R n*)^T t = d* (1 + (R n*)^T t/d*): each
+    candidate (R, t/d*, n*) predicts its own d. Metres (<= 0: the plane behind the camera).
+    """
+    n_c = np.asarray(sol["R"]) @ np.asarray(sol["n"])
+    return float(d_star_m * (1.0 + n_c @ np.asarray(sol["t_d"])))
+
+
+def _plane_residuals_px(sol: dict, m_L: np.ndarray, w: np.ndarray,
+                        fb_over_d: float | None = None) -> np.ndarray:  # fmt: skip
     """One candidate's residuals of :func:`inverse_depth_residuals_px`, from the pairs'
-    :func:`_stereo_inverse_depths`: its plane's 1/d fitted by Huber IRLS."""
+    :func:`_stereo_inverse_depths`: its plane's 1/d fitted by Huber IRLS, or, when
+    ``fb_over_d`` (f b / d, the plane distance known through :func:`plane_distance_m`)
+    is given, the plane taken whole with nothing fitted."""
     ok = np.isfinite(w)
     g = m_L @ (np.asarray(sol["R"]) @ np.asarray(sol["n"]))
     if ok.sum() < 3 or np.median(g[ok]) <= 0:
         return np.full(len(w), np.inf)
     wt = np.ones(ok.sum())
     gg, ww = g[ok], w[ok]
-    for _ in range(5):
-        k = float((wt * gg * ww).sum() / max((wt * gg * gg).sum(), 1e-18))
-        r = np.abs(ww - k * gg)
-        wt = np.where(r <= HUBER_PX, 1.0, HUBER_PX / np.maximum(r, 1e-12))
+    if fb_over_d is not None:
+        k = float(fb_over_d)
+    else:
+        for _ in range(5):
+            k = float((wt * gg * ww).sum() / max((wt * gg * gg).sum(), 1e-18))
+            r = np.abs(ww - k * gg)
+            wt = np.where(r <= HUBER_PX, 1.0, HUBER_PX / np.maximum(r, 1e-12))
     if not k > 0:
         return np.full(len(w), np.inf)
     out = np.full(len(w), np.inf)
@@ -361,14 +379,21 @@ def choose_by_stereo(
     uv_left: np.ndarray | None = None,
     score: str = STEREO_SCORE,
     loss: str = STEREO_LOSS,
+    d_star_m: float | None = None,
 ) -> tuple[int, np.ndarray]:
     """The stereo third view (seed 003 §III-B.1: "one of the solutions is chosen by using the
     third view from ... an auxiliary stereo frame and the extrinsic calibration"): the
     candidate of least cost. ``score="inverse_depth"`` (the default, round 4): the Huber
     cost of :func:`inverse_depth_residuals_px` on the left-right pairs ``uv_left`` /
     ``uv_right``; ``score="transfer"`` (round 3): the median right-image transfer error of
-    the template points ``uv_template`` (:func:`right_transfer_error_px`). Returns (index
-    or -1, the costs)."""
+    the template points ``uv_template`` (:func:`right_transfer_error_px`).
+
+    ``d_star_m`` (fifth round): the template's plane distance d*, known to the system (the
+    database's viewpoint standoff, the gross motion's d^o of Eq. 5; not simulator truth).
+    Each candidate then predicts its plane's current distance (:func:`plane_distance_m`)
+    and so the whole inverse-depth field, level and slope: the stereo depths test it with
+    nothing fitted, where the free 1/d of round 4 tests only the slope (the normal). None
+    keeps round 4's free fit. Returns (index or -1, the costs)."""
     if score == "transfer":
         if loss != "median":
             raise ValueError("loss: the transfer score is the median (round 3)")
@@ -379,9 +404,17 @@ def choose_by_stereo(
         if uv_left is None:
             raise ValueError("uv_left: the inverse-depth score needs the left pairs")
         pairs = _stereo_inverse_depths(uv_left, uv_right, K, K_R, R_s, T_s)  # once for all
+        fb = float(K[0, 0]) * float(np.linalg.norm(T_s))
         err = []
         for s in sols:
-            r = _plane_residuals_px(s, *pairs)
+            k = None
+            if d_star_m is not None:
+                d = plane_distance_m(s, d_star_m)
+                if not d > 0:
+                    err.append(np.inf)
+                    continue
+                k = fb / d
+            r = _plane_residuals_px(s, *pairs, fb_over_d=k)
             err.append(np.inf if np.isinf(r).all() else _robust_cost(r[np.isfinite(r)], loss))
         err = np.array(err)
     else:

@@ -183,11 +183,14 @@ def _ferns(state: WorkerState, world: object, head: object, label: int, face: in
 
 
 def decomposition_frame(matcher: object, left: np.ndarray, right: np.ndarray, K: np.ndarray,
-                        R_s: np.ndarray, T_s: np.ndarray) -> dict:  # fmt: skip
+                        R_s: np.ndarray, T_s: np.ndarray,
+                        d_star_m: float | None = STANDOFF_M) -> dict:  # fmt: skip
     """One frame of the fine motion's geometry (§III-B.1) as :func:`camproj.g2f.pick.
     fine_motion` runs it: ferns on both images, the homography, its decompositions, the
-    stereo third view's choice and cheirality's. Returns sols, stereo, cheirality (indices,
-    -1: no choice) or a reason."""
+    stereo third view's choice (with the template's plane distance ``d_star_m``, the
+    database's viewpoint standoff; round 5), round 4's choice with 1/d fitted
+    (``stereo_free``) and cheirality's. Returns sols, stereo, stereo_free, cheirality
+    (indices, -1: no choice) or a reason."""
     from camproj.g2f import fine
 
     mL = matcher.match(left)
@@ -202,18 +205,20 @@ def decomposition_frame(matcher: object, left: np.ndarray, right: np.ndarray, K:
     mR = matcher.match(right)
     common = {c: i for i, c in enumerate(mR["cls"])}
     pairs = [(i, common[c]) for i, c in enumerate(mL["cls"][inl]) if c in common]
-    st = -1
+    st = st_free = -1
     if len(pairs) >= 4:
         a = np.array(pairs)
-        st, _ = fine.choose_by_stereo(sols, uvt[a[:, 0]], mR["uv"][a[:, 1]], K, K, R_s, T_s,
-                                      mL["uv"][inl][a[:, 0]])  # fmt: skip
+        args = (sols, uvt[a[:, 0]], mR["uv"][a[:, 1]], K, K, R_s, T_s, mL["uv"][inl][a[:, 0]])
+        st, _ = fine.choose_by_stereo(*args, d_star_m=d_star_m)
+        st_free, _ = fine.choose_by_stereo(*args)
     ch = fine.choose_by_cheirality(sols, uvt, K)
     a = np.array(pairs, int).reshape(-1, 2)
     # the frame's geometry, for replaying the choice offline (docs/g2f.md, fourth round)
     raw = {"uv_template": uvt[a[:, 0]].tolist(), "uv_left": mL["uv"][inl][a[:, 0]].tolist(),
            "uv_right": mR["uv"][a[:, 1]].tolist(),
            "sols": [{k: np.asarray(v).tolist() for k, v in o.items()} for o in sols]}  # fmt: skip
-    return {"sols": sols, "stereo": int(st), "cheirality": int(ch), "inliers": int(inl.sum()),
+    return {"sols": sols, "stereo": int(st), "stereo_free": int(st_free), "cheirality": int(ch),
+            "inliers": int(inl.sum()),
             "right_pairs": len(pairs), "raw": raw}  # fmt: skip
 
 
@@ -301,6 +306,7 @@ def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
                       relative_rotation_deg=tr["relative_rotation_deg"],
                       rotation_errors_deg=tr["rotation_errors_deg"],
                       stereo_right=fr["stereo"] == tr["index"],
+                      stereo_free_right=fr["stereo_free"] == tr["index"],
                       cheirality_right=fr["cheirality"] == tr["index"])  # fmt: skip
         frames.append(fr)
     scores["decomposition"] = frames
@@ -576,6 +582,7 @@ def g2f_stereo_md(rows: list[dict]) -> list[str]:
     got = [f for f in fr if "true" in f]
     two = [f for f in got if f["n_solutions"] >= 2]
     st = sum(bool(f["stereo_right"]) for f in two)
+    sf = [bool(f["stereo_free_right"]) for f in two if "stereo_free_right" in f]
     ch = sum(bool(f["cheirality_right"]) for f in two)
     reasons: dict = {}
     for f in fr:
@@ -591,6 +598,8 @@ def g2f_stereo_md(rows: list[dict]) -> list[str]:
               "| cheirality alone right | goal |", "|---|---|---|---|---|---|",
               f"| {len(fr)} | {len(got)} | {len(two)} | {_pct(st, len(two))} | {_pct(ch, len(two))}"
               f" | >= 99 %: {_verdict(sr, GOAL_DECOMP, True)} |", "",
+              (f"Round 4's stereo choice (the plane's 1/d fitted, d* not used) on the same "
+               f"frames: {_pct(sum(sf), len(sf))}. " if sf else "") +
               f"Frames without a homography: {reasons or 'none'}. Rotation error of the chosen "
               f"solution against the true relative rotation, median: stereo {chosen_err('stereo')}"
               f", cheirality {chosen_err('cheirality')}.", ""]  # fmt: skip

@@ -15,6 +15,13 @@ INCH_M = 0.0254
 # normal vote's plane threshold and the POI window's depth extent. Chosen on the g2f-stereo
 # tuning seed (``--seed 0``) among 0-3 px (docs/parameters.md).
 DISPARITY_ERR_PX = 0.5
+# Dense block matching for the vote beyond 0.6 m (:func:`dense_cloud`, issue #16's fifth
+# round): block side, SGBM's smoothness penalties (none: winner-take-all block matching
+# with the sub-pixel fit), and the disparity error behind the vote's plane threshold for
+# its points. Chosen on the g2f-stereo tuning seed 0 (docs/parameters.md).
+DENSE_BLOCK_PX = 5
+DENSE_SMOOTH = (0.0, 0.0)
+DENSE_DISPARITY_ERR_PX = 0.15
 
 
 def depth_error_m(z_m: np.ndarray | float, f_px: float, baseline_m: float,
@@ -276,3 +283,84 @@ def object_cloud(
         idx = np.nonzero(keep)[0]
         keep[idx[~sub]] = False
     return {"X_L_m": X[keep], "keep": keep, "ratio_ok": ok_ratio, "poi_L_m": poi, "z_L_m": z_L}
+
+
+def dense_matches(
+    left: np.ndarray,
+    right: np.ndarray,
+    K_L: np.ndarray,
+    K_R: np.ndarray,
+    R_s: np.ndarray,
+    T_s: np.ndarray,
+    *,
+    block_px: int = DENSE_BLOCK_PX,
+    max_disparity_px: int = 64,
+    step_px: int = 1,
+    smooth: tuple[float, float] = DENSE_SMOOTH,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Dense left-right correspondences by semi-global block matching (Hirschmüller, PAMI
+    2008; ``cv2.StereoSGBM``) on the pair rectified with the nominal calibration
+    (``cv2.stereoRectify``), returned as pixel pairs of the original images, so that Eq. 3
+    (:func:`stereo_depth`) and the §III-A.1 filters (:func:`object_cloud`) run on them as on
+    the SIFT matches.
+
+    Why (issue #16, fifth round): beyond 0.6 m a 6 x 15 cm face is 14-20 px wide and SIFT
+    finds 0-4 matched keypoints on it, too few for the seed's vote (§III-A.1 needs a cloud);
+    block matching gives a correspondence at every textured pixel of the face, with the
+    disparity refined to 1/16 px (SGBM's parabolic sub-pixel fit), and a left-right check
+    (``disp12MaxDiff`` 1 px) and uniqueness ratio (10 %) that drop ambiguous pixels. The
+    seed matches SIFT only; this is ours.
+
+    A rectified left pixel (u, v) with disparity d pairs with (u - d, v) in the rectified
+    right image; each is carried back to its original camera by the rectification's
+    rotations (R1, R2) and the original intrinsics. ``step_px`` subsamples the pixels;
+    ``smooth`` are SGBM's penalties P1, P2 per pixel of the block (OpenCV suggests 8, 32;
+    on the tuning views they pulled a face turned 30° toward the fronto-parallel prototype:
+    0, 0, i.e. each pixel's own best block, won).
+    Returns (uv_L, uv_R), each (n, 2) px."""
+    import cv2
+
+    H, W = left.shape
+    R1, R2, P1, P2, _, _, _ = cv2.stereoRectify(
+        np.asarray(K_L, float), None, np.asarray(K_R, float), None, (W, H),
+        np.asarray(R_s, float), np.asarray(T_s, float).reshape(3, 1), alpha=0,
+    )  # fmt: skip
+    maps = [
+        cv2.initUndistortRectifyMap(K, None, R, P, (W, H), cv2.CV_32FC1)
+        for K, R, P in ((K_L, R1, P1), (K_R, R2, P2))
+    ]
+    rl, rr = (cv2.remap(im, *mp, cv2.INTER_LINEAR) for im, mp in zip((left, right), maps))
+    b = int(block_px)
+    sgbm = cv2.StereoSGBM_create(
+        minDisparity=0, numDisparities=int(max_disparity_px), blockSize=b,
+        P1=int(smooth[0] * b * b), P2=int(smooth[1] * b * b), disp12MaxDiff=1, uniquenessRatio=10,
+        speckleWindowSize=50, speckleRange=2,
+    )  # fmt: skip
+    disp = sgbm.compute(rl, rr).astype(np.float64) / 16.0
+    v, u = np.mgrid[0:H:step_px, 0:W:step_px]
+    d = disp[v, u]
+    ok = d > 0.5
+    u, v, d = u[ok].astype(float), v[ok].astype(float), d[ok]
+
+    def back(P: np.ndarray, R: np.ndarray, K: np.ndarray, uu: np.ndarray) -> np.ndarray:
+        # rectified pixel -> ray in the rectified frame -> original camera -> original pixel
+        ray = np.column_stack([uu, v, np.ones(len(v))]) @ np.linalg.inv(P[:3, :3]).T
+        x = ray @ R  # R maps original to rectified: R^T ray, written row-wise
+        x = x @ np.asarray(K, float).T
+        return x[:, :2] / x[:, 2:]
+
+    return back(P1, R1, K_L, u), back(P2, R2, K_R, u - d)
+
+
+def dense_cloud(left: np.ndarray, right: np.ndarray, K_L: np.ndarray, K_R: np.ndarray,
+                R_s: np.ndarray, T_s: np.ndarray, poi_px: np.ndarray) -> dict:  # fmt: skip
+    """:func:`object_cloud` on :func:`dense_matches` instead of SIFT: the same Eq. 3 depths,
+    depth-ratio and residual filter, POI window and background statistics, on a
+    correspondence at every textured pixel. Returns object_cloud's dict plus ``uv_L``
+    (all dense left pixels; ``keep`` indexes them) and ``n_dense``."""
+    uv_L, uv_R = dense_matches(left, right, K_L, K_R, R_s, T_s)
+    if len(uv_L) < 5:
+        return {"X_L_m": np.zeros((0, 3)), "keep": np.zeros(len(uv_L), bool), "uv_L": uv_L,
+                "n_dense": len(uv_L), "poi_L_m": np.full(3, np.nan)}  # fmt: skip
+    cl = object_cloud(uv_L, uv_R, K_L, K_R, R_s, T_s, poi_px)
+    return {**cl, "uv_L": uv_L, "n_dense": len(uv_L)}

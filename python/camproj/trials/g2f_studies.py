@@ -222,14 +222,13 @@ def decomposition_frame(matcher: object, left: np.ndarray, right: np.ndarray, K:
             "right_pairs": len(pairs), "raw": raw}  # fmt: skip
 
 
-def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
-    """One g2f-stereo trial (see the module docstring)."""
-    from camproj.eval import g2f_studies as ev
-    from camproj.g2f import normals, stereo
+def gross_view(state: WorkerState, s: dict) -> dict:
+    """A g2f-stereo trial's scene, head and first stereo pair (the view the gross motion
+    starts from): the world and head, K and the nominal extrinsics (R_s, T_s: what the
+    system knows), the head's pose T_w_l (known), the images, the user's point of interest,
+    and for the evaluator the box pose, the face's centre and normal and the true depth."""
     from camproj.sim import g2f_views as gv
-    from camproj.sim.g2f_rig import template_camera_pose
 
-    s = spec.spec
     world = _world(state)
     world.set_objects(_stereo_scene(s))
     world.renderer.light = dict(gv.DEFAULT_LIGHT)
@@ -237,7 +236,6 @@ def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
                          stereo_error_scale=s.get("stereo_error_scale", 1.0))  # fmt: skip
     K = head.intrinsics.K
     R_s, T_s = _split(head.camera.T_l_r)  # the nominal extrinsics: what the system knows
-    rng = np.random.default_rng([s["error_seed"], 32])
     T_w_o = world.T_w_o(0)
     T_w_f = gv.face_T_w(T_w_o, s["face"])
     centre, n_face = T_w_f[:3, 3], T_w_f[:3, 2]
@@ -247,12 +245,58 @@ def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
     head.place(T_w_l)
     left, right = head.capture()
     poi = gv.user_poi_px(head.true_T_w_l(), K, centre)  # the user points at the face
+    return {"world": world, "head": head, "K": K, "R_s": R_s, "T_s": T_s, "T_w_l": T_w_l,
+            "left": left, "right": right, "poi": poi, "T_w_o": T_w_o, "centre": centre,
+            "n_face": n_face, "depth": head.true_depth_left()}  # fmt: skip
+
+
+def dense_vote(left: np.ndarray, right: np.ndarray, K: np.ndarray, R_s: np.ndarray,
+               T_s: np.ndarray, poi: np.ndarray, T_w_l: np.ndarray, depth: np.ndarray,
+               n_face: np.ndarray) -> dict:  # fmt: skip
+    """The fifth round's vote (issue #16): the object cloud from dense block matching
+    (:func:`camproj.g2f.stereo.dense_cloud`), voted with the plane threshold of its
+    disparity error (``stereo.DENSE_DISPARITY_ERR_PX``), graded like the SIFT vote; the
+    cloud's depth errors against the rendered depth. Keys prefixed ``dense_``."""
+    from camproj.eval import g2f_studies as ev
+    from camproj.g2f import normals, stereo
+
+    t0 = time.perf_counter()
+    cl = stereo.dense_cloud(left, right, K, K, R_s, T_s, poi)
+    out: dict = {"dense_n_matches": int(cl["n_dense"]), "dense_n_cloud": int(len(cl["X_L_m"]))}
+    if len(cl["X_L_m"]) < 5:
+        out["dense_vote_correct"] = False
+        return out
+    vote = normals.vote_stereo_cloud(cl["X_L_m"], T_w_l, K[0, 0], float(np.linalg.norm(T_s)),
+                                     stereo.DENSE_DISPARITY_ERR_PX)  # fmt: skip
+    out["dense_vision_ms"] = 1e3 * (time.perf_counter() - t0)
+    ti, _ = ev.true_prototype(vote["prototypes"], n_face)
+    rel = ev.depth_relative_errors(cl["uv_L"][cl["keep"]], cl["X_L_m"][:, 2], depth)
+    out.update(dense_voted=int(vote["index"]), dense_true_prototype=ti,
+               dense_votes=vote["votes"].tolist(), dense_plane_threshold_m=vote["inlier_m"],
+               dense_vote_correct=int(vote["index"]) == ti,
+               dense_cloud_depth_rel_errors=[float(x) for x in rel if np.isfinite(x)])  # fmt: skip
+    return out
+
+
+def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
+    """One g2f-stereo trial (see the module docstring)."""
+    from camproj.eval import g2f_studies as ev
+    from camproj.g2f import normals, stereo
+    from camproj.sim import g2f_views as gv
+    from camproj.sim.g2f_rig import template_camera_pose
+
+    s = spec.spec
+    v = gross_view(state, s)
+    world, head, K, R_s, T_s, T_w_l = (v[k] for k in ("world", "head", "K", "R_s", "T_s",
+                                                       "T_w_l"))  # fmt: skip
+    left, right, poi, depth = v["left"], v["right"], v["poi"], v["depth"]
+    T_w_o, centre, n_face = v["T_w_o"], v["centre"], v["n_face"]
+    rng = np.random.default_rng([s["error_seed"], 32])
     t0 = time.perf_counter()
     m = _stereo_matches(left, right, K, R_s, T_s)
     scores: dict = {"n_matches": len(m["uv_L"])}
     result: dict = {"poi_px": poi.tolist()}
     reason = None
-    depth = head.true_depth_left()
     if len(m["uv_L"]) >= 2:
         z_L, _, ratio, res = stereo.stereo_depth(
             stereo.normalised(K, m["uv_L"]), stereo.normalised(K, m["uv_R"]), R_s, T_s
@@ -286,6 +330,7 @@ def stereo_trial(state: WorkerState, spec: TrialSpec) -> dict:
         if not scores["vote_correct"]:
             reason = f"voted prototype {vote['index']}, true {ti}"
     scores["vision_ms"] = 1e3 * (time.perf_counter() - t0)
+    scores.update(dense_vote(left, right, K, R_s, T_s, poi, T_w_l, depth, n_face))
     # the decomposition's choice near the template viewpoint
     T_w_cstar = T_w_o @ template_camera_pose(s["face"], STANDOFF_M)
     matcher = _ferns(state, world, head, s["label"], s["face"], T_w_cstar)
@@ -575,9 +620,29 @@ def g2f_stereo_md(rows: list[dict]) -> list[str]:
     ok = sum(s["vote_correct"] for s in voted)
     n = len(rows)
     vr = ok / n if n else None
-    lines += ["", f"Normal voting: right prototype in {_pct(ok, n)} of the trials (a trial without "
-              f"5 cloud points counts as wrong; {_pct(ok, len(voted))} of those voted); goal "
-              f">= 95 %: {_verdict(vr, GOAL_VOTE, True)}.", ""]  # fmt: skip
+    lines += ["", f"Normal voting on the SIFT cloud (the seed's matching): right prototype in "
+              f"{_pct(ok, n)} of the trials (a trial without 5 cloud points counts as wrong; "
+              f"{_pct(ok, len(voted))} of those voted); goal >= 95 %: "
+              f"{_verdict(vr, GOAL_VOTE, True)}.", ""]  # fmt: skip
+    dense = [_scores(r) for r in rows if "dense_vote_correct" in _scores(r)]
+    if dense:
+        dk = sum(bool(s["dense_vote_correct"]) for s in dense)
+        dd = []
+        for d in sorted({_spec(r).get("distance_m") for r in rows} - {None}):
+            ds = [_scores(r) for r in rows if _spec(r).get("distance_m") == d]
+            e = np.concatenate([np.asarray(s.get("dense_cloud_depth_rel_errors", []), float)
+                                for s in ds])  # fmt: skip
+            dd.append(
+                f"{d:.1f} m {sum(bool(s.get('dense_vote_correct')) for s in ds)}/{len(ds)}"
+                f" (cloud {int(np.median([s.get('dense_n_cloud', 0) for s in ds]))} points,"
+                f" depth median {'-' if not e.size else f'{100 * np.median(e):.2f} %'})"
+            )
+        ms = [s["dense_vision_ms"] for s in dense if "dense_vision_ms" in s]
+        lines += [f"Normal voting on the dense block-matching cloud (round 5, "
+                  f"`stereo.dense_cloud`): right prototype in {_pct(dk, len(dense))}; goal >= 95 "
+                  f"%: {_verdict(dk / len(dense), GOAL_VOTE, True)}. By distance: "
+                  f"{', '.join(dd)}. Dense matching + cloud + vote: median "
+                  f"{np.median(ms) if ms else float('nan'):.1f} ms.", ""]  # fmt: skip
     fr = [f for s in map(_scores, rows) for f in s.get("decomposition", [])]
     got = [f for f in fr if "true" in f]
     two = [f for f in got if f["n_solutions"] >= 2]

@@ -429,3 +429,28 @@ def test_epipolar_sift_matching_on_a_rendered_stereo_pair():
         F, uvL[P[:, 0]], cv2.perspectiveTransform(uvL[P[:, 0]][None], G_LR)[0]
     )
     assert e.max() < 1e-6  # F from the extrinsics is the true one
+
+
+@pytest.mark.parametrize("z_m, turn_deg", [(0.5, 0.0), (1.0, 30.0)])
+def test_dense_matches_give_eq3_depths_of_a_textured_plane(z_m, turn_deg):
+    """A textured plane seen by the left camera as the texture itself, the right image its
+    plane-induced homography H = K (R_s + T_s n^T / d) K^-1 (the rig: 6 cm, 2° vergence):
+    the dense correspondences' Eq. 3 depths match the plane's (median within 0.5 %), over
+    most of the image, and the plane fitted to them has the plane's normal (within 3°)."""
+    K, R_s, T_s = sy.stereo_rig()
+    a = np.radians(turn_deg)
+    n = np.array([np.sin(a), 0.0, -np.cos(a)])  # toward the camera, turned about y
+    d = z_m * np.cos(a)  # n^T X = -d for the plane's points: X_z = z_m on the optical axis
+    left = sy.textured_template(5)
+    H = K @ (R_s - np.outer(T_s, n) / d) @ np.linalg.inv(K)
+    right = sy.warp_homography(left, H)
+    uv_L, uv_R = stereo.dense_matches(left, right, K, K, R_s, T_s)
+    assert len(uv_L) > 0.5 * 320 * 240
+    m = stereo.normalised(K, uv_L)
+    z, _, _, _ = stereo.stereo_depth(m, stereo.normalised(K, uv_R), R_s, T_s)
+    z_true = -d / (m @ n)
+    assert np.median(np.abs(z - z_true) / z_true) < 0.005
+    X = m * z[:, None]
+    c = X - np.median(X, axis=0)
+    normal = np.linalg.svd(c[np.abs(z - z_true) < 0.05 * z_true], full_matrices=False)[2][2]
+    assert np.degrees(np.arccos(min(1.0, abs(normal @ n)))) < 3.0

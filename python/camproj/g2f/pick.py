@@ -39,6 +39,9 @@ class PickParams:
     k_v_fine: float = 0.6
     k_w_fine: float = 0.6
     switch_px: float = 20.0  # FOV switching bound
+    # the decomposition's stereo choice with the template's plane distance d* = standoff_m
+    # known (issue #16, fifth round; False: round 4's free 1/d)
+    decomp_d_star: bool = True
     fov_switching: bool = True
     phase1_px: float = 12.0  # Phase I until the centroid is this close to the centre
     done_px: float = 1.5  # medians over the last 10 Phase II frames (all inliers' error)
@@ -537,8 +540,9 @@ def fine_motion(s: Session, matcher: fine.FernsMatcher) -> dict:
             pairs = [(i, common[c]) for i, c in enumerate(clsL) if c in common]
             if len(sols) > 1 and len(pairs) >= 4:
                 a = np.array(pairs)
-                idx, _ = fine.choose_by_stereo(sols, uvt[a[:, 0]], mR["uv"][a[:, 1]], s.K, s.K,
-                                               s.R_s, s.T_s, uv[a[:, 0]])  # fmt: skip
+                idx, _ = fine.choose_by_stereo(
+                    sols, uvt[a[:, 0]], mR["uv"][a[:, 1]], s.K, s.K, s.R_s, s.T_s, uv[a[:, 0]],
+                    d_star_m=p.standoff_m if p.decomp_d_star else None)  # fmt: skip
                 choices["stereo"] += 1
             else:
                 idx = fine.choose_by_cheirality(sols, uvt, s.K)

@@ -91,11 +91,16 @@ def test_tiny_g2f_stereo_study_writes_rows_and_the_table(tmp_path):
         assert s["mismatch"]["injected"] > 0
         assert s["voted"] in range(4) and s["true_prototype"] in range(4)
         assert len(s["decomposition"]) == 1
+        # the fifth round's dense cloud: many more points than SIFT's, Eq. 3 depths as good
+        assert s["dense_n_cloud"] > 10 * s["n_cloud"] and s["dense_voted"] in range(4)
+        assert np.median(s["dense_cloud_depth_rel_errors"]) < 0.05
+        assert s["decomposition"][0]["stereo_free"] in (-1, 0, 1, 2, 3)
     lying = next(r for r in rows if r["spec"]["pose"] == "lying")
     assert lying["scores"]["true_prototype"] == 3  # the top face: +z
     text = write_report(tmp_path).read_text()
     assert "| distance | trials | points | median relative error" in text
-    assert "Normal voting:" in text and "stereo third view right" in text
+    assert "Normal voting on the SIFT cloud" in text and "stereo third view right" in text
+    assert "on the dense block-matching cloud" in text and "Round 4's stereo choice" in text
     # the seed-003 rig has no sensors mode: the report names its injected errors instead
     assert "Sensors: ideal" not in text and "stereo-extrinsic error" in text
 

@@ -42,6 +42,9 @@ class PickParams:
     # the decomposition's stereo choice with the template's plane distance d* = standoff_m
     # known (issue #16, fifth round; False: round 4's free 1/d)
     decomp_d_star: bool = True
+    # the gross vote's cloud: "dense" block matching (stereo.dense_cloud, fifth round; the
+    # SIFT cloud when it has fewer than 5 points) or the seed's "sift" matches
+    vote_cloud: str = "dense"
     fov_switching: bool = True
     phase1_px: float = 12.0  # Phase I until the centroid is this close to the centre
     done_px: float = 1.5  # medians over the last 10 Phase II frames (all inliers' error)
@@ -295,6 +298,26 @@ class Session:
         return out
 
 
+def gross_vote(s: Session, left: np.ndarray, right: np.ndarray, poi_px: np.ndarray,
+               sift_cloud: dict, T_w_l: np.ndarray) -> dict:  # fmt: skip
+    """The surface normal's vote (seed 003 §III-A.1) on the cloud ``s.p.vote_cloud`` names:
+    the dense block-matching cloud (:func:`stereo.dense_cloud`, its plane threshold from
+    ``stereo.DENSE_DISPARITY_ERR_PX``) or, for "sift" or a dense cloud under 5 points,
+    the SIFT cloud of the gross view (``stereo.DISPARITY_ERR_PX``). Returns
+    :func:`normals.vote_stereo_cloud`'s dict plus ``cloud`` (which one) and ``n_points``."""
+    if s.p.vote_cloud not in ("dense", "sift"):
+        raise ValueError(f"vote_cloud: expected dense or sift, got {s.p.vote_cloud!r}")
+    b = float(np.linalg.norm(s.T_s))
+    if s.p.vote_cloud == "dense":
+        X = stereo.dense_cloud(left, right, s.K, s.K, s.R_s, s.T_s, poi_px)["X_L_m"]
+        if len(X) >= 5:
+            v = normals.vote_stereo_cloud(X, T_w_l, s.K[0, 0], b, stereo.DENSE_DISPARITY_ERR_PX)
+            return {**v, "cloud": "dense", "n_points": int(len(X))}
+    X = sift_cloud["X_L_m"]
+    return {**normals.vote_stereo_cloud(X, T_w_l, s.K[0, 0], b), "cloud": "sift",
+            "n_points": int(len(X))}  # fmt: skip
+
+
 def propose_objects(
     sess: Session, left: np.ndarray, right: np.ndarray, min_points: int = 12
 ) -> list[tuple[np.ndarray, int]]:
@@ -372,7 +395,8 @@ def run_pick(
         rec["failure"] = "gross: fewer than 5 stereo points near the point of interest"
         return rec
     T_w_l = s.T_w_l()
-    vote = normals.vote_stereo_cloud(cl["X_L_m"], T_w_l, s.K[0, 0], float(np.linalg.norm(s.T_s)))
+    vote = gross_vote(s, left, right, poi_px, cl, T_w_l)
+    g["vote_cloud"], g["vote_points"] = vote["cloud"], vote["n_points"]
     protos = vote["prototypes"]
     n_c = T_w_l[:3, :3].T @ vote["normal"]
     T_w_e = arm.hand_pose()

@@ -454,3 +454,23 @@ def test_dense_matches_give_eq3_depths_of_a_textured_plane(z_m, turn_deg):
     c = X - np.median(X, axis=0)
     normal = np.linalg.svd(c[np.abs(z - z_true) < 0.05 * z_true], full_matrices=False)[2][2]
     assert np.degrees(np.arccos(min(1.0, abs(normal @ n)))) < 3.0
+
+
+@pytest.mark.parametrize("turn_deg, expected", [(0.0, 0), (30.0, 1), (-30.0, 2)])
+def test_dense_cloud_votes_the_turned_face_at_one_metre(turn_deg, expected):
+    """The fifth round's vote: a textured plane 1.0 m away, square-on or turned +-30° about
+    the vertical, seen by a camera looking horizontally; the dense cloud around the image
+    centre votes the prototype of its turn (``normals.prototype_normals``: n2 = Rz(+30°) h)."""
+    K, R_s, T_s = sy.stereo_rig()
+    a = np.radians(turn_deg)
+    n = np.array([np.sin(a), 0.0, -np.cos(a)])
+    d = 1.0 * np.cos(a)
+    left = sy.textured_template(8)
+    right = sy.warp_homography(left, K @ (R_s - np.outer(T_s, n) / d) @ np.linalg.inv(K))
+    cl = stereo.dense_cloud(left, right, K, K, R_s, T_s, np.array([K[0, 2], K[1, 2]]))
+    assert len(cl["X_L_m"]) > 1000
+    T_w_l = np.eye(4)
+    T_w_l[:3, :3] = np.column_stack([[0, -1, 0], [0, 0, -1], [1, 0, 0]])  # looking along +x_w
+    vote = normals.vote_stereo_cloud(cl["X_L_m"], T_w_l, K[0, 0], float(np.linalg.norm(T_s)),
+                                     stereo.DENSE_DISPARITY_ERR_PX)  # fmt: skip
+    assert vote["index"] == expected

@@ -42,9 +42,11 @@ class PickParams:
     # the decomposition's stereo choice with the template's plane distance d* = standoff_m
     # known (issue #16, fifth round; False: round 4's free 1/d)
     decomp_d_star: bool = True
-    # the gross vote's cloud: "dense" block matching (stereo.dense_cloud, fifth round; the
-    # SIFT cloud when it has fewer than 5 points) or the seed's "sift" matches
-    vote_cloud: str = "dense"
+    # the gross vote's cloud: the seed's "sift" matches, or "dense" block matching
+    # (stereo.dense_cloud, fifth round; the SIFT cloud when it has fewer than 5 points).
+    # "dense" is not the default: on the test seeds 20000-20111 it lost two high-table
+    # lying picks that "sift" makes (docs/g2f.md, fifth round)
+    vote_cloud: str = "sift"
     fov_switching: bool = True
     phase1_px: float = 12.0  # Phase I until the centroid is this close to the centre
     done_px: float = 1.5  # medians over the last 10 Phase II frames (all inliers' error)

@@ -225,7 +225,7 @@ def test_inverse_depth_score_picks_the_true_plane_despite_right_mismatches():
     gate, Huber fit of 1/d) must pick the true candidate, its residuals at the disparity
     noise, the other candidate's clearly larger."""
     rng = np.random.default_rng(7)
-    picked, seen = 0, 0
+    picked, picked_d, seen = 0, 0, 0
     for _ in range(40):
         v = sy.planar_view_pair(rng, n_points=60, max_shift_m=0.08, noise_px=0.3)
         h = fine.find_homography(v["uv_template"], v["uv"])
@@ -240,11 +240,34 @@ def test_inverse_depth_score_picks_the_true_plane_despite_right_mismatches():
         truth = _truth_index(sols, v)
         seen += 1
         picked += int(i == truth)
+        i_d, _ = fine.choose_by_stereo(sols, *args, d_star_m=v["d_star_m"])
+        picked_d += int(i_d == truth)
         r = fine.inverse_depth_residuals_px(sols[truth], v["uv"], uv_r, v["K"], v["K"],
                                             v["R_s"], v["T_s"])  # fmt: skip
         assert np.median(r[np.isfinite(r)]) < 1.0  # disparity noise ~0.4 px
     assert seen >= 30
     assert picked == seen
+    assert picked_d == seen  # with the template's plane distance d* known (round 5)
+
+
+def test_plane_distance_of_a_candidate_is_the_current_plane_distance():
+    """d = d* (1 + (R n*)^T t/d*) of the true decomposition equals the distance of the
+    plane from the current camera computed from the scene (noise-free); a wrong d* moves
+    the other candidate's predicted disparity off the measured one, so the known d* is what
+    the score tests, not a constant."""
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        v = sy.planar_view_pair(rng, noise_px=0.0)
+        h = fine.find_homography(v["uv_template"], v["uv"])
+        sols = fine.decompose(h["G"], v["K"], v["uv_template"])
+        s = sols[_truth_index(sols, v)]
+        n_c = v["R"] @ v["n"]
+        d_true = v["d_star_m"] + n_c @ v["t"]  # n_c^T (R X* + t) for n*^T X* = d*
+        assert fine.plane_distance_m(s, v["d_star_m"]) == pytest.approx(d_true, rel=1e-6)
+        args = (v["uv_template"], v["uv_right"], v["K"], v["K"], v["R_s"], v["T_s"], v["uv"])
+        _, c_right = fine.choose_by_stereo([s], *args, d_star_m=v["d_star_m"])
+        _, c_wrong = fine.choose_by_stereo([s], *args, d_star_m=2 * v["d_star_m"])
+        assert c_right[0] < 1e-6 < c_wrong[0]
 
 
 def test_choose_by_stereo_rejects_unknown_score_and_missing_left():
@@ -406,3 +429,48 @@ def test_epipolar_sift_matching_on_a_rendered_stereo_pair():
         F, uvL[P[:, 0]], cv2.perspectiveTransform(uvL[P[:, 0]][None], G_LR)[0]
     )
     assert e.max() < 1e-6  # F from the extrinsics is the true one
+
+
+@pytest.mark.parametrize("z_m, turn_deg", [(0.5, 0.0), (1.0, 30.0)])
+def test_dense_matches_give_eq3_depths_of_a_textured_plane(z_m, turn_deg):
+    """A textured plane seen by the left camera as the texture itself, the right image its
+    plane-induced homography H = K (R_s + T_s n^T / d) K^-1 (the rig: 6 cm, 2° vergence):
+    the dense correspondences' Eq. 3 depths match the plane's (median within 0.5 %), over
+    most of the image, and the plane fitted to them has the plane's normal (within 3°)."""
+    K, R_s, T_s = sy.stereo_rig()
+    a = np.radians(turn_deg)
+    n = np.array([np.sin(a), 0.0, -np.cos(a)])  # toward the camera, turned about y
+    d = z_m * np.cos(a)  # n^T X = -d for the plane's points: X_z = z_m on the optical axis
+    left = sy.textured_template(5)
+    H = K @ (R_s - np.outer(T_s, n) / d) @ np.linalg.inv(K)
+    right = sy.warp_homography(left, H)
+    uv_L, uv_R = stereo.dense_matches(left, right, K, K, R_s, T_s)
+    assert len(uv_L) > 0.5 * 320 * 240
+    m = stereo.normalised(K, uv_L)
+    z, _, _, _ = stereo.stereo_depth(m, stereo.normalised(K, uv_R), R_s, T_s)
+    z_true = -d / (m @ n)
+    assert np.median(np.abs(z - z_true) / z_true) < 0.005
+    X = m * z[:, None]
+    c = X - np.median(X, axis=0)
+    normal = np.linalg.svd(c[np.abs(z - z_true) < 0.05 * z_true], full_matrices=False)[2][2]
+    assert np.degrees(np.arccos(min(1.0, abs(normal @ n)))) < 3.0
+
+
+@pytest.mark.parametrize("turn_deg, expected", [(0.0, 0), (30.0, 1), (-30.0, 2)])
+def test_dense_cloud_votes_the_turned_face_at_one_metre(turn_deg, expected):
+    """The fifth round's vote: a textured plane 1.0 m away, square-on or turned +-30° about
+    the vertical, seen by a camera looking horizontally; the dense cloud around the image
+    centre votes the prototype of its turn (``normals.prototype_normals``: n2 = Rz(+30°) h)."""
+    K, R_s, T_s = sy.stereo_rig()
+    a = np.radians(turn_deg)
+    n = np.array([np.sin(a), 0.0, -np.cos(a)])
+    d = 1.0 * np.cos(a)
+    left = sy.textured_template(8)
+    right = sy.warp_homography(left, K @ (R_s - np.outer(T_s, n) / d) @ np.linalg.inv(K))
+    cl = stereo.dense_cloud(left, right, K, K, R_s, T_s, np.array([K[0, 2], K[1, 2]]))
+    assert len(cl["X_L_m"]) > 1000
+    T_w_l = np.eye(4)
+    T_w_l[:3, :3] = np.column_stack([[0, -1, 0], [0, 0, -1], [1, 0, 0]])  # looking along +x_w
+    vote = normals.vote_stereo_cloud(cl["X_L_m"], T_w_l, K[0, 0], float(np.linalg.norm(T_s)),
+                                     stereo.DENSE_DISPARITY_ERR_PX)  # fmt: skip
+    assert vote["index"] == expected

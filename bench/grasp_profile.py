@@ -62,6 +62,20 @@ TARGETS = [
     ("camproj.eval.grasp", "GraspTruth.on_tick", "grading (truth)"),
     ("camproj.eval.grasp", "GraspTruth.for_detection", "grading (truth)"),
 ]
+# (module, attribute path, consumer): inclusive CPU time per consumer, beside the
+# exclusive categories (who asked for the renders and sensor models above)
+CONSUMERS = [
+    ("camproj.sim.devices", "SimWristCamera.capture", "wrist camera frames"),
+    ("camproj.sim.devices", "SimKinect.capture", "Kinect frames"),
+    ("camproj.servo.safety", "KinectWatch.check", "safety monitor (Kinect watch check)"),
+    ("camproj.servo.safety", "FaultMonitor.wrist_frame", "safety monitor (wrist frames)"),
+    ("camproj.servo.loop", "servo_to_goal", "servo_to_goal (plan, gross motion, servo)"),
+    ("camproj.servo.motion", "ArmMotion.move_joints", "gross joint motions"),
+    ("camproj.servo.deliver", "grasp_and_deliver", "grasp_and_deliver (after the servo)"),
+    ("camproj.servo.approach", "choose_approach", "choose_approach"),
+    ("camproj.feedback.round", "feedback_round", "feedback_round (detect, number)"),
+    ("camproj.eval.grasp", "GraspTruth.for_detection", "grading set-up"),
+]
 TRACKING = ("recentre_on_dots", "klt_track", "PoseEstimator.update", "law")
 RECORD_STEP = 20  # the servo step whose tracking inputs --record saves (0-based)
 
@@ -72,7 +86,26 @@ class Timers:
         self.cpu = defaultdict(float)  # exclusive process CPU time (all threads)
         self.calls = defaultdict(int)
         self.by_name = defaultdict(float)  # inclusive, per wrapped name
+        self.consumers = defaultdict(float)  # inclusive CPU per consumer (CONSUMERS)
+        self.consumer_calls = defaultdict(int)
         self.stack: list[list] = []  # [category, wall and CPU start of the exclusive span]
+
+    def inclusive(self, fn, name: str):
+        """``fn`` timed as a whole (CPU, outermost call only: no double count on recursion)."""
+        depth = [0]
+
+        def timed(*a, **k):
+            depth[0] += 1
+            c0 = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                depth[0] -= 1
+                if depth[0] == 0:
+                    self.consumers[name] += time.process_time() - c0
+                    self.consumer_calls[name] += 1
+
+        return timed
 
     def wrap(self, fn, category: str, name: str):
         def timed(*a, **k):
@@ -97,16 +130,22 @@ class Timers:
         return timed
 
 
+def _patch(mod_name: str, path: str, make) -> None:
+    mod = importlib.import_module(mod_name)
+    owner, attr = mod, path
+    if "." in path:
+        cls, attr = path.split(".")
+        owner = getattr(mod, cls)
+    if hasattr(owner, attr):  # an older tree (a before/after comparison) may lack it
+        setattr(owner, attr, make(getattr(owner, attr)))
+
+
 def install(timers: Timers) -> None:
+    # the consumers first: the innermost wrapper is then the exclusive one
+    for mod_name, path, name in CONSUMERS:
+        _patch(mod_name, path, lambda fn, name=name: timers.inclusive(fn, name))
     for mod_name, path, cat in TARGETS:
-        mod = importlib.import_module(mod_name)
-        owner, attr = mod, path
-        if "." in path:
-            cls, attr = path.split(".")
-            owner = getattr(mod, cls)
-        if not hasattr(owner, attr):  # an older tree (a before/after comparison)
-            continue
-        setattr(owner, attr, timers.wrap(getattr(owner, attr), cat, path))
+        _patch(mod_name, path, lambda fn, cat=cat, path=path: timers.wrap(fn, cat, path))
     loop = importlib.import_module("camproj.servo.loop")
     make = loop._controller
 
@@ -165,6 +204,8 @@ def main() -> int:
     ap.add_argument("--start-seed", type=int, default=0)
     ap.add_argument("--controller", default="sipvs")
     ap.add_argument("--clutter", action="store_true")
+    ap.add_argument("--objects", default=None,
+                    help="the scene's object set, as the study's --objects (default: library)")
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--record", type=Path, help="save one tracking step's inputs here")
     args = ap.parse_args()
@@ -175,10 +216,17 @@ def main() -> int:
     from camproj.app.setup import rig_setup
     from camproj.sim.generator import generate_scene
     from camproj.sim.scene import scene_to_dict
-    from camproj.trials.grasp_study import grasp_trial
+    from camproj.trials.grasp_study import grasp_trial, object_pool
     from camproj.trials.runner import TrialSpec, WorkerState, study_context
 
-    scene = generate_scene(args.scene_seed, kind="multi", occlusion=args.clutter)
+    pool = object_pool(args.objects.split(",")) if args.objects else None
+    if args.clutter and pool is not None:  # as the study's plan: a pair from the library
+        from camproj.sim.library import library_names
+        from camproj.trials.detection_study import _can_pair
+
+        pool = pool if _can_pair(pool) else library_names() + list(pool)
+    scene = generate_scene(args.scene_seed, kind="multi", occlusion=args.clutter,
+                           object_names=pool)  # fmt: skip
     setup = rig_setup(scene, hand_eye=True, sensors="realistic")
     state = WorkerState(study_context(setup.calibration, sensors="realistic"))
     spec = TrialSpec("profile", args.scene_seed, 0, {
@@ -208,6 +256,9 @@ def main() -> int:
             f"{k:<34} {v:7.2f} {100 * v / cpu:5.1f}% {1e3 * v / control_steps:9.2f} "
             f"{wall.get(k, 0.0):7.2f}"
         )
+    print(f"{'consumer (inclusive CPU)':<44} {'s':>7} {'share':>6} {'calls':>6}")
+    for k, v in sorted(timers.consumers.items(), key=lambda kv: -kv[1]):
+        print(f"{k:<44} {v:7.2f} {100 * v / cpu:5.1f}% {timers.consumer_calls[k]:6d}")
     track = {k: 1e3 * timers.by_name[k] / max(1, timers.calls[k]) for k in TRACKING}
     per_step = sum(track.values())
     print("control law + tracking per servo step (CPU): "
@@ -220,6 +271,8 @@ def main() -> int:
             "servo_steps": servo_steps, "renders": renders, "physics_calls": physics,
             "shares_cpu_s": shares, "shares_wall_s": wall, "tracking_ms": track,
             "tracking_total_ms": per_step, "args": shown_args, "result": res,
+            "consumers_cpu_s": dict(timers.consumers),
+            "consumer_calls": dict(timers.consumer_calls),
         }  # fmt: skip
         Path(args.json).write_text(json.dumps(figures, indent=1) + "\n")
     return 0

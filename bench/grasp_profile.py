@@ -67,6 +67,7 @@ TARGETS = [
 CONSUMERS = [
     ("camproj.sim.devices", "SimWristCamera.capture", "wrist camera frames"),
     ("camproj.sim.devices", "SimKinect.capture", "Kinect frames"),
+    ("camproj.sim.devices", "SimKinect.capture_depth", "Kinect depth-only frames (the watch)"),
     ("camproj.servo.safety", "KinectWatch.check", "safety monitor (Kinect watch check)"),
     ("camproj.servo.safety", "FaultMonitor.wrist_frame", "safety monitor (wrist frames)"),
     ("camproj.servo.loop", "servo_to_goal", "servo_to_goal (plan, gross motion, servo)"),
@@ -204,8 +205,11 @@ def main() -> int:
     ap.add_argument("--start-seed", type=int, default=0)
     ap.add_argument("--controller", default="sipvs")
     ap.add_argument("--clutter", action="store_true")
-    ap.add_argument("--objects", default=None,
-                    help="the scene's object set, as the study's --objects (default: library)")
+    ap.add_argument(
+        "--objects",
+        default=None,
+        help="the scene's object set, as the study's --objects (default: library)",
+    )
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--record", type=Path, help="save one tracking step's inputs here")
     args = ap.parse_args()

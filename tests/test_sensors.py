@@ -271,6 +271,23 @@ def test_realistic_kinect_is_noisy_and_distorted_and_ideal_is_not(rigs):
     assert not np.any(ideal.truth.kinect_distortion())
 
 
+def test_a_depth_only_kinect_frame_is_the_full_frames_depth(rigs):
+    # the safety monitor's Kinect watch takes capture_depth(): the same numbers as a
+    # whole frame's depth at the same frame count (render, noise stream, lens), counted
+    # as a frame; the next frame's noise differs
+    for rig in rigs:
+        k = rig.kinect
+        k.capture()  # past the first EGL frame
+        n = k.frames_taken
+        whole = k.capture().depth_m
+        k.frames_taken = n
+        alone = k.capture_depth()
+        assert k.frames_taken == n + 1
+        assert alone.dtype == whole.dtype and np.array_equal(alone, whole)
+        if rig.sensors == "realistic":
+            assert not np.array_equal(k.capture_depth(), alone)
+
+
 def test_wrist_image_lags_one_control_period(rigs, monkeypatch):
     real, _ = rigs
     arm, world = real.arm, real.world

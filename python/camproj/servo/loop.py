@@ -23,7 +23,7 @@ from camproj.servo.handeye import HandEye
 from camproj.servo.motion import ArmMotion
 from camproj.servo.params import DEFAULT, GraspParams
 from camproj.servo.pose import PoseEstimator, normalised
-from camproj.servo.safety import KinectWatch
+from camproj.servo.safety import KinectWatch, kinect_depth
 
 
 @dataclass
@@ -315,7 +315,7 @@ def servo_to_goal(
             if touched:
                 raise GraspFailure("unexpected contact", f"arm link {min(touched)}, servoing")
             if watch is not None and watch.due(motion.t_s):
-                watch.check(rig.kinect.capture().depth_m, motion.t_s, monitor)
+                watch.check(kinect_depth(rig.kinect), motion.t_s, monitor)
             img = wrist.capture()
             # a frame must differ from the last when the camera was commanded to move
             moved_m = float(np.linalg.norm(twist[:3])) * params.servo.dt_s

@@ -225,6 +225,14 @@ class FaultMonitor:
         self._frame = img
 
 
+def kinect_depth(kinect: object) -> np.ndarray:
+    """One Kinect frame's depth for :class:`KinectWatch` (which reads nothing else):
+    the camera's ``capture_depth()`` where it has one (a simulated Kinect renders then
+    no colour image nobody looks at), else ``capture().depth_m``."""
+    grab = getattr(kinect, "capture_depth", None)
+    return grab() if grab is not None else kinect.capture().depth_m
+
+
 class KinectWatch:
     """The Kinect's view of the selected object during the servo, against the frame the
     object was detected in: the view blocked (much more of the image without depth than

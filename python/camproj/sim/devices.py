@@ -101,16 +101,35 @@ class SimKinect:
         frame = self._capture()
         return frame if self.fault is None else self.fault(frame)
 
+    def capture_depth(self) -> np.ndarray:
+        """The depth of one frame alone: ``capture().depth_m``, the same numbers (the
+        same depth render, noise stream and lens), for a consumer that reads no colour
+        (the safety monitor's Kinect watch during the servo), without the colour and
+        segmentation passes, the projector's light and the colour camera's model
+        (docs/grasping.md, "Throughput"). It counts as a frame. With a fault filter set
+        the whole frame is taken and filtered, as :meth:`capture` does."""
+        if self.fault is not None:
+            return self.capture().depth_m
+        T = self.world.rig.kinect.T_table_view
+        depth = self._sensed_depth(self.world.renderer.render_depth(T, self.intrinsics))
+        self.frames_taken += 1
+        return depth
+
+    def _sensed_depth(self, depth_m: np.ndarray) -> np.ndarray:
+        """The render's depth through the sensor's defects (this frame's stream) and,
+        in realistic mode, the lens the colour image has."""
+        rng = np.random.default_rng([self.sensor_seed, self.frames_taken])
+        depth = self.model.apply(depth_m, rng)
+        return depth if self.colour is None else self.colour.distort(depth, nearest=True)
+
     def _capture(self) -> RGBDFrame:
         T = self.world.rig.kinect.T_table_view
         view = self.world.renderer.render(T, self.intrinsics)
         rgb, _ = self.projector.light.composite(view, T, self.intrinsics, self.projector.bitmap)
-        rng = np.random.default_rng([self.sensor_seed, self.frames_taken])
-        depth = self.model.apply(view.depth_m, rng)
+        depth = self._sensed_depth(view.depth_m)
         if self.colour is not None:
             crng = np.random.default_rng([self.sensor_seed, STREAM_KINECT_RGB, self.frames_taken])
             rgb = self.colour.expose(self.colour.distort(rgb), crng)
-            depth = self.colour.distort(depth, nearest=True)
         self.frames_taken += 1
         return RGBDFrame(rgb=rgb, depth_m=depth, intrinsics=self.intrinsics)
 

@@ -213,6 +213,7 @@ def test_small_regions_are_kept_when_dense_and_apart_from_larger_objects():
         o = _object_on_plane(hull_xy, (0.0, -1.0))
         o.pixels = pixels
         o.extent_m = np.array([0.0, 0.0, height])
+        o.median_height_m = 0.8 * height
         o.mean_w = np.array([*o.mean_w[:2], 1.0])  # the object 1 m in front of the camera
         o.footprint_area_m2 = float(cv2.contourArea(hull_xy.astype(np.float32)))
         return o
@@ -227,3 +228,33 @@ def test_small_regions_are_kept_when_dense_and_apart_from_larger_objects():
     far = obj(sq * 3 + [0.09, 0.0], 2000)  # 4 cm away
     assert len(_drop_small([obj(sq, 100), far], p, f2, plane)) == 2
     assert len(_drop_small([obj(sq, 150), big], p, f2, plane)) == 2
+
+
+def test_regions_must_stand_clear_of_the_table_margin_by_the_depth_noise():
+    """Every region, whatever its size (issue #20's flat cable): its points' median height
+    must exceed the 7 mm table margin by sigma(z) = 1.2 mm + 1.9 mm/m² (z - 0.4)² (1.5 mm at
+    0.8 m). A 7 mm cable's region, only the noise's tail above the margin (median 8 mm), goes
+    at any size; a 10 mm phone (median 10 mm) stays at 0.8 m but not at 1.4 m, where the
+    noise (3.1 mm) hides it as well; min_clearance_sigmas=0 turns the rule off."""
+    import cv2
+
+    from camproj.perception.detect import DetectionParams, _drop_small, stands_clear
+
+    plane = np.array([0.0, 0.0, 1.0, 1.0])
+    strip = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * [0.06, 0.004]
+
+    def obj(median_m, z_m, pixels=400):
+        o = _object_on_plane(strip, (0.0, -1.0))
+        o.pixels = pixels
+        o.extent_m = np.array([0.12, 0.008, median_m + 0.002])
+        o.mean_w = np.array([*o.mean_w[:2], z_m])
+        o.footprint_area_m2 = float(cv2.contourArea(strip.astype(np.float32)))
+        o.median_height_m = median_m
+        return o
+
+    p, f2 = DetectionParams(), 500.0 * 500.0
+    assert not stands_clear(obj(0.008, 0.8), p)
+    assert _drop_small([obj(0.008, 0.8, pixels=5000)], p, f2, plane) == []
+    assert stands_clear(obj(0.010, 0.8), p)
+    assert not stands_clear(obj(0.010, 1.4), p)
+    assert stands_clear(obj(0.008, 0.8), DetectionParams(min_clearance_sigmas=0.0))

@@ -172,6 +172,17 @@ class DetectionParams:
     # and a small region must stand at least this high above the table (its points' height):
     # a flat cable's 7 mm, just above the table margin in noise, is no object
     min_small_height_m: float = 0.015
+    # Beyond the seed (issues #14, #20), every region: it must stand clear of the table
+    # margin by the depth noise, its points' median height above the table exceeding
+    # table_margin_m by at least min_clearance_sigmas times the sensor's axial noise
+    # sigma(z) = a + b (z - 0.4)^2 at its depth (Nguyen, Izadi and Lovell, 3DIMPVT 2012, for
+    # the Kinect v1: a = 1.2 mm, b = 1.9 mm/m^2). A surface at or below the margin (a 7 mm
+    # cable under the 7 mm margin) is seen only through the noise's upper tail, whose
+    # median lies 0.67 sigma above the margin (a half-normal's); a 10 mm phone 1.5-1.7
+    # sigma. 0: off.
+    min_clearance_sigmas: float = 1.0
+    depth_sigma_a_m: float = 0.0012
+    depth_sigma_b_per_m: float = 0.0019
     mahalanobis_T: float = 2.5  # the outlier threshold T of Sec. 3.4
     min_points: int = 30
     # Beyond the seed: take p_π and w from the minimum-area rectangle of the region's
@@ -233,6 +244,7 @@ class DetectedObject:
     # frame: the object's footprint as the depth map sees it
     footprint_w: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     footprint_area_m2: float = 0.0  # the area of footprint_w
+    median_height_m: float = 0.0  # the median height of its region's points above the table
 
     @property
     def T_w_o(self) -> np.ndarray:
@@ -473,7 +485,8 @@ def grown_regions(
 def _add_footprints(
     objects: list[DetectedObject], points: np.ndarray, offsets: np.ndarray, plane: np.ndarray
 ) -> None:
-    """Each object's footprint: the convex hull of its region's points on the table plane."""
+    """Each object's footprint, the convex hull of its region's points on the table plane,
+    and its points' median height above the plane."""
     import cv2
 
     n = plane[:3]
@@ -484,7 +497,9 @@ def _add_footprints(
         P = points[offsets[o.label - 1] : offsets[o.label]].astype(np.float64)
         if len(P) < 3:
             continue
-        on_plane = P - np.outer(P @ n + plane[3], n)
+        h = P @ n + plane[3]
+        o.median_height_m = float(np.median(np.abs(h)))
+        on_plane = P - np.outer(h, n)
         uv = np.column_stack([on_plane @ e1, on_plane @ e2]).astype(np.float32)
         hull = cv2.convexHull(_hull_candidates(uv)).reshape(-1, 2).astype(np.float64)
         o.footprint_area_m2 = float(cv2.contourArea(hull.astype(np.float32)))
@@ -523,7 +538,12 @@ def _drop_small(
     f_y) over the footprint's area — a height above the table of at least
     ``p.min_small_height_m`` and no larger object's footprint within
     ``p.min_small_gap_m``. Beyond the seed, whose area threshold is in pixels (Sec. 3.3,
-    Fig. 3 f): a size on the table does not shrink with distance (issue #14)."""
+    Fig. 3 f): a size on the table does not shrink with distance (issue #14).
+
+    Every region, whatever its size, must also stand clear of the table margin by the
+    depth noise (:func:`stands_clear`): the seed removes the table by a margin (Sec. 3.3,
+    Fig. 3 c) and takes what is left above it as objects; a flat cable no higher than the
+    margin leaves regions of noise there (issue #20's distractors)."""
     import cv2
 
     n = plane[:3]
@@ -548,7 +568,7 @@ def _drop_small(
 
     def keep(o: DetectedObject) -> bool:
         area = o.footprint_area_m2
-        if area * 1e4 < p.min_footprint_cm2:
+        if area * 1e4 < p.min_footprint_cm2 or not stands_clear(o, p):
             return False
         if o.pixels >= p.min_area_px:
             return True
@@ -559,6 +579,25 @@ def _drop_small(
     for i, o in enumerate(kept, start=1):
         o.number = i
     return kept
+
+
+def stands_clear(o: DetectedObject, p: DetectionParams) -> bool:
+    """Whether an object's points stand clear of the table margin by the depth noise.
+
+    Its points' median height above the table, less ``p.table_margin_m``, must be at
+    least ``p.min_clearance_sigmas`` times the axial noise sigma(z) = a + b (z - 0.4)^2 of
+    the sensor at the object's depth z (Nguyen, Izadi and Lovell, 3DIMPVT 2012, the
+    Kinect v1's fit). Beyond the seed, whose table removal (Sec. 3.3, Fig. 3 c) keeps
+    every point above the margin: where a surface lies at or below the margin, only the
+    noise's upper tail is above it, and the median of that tail is 0.67 sigma over the
+    margin (a half-normal's median), so such a region is noise on a flat thing (a 7 mm
+    cable), not an object (issue #20's flat distractors).
+    """
+    if p.min_clearance_sigmas <= 0:
+        return True
+    z = float(o.mean_w[2])
+    sigma = p.depth_sigma_a_m + p.depth_sigma_b_per_m * (z - 0.4) ** 2
+    return o.median_height_m - p.table_margin_m >= p.min_clearance_sigmas * sigma
 
 
 SQUARE_FOOTPRINT = 1.2  # footprint rectangles less elongated than this keep the PCA's w

@@ -28,6 +28,7 @@ from camproj import _core
 from camproj.calib.calibration import Calibration
 from camproj.perception.colour_split import ColourSplitParams, colour_split
 from camproj.perception.footprint import footprint_rectangle, side_direction, surface_normals
+from camproj.perception.occlusion import OcclusionParams, complete_occluded
 from camproj.perception.separate import SeparationParams, separate_regions
 from camproj.rig.protocols import RGBDFrame
 
@@ -214,6 +215,10 @@ class DetectionParams:
     # Beyond the seed: each region split into the objects it holds by its points'
     # clusters on the table plane (perception/separate.py); None: the seed's regions.
     separation: SeparationParams | None = field(default_factory=SeparationParams)
+    # Beyond the seed (issue #14): the p_π of an object cut by a nearer one is the centre of
+    # its footprint extended into what the nearer one hides (perception/occlusion.py);
+    # None: the seen footprint's centre.
+    occlusion: OcclusionParams | None = field(default_factory=OcclusionParams)
     # the cues used (issue #20's ablations); the default is the seed's full detector
     variant: Variant = FULL
     # Beyond the seed (issues #14, #20): each region cut where its colour opponency (the
@@ -367,6 +372,8 @@ def detect(
         for o in objects:
             faces = None if normals is None else normals[labels == o.label]
             _facing_from_footprint(o, plane, p.round_footprint_ratio, p.box_fill_ratio, faces, p)
+        if p.occlusion is not None:
+            complete_occluded(objects, labels, depth, K, plane, p.occlusion)
     t5 = time.perf_counter()
     timing = {
         "preprocess": 1e3 * (t1 - t0),

@@ -474,3 +474,63 @@ def test_dense_cloud_votes_the_turned_face_at_one_metre(turn_deg, expected):
     vote = normals.vote_stereo_cloud(cl["X_L_m"], T_w_l, K[0, 0], float(np.linalg.norm(T_s)),
                                      stereo.DENSE_DISPARITY_ERR_PX)  # fmt: skip
     assert vote["index"] == expected
+
+
+def test_pruned_verification_keeps_every_decision(small_db):
+    """recognise(prune=True) skips the RANSAC of candidates whose ratio-test matches cannot
+    beat the best inlier count; its decisions must equal verifying every candidate
+    (prune=False), on views that exercise both skips: known objects (strongly and weakly
+    warped, half-cropped), unknown textures, a distractor's view, a two-template mosaic."""
+    from camproj.g2f.stereo import sift_features
+
+    rng = np.random.default_rng(3)
+    views = []
+    for s in range(6):
+        img = sy.warp_homography(
+            sy.textured_template(1000 + s), sy.random_homography(rng, (160, 120))
+        )
+        views.append(img)
+        views.append(img[:, : img.shape[1] // 2])  # half the object: fewer inliers
+    views += [sy.textured_template(5000 + s) for s in range(3)] + [sy.textured_template(1020)]
+    a, b = sy.textured_template(1001), sy.textured_template(1025)
+    views.append(np.hstack([a[:, : a.shape[1] // 3], b[:, a.shape[1] // 3 :]]))
+    skipped = 0
+    for img in views:
+        uv, d = sift_features(img)
+        full = small_db.recognise(uv, d, prune=False)
+        fast = small_db.recognise(uv, d)
+        for k in ("label", "template", "inliers"):
+            assert fast[k] == full[k], k
+        assert (fast["G"] is None) == (full["G"] is None)
+        if full["G"] is not None:
+            assert np.array_equal(fast["G"], full["G"])
+        assert np.array_equal(fast["candidates"], full["candidates"])
+        ci = fast["candidate_inliers"]
+        # a verified candidate's count is its inliers as before; a skipped one's bound is
+        # -matches, never above the best count it was skipped against (or below 15)
+        for i, c in enumerate(ci):
+            if c >= 0 and full["candidate_inliers"][i] > 0:
+                assert c == full["candidate_inliers"][i]
+            if c < 0:
+                assert full["candidate_inliers"][i] <= -c
+        skipped += int(np.sum(ci < 0))
+    assert skipped >= 1  # some candidate's RANSAC was skipped
+
+
+def test_blas_thread_limit_sets_and_restores_the_thread_count():
+    """recognise's one-thread BLAS: the count is set inside the block and restored after;
+    the float32 products agree with the default threads' to rounding (not bit for bit:
+    OpenBLAS's kernels sum in another order on one thread), so only a ratio test within
+    rounding of its bound could decide otherwise."""
+    fns = recognition._openblas()
+    if fns is None:
+        pytest.skip("numpy does not use OpenBLAS here")
+    before = int(fns[0]())
+    rng = np.random.default_rng(1)
+    Q = rng.random((300, 128), dtype=np.float32)
+    T = rng.random((400, 128), dtype=np.float32)
+    with recognition.blas_thread_limit(1):
+        assert int(fns[0]()) == 1
+        one = Q @ T.T
+    assert int(fns[0]()) == before
+    assert np.allclose(one, Q @ T.T, rtol=1e-6, atol=0)

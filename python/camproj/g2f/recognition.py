@@ -7,6 +7,9 @@ point cloud that suggests a new hand orientation after a miss (false negatives).
 
 from __future__ import annotations
 
+import ctypes
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,6 +25,14 @@ class Template:
     uv: np.ndarray
     descriptors: np.ndarray
     image: np.ndarray | None = None
+    _sq: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    def sq_norms(self) -> np.ndarray:
+        """The descriptors' squared norms (float32 row sums), computed on first use."""
+        if self._sq is None:
+            D = self.descriptors
+            self._sq = (D * D).sum(axis=1)
+        return self._sq
 
 
 @dataclass
@@ -81,6 +92,8 @@ class TemplateDatabase:
         ratio: float = 0.8,
         ransac_px: float = 4.0,
         sure_inliers: int = 40,
+        prune: bool = True,
+        blas_threads: int | None = 1,
     ) -> dict:
         """Retrieval then the geometric check (seed 003 §III-B: "RANSAC is utilized to
         eliminate false positive matches from the top five retrieved results").
@@ -91,30 +104,75 @@ class TemplateDatabase:
         "not recognised" (label -1). The candidates are verified in the tree's order and
         the check stops at one with ``sure_inliers`` or more (40 inliers of a homography
         do not happen by chance), which saves most of the verification for a recognised
-        object; an unknown object costs all top_k checks.
+        object.
 
-        Returns dict: label, template (index or -1), inliers, candidates, G.
+        ``prune`` (default) skips the RANSAC of a candidate that cannot change the
+        decision: its ratio-test matches bound its inliers from above, so a candidate with
+        fewer than ``min_inliers`` matches, or no more matches than the best inlier count
+        so far, can neither win nor stop the loop; its entry in ``candidate_inliers`` is
+        then that bound, negated (-matches). The decision (label, template, inliers, G) is
+        the same as with ``prune=False``, which fits every candidate with enough matches
+        (round 5's rule; kept for the comparison in scripts/g2f_recog_profile.py). The
+        query's squared descriptor norms are computed once for all candidates, the
+        templates' once per database.
+
+        ``blas_threads`` (default 1): numpy's BLAS runs the ratio test's matrix products
+        (a few hundred by 128 by a few hundred) on that many threads for this call (None:
+        its own setting, two threads on this box). Measured by scripts/g2f_recog_profile.py:
+        on a loaded two-core box the second thread costs far more than it saves. The
+        products agree with the two-thread ones to float32 rounding, not bit for bit, so a
+        ratio test within rounding of its bound could decide otherwise; no decision of the
+        study's queries did (docs/g2f.md).
+
+        Returns dict: label, template (index or -1), inliers, candidates,
+        candidate_inliers, distances, G.
         """
+        with blas_thread_limit(blas_threads):
+            return self._recognise(
+                uv, descriptors, top_k, min_inliers, ratio, ransac_px, sure_inliers, prune
+            )
+
+    def _recognise(
+        self,
+        uv: np.ndarray,
+        descriptors: np.ndarray,
+        top_k: int,
+        min_inliers: int,
+        ratio: float,
+        ransac_px: float,
+        sure_inliers: int,
+        prune: bool,
+    ) -> dict:
         import cv2
 
         docs, dist = self.retrieve(descriptors, top_k)
         Q = np.asarray(descriptors, np.float32)
+        q2 = (Q * Q).sum(axis=1) if prune else None
         best = (-1, 0, None)
         counts = []
         for d in docs:
             t = self.templates[int(d)]
-            q_idx, t_idx = ratio_matches(Q, t.descriptors, ratio)
+            if prune:
+                q_idx, t_idx = ratio_matches(Q, t.descriptors, ratio, q2, t.sq_norms())
+            else:
+                q_idx, t_idx = ratio_matches(Q, t.descriptors, ratio)
             n_in, G = 0, None
-            if len(q_idx) >= max(4, min_inliers):  # fewer matches cannot reach min_inliers
-                G, mask = cv2.findHomography(
-                    t.uv[t_idx],
-                    np.asarray(uv)[q_idx],
-                    cv2.RANSAC,
-                    ransac_px,
-                    maxIters=500,
-                    confidence=0.995,
-                )
-                n_in = 0 if mask is None else int(mask.sum())
+            bound = len(q_idx)
+            if bound < max(4, min_inliers):  # fewer matches cannot reach min_inliers
+                counts.append(-bound if prune else 0)
+                continue
+            if prune and bound <= best[1]:  # cannot beat the best nor reach sure_inliers
+                counts.append(-bound)
+                continue
+            G, mask = cv2.findHomography(
+                t.uv[t_idx],
+                np.asarray(uv)[q_idx],
+                cv2.RANSAC,
+                ransac_px,
+                maxIters=500,
+                confidence=0.995,
+            )
+            n_in = 0 if mask is None else int(mask.sum())
             counts.append(n_in)
             if n_in > best[1]:
                 best = (int(d), n_in, G)
@@ -133,20 +191,73 @@ class TemplateDatabase:
         }
 
 
+def _openblas() -> tuple | None:
+    """numpy's OpenBLAS thread-count functions (get, set), found among the process's loaded
+    libraries; None where numpy uses another BLAS."""
+    global _OPENBLAS
+    if _OPENBLAS is None:
+        _OPENBLAS = ()
+        try:
+            with open("/proc/self/maps") as f:
+                paths = sorted({ln.split()[-1] for ln in f if "openblas" in ln.lower()})
+        except OSError:
+            paths = []
+        for path in paths:
+            try:
+                lib = ctypes.CDLL(path)
+            except OSError:
+                continue
+            for get, set_ in (
+                ("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+                ("openblas_get_num_threads", "openblas_set_num_threads"),
+            ):
+                if hasattr(lib, get) and hasattr(lib, set_):
+                    getattr(lib, set_).argtypes = [ctypes.c_int]
+                    _OPENBLAS = (getattr(lib, get), getattr(lib, set_))
+                    break
+            if _OPENBLAS:
+                break
+    return _OPENBLAS or None
+
+
+_OPENBLAS: tuple | None = None
+
+
+@contextmanager
+def blas_thread_limit(n: int | None) -> Iterator[None]:
+    """numpy's OpenBLAS on at most ``n`` threads inside the block (None: unchanged; no
+    effect where numpy uses another BLAS)."""
+    fns = _openblas() if n is not None else None
+    if fns is None:
+        yield
+        return
+    before = int(fns[0]())
+    fns[1](min(before, int(n)))
+    try:
+        yield
+    finally:
+        fns[1](before)
+
+
 def ratio_matches(
-    query: np.ndarray, train: np.ndarray, ratio: float = 0.8
+    query: np.ndarray,
+    train: np.ndarray,
+    ratio: float = 0.8,
+    query_sq: np.ndarray | None = None,
+    train_sq: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Lowe's ratio-test matches between two SIFT descriptor sets, by one float32 matrix
     product (|q|^2 + |t|^2 - 2 q.t) and the two smallest squared distances per query
     (what cv2.BFMatcher.knnMatch(k=2) + the ratio test give, about 20x faster here).
-    Returns (query indices, train indices)."""
+    ``query_sq`` / ``train_sq``: the rows' squared norms, when the caller has them (the
+    same float32 sums as computed here). Returns (query indices, train indices)."""
     if len(query) < 1 or len(train) < 2:
         return np.zeros(0, int), np.zeros(0, int)
-    d2 = (
-        (query * query).sum(axis=1)[:, None]
-        + (train * train).sum(axis=1)[None, :]
-        - 2.0 * (query @ train.T)
-    )
+    if query_sq is None:
+        query_sq = (query * query).sum(axis=1)
+    if train_sq is None:
+        train_sq = (train * train).sum(axis=1)
+    d2 = query_sq[:, None] + train_sq[None, :] - 2.0 * (query @ train.T)
     two = np.argpartition(d2, 1, axis=1)[:, :2]
     a = np.take_along_axis(d2, two, axis=1)
     first = np.argmin(a, axis=1)

@@ -426,16 +426,17 @@ def _db(state: WorkerState) -> tuple:
     return state.keep("g2f_dbs", make)
 
 
-def recognition_trial(state: WorkerState, spec: TrialSpec) -> dict:
-    """One g2f-recognition query (see the module docstring)."""
-    from camproj.eval import g2f_studies as ev
+def recognition_query(state: WorkerState, spec: TrialSpec) -> dict:
+    """The rendered view of one g2f-recognition trial and its query: the stereo segment's
+    SIFT (``uv``, ``des``), the number of stereo points kept (``n_stereo_kept``), the SIFT +
+    stereo matching time (``stereo_sift_ms``) and the truth (``true_label``, -1 for a box
+    in no template; the evaluator's, never given to ``recognise``)."""
     from camproj.g2f import stereo
     from camproj.g2f.retrieval import segment_query
     from camproj.sim import g2f_views as gv
     from camproj.sim.g2f_rig import template_camera_pose
 
     s = spec.spec
-    db, bow_db, info = _db(state)
     world = _world(state)
     world.set_objects(_recognition_scene(s))
     head = gv.StereoHead(world, s["error_seed"])
@@ -460,9 +461,19 @@ def recognition_trial(state: WorkerState, spec: TrialSpec) -> dict:
         cl = stereo.object_cloud(m["uv_L"], m["uv_R"], K, K, R_s, T_s, centre)
         kept = m["uv_L"][cl["keep"]]
     uv, des = segment_query(m["uv_all"], m["des_all"], kept)
-    true_label = s["label"] if s["known"] else -1
-    scores: dict = {"n_query": int(len(des)), "n_stereo_kept": int(len(kept)),
-                    "stereo_sift_ms": sift_ms}  # fmt: skip
+    return {"uv": uv, "des": des, "n_stereo_kept": int(len(kept)), "stereo_sift_ms": sift_ms,
+            "true_label": s["label"] if s["known"] else -1}  # fmt: skip
+
+
+def recognition_trial(state: WorkerState, spec: TrialSpec) -> dict:
+    """One g2f-recognition query (see the module docstring)."""
+    from camproj.eval import g2f_studies as ev
+
+    db, bow_db, info = _db(state)
+    q = recognition_query(state, spec)
+    uv, des, true_label = q["uv"], q["des"], q["true_label"]
+    scores: dict = {"n_query": int(len(des)), "n_stereo_kept": q["n_stereo_kept"],
+                    "stereo_sift_ms": q["stereo_sift_ms"]}  # fmt: skip
     for name, d in (("tree", db), ("bow", bow_db)):
         t0, c0 = time.perf_counter(), time.process_time()
         r = d.recognise(uv, des) if len(des) >= 2 else None

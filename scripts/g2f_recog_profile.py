@@ -6,11 +6,11 @@ store each query's stereo segment (``uv``, ``des``) and truth in ``DIR/queries.n
 
 ``time DIR DB [--repeats R]``: on the stored queries against the database ``DB`` (a study's
 ``DIR/db``), one process: the time of each piece
-of one query (retrieval; per verified candidate the ratio-test matches and the RANSAC
-homography; the rest of ``recognise``, i.e. Python), then ``recognise`` as in round 5
+of one query's pieces (retrieval; per verified candidate the ratio-test matches and the
+RANSAC homography), then ``recognise`` as in round 5
 (every candidate with enough matches verified, numpy's BLAS threads as set: ``before``),
 with numpy's BLAS on one thread (``one_thread``) and with the RANSAC pruned too (``after``,
-the default), interleaved query by query, wall (perf_counter) and CPU (process_time,
+the default), each variant over all queries in turn, wall (perf_counter) and CPU (process_time,
 and thread_time: this thread alone) medians by kind, the load average before and after,
 and whether every decision (label, template, inliers) is the same.
 """
@@ -108,23 +108,21 @@ def time_queries(qdir: Path, db_dir: Path, repeats: int) -> dict:
     db, _ = load_db(db_dir)
     queries = [q for q in load_queries(qdir / "queries.npz") if len(q[2]) >= 2]
     load0 = os.getloadavg()
-    rows = []
-    for key, uv, des, truth in queries:
-        with Clock() as c:
-            db.recognise(uv, des, prune=False, blas_threads=None)  # for the Python remainder
-        p = pieces(db, uv, des)
-        p["total"] = c.cpu
-        p["python"] = c.cpu - p["retrieval"] - p["matches"] - p["ransac"]
-        row = {"key": key, "known": truth >= 0, "pieces": p}
+    rows = [{"key": k, "known": t >= 0, "truth": t} for k, _, _, t in queries]
+    # each variant over all queries in turn, the new ones first: after a call on two BLAS
+    # threads, OpenBLAS's second thread spins on for a while and its CPU would be counted
+    # against whatever runs next
+    for name in ("after", "one_thread", "before"):
         for _ in range(repeats):
-            for name, kw in VARIANTS.items():
+            for row, (_, uv, des, _) in zip(rows, queries):
                 with Clock() as c:
-                    r = db.recognise(uv, des, **kw)
+                    r = db.recognise(uv, des, **VARIANTS[name])
                 row.setdefault(name, []).append((c.ms, c.cpu, c.thr))
                 row[name + "_decision"] = (int(r["label"]), int(r["template"]), int(r["inliers"]))
+    for row, (_, uv, des, _) in zip(rows, queries):
+        row["pieces"] = pieces(db, uv, des)
         row["same"] = all(row[n + "_decision"] == row["before_decision"] for n in VARIANTS)
-        row["right"] = row["after_decision"][0] == truth
-        rows.append(row)
+        row["right"] = row["after_decision"][0] == row["truth"]
     load1 = os.getloadavg()
     summary = {"queries": len(rows), "repeats": repeats, "loadavg_before": load0,
                "loadavg_after": load1, "all_same": all(r["same"] for r in rows),
@@ -138,8 +136,7 @@ def time_queries(qdir: Path, db_dir: Path, repeats: int) -> dict:
         for name in VARIANTS:
             a = np.array([np.median(np.array(r[name]), axis=0) for r in rs])
             k[name] = dict(zip(("wall_ms", "cpu_ms", "thread_ms"), np.median(a, axis=0).round(2)))
-        for piece in ("retrieval", "matches", "ransac", "python", "total", "n_verified",
-                      "n_ransac"):  # fmt: skip
+        for piece in ("retrieval", "matches", "ransac", "n_verified", "n_ransac"):
             k[piece] = round(float(np.median([r["pieces"][piece] for r in rs])), 2)
         summary[kind] = {"n": len(rs)} | k
     return summary

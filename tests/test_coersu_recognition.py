@@ -164,3 +164,42 @@ def test_extended_features_and_store(tmp_path):
     assert e.value.field == "weights"
     with pytest.raises(ValueError, match="features"):
         rec.region_features(labels, 2, rgb, ("perimeter_px", "convexity"))
+
+
+def _paddle(angle_deg: float, head_px: float, handle_px: float = 8.0) -> np.ndarray:
+    """A 100 px handle with a square head of side ``head_px`` at one end, drawn turned by
+    ``angle_deg`` about the image centre (a fork-like or spoon-like region)."""
+    import cv2
+
+    a = np.radians(angle_deg)
+    u, v = np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a), np.cos(a)])
+    c = np.array([100.0, 100.0])
+
+    def box(x0, x1, half):
+        pts = [c + x * u + y * v for x, y in ((x0, -half), (x1, -half), (x1, half), (x0, half))]
+        return np.round(np.array(pts) * 16).astype(np.int32)
+
+    m = np.zeros((200, 200), np.uint8)
+    cv2.fillPoly(
+        m, [box(-60, 40, handle_px / 2), box(40, 40 + head_px, head_px / 2)], 1, cv2.LINE_8, 4
+    )
+    return m.astype(bool)
+
+
+def test_head_width_ratio_against_hand_computed_values():
+    # axis-aligned: the head 24 px wide on an 8 px handle, 3 by hand (mu11 = 0, axis along x)
+    m = np.zeros((40, 140), bool)
+    m[16:24, 10:110] = True
+    m[8:32, 110:134] = True
+    assert rec.head_width_ratio(m) == pytest.approx(3.0, abs=1e-6)
+    assert rec.head_width_ratio(m[:, ::-1]) == pytest.approx(3.0, abs=1e-6)  # head left
+    assert rec.head_width_ratio(m.T) == pytest.approx(3.0, abs=1e-6)  # upright
+    prof = rec.width_profile(m)
+    assert prof.sum() == pytest.approx(m.sum(), rel=1e-5)  # the resampling keeps the area
+    assert prof[1] == pytest.approx(8.0) and prof[-2] == pytest.approx(24.0)  # handle, head
+    # turned: the ratio follows the region, not the image axes (rasterised edges: 10 %)
+    for ang in (0.0, 30.0, 55.0, 120.0):
+        assert rec.head_width_ratio(_paddle(ang, 24.0)) == pytest.approx(3.0, rel=0.1)
+        assert rec.head_width_ratio(_paddle(ang, 14.0)) == pytest.approx(14 / 8, rel=0.1)
+    assert rec.head_width_ratio(np.zeros((5, 5), bool)) == 1.0  # empty: no profile
+    assert rec.width_profile(np.zeros((5, 5), bool)).size == 0

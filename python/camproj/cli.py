@@ -200,7 +200,7 @@ def _coersu_trials(args: argparse.Namespace) -> int:
         plan = getattr(args, "coersu_pick_plan", "full")
         study = cs.pick_study(out, dict(TUNED_PARAMS), args.seed, seeds=args.repeats, plan=plan)
     else:
-        feats = getattr(args, "coersu_features", "extended")
+        feats = getattr(args, "coersu_features", "width")
         study = build[args.study](out, dict(TUNED_PARAMS), args.seed, features=feats)
     if args.limit is not None:
         study.specs = study.specs[: args.limit]
@@ -618,9 +618,10 @@ def build_parser() -> argparse.ArgumentParser:
         "all, or comma-separated names [single: the 20 default; multi: the library]",
     )
     tr.add_argument("--seed", type=int, default=0, help="study seed [0]")
-    tr.add_argument("--coersu-features", choices=["extended", "seed"], default="extended",
-                    help="coersu-recognition/-pose: the seed's 7 features, solidity and Hu's phi3 "
-                    "(extended), or seed 002's 7 alone (seed) [extended]")  # fmt: skip
+    tr.add_argument("--coersu-features", choices=["width", "extended", "seed"], default="width",
+                    help="coersu-recognition/-pose: the seed's 7 features, solidity, Hu's phi3 and "
+                    "the head's width ratio (width), the same without the ratio (extended), or "
+                    "seed 002's 7 alone (seed) [width]")  # fmt: skip
     tr.add_argument("--coersu-pick-plan", choices=["full", "rvs5"], default="full",
                     help="coersu-pick: every level, mode and verification (full), or only "
                     "the relative-servoing picks up to 5 cm / 5 degrees, distinct (rvs5) "

@@ -21,8 +21,12 @@ hull) and Hu's third invariant phi3 (:func:`hu_phi3`, the third-order moments' s
 1.9 mm a pixel the fork's and the spoon's seven features overlap (same steel, same
 length, similar area); the spoon's wide oval bowl on a narrow handle leaves more of its
 convex hull empty than the fork's narrower square head does, and puts more of its mass
-at one end (a larger phi3). The seed's seven-feature classifier stays selectable
-(``features=FEATURES``); a store records which set it holds.
+at one end (a larger phi3). The fifth pass adds :func:`head_width_ratio`
+(:data:`FEATURES_WIDTH`): the widest cross-section of the region's width profile along
+its Eq. 7 axis over the handle's, about 2.2-3 for the spoon's bowl and 1.7-2.1 for the
+fork's head in the segmented views. The seed's seven-feature classifier and the
+nine-feature set stay selectable (``features=FEATURES``, ``FEATURES_EXTENDED``); a store
+records which set it holds.
 
 References
 ----------
@@ -50,7 +54,8 @@ FEATURES = ("perimeter_px", "area_px", "A", "B", "mean_r", "mean_g", "mean_b")
 _MOMENT_COL = {"perimeter_px": 12, "area_px": 13, "A": 9, "B": 10, "mean_r": 14, "mean_g": 15}
 _MOMENT_COL["mean_b"] = 16
 FEATURES_EXTENDED = FEATURES + ("solidity", "phi3")  # ours, beyond seed 002 (issue 15)
-FEATURE_SETS = {"seed": FEATURES, "extended": FEATURES_EXTENDED}
+FEATURES_WIDTH = FEATURES_EXTENDED + ("head_width_ratio",)  # ours, issue 15's fifth pass
+FEATURE_SETS = {"seed": FEATURES, "extended": FEATURES_EXTENDED, "width": FEATURES_WIDTH}
 K_NEIGHBOURS = 5
 STORE_VERSION = 1
 
@@ -124,27 +129,91 @@ def hu_phi3(mask: np.ndarray) -> float:
     return (e30 - 3 * e12) ** 2 + (3 * e21 - e03) ** 2
 
 
+def width_profile(mask: np.ndarray) -> np.ndarray:
+    """The width profile of a binary region along its principal axis: the region turned
+    about its centroid so that its Eq. 7 axis (theta = 1/2 atan2(2 mu11, mu20 - mu02)) is
+    horizontal, by bilinear resampling, then the sum across of each one-pixel column
+    (pixels across per pixel along), trimmed to the region's extent and oriented so that
+    the heavier half comes last (the head of a spoon or a fork).
+
+    Parameters
+    ----------
+    mask : (H, W) array, nonzero inside the region.
+
+    Returns
+    -------
+    (n,) float array; empty for an empty mask.
+
+    References
+    ----------
+    Seed 002, Sec. 3.6, Eq. 7 (the axis) and Sec. 3.2 (features of the segmented
+    region); the profile itself is our extension (issue 15).
+    """
+    ys, xs = np.nonzero(np.asarray(mask))
+    if xs.size == 0:
+        return np.zeros(0)
+    cx, cy = xs.mean(), ys.mean()
+    x, y = xs - cx, ys - cy
+    th = 0.5 * math.atan2(2.0 * float((x * y).mean()), float((x * x).mean() - (y * y).mean()))
+    side = int(math.ceil(2.0 * float(np.hypot(x, y).max()))) + 8
+    c, s = math.cos(th), math.sin(th)
+    h = side / 2.0  # the centroid goes to the output's centre, the axis to +x
+    M = np.array([[c, s, h - (c * cx + s * cy)], [-s, c, h - (-s * cx + c * cy)]])
+    turned = cv2.warpAffine(
+        (np.asarray(mask) != 0).astype(np.float32), M, (side, side), flags=cv2.INTER_LINEAR
+    )
+    prof = turned.sum(axis=0).astype(float)
+    on = np.nonzero(prof > 0.5)[0]
+    prof = prof[on.min() : on.max() + 1]
+    n = prof.size
+    return prof[::-1] if prof[: n // 2].sum() > prof[n - n // 2 :].sum() else prof
+
+
+def head_width_ratio(mask: np.ndarray) -> float:
+    """The head's width over the handle's, from :func:`width_profile` w: max(w) over the
+    median of w between 10 % and 50 % of the length from the lighter end (the handle).
+
+    A spoon's bowl (36 mm on a 12 mm handle in our models) is about 2.2-3 times its
+    handle's width in the segmented image, a fork's head (24 mm) 1.7-2.1 times: the
+    ratio is scale-free, and unlike the solidity it does not depend on how much of the
+    hull the handle's length leaves empty. A region shorter than 10 px gives 1.
+
+    References
+    ----------
+    Our extension of seed 002's Sec. 3.2 feature vector (issue 15, fifth pass), on the
+    Eq. 7 principal axis of Sec. 3.6.
+    """
+    prof = width_profile(mask)
+    n = prof.size
+    if n < 10:
+        return 1.0
+    handle = float(np.median(prof[int(0.1 * n) : max(int(0.5 * n), int(0.1 * n) + 1)]))
+    return float(prof.max() / max(handle, 1e-6))
+
+
 def region_features(
     labels: np.ndarray, n: int, rgb: np.ndarray, features: Sequence[str] = FEATURES
 ) -> np.ndarray:
     """(n, len(features)) features of labels 1..n (``features`` order, a subset of
-    :data:`FEATURES_EXTENDED`): the seed's from the kernel's moments, the solidity and
-    phi3 from the label mask."""
+    :data:`FEATURES_WIDTH`): the seed's from the kernel's moments, the solidity, phi3 and
+    the head's width ratio from the label mask."""
     m = _core.coersu_region_moments(labels, n, rgb)
     return features_from_moments(m, labels, features)
 
 
 def features_from_moments(m: np.ndarray, labels: np.ndarray, features: Sequence[str]) -> np.ndarray:
     """The ``features`` columns of labels 1..n from the kernel's moment rows ``m`` (n, 17)."""
-    bad = [f for f in features if f not in FEATURES_EXTENDED]
+    bad = [f for f in features if f not in FEATURES_WIDTH]
     if bad:
-        raise ValueError(f"features: unknown {bad}, expected names of {FEATURES_EXTENDED}")
+        raise ValueError(f"features: unknown {bad}, expected names of {FEATURES_WIDTH}")
     out = np.zeros((m.shape[0], len(features)))
     for j, f in enumerate(features):
         if f == "solidity":
             out[:, j] = [solidity(labels == i + 1) for i in range(m.shape[0])]
         elif f == "phi3":
             out[:, j] = [hu_phi3(labels == i + 1) for i in range(m.shape[0])]
+        elif f == "head_width_ratio":
+            out[:, j] = [head_width_ratio(labels == i + 1) for i in range(m.shape[0])]
         else:
             out[:, j] = m[:, _MOMENT_COL[f]]
     return out
@@ -305,9 +374,10 @@ def _loo_accuracies(sq: np.ndarray, names: list, W: np.ndarray, k: int) -> np.nd
 def fit_weights(store: PrototypeStore, levels: Sequence[float] = (0.0, 1.0, 3.0)) -> np.ndarray:
     """The feature weights of the weighted Euclidean distance (Sec. 3.2), chosen on the
     training prototypes alone: every combination of ``levels`` per feature (3^7 = 2187 by
-    default for the seed's seven features, 3^9 = 19683 with the solidity and phi3; all-zero
-    excluded) scored by leave-one-out 5-NN accuracy; the best, ties
-    going to the combination nearest to equal weights (then the first in grid order)."""
+    default for the seed's seven features, 3^9 = 19683 with the solidity and phi3, 3^10 =
+    59049 with the head width ratio; all-zero excluded) scored by leave-one-out 5-NN
+    accuracy; the best, ties going to the combination nearest to equal weights (then the
+    first in grid order)."""
     nf = len(store.feature_names)
     grid = np.array(np.meshgrid(*[levels] * nf, indexing="ij")).reshape(nf, -1).T
     grid = grid[grid.sum(axis=1) > 0]

@@ -91,11 +91,12 @@ def render_view(world: object, name: str, xy: tuple, yaw: float, light_seed: int
     return rgb, co.object_truth(world)[0]
 
 
-def train_store(out: Path, params: dict, seed: int, features: str = "extended") -> Path:
+def train_store(out: Path, params: dict, seed: int, features: str = "width") -> Path:
     """``out/prototypes-views.json``: 5 poses of each object, pose k under lighting
     1000 + 10 seed + k (made once per folder; a resumed study reads it, and refuses it
-    when it holds another feature set than ``features``: ``"extended"``, the seed's seven
-    and our solidity and phi3, or ``"seed"``, seed 002's seven of Sec. 3.2). One lighting per
+    when it holds another feature set than ``features``: ``"width"``, the seed's seven and
+    our solidity, phi3 and head width ratio; ``"extended"``, the same without the ratio;
+    or ``"seed"``, seed 002's seven of Sec. 3.2). One lighting per
     pose, not one for all: with a single lighting the leave-one-out weight fit dropped
     the shape features (colour and area alone told the 60 prototypes apart), and under
     the test lightings the banana's colour came near the lemon's."""
@@ -186,10 +187,11 @@ def recognition_study(
     lights: int = 3,
     name: str = "coersu-recognition",
     objects: tuple | None = None,
-    features: str = "extended",
+    features: str = "width",
 ) -> Study:
-    """``features``: ``"extended"`` (the seed's seven, the solidity and phi3, issue 15) or
-    ``"seed"`` (seed 002's seven, Sec. 3.2)."""
+    """``features``: ``"width"`` (the seed's seven, the solidity, phi3 and the head's width
+    ratio, issue 15), ``"extended"`` (the same without the ratio) or ``"seed"`` (seed
+    002's seven, Sec. 3.2)."""
     from camproj.sim import coersu_objects as co
 
     store = train_store(out, params, seed, features)
@@ -208,7 +210,7 @@ def recognition_study(
 
 
 def pose_study(
-    out: Path, params: dict, seed: int, poses: int = 20, lights: int = 3, features: str = "extended"
+    out: Path, params: dict, seed: int, poses: int = 20, lights: int = 3, features: str = "width"
 ) -> Study:
     return recognition_study(out, params, seed, poses, lights, "coersu-pose", ELONGATED, features)
 

@@ -159,3 +159,46 @@ def test_touch_verification():
     assert not touched_target(0.7519, 0.75, threshold_m=0.005)
     with pytest.raises(ValueError, match="touch_z_m"):
         touched_target(float("nan"), 0.0)
+
+
+def _arc_labels(cam, xy, yaw_deg, h=0.017, R=0.12, length=0.19, width=0.034):
+    """A banana-like band on the plane z = h: an arc of radius R, ``length`` along its chord
+    direction (the object's x axis, turned by ``yaw_deg``), ``width`` across, at ``xy``."""
+    a = np.linspace(-length / (2 * R), length / (2 * R), 60)
+    centre = np.stack([R * np.sin(a), R * (1 - np.cos(a))], axis=1)
+    normal = np.stack([-np.sin(a), np.cos(a)], axis=1)
+    ring = np.vstack([centre + 0.5 * width * normal, (centre - 0.5 * width * normal)[::-1]])
+    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    ring = ring @ np.array([[c, s], [-s, c]]) + np.asarray(xy)
+    px = cam.project(np.c_[ring, np.full(len(ring), h)])
+    labels = np.zeros((480, 640), np.int32)
+    cv2.fillPoly(labels, [np.round(px * 16).astype(np.int32)], 1, shift=4)
+    return labels
+
+
+def test_centre_line_yaw_of_a_curved_object():
+    """A curved band on the table seen by the oblique camera: the image axis of Eq. 7
+    mapped onto the table is turned by the perspective (the bow is part of the second
+    moments); the centre line mapped onto the table is not. A straight band: the same
+    yaw both ways."""
+    true, _ = cameras(3)
+    img_err, cl_err = [], []
+    for xy in ((0.0, -0.1), (-0.25, 0.1), (0.3, -0.2)):
+        for yaw in (-60.0, -25.0, 30.0, 70.0, 150.0):
+            labels = _arc_labels(true, xy, yaw)
+            m = _core.coersu_region_moments(labels, 1, np.zeros((480, 640, 3), np.uint8))[0]
+            c, theta = ori.principal_axis(m)
+            line = ori.centre_line(labels == 1)
+            img_err.append(abs(ori.fold_axis_deg(ori.table_yaw_deg(true, c, theta, 0.017) - yaw)))
+            got = ori.table_yaw_deg(true, c, theta, 0.017, centre_line_px=line)
+            cl_err.append(abs(ori.fold_axis_deg(got - yaw)))
+    assert max(img_err) > 1.0  # the perspective's turn of the image moments
+    assert max(cl_err) < 1.0 and np.mean(cl_err) < 0.5 * np.mean(img_err)
+    straight = _ellipse_labels(true, (0.1, 0.02), 35.0)
+    m = _core.coersu_region_moments(straight, 1, np.zeros((480, 640, 3), np.uint8))[0]
+    c, theta = ori.principal_axis(m)
+    line = ori.centre_line(straight == 1)
+    assert line[:, 2].sum() == (straight == 1).sum()  # every pixel in one cross-section
+    a = ori.table_yaw_deg(true, c, theta, 0.01)
+    assert ori.table_yaw_deg(true, c, theta, 0.01, centre_line_px=line) == pytest.approx(a, abs=0.1)
+    assert ori.centre_line(np.zeros((4, 4), bool)).shape == (0, 3)

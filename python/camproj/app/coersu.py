@@ -132,7 +132,8 @@ def classify_scene(
         rgb = frame.rgb
     objs = analyse_scene(rgb, seg_params, store)
     for o in objs:
-        yaw = ori.table_yaw_deg(cam, np.array(o["centroid_px"]), o["theta_rad"], 0.02)
+        cl = o.pop("centre_line_px")
+        yaw = ori.table_yaw_deg(cam, np.array(o["centroid_px"]), o["theta_rad"], 0.02, 20.0, cl)
         o["image_angle_deg"] = float(np.degrees(o.pop("theta_rad")))
         o["table_yaw_deg"] = yaw
     res = {"scene": str(scene_file), "objects": objs}

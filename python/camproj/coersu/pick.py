@@ -142,8 +142,9 @@ def largest_object_features(
 
 def analyse_scene(rgb: np.ndarray, seg_params: dict, store: rec.PrototypeStore) -> list:
     """Per segmented object (:func:`camproj.coersu.segmentation.segment_objects`: the
-    kernel's regions, grouped): label, the 5 neighbours, centroid px, image angle (rad)
-    and features (Sec. 3.2, Eq. 7)."""
+    kernel's regions, grouped): label, the 5 neighbours, centroid px, image angle (rad),
+    centre line (:func:`camproj.coersu.orientation.centre_line`, an (N, 3) array) and
+    features (Sec. 3.2, Eq. 7)."""
     labels, n, _ = segment_objects(rgb, seg_params)
     out = []
     if n == 0:
@@ -163,6 +164,7 @@ def analyse_scene(rgb: np.ndarray, seg_params: dict, store: rec.PrototypeStore) 
                 "distance": float(np.mean(d[near])),
                 "centroid_px": c.tolist(),
                 "theta_rad": theta,
+                "centre_line_px": ori.centre_line(labels == i + 1),
                 "area_px": float(m[i, 13]),
                 "features": [float(v) for v in feats[i]],
             }
@@ -344,7 +346,8 @@ def pick(
         c = np.array(tgt["centroid_px"])
         R.target_px = c.tolist()
         h_c = z_surf + P.nominal_half_height_m
-        yaw = ori.finger_yaw_deg(ori.table_yaw_deg(cam, c, tgt["theta_rad"], h_c))
+        cl = tgt["centre_line_px"]
+        yaw = ori.finger_yaw_deg(ori.table_yaw_deg(cam, c, tgt["theta_rad"], h_c, 20.0, cl))
         R.finger_yaw_deg = yaw
         if attempt == 0:
             R.images.append(("frame 1: scene, target " + R.label, rgb0))

@@ -168,7 +168,8 @@ def view_trial(state: WorkerState, spec: TrialSpec) -> dict:
     if name in ELONGATED:
         h = PickParams().nominal_half_height_m  # the plane the pick maps the axis on
         for key, model in (("true_pose", true_cam), ("coarse", belief)):
-            yaw = ori.table_yaw_deg(model, np.array(o["centroid_px"]), o["theta_rad"], h)
+            c, cl = np.array(o["centroid_px"]), o["centre_line_px"]
+            yaw = ori.table_yaw_deg(model, c, o["theta_rad"], h, centre_line_px=cl)
             scores[f"yaw_error_{key}_deg"] = abs(ori.fold_axis_deg(yaw - truth["yaw_deg"]))
     ok = o["label"] == name
     return {

@@ -91,11 +91,12 @@ def render_view(world: object, name: str, xy: tuple, yaw: float, light_seed: int
     return rgb, co.object_truth(world)[0]
 
 
-def train_store(out: Path, params: dict, seed: int, features: str = "extended") -> Path:
+def train_store(out: Path, params: dict, seed: int, features: str = "width") -> Path:
     """``out/prototypes-views.json``: 5 poses of each object, pose k under lighting
     1000 + 10 seed + k (made once per folder; a resumed study reads it, and refuses it
-    when it holds another feature set than ``features``: ``"extended"``, the seed's seven
-    and our solidity and phi3, or ``"seed"``, seed 002's seven of Sec. 3.2). One lighting per
+    when it holds another feature set than ``features``: ``"width"``, the seed's seven and
+    our solidity, phi3 and head width ratio; ``"extended"``, the same without the ratio;
+    or ``"seed"``, seed 002's seven of Sec. 3.2). One lighting per
     pose, not one for all: with a single lighting the leave-one-out weight fit dropped
     the shape features (colour and area alone told the 60 prototypes apart), and under
     the test lightings the banana's colour came near the lemon's."""
@@ -167,7 +168,8 @@ def view_trial(state: WorkerState, spec: TrialSpec) -> dict:
     if name in ELONGATED:
         h = PickParams().nominal_half_height_m  # the plane the pick maps the axis on
         for key, model in (("true_pose", true_cam), ("coarse", belief)):
-            yaw = ori.table_yaw_deg(model, np.array(o["centroid_px"]), o["theta_rad"], h)
+            c, cl = np.array(o["centroid_px"]), o["centre_line_px"]
+            yaw = ori.table_yaw_deg(model, c, o["theta_rad"], h, centre_line_px=cl)
             scores[f"yaw_error_{key}_deg"] = abs(ori.fold_axis_deg(yaw - truth["yaw_deg"]))
     ok = o["label"] == name
     return {
@@ -186,10 +188,11 @@ def recognition_study(
     lights: int = 3,
     name: str = "coersu-recognition",
     objects: tuple | None = None,
-    features: str = "extended",
+    features: str = "width",
 ) -> Study:
-    """``features``: ``"extended"`` (the seed's seven, the solidity and phi3, issue 15) or
-    ``"seed"`` (seed 002's seven, Sec. 3.2)."""
+    """``features``: ``"width"`` (the seed's seven, the solidity, phi3 and the head's width
+    ratio, issue 15), ``"extended"`` (the same without the ratio) or ``"seed"`` (seed
+    002's seven, Sec. 3.2)."""
     from camproj.sim import coersu_objects as co
 
     store = train_store(out, params, seed, features)
@@ -208,7 +211,7 @@ def recognition_study(
 
 
 def pose_study(
-    out: Path, params: dict, seed: int, poses: int = 20, lights: int = 3, features: str = "extended"
+    out: Path, params: dict, seed: int, poses: int = 20, lights: int = 3, features: str = "width"
 ) -> Study:
     return recognition_study(out, params, seed, poses, lights, "coersu-pose", ELONGATED, features)
 

@@ -196,6 +196,21 @@ def test_board_target_geometry_and_its_corners_are_found():
         )
         err = np.linalg.norm(px - true_px.reshape(-1, 2), axis=1)
         assert np.sqrt(np.mean(err**2)) < 0.3 and err.max() < 1.0, err
+        # pushed past the image's left border: the corners next to it have lost the
+        # marker on their left (it spans 0.2-0.8 of a square out from the corner) and
+        # are kept by the one marker still seen (issue 13), as exact as the others
+        s_px = K.fx * s / 0.6
+        T_kb[0, 3] = (40.0 - K.cx) / K.fx * 0.6
+        board.set_pose(T_table_w @ T_kb)
+        frame = rig.kinect.capture()
+        obj, px = find_charuco(cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY), board.model)
+        assert px[:, 0].min() < 0.5 * s_px, (px[:, 0].min(), s_px)
+        Xb = np.column_stack([obj[:, 0] - cw / 2, ch / 2 - obj[:, 1], -obj[:, 2]])
+        true_px, _ = cv2.projectPoints(
+            transform_points(T_kb, Xb), np.zeros(3), np.zeros(3), K.K, dist
+        )
+        err = np.linalg.norm(px - true_px.reshape(-1, 2), axis=1)
+        assert np.sqrt(np.mean(err**2)) < 0.3 and err.max() < 1.0, err
         board.park()
         assert (rig.kinect.capture().depth_m[200:280, 280:360] > 0.75).all()
         board.remove()
@@ -248,6 +263,9 @@ class _AbsentPerson:
     def show_front(self, index, count):
         pass
 
+    def show_toward(self, index, target_px):
+        pass
+
     def show_back(self, index, count, box_px):
         pass
 
@@ -279,3 +297,23 @@ def test_board_model_refuses_a_board_it_cannot_print():
     assert (img[:10, :10] == 0).all()  # the top-left square is black
     assert (img[:10, 10:12] == 255).all() and (img[12:18, 12] == 0).all()  # marker border
     assert len(m.object_points()) == 48
+
+
+def test_uncovered_cells_are_the_empty_ones_farthest_first():
+    from camproj.calib.procedure import cell_centre_px, uncovered_cells
+
+    grid = (8, 6)
+    # one pixel in each cell but two opposite corners, split over two views
+    px = [cell_centre_px((c, r), 640, 480, grid) for r in range(6) for c in range(8)]
+    px = [p for p in px if p not in ((40.0, 40.0), (600.0, 440.0))]
+    views = [np.array(px[:20], np.float32).reshape(-1, 1, 2), np.array(px[20:])]
+    assert uncovered_cells(views, 640, 480, grid) == [(0, 0), (7, 5)]
+    # the image's border pixels fall in the border cells, not past them
+    edge = np.array([[0.0, 0.0], [639.0, 479.0], [639.99, 0.0]])
+    assert uncovered_cells(views + [edge], 640, 480, grid) == []
+    # a centre view leaves the 4 image-corner cells first, then the rest by distance
+    left = uncovered_cells([np.array([[320.0, 240.0]])], 640, 480, grid)
+    assert len(left) == 47
+    assert set(left[:4]) == {(0, 0), (7, 0), (0, 5), (7, 5)}
+    d = [np.hypot(*(np.subtract(cell_centre_px(c, 640, 480, grid), (320, 240)))) for c in left]
+    assert d == sorted(d, reverse=True)

@@ -40,6 +40,7 @@ def ratio_image(shown: np.ndarray, black: np.ndarray, white: np.ndarray) -> np.n
 
 
 CHARUCO_MIN_CORNERS = 6  # a view of the printed board with fewer corners is not used
+CHARUCO_MIN_MARKERS = 1  # markers around an inner corner that must be found to keep it
 SADDLE_SIGMA_PX = 1.5  # Gaussian smoothing before the saddle fit
 SADDLE_HALF_PX = 2  # the saddle fit's window: (2 half + 1)^2 pixels
 
@@ -51,16 +52,19 @@ def find_charuco(gray: np.ndarray, model: object) -> tuple[np.ndarray, np.ndarra
 
     OpenCV's ``cv2.aruco.CharucoDetector`` (Garrido-Jurado et al., Pattern Recognition
     2014): the ArUco markers in the white squares are found and decoded; each inner
-    corner whose two neighbouring markers are both found (``minMarkers = 2``) is placed
-    from them. The board may be seen in part: every corner is identified by its
-    markers, not by its place in a whole grid. Each corner is then refined as the
-    saddle point of the smoothed image (:func:`saddle_refine`), which on the
-    renderer's aliased edges is 2-3 times closer to the truth than OpenCV's
-    ``cornerSubPix`` (0.10-0.17 against 0.24-0.45 px RMS per view on board seed 0).
+    corner with at least :data:`CHARUCO_MIN_MARKERS` of its two neighbouring markers
+    found is placed from them. The board may be seen in part: every corner is
+    identified by its markers, not by its place in a whole grid; with one marker a
+    corner next to the image's border, whose other marker the border cuts, is kept too,
+    which brings corners 40-60 px nearer the image's corners (issue 13, docs/rig.md).
+    Each corner is then refined as the saddle point of the smoothed image
+    (:func:`saddle_refine`), which on the renderer's aliased edges is 2-3 times closer
+    to the truth than OpenCV's ``cornerSubPix`` (0.10-0.17 against 0.24-0.45 px RMS
+    per view on board seed 0).
     ``model``: a :class:`camproj.rig.board.BoardModel`.
     """
     params = cv2.aruco.CharucoParameters()
-    params.minMarkers = 2
+    params.minMarkers = CHARUCO_MIN_MARKERS
     detector = cv2.aruco.CharucoDetector(model.charuco, params)
     corners, ids, _, _ = detector.detectBoard(np.ascontiguousarray(gray))
     if ids is None or len(ids) < CHARUCO_MIN_CORNERS:

@@ -6,13 +6,16 @@ printed ChArUco board (a :class:`~camproj.rig.board.BoardPresenter`), and return
 :class:`~camproj.calib.calibration.CalibrationError`:
 
 1. **Kinect RGB intrinsics** (seed Sec. 3.1, the Matlab toolbox's method in OpenCV):
-   the board at ``views`` varied poses, projector blanked, seen whole or in part; the
-   corners its markers name (:func:`find_charuco`: ``cv2.aruco.CharucoDetector``, each
-   corner refined as a saddle point), ``calibrateCamera`` (radial k1, k2, or the full
-   Brown–Conrady k1, k2, p1, p2, k3 where it fits clearly better); then, since the
-   camera is an RGB-D one, :func:`refine_with_depth` adds the corners' measured depth
-   to the reprojection error, which pins the focal length and the principal point
-   several times better (``depth_refinement=False``: skip it).
+   the board at ``views`` varied poses, projector blanked, seen whole or in part, then
+   up to :data:`COVER_VIEWS` planned views aimed at the cells of a :data:`COVER_GRID`
+   over the image where no corner was detected (the image's corners first: the fitted
+   distortion is extrapolated there, issue 13); the corners its markers name
+   (:func:`find_charuco`: ``cv2.aruco.CharucoDetector``, each corner refined as a
+   saddle point), ``calibrateCamera`` (radial k1, k2, or the full Brown–Conrady k1,
+   k2, p1, p2, k3 where it fits clearly better); then, since the camera is an RGB-D
+   one, :func:`refine_with_depth` adds the corners' measured depth to the reprojection
+   error, which pins the focal length and the principal point several times better
+   (``depth_refinement=False``: skip it).
 2. **Table plane and projector** (seed Sec. 3.1 with Falcao et al.'s projector as an
    inverse camera, and Sec. 3.2): checkerboard bitmaps (:mod:`camproj.calib.patterns`)
    are projected on the empty table and on the board's plain back held at a few tilted
@@ -63,6 +66,12 @@ PROJECTED_FRAMES = 3  # frames of a projected checkerboard averaged at most to f
 OFF_PLANE_M = 0.008  # a projected corner this far off its board's plane is not on it
 # the projected checkerboards on the table: (inner corners, square px, centre px); their
 # inner-corner counts sum to an odd number so the board's two ends differ in colour
+# the board views' coverage of the Kinect's image (issue 13): cells of this grid
+# (columns, rows) that no detected corner fell in get a planned view each, at most
+# COVER_VIEWS, farthest from the image's centre first
+COVER_GRID = (16, 12)
+COVER_VIEWS = 6
+
 TABLE_PATTERNS = (
     ((9, 6), 64, None),
     ((8, 5), 40, (300.0, 200.0)),
@@ -281,29 +290,63 @@ class _Procedure:
 
     # -- step 1: the Kinect's intrinsics -----------------------------------------------
     def kinect_intrinsics(self) -> tuple[Intrinsics, np.ndarray, float, int]:
-        model = self.presenter.model
         obj_pts, img_pts, depths = [], [], []
-        shape = None
         attempt, max_attempts = 0, 2 * self.views + 4
+        shape = None
         while len(img_pts) < self.views and attempt < max_attempts:
             self.presenter.show_front(attempt, self.views)
             attempt += 1
-            frame = self.capture()
-            gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
-            shape = gray.shape
-            # the board may be seen in part: its markers name the corners that are seen
-            found = find_charuco(gray, model)
-            if found is not None:
-                obj, corners = found
-                obj_pts.append(obj)
-                img_pts.append(corners.astype(np.float32).reshape(-1, 1, 2))
-                depths.append(np.array([depth_at(frame.depth_m, u, v) for u, v in corners]))
-        self.presenter.take_away()
+            shape = self.board_view(obj_pts, img_pts, depths)
         if len(img_pts) < max(3, self.views // 2):
+            self.presenter.take_away()
             raise CalibrationError(
                 "board not found",
                 f"the printed board was found in {len(img_pts)} of {attempt} views",
             )
+        self.kinect_info = {"coverage": self.cover(obj_pts, img_pts, depths, shape)}
+        self.presenter.take_away()
+        return self.fit_kinect(obj_pts, img_pts, depths, shape)
+
+    def board_view(self, obj_pts: list, img_pts: list, depths: list) -> tuple[int, int]:
+        """Capture the board as it is held now; append its corners (board points, pixels
+        (N, 1, 2) float32, depths) where it is found. Returns the image's shape."""
+        frame = self.capture()
+        gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
+        # the board may be seen in part: its markers name the corners that are seen
+        found = find_charuco(gray, self.presenter.model)
+        if found is not None:
+            obj, corners = found
+            obj_pts.append(obj)
+            img_pts.append(corners.astype(np.float32).reshape(-1, 1, 2))
+            depths.append(np.array([depth_at(frame.depth_m, u, v) for u, v in corners]))
+        return gray.shape
+
+    def cover(self, obj_pts: list, img_pts: list, depths: list, shape: tuple[int, int]) -> dict:
+        """Planned views into the image cells no detected corner fell in (a
+        :data:`COVER_GRID` of cells, farthest from the image's centre first), at most
+        :data:`COVER_VIEWS`; each cell is asked for once. Only the detected corners
+        decide (no truth): a user on hardware sees the same coverage map."""
+        H, W = shape
+        before = uncovered_cells(img_pts, W, H, COVER_GRID)
+        asked: list[tuple[int, int]] = []
+        for k in range(COVER_VIEWS):
+            todo = [c for c in uncovered_cells(img_pts, W, H, COVER_GRID) if c not in asked]
+            if not todo:
+                break
+            asked.append(todo[0])
+            self.presenter.show_toward(k, cell_centre_px(todo[0], W, H, COVER_GRID))
+            self.board_view(obj_pts, img_pts, depths)
+        return {
+            "grid": list(COVER_GRID),
+            "uncovered_before": [list(c) for c in before],
+            "asked": [list(c) for c in asked],
+            "uncovered_after": [list(c) for c in uncovered_cells(img_pts, W, H, COVER_GRID)],
+        }
+
+    def fit_kinect(
+        self, obj_pts: list, img_pts: list, depths: list, shape: tuple[int, int]
+    ) -> tuple[Intrinsics, np.ndarray, float, int]:
+        """The Kinect's intrinsics and distortion from the board views' corners."""
         H, W = shape
         # which distortion model: radial k1, k2, or the full Brown–Conrady (k1, k2, p1, p2,
         # k3) that a Kinect v1's colour lens needs (docs/rig.md), by the Bayesian
@@ -322,7 +365,7 @@ class _Procedure:
         n_dist = 5 if gain > 3.0 * np.log(n_res) else 2
         rms, K, dist, rvecs, tvecs = fits[n_dist]
         dist = np.asarray(dist, dtype=float).reshape(-1)[:5]
-        self.kinect_info = {
+        self.kinect_info |= {
             "opencv": {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], "rms_px": rms},
             "distortion_terms": n_dist,
             "rms_radial_px": fits[2][0],
@@ -417,3 +460,33 @@ def _pattern_box(
     cols, rows = size
     hw, hh = (cols + 3) * square_px / 2, (rows + 3) * square_px / 2
     return (centre[0] - hw, centre[1] - hh, centre[0] + hw, centre[1] + hh)
+
+
+def uncovered_cells(
+    img_pts: list[np.ndarray], width: int, height: int, grid: tuple[int, int] = COVER_GRID
+) -> list[tuple[int, int]]:
+    """The ``(column, row)`` cells of a ``grid`` over a ``width`` x ``height`` image in
+    which none of the views' pixels ``img_pts`` (each (N, 1, 2) or (N, 2)) falls, the
+    farthest from the image's centre (cell centre, in pixels) first, ties by row, then
+    column. The distortion's fit is extrapolated into such cells (docs/rig.md)."""
+    gc, gr = grid
+    hit = np.zeros((gr, gc), dtype=bool)
+    for p in img_pts:
+        uv = np.asarray(p, dtype=np.float64).reshape(-1, 2)
+        c = np.clip((uv[:, 0] * gc / width).astype(int), 0, gc - 1)
+        r = np.clip((uv[:, 1] * gr / height).astype(int), 0, gr - 1)
+        hit[r, c] = True
+    cells = [(c, r) for r in range(gr) for c in range(gc) if not hit[r, c]]
+
+    def far(cell: tuple[int, int]) -> float:
+        u, v = cell_centre_px(cell, width, height, grid)
+        return -float(np.hypot(u - width / 2, v - height / 2))
+
+    return sorted(cells, key=lambda cell: (round(far(cell), 6), cell[1], cell[0]))
+
+
+def cell_centre_px(
+    cell: tuple[int, int], width: int, height: int, grid: tuple[int, int] = COVER_GRID
+) -> tuple[float, float]:
+    """The pixel at the centre of ``cell`` = ``(column, row)`` of ``grid``."""
+    return ((cell[0] + 0.5) * width / grid[0], (cell[1] + 0.5) * height / grid[1])

@@ -104,6 +104,12 @@ class BoardPresenter(Protocol):
         poses (any index: a pose that failed may be asked for again with a new one)."""
         ...
 
+    def show_toward(self, index: int, target_px: tuple[float, float]) -> None:
+        """Hold the printed side toward the Kinect so that its corners reach the image
+        pixel ``target_px`` (a part of the image no view has covered yet), running past
+        the image's border as far as needed; ``index`` numbers these views."""
+        ...
+
     def show_back(self, index: int, count: int, box_px: tuple[float, ...]) -> None:
         """Hold the plain back side toward the rig where the projector draws the pixel
         box ``(u0, v0, u1, v1)``, tilted, the ``index``-th of ``count`` poses."""

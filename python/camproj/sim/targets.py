@@ -267,6 +267,9 @@ class SimBoardPresenter:
     the centre cell the board is seen whole, in the eight outer ones it is pushed past
     the image's border so that its corners reach the image's corners and edges (a
     ChArUco board's corners are identified in part views, issue 13);
+    ``show_toward(k, target_px)`` pushes it past the border so that its corners come as
+    near the image pixel ``target_px`` as they can while the markers around them show
+    (the calibration's planned views into cells no corner reached);
     ``show_back(k, n, box_px)`` holds the plain back toward the rig where the projector
     draws the projector pixel box ``(u0, v0, u1, v1)``, tilted 15-30 deg;
     ``take_away()`` clears the views. Poses are drawn from ``seed`` and kept only if
@@ -293,6 +296,10 @@ class SimBoardPresenter:
     def show_front(self, index: int, count: int) -> None:
         rng = np.random.default_rng([self.seed, 1, index])
         self.target.set_pose(self._front_pose(index, count, rng))
+
+    def show_toward(self, index: int, target_px: tuple[float, float]) -> None:
+        rng = np.random.default_rng([self.seed, 3, index])
+        self.target.set_pose(self._toward_pose(target_px, rng))
 
     def show_back(self, index: int, count: int, box_px: tuple[float, ...]) -> None:
         rng = np.random.default_rng([self.seed, 2, index])
@@ -350,13 +357,19 @@ class SimBoardPresenter:
         corners that fall in the image far enough in from its border for the corner's
         two markers to show whole: a square's pixels, plus the lens' outward push."""
         intr = self._kinect.intrinsics
+        uv = self._seen_corner_px(T_table_board)
+        x, y = (uv[:, 0] - intr.cx) / intr.fx, (uv[:, 1] - intr.cy) / intr.fy
+        return np.hypot(x, y)
+
+    def _seen_corner_px(self, T_table_board: np.ndarray) -> np.ndarray:
+        """The nominal pinhole pixels (N, 2) of the inner corners that
+        :meth:`_seen_corners` counts as seen."""
+        intr = self._kinect.intrinsics
         P = self.target.corner_points_board()
         uv = self._pinhole_px(T_table_board, P)
         z = transform_points(inv_T(self._kinect.T_table_view), T_table_board[:3, 3][None])[0, 2]
         margin = FRONT_MARGIN_PX + intr.fx * self.model.square_m / max(z, 0.3)
-        seen = self._inside(uv, margin)
-        x, y = (uv[seen, 0] - intr.cx) / intr.fx, (uv[seen, 1] - intr.cy) / intr.fy
-        return np.hypot(x, y)
+        return uv[self._inside(uv, margin)]
 
     def _above_table(self, T_table_board: np.ndarray, clearance_m: float = 0.015) -> bool:
         P = transform_points(T_table_board, self.target.corners_board())
@@ -365,8 +378,6 @@ class SimBoardPresenter:
 
     def _front_pose(self, index: int, count: int, rng: np.random.Generator) -> np.ndarray:
         intr = self._kinect.intrinsics
-        T_table_w = self._kinect.T_table_view
-        cam = T_table_w[:3, 3]
         # spread the board's centre over a 3 x 3 grid of cells covering the whole image
         # (shuffled order), as OpenCV's and Bouguet's calibration guides ask: the corner
         # cells put the board into the image corners, where the lens distorts most and
@@ -388,34 +399,8 @@ class SimBoardPresenter:
                 v = rng.uniform(*lo[gv]) * intr.height
             else:
                 u, v = rng.uniform(0, intr.width), rng.uniform(0, intr.height)
-            d_lo, d_hi = self.front_distance_m
-            if gv == 2 or attempt >= 500:  # the image's bottom row meets the table early
-                d_lo = min(d_lo, FRONT_NEAR_M)
-            d = rng.uniform(d_lo, d_hi)
-            ray_k = np.array([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, 1.0])
-            ray = T_table_w[:3, :3] @ (ray_k / np.linalg.norm(ray_k))
-            centre = cam + d * ray
-            z = -ray  # the printed face toward the camera
-            x = T_table_w[:3, 0] - (T_table_w[:3, 0] @ z) * z
-            x /= np.linalg.norm(x)
-            R = np.column_stack([x, np.cross(z, x), z])
-            phi = rng.uniform(0, 2 * np.pi)
-            tilt = np.radians(rng.uniform(*self.front_tilt_deg))
-            if gv == 2 and attempt % 2 == 0 and ray[2] < -0.1:
-                # the image's bottom row sees the table close by, where no board held up
-                # fits: the person lays the board nearly flat a few cm above the table
-                # (seen 30-45 deg off its normal from the Kinect on the default rig)
-                centre = cam + ray * ((rng.uniform(*FRONT_LOW_HEIGHT_M) - cam[2]) / ray[2])
-                z = np.array([0.0, 0.0, 1.0])
-                x = T_table_w[:3, 0] - (T_table_w[:3, 0] @ z) * z
-                x /= np.linalg.norm(x)
-                R = np.column_stack([x, np.cross(z, x), z])
-                tilt = np.radians(rng.uniform(0.0, 10.0))
-            axis = R @ np.array([np.cos(phi), np.sin(phi), 0.0])
-            roll = np.radians(rng.uniform(-20.0, 20.0))
-            R = _rotation_about(axis, tilt) @ R @ _rotation_about([0, 0, 1], roll)
-            T = make_T(R, centre)
-            if not self._above_table(T):
+            T = self._held_at(u, v, gv == 2, attempt, rng)
+            if T is None:
                 continue
             if cell == 4:
                 # a margin in from the pinhole image's border: the lens moves the
@@ -430,10 +415,74 @@ class SimBoardPresenter:
                     best, best_reach = T, float(radii.max())
         if best is not None:
             return best
-        raise CalibrationError(
-            "board not found",
-            "the person holding the board found no pose where the Kinect sees enough of it",
-        )
+        raise _no_pose()
+
+    def _toward_pose(self, target_px: tuple[float, float], rng: np.random.Generator) -> np.ndarray:
+        """A pose whose seen corners (:meth:`_seen_corner_px`) come nearest the pixel
+        ``target_px``: the board's centre drawn within a third of the image of it (up
+        to :data:`FRONT_OVERHANG` past the border), the best of FRONT_CANDIDATES poses
+        that show FRONT_MIN_CORNERS corners."""
+        intr = self._kinect.intrinsics
+        tu, tv = (float(t) for t in target_px)
+        w, h = intr.width, intr.height
+        span_u = (max(tu - w / 3, -FRONT_OVERHANG * w), min(tu + w / 3, (1 + FRONT_OVERHANG) * w))
+        span_v = (max(tv - h / 3, -FRONT_OVERHANG * h), min(tv + h / 3, (1 + FRONT_OVERHANG) * h))
+        best, best_gap, found = None, np.inf, 0
+        for attempt in range(3000):
+            if best is not None and (found >= FRONT_CANDIDATES or attempt >= 1500):
+                return best
+            u, v = rng.uniform(*span_u), rng.uniform(*span_v)
+            T = self._held_at(u, v, v > 2 * h / 3, attempt, rng)
+            if T is None:
+                continue
+            uv = self._seen_corner_px(T)
+            if len(uv) >= FRONT_MIN_CORNERS:
+                found += 1
+                gap = float(np.min(np.hypot(uv[:, 0] - tu, uv[:, 1] - tv)))
+                if gap < best_gap:
+                    best, best_gap = T, gap
+        if best is not None:
+            return best
+        raise _no_pose()
+
+    def _held_at(
+        self, u: float, v: float, low_row: bool, attempt: int, rng: np.random.Generator
+    ) -> np.ndarray | None:
+        """A board pose drawn with its centre on the Kinect's pinhole ray through
+        ``(u, v)`` (0.6-1.0 m, nearer for the image's bottom row ``low_row`` or after 500
+        attempts), tilted and rolled, or laid low on the table for the bottom row on
+        even attempts; None where it would not stay above the table."""
+        intr = self._kinect.intrinsics
+        T_table_w = self._kinect.T_table_view
+        cam = T_table_w[:3, 3]
+        d_lo, d_hi = self.front_distance_m
+        if low_row or attempt >= 500:  # the image's bottom row meets the table early
+            d_lo = min(d_lo, FRONT_NEAR_M)
+        d = rng.uniform(d_lo, d_hi)
+        ray_k = np.array([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, 1.0])
+        ray = T_table_w[:3, :3] @ (ray_k / np.linalg.norm(ray_k))
+        centre = cam + d * ray
+        z = -ray  # the printed face toward the camera
+        x = T_table_w[:3, 0] - (T_table_w[:3, 0] @ z) * z
+        x /= np.linalg.norm(x)
+        R = np.column_stack([x, np.cross(z, x), z])
+        phi = rng.uniform(0, 2 * np.pi)
+        tilt = np.radians(rng.uniform(*self.front_tilt_deg))
+        if low_row and attempt % 2 == 0 and ray[2] < -0.1:
+            # the image's bottom row sees the table close by, where no board held up
+            # fits: the person lays the board nearly flat a few cm above the table
+            # (seen 30-45 deg off its normal from the Kinect on the default rig)
+            centre = cam + ray * ((rng.uniform(*FRONT_LOW_HEIGHT_M) - cam[2]) / ray[2])
+            z = np.array([0.0, 0.0, 1.0])
+            x = T_table_w[:3, 0] - (T_table_w[:3, 0] @ z) * z
+            x /= np.linalg.norm(x)
+            R = np.column_stack([x, np.cross(z, x), z])
+            tilt = np.radians(rng.uniform(0.0, 10.0))
+        axis = R @ np.array([np.cos(phi), np.sin(phi), 0.0])
+        roll = np.radians(rng.uniform(-20.0, 20.0))
+        R = _rotation_about(axis, tilt) @ R @ _rotation_about([0, 0, 1], roll)
+        T = make_T(R, centre)
+        return T if self._above_table(T) else None
 
     def _back_pose(
         self, index: int, count: int, box_px: tuple[float, ...], rng: np.random.Generator
@@ -495,6 +544,13 @@ class SimBoardPresenter:
             "the person holding the board found no pose where the Kinect sees its back "
             "under the projected pattern",
         )
+
+
+def _no_pose() -> CalibrationError:
+    return CalibrationError(
+        "board not found",
+        "the person holding the board found no pose where the Kinect sees enough of it",
+    )
 
 
 def hand_eye_candidate_poses(rig: object, count: int = 30, seed: int = 0) -> list[np.ndarray]:

@@ -7,9 +7,10 @@ printed ChArUco board (a :class:`~camproj.rig.board.BoardPresenter`), and return
 
 1. **Kinect RGB intrinsics** (seed Sec. 3.1, the Matlab toolbox's method in OpenCV):
    the board at ``views`` varied poses, projector blanked, seen whole or in part, then
-   up to :data:`COVER_VIEWS` planned views aimed at the cells of a :data:`COVER_GRID`
-   over the image where no corner was detected (the image's corners first: the fitted
-   distortion is extrapolated there, issue 13); the corners its markers name
+   up to :data:`COVER_VIEWS` planned views aimed at the cells of a
+   :data:`COVER_GRID` over the image where no corner was detected (the image's corners
+   first: the fitted distortion is extrapolated there, issue 13); the corners its
+   markers name (one of a corner's two is enough)
    (:func:`find_charuco`: ``cv2.aruco.CharucoDetector``, each corner refined as a
    saddle point), ``calibrateCamera`` (radial k1, k2, or the full Brown–Conrady k1,
    k2, p1, p2, k3 where it fits clearly better); then, since the camera is an RGB-D
@@ -68,7 +69,8 @@ OFF_PLANE_M = 0.008  # a projected corner this far off its board's plane is not 
 # inner-corner counts sum to an odd number so the board's two ends differ in colour
 # the board views' coverage of the Kinect's image (issue 13): cells of this grid
 # (columns, rows) that no detected corner fell in get a planned view each, at most
-# COVER_VIEWS, farthest from the image's centre first
+# COVER_VIEWS, farthest from the image's centre first (docs/rig.md, "Corners kept by
+# one marker")
 COVER_GRID = (16, 12)
 COVER_VIEWS = 6
 
@@ -143,6 +145,7 @@ class _Procedure:
         self.K: np.ndarray | None = None
         self.dist: np.ndarray | None = None
         self.kinect_info: dict = {}
+        self.projected_frames: list[int] = []  # frames each projected board needed
         self.depth_refinement = True
 
     def capture(self, bitmap: np.ndarray | None = None) -> RGBDFrame:
@@ -232,6 +235,7 @@ class _Procedure:
                 "kinect_views": n_views,
                 "kinect": self.kinect_info,
                 "board_back_views": self.back_views,
+                "projected_frames": self.projected_frames,
                 "table_points": int(len(X_t)),
                 "board_back_points": int(sum(len(x) for x in X_b)),
                 "table_plane_rms_mm": float(np.sqrt(np.mean(res**2)) * 1000.0),
@@ -401,18 +405,26 @@ class _Procedure:
         the frame that showed it.
 
         Where the board is not found in one frame, the scene standing still, another
-        frame is taken and the ratio image made from the mean of the pattern's frames so
-        far (its noise falls as 1/sqrt(n)), up to :data:`PROJECTED_FRAMES` frames: on the
-        board's back, lit at a slant, white minus black is only about 20-40 DN and one
-        frame's noise can break the detector (the tests' 8-view calibration on board
-        seed 0 failed so)."""
+        black, white and pattern frame are taken and the ratio image made from the
+        means of each so far (its noise falls as 1/sqrt(n)), up to
+        :data:`PROJECTED_FRAMES` of each: on the board's back, lit at a slant, white
+        minus black is only about 20-40 DN and one frame's noise can break the detector
+        (the tests' 8-view calibration on board seed 0 failed so; with the pattern's
+        frames alone averaged, the black and white frames' noise in the ratio's
+        denominator still broke it on board seeds 5 and 7 with issue 13's planned
+        views, docs/rig.md)."""
         frames: list[RGBDFrame] = []
+        blacks, whites = [black], [white]
         corners = None
         while corners is None and len(frames) < PROJECTED_FRAMES:
+            if frames:
+                blacks.append(self.capture())
+                whites.append(self.capture(patterns.white(self.pintr)))
             frames.append(self.capture(bitmap))
             mean_rgb = np.mean([f.rgb.astype(np.float32) for f in frames], axis=0)
-            ratio = ratio_image(mean_rgb, black.rgb, white.rgb)
+            ratio = ratio_image(mean_rgb, _mean_rgb(blacks), _mean_rgb(whites))
             corners = find_chessboard(ratio, size)
+        self.projected_frames.append(len(frames))
         shown = frames[-1]
         if corners is None:
             self.diagnose(black, white, shown, where)
@@ -490,3 +502,10 @@ def cell_centre_px(
 ) -> tuple[float, float]:
     """The pixel at the centre of ``cell`` = ``(column, row)`` of ``grid``."""
     return ((cell[0] + 0.5) * width / grid[0], (cell[1] + 0.5) * height / grid[1])
+
+
+def _mean_rgb(frames: list[RGBDFrame]) -> np.ndarray:
+    """The mean colour image of ``frames`` (float32; a single frame's image as it is)."""
+    if len(frames) == 1:
+        return frames[0].rgb
+    return np.mean([f.rgb.astype(np.float32) for f in frames], axis=0)

@@ -65,8 +65,6 @@ DARK_MEAN = 12.0  # mean grey of the camera image below which the scene is too d
 LIT_MIN_FRACTION = 0.01  # less of the image lit than this: the projector is blocked
 PROJECTED_FRAMES = 3  # frames of a projected checkerboard averaged at most to find it
 OFF_PLANE_M = 0.008  # a projected corner this far off its board's plane is not on it
-# the projected checkerboards on the table: (inner corners, square px, centre px); their
-# inner-corner counts sum to an odd number so the board's two ends differ in colour
 # the board views' coverage of the Kinect's image (issue 13): cells of this grid
 # (columns, rows) that no detected corner fell in get a planned view each, at most
 # COVER_VIEWS, farthest from the image's centre first (docs/rig.md, "Corners kept by
@@ -74,6 +72,8 @@ OFF_PLANE_M = 0.008  # a projected corner this far off its board's plane is not 
 COVER_GRID = (16, 12)
 COVER_VIEWS = 6
 
+# the projected checkerboards on the table: (inner corners, square px, centre px); their
+# inner-corner counts sum to an odd number so the board's two ends differ in colour
 TABLE_PATTERNS = (
     ((9, 6), 64, None),
     ((8, 5), 40, (300.0, 200.0)),

@@ -12,8 +12,10 @@ import pytest
 from camproj.app import coersu as ac
 from camproj.cli import main
 from camproj.coersu import geometry as geo
+from camproj.coersu import recognition as rec
 from camproj.coersu.pick import ArmTool, PickParams, touch_down
 from camproj.coersu.segmentation import TUNED_PARAMS
+from camproj.errors import InputError
 from camproj.sim.coersu_rig import CoersuSimRig
 
 FAST = [("cucumber", (0.02, 0.06), 35.0), ("egg", (-0.18, 0.10), 0.0)]
@@ -22,6 +24,31 @@ FAST = [("cucumber", (0.02, 0.06), 35.0), ("egg", (-0.18, 0.10), 0.0)]
 @pytest.fixture(scope="module")
 def store():
     return ac.train_prototypes(TUNED_PARAMS, names=["cucumber", "egg"], poses=3)
+
+
+def test_the_pick_trains_the_studies_default_features(store):
+    assert store.feature_names == rec.FEATURE_SETS[rec.DEFAULT_FEATURE_SET] == rec.FEATURES_WIDTH
+
+
+def test_cli_refuses_prototypes_of_another_feature_set(tmp_path, capsys):
+    """A store of the seed's seven, given to classify and pick (default: the width set),
+    exits 2 naming ``features``; the same file with ``--coersu-features seed`` loads."""
+    rng = np.random.default_rng(0)
+    path = tmp_path / "seed7.json"
+    rec.train([(n, rng.random(7)) for n in ("egg", "kiwi", "egg")], features=rec.FEATURES).save(
+        path
+    )
+    assert json.loads(path.read_text())["feature_set"] == "seed"
+    for action in ("classify", "pick"):
+        rc = main(["coersu", action, "--out", str(tmp_path / "o"), "--prototypes", str(path)])
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and "features" in err and "'seed'" in err and len(err.splitlines()) == 1
+    assert ac.load_store(str(path), TUNED_PARAMS, "seed").feature_names == rec.FEATURES
+    # a file whose recorded set does not name its columns is refused naming that field
+    d = json.loads(path.read_text())
+    d["feature_set"] = "width"
+    with pytest.raises(InputError, match="feature_set"):
+        rec.PrototypeStore.from_dict(d)
 
 
 def test_end_to_end_pick(tmp_path, store):

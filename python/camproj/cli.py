@@ -188,6 +188,7 @@ def _coersu_trials(args: argparse.Namespace) -> int:
     """The COERSU studies (seed 002) on the runner (trials/coersu_studies.py): resumable
     rows in ``DIR/trials.db``; ``--repeats`` is the pick study's seeds per level."""
     from camproj.app.coersu import TUNED_PARAMS
+    from camproj.coersu.feature_sets import DEFAULT_FEATURE_SET
     from camproj.trials import coersu_studies as cs
     from camproj.trials.report import study_markdown
     from camproj.trials.runner import run
@@ -198,9 +199,10 @@ def _coersu_trials(args: argparse.Namespace) -> int:
     build = {"coersu-recognition": cs.recognition_study, "coersu-pose": cs.pose_study}
     if args.study == "coersu-pick":
         plan = getattr(args, "coersu_pick_plan", "full")
-        study = cs.pick_study(out, dict(TUNED_PARAMS), args.seed, seeds=args.repeats, plan=plan)
+        feats = getattr(args, "coersu_features", DEFAULT_FEATURE_SET)
+        study = cs.pick_study(out, dict(TUNED_PARAMS), args.seed, args.repeats, plan, feats)
     else:
-        feats = getattr(args, "coersu_features", "width")
+        feats = getattr(args, "coersu_features", DEFAULT_FEATURE_SET)
         study = build[args.study](out, dict(TUNED_PARAMS), args.seed, features=feats)
     if args.limit is not None:
         study.specs = study.specs[: args.limit]
@@ -423,7 +425,7 @@ def cmd_coersu(args: argparse.Namespace) -> int:
     params = ac.load_params(args.params)
     if args.action == "train":
         out.mkdir(parents=True, exist_ok=True)
-        store = ac.train_prototypes(params, seed=args.seed)
+        store = ac.train_prototypes(params, seed=args.seed, features=args.coersu_features)
         store.save(out / "prototypes.json")
         print(f"wrote {out / 'prototypes.json'} ({len(store.names)} prototypes)")
         return 0
@@ -432,7 +434,7 @@ def cmd_coersu(args: argparse.Namespace) -> int:
     err = ac.parse_camera_error(args.camera_error)
     if args.action == "pick":
         target = ac.parse_target(args.target)
-    store = ac.load_store(args.prototypes, params)
+    store = ac.load_store(args.prototypes, params, args.coersu_features)
     if args.action == "classify":
         res = ac.classify_scene(scene, out, store, params, err, args.seed, rerun=args.rerun)
         for o in res["objects"]:
@@ -466,6 +468,8 @@ def cmd_g2f(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from camproj.coersu.feature_sets import DEFAULT_FEATURE_SET, FEATURE_SETS
+
     p = argparse.ArgumentParser(
         prog="camproj",
         description="RGB-D camera-projector feedback and SIPVS grasping on a simulated rig.",
@@ -618,10 +622,11 @@ def build_parser() -> argparse.ArgumentParser:
         "all, or comma-separated names [single: the 20 default; multi: the library]",
     )
     tr.add_argument("--seed", type=int, default=0, help="study seed [0]")
-    tr.add_argument("--coersu-features", choices=["width", "extended", "seed"], default="width",
-                    help="coersu-recognition/-pose: the seed's 7 features, solidity, Hu's phi3 and "
-                    "the head's width ratio (width), the same without the ratio (extended), or "
-                    "seed 002's 7 alone (seed) [width]")  # fmt: skip
+    tr.add_argument("--coersu-features", choices=list(FEATURE_SETS), default=DEFAULT_FEATURE_SET,
+                    help="coersu-recognition/-pose/-pick: the seed's 7 features, solidity, Hu's "
+                    "phi3 and the head's width ratio (width), the same without the ratio "
+                    "(extended), or seed 002's 7 alone (seed) "
+                    f"[{DEFAULT_FEATURE_SET}]")  # fmt: skip
     tr.add_argument("--coersu-pick-plan", choices=["full", "rvs5"], default="full",
                     help="coersu-pick: every level, mode and verification (full), or only "
                     "the relative-servoing picks up to 5 cm / 5 degrees, distinct (rvs5) "
@@ -709,6 +714,12 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--gens", type=int, default=30, help="tune: generations [30]")
     cs.add_argument("--images", type=int, default=10, help="tune: ground-truth views [10]")
     cs.add_argument("--seed", type=int, default=0, help="seed (tuner, camera error) [0]")
+    cs.add_argument("--coersu-features", "--features", dest="coersu_features",
+                    choices=list(FEATURE_SETS), default=DEFAULT_FEATURE_SET,
+                    help="train: the features of the prototypes; classify, pick: those the "
+                    "--prototypes must hold: width (the seed's 7, solidity, Hu's phi3, the "
+                    "head's width ratio), extended (without the ratio) or seed (seed 002's 7) "
+                    f"[{DEFAULT_FEATURE_SET}]")  # fmt: skip
     _rerun_arg(cs, "classify or pick")
     cs.set_defaults(func=cmd_coersu)
 

@@ -52,11 +52,19 @@ def coarse_camera(
 
 
 def train_prototypes(
-    seg_params: dict, seed: int = 0, poses: int = 5, names: list | None = None
+    seg_params: dict,
+    seed: int = 0,
+    poses: int = 5,
+    names: list | None = None,
+    features: str = rec.DEFAULT_FEATURE_SET,
 ) -> rec.PrototypeStore:
     """The 5-NN prototypes (Sec. 3.2): each object alone on the table at ``poses``
-    seeded poses, seen by the rig's own camera, its largest region's features; the
-    feature weights fitted on them by leave-one-out."""
+    seeded poses, seen by the rig's own camera, its largest region's ``features`` (a
+    :data:`camproj.coersu.recognition.FEATURE_SETS` key; ``"seed"`` for seed 002's
+    seven); the feature weights fitted on them by leave-one-out."""
+    if features not in rec.FEATURE_SETS:
+        raise InputError("features", f"expected one of {list(rec.FEATURE_SETS)}, got {features!r}")
+    cols = rec.FEATURE_SETS[features]
     rng = np.random.default_rng([seed, 31])
     samples = []
     with CoersuSimRig([], seed=seed) as rig:
@@ -64,10 +72,10 @@ def train_prototypes(
             for _ in range(poses):
                 xy = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.2, 0.2)))
                 rig.set_objects([(name, xy, float(rng.uniform(-180, 180)))])
-                f = largest_object_features(rig.kinect.capture().rgb, seg_params)
+                f = largest_object_features(rig.kinect.capture().rgb, seg_params, cols)
                 if f is not None:
                     samples.append((name, f))
-    store = rec.train(samples)
+    store = rec.train(samples, features=cols)
     store.weights = rec.fit_weights(store)
     return store
 
@@ -108,8 +116,16 @@ def load_params(path: str | None) -> dict:
     return {k: p[k] for k in TUNED_PARAMS}
 
 
-def load_store(path: str | None, seg_params: dict) -> rec.PrototypeStore:
-    return train_prototypes(seg_params) if path is None else rec.PrototypeStore.load(path)
+def load_store(
+    path: str | None, seg_params: dict, features: str = rec.DEFAULT_FEATURE_SET
+) -> rec.PrototypeStore:
+    """The prototypes of ``train`` at ``path`` (InputError naming ``features`` when they
+    hold another set than ``features``), or, without a path, trained now with it."""
+    if path is None:
+        return train_prototypes(seg_params, features=features)
+    store = rec.PrototypeStore.load(path)
+    rec.check_feature_set(store, features, str(path))
+    return store
 
 
 def classify_scene(

@@ -26,7 +26,9 @@ at one end (a larger phi3). The fifth pass adds :func:`head_width_ratio`
 its Eq. 7 axis over the handle's, about 2.2-3 for the spoon's bowl and 1.7-2.1 for the
 fork's head in the segmented views. The seed's seven-feature classifier and the
 nine-feature set stay selectable (``features=FEATURES``, ``FEATURES_EXTENDED``); a store
-records which set it holds.
+records which set it holds (``feature_set``, a :data:`FEATURE_SETS` key, and the
+``features`` names), and :func:`check_feature_set` refuses one of another set. The
+default of every user-facing entry is :data:`DEFAULT_FEATURE_SET`.
 
 References
 ----------
@@ -48,14 +50,17 @@ import cv2
 import numpy as np
 
 from camproj import _core
+from camproj.coersu.feature_sets import (  # noqa: F401  (re-exported)
+    DEFAULT_FEATURE_SET,
+    FEATURE_SETS,
+    FEATURES,
+    FEATURES_EXTENDED,
+    FEATURES_WIDTH,
+)
 from camproj.errors import InputError
 
-FEATURES = ("perimeter_px", "area_px", "A", "B", "mean_r", "mean_g", "mean_b")
 _MOMENT_COL = {"perimeter_px": 12, "area_px": 13, "A": 9, "B": 10, "mean_r": 14, "mean_g": 15}
 _MOMENT_COL["mean_b"] = 16
-FEATURES_EXTENDED = FEATURES + ("solidity", "phi3")  # ours, beyond seed 002 (issue 15)
-FEATURES_WIDTH = FEATURES_EXTENDED + ("head_width_ratio",)  # ours, issue 15's fifth pass
-FEATURE_SETS = {"seed": FEATURES, "extended": FEATURES_EXTENDED, "width": FEATURES_WIDTH}
 K_NEIGHBOURS = 5
 STORE_VERSION = 1
 
@@ -281,6 +286,7 @@ class PrototypeStore:
     def to_dict(self) -> dict:
         return {
             "version": STORE_VERSION,
+            "feature_set": feature_set_name(self.feature_names),
             "features": list(self.feature_names),
             "weights": self.weights.tolist(),
             "range_min": self.range_min.tolist(),
@@ -307,6 +313,9 @@ class PrototypeStore:
             raise InputError("features", f"expected one of {sets}", source)
         fnames = tuple(d["features"])
         nf = len(fnames)
+        named = d.get("feature_set", feature_set_name(fnames))  # absent in older stores
+        if named not in FEATURE_SETS or FEATURE_SETS[named] != fnames:
+            raise InputError("feature_set", f"{named!r} does not name the features listed", source)
 
         def vec(key: str) -> np.ndarray:
             v = d.get(key)
@@ -342,6 +351,30 @@ class PrototypeStore:
         except json.JSONDecodeError as exc:
             raise InputError("json", f"not valid JSON: {exc.msg}", source) from exc
         return PrototypeStore.from_dict(d, source)
+
+
+def feature_set_name(feature_names: Sequence[str]) -> str:
+    """The :data:`FEATURE_SETS` key of ``feature_names`` (a store's columns)."""
+    for k, v in FEATURE_SETS.items():
+        if tuple(feature_names) == v:
+            return k
+    raise ValueError(f"features: {list(feature_names)} is none of {list(FEATURE_SETS)}")
+
+
+def check_feature_set(store: PrototypeStore, features: str, source: str | None = None) -> None:
+    """Raise :class:`InputError` naming ``features`` when ``store`` was trained with
+    another feature set than ``features`` (a :data:`FEATURE_SETS` key): its distances
+    would compare other columns than the scene's."""
+    if features not in FEATURE_SETS:
+        raise InputError("features", f"expected one of {list(FEATURE_SETS)}, got {features!r}")
+    held = feature_set_name(store.feature_names)
+    if held != features:
+        raise InputError(
+            "features",
+            f"the prototypes were trained with the {held!r} feature set, not {features!r}"
+            f" (train again, or pass --coersu-features {held})",
+            source,
+        )
 
 
 def loo_accuracy(store: PrototypeStore, weights: np.ndarray, k: int = K_NEIGHBOURS) -> float:

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from camproj.coersu.feature_sets import DEFAULT_FEATURE_SET
 from camproj.trials.runner import Study, TrialSpec, WorkerState
 
 ELONGATED = ("banana", "cucumber", "eggplant", "spoon", "fork", "knife")
@@ -91,7 +92,7 @@ def render_view(world: object, name: str, xy: tuple, yaw: float, light_seed: int
     return rgb, co.object_truth(world)[0]
 
 
-def train_store(out: Path, params: dict, seed: int, features: str = "width") -> Path:
+def train_store(out: Path, params: dict, seed: int, features: str = DEFAULT_FEATURE_SET) -> Path:
     """``out/prototypes-views.json``: 5 poses of each object, pose k under lighting
     1000 + 10 seed + k (made once per folder; a resumed study reads it, and refuses it
     when it holds another feature set than ``features``: ``"width"``, the seed's seven and
@@ -188,7 +189,7 @@ def recognition_study(
     lights: int = 3,
     name: str = "coersu-recognition",
     objects: tuple | None = None,
-    features: str = "width",
+    features: str = DEFAULT_FEATURE_SET,
 ) -> Study:
     """``features``: ``"width"`` (the seed's seven, the solidity, phi3 and the head's width
     ratio, issue 15), ``"extended"`` (the same without the ratio) or ``"seed"`` (seed
@@ -211,7 +212,12 @@ def recognition_study(
 
 
 def pose_study(
-    out: Path, params: dict, seed: int, poses: int = 20, lights: int = 3, features: str = "width"
+    out: Path,
+    params: dict,
+    seed: int,
+    poses: int = 20,
+    lights: int = 3,
+    features: str = DEFAULT_FEATURE_SET,
 ) -> Study:
     return recognition_study(out, params, seed, poses, lights, "coersu-pose", ELONGATED, features)
 
@@ -328,13 +334,26 @@ def pick_trial(state: WorkerState, spec: TrialSpec) -> dict:
     }
 
 
-def pick_study(out: Path, params: dict, seed: int, seeds: int = 2, plan: str = "full") -> Study:
+def pick_study(
+    out: Path,
+    params: dict,
+    seed: int,
+    seeds: int = 2,
+    plan: str = "full",
+    features: str = DEFAULT_FEATURE_SET,
+) -> Study:
+    """``features``: the prototypes' set (as for :func:`recognition_study`); a resumed
+    folder whose ``prototypes-rig.json`` holds another set is refused (InputError
+    naming ``features``)."""
     from camproj.app import coersu as ac
+    from camproj.coersu import recognition as rec
 
     path = Path(out) / "prototypes-rig.json"  # through the rig's own camera
-    if not path.is_file():
+    if path.is_file():
+        rec.check_feature_set(rec.PrototypeStore.load(path), features, str(path))
+    else:
         path.parent.mkdir(parents=True, exist_ok=True)
-        ac.train_prototypes(params).save(path)
+        ac.train_prototypes(params, features=features).save(path)
     ctx = {
         "prototypes": str(path.resolve()),
         "prototypes_sha1": _sha1(path),

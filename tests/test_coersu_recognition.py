@@ -157,7 +157,13 @@ def test_extended_features_and_store(tmp_path):
     assert t.feature_names == rec.FEATURES_EXTENDED
     np.testing.assert_array_equal(t.features, s.features)
     d = s.to_dict()
+    assert d["feature_set"] == "extended"
     d["features"] = list(rec.FEATURES)  # 7 names over 9 columns
+    (tmp_path / "bad.json").write_text(json.dumps(d))
+    with pytest.raises(InputError) as e:  # the recorded set does not name the 7
+        rec.PrototypeStore.load(tmp_path / "bad.json")
+    assert e.value.field == "feature_set"
+    d["feature_set"] = "seed"
     (tmp_path / "bad.json").write_text(json.dumps(d))
     with pytest.raises(InputError) as e:
         rec.PrototypeStore.load(tmp_path / "bad.json")

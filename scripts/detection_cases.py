@@ -96,6 +96,11 @@ def score(args: argparse.Namespace) -> None:
     if "colour_split" in over:  # a JSON object of ColourSplitParams fields, or null
         cs = over["colour_split"]
         over["colour_split"] = None if cs is None else ColourSplitParams(**cs)
+    if "occlusion" in over:  # a JSON object of OcclusionParams fields, or null
+        from camproj.perception.occlusion import OcclusionParams
+
+        oc = over["occlusion"]
+        over["occlusion"] = None if oc is None else OcclusionParams(**oc)
     params = DetectionParams(**over)
     plane = TableCoords(inv_T(cal.T_w_table))
     from camproj.sim.families import DISTRACTOR_NAMES

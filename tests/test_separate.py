@@ -95,6 +95,26 @@ def test_pieces_cut_apart_by_a_nearer_object_are_merged(impl):
 
 
 @pytest.mark.parametrize("impl", IMPLS)
+def test_pieces_merged_where_the_nearer_object_s_edge_has_no_depth(impl):
+    """The Kinect leaves no depth along a nearer object's outline (its shadow, mixed
+    pixels): samples of the gap that land there tell nothing and are not counted, so the
+    box cut in two by the cylinder is still one object (issue #14's fifth pass)."""
+    import cv2
+
+    sc = _scene(CUT)
+    cyl = (sc.ids == 4).astype(np.uint8)
+    # no depth in a band 15 px wide inside its outline: most of the gap's samples land there
+    edge = cyl.astype(bool) & ~cv2.erode(cyl, np.ones((31, 31), np.uint8)).astype(bool)
+    depth = sc.depth_m.copy()
+    depth[edge] = 0.0
+    labels = _one_region(sc, [0, 1])
+    labels[edge] = 0
+    out, m = IMPLS[impl](depth, sc.K, sc.plane, labels, 1)
+    assert m == 2
+    assert sorted(i for i, _ in _purity(sc, out, m)) == [3, 4]
+
+
+@pytest.mark.parametrize("impl", IMPLS)
 def test_a_bridge_at_a_corner_is_split(impl):
     sc = _scene(CORNER)
     labels = _one_region(sc, [0, 1])

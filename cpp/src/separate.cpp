@@ -292,7 +292,9 @@ int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
           }
         }
         const double dc = std::sqrt(static_cast<double>(best));
-        const int K = static_cast<int>(std::ceil(dc)) - 1;
+        // at least one sample: pieces whose closest cells touch (D = 1) have no gap on
+        // the grid, but the point between them may still lie behind a third object
+        const int K = std::max(static_cast<int>(std::ceil(dc)) - 1, 1);
         const double htop = std::min(top[qa], top[qb]);
         int total = 0, hidden = 0, free = 0;
         for (int kk = 1; kk <= K; ++kk) {
@@ -307,7 +309,6 @@ int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
             const double X0 = ps * e1(0) + pt * e2(0) + pn * nrm(0);
             const double X1 = ps * e1(1) + pt * e2(1) + pn * nrm(1);
             const double X2 = ps * e1(2) + pt * e2(2) + pn * nrm(2);
-            ++total;
             if (!(X2 > 0.0)) continue;
             const double uf = std::floor(k.fx * X0 / X2 + k.cx + 0.5);
             const double vf = std::floor(k.fy * X1 / X2 + k.cy + 0.5);
@@ -319,6 +320,7 @@ int separate_regions(const ConstFMap& depth_m, const Eigen::Matrix3d& K,
                 static_cast<std::int64_t>(vf) * W + static_cast<std::int64_t>(uf);
             const float zm = depth[px];
             if (!cloud::detail::valid_depth(zm)) continue;
+            ++total;  // a sample with a measured depth: one with none tells nothing
             const double zd = static_cast<double>(zm);
             if (zd > X2 + params.depth_margin_m) {
               ++free;  // the camera sees past this point: the space is empty

@@ -44,7 +44,9 @@
 // any input regions: the nearer object may cut the region too), with top heights (the largest h of
 // their points) within merge_height_m of each other, are tested along the segment joining the
 // centres of their closest pair of cells (ca, cb, squared cell distance D², the first pair in the
-// (A cells sorted by (i, j), B cells likewise) order on ties): K = ceil(D) - 1 samples at
+// (A cells sorted by (i, j), B cells likewise) order on ties): K = max(ceil(D) - 1, 1)
+// samples (one where the closest cells touch: no gap on the grid, yet the point between
+// them may lie behind a third object, a thin object cut in two by one in front) at
 // ca + 0.5 + (cb - ca) k / (K + 1), k = 1..K (cell units, times cell_m), each at the
 // heights htop * {1, 2, 3} / 4, htop = the smaller top. Each sample X (camera frame:
 // s e1 + t e2 + (h - d) N_π) is projected to the pixel (floor(fx X0 / X2 + cx + 0.5),

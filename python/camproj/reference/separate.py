@@ -214,7 +214,7 @@ def _hidden_gap(
     d2 = ((ca_cells[:, None, :] - cb_cells[None, :, :]) ** 2).sum(axis=2)
     a, b = np.unravel_index(int(np.argmin(d2)), d2.shape)  # first minimum, (a, b) order
     ca, cb = ca_cells[a], cb_cells[b]
-    K = int(np.ceil(np.sqrt(float(d2[a, b])))) - 1
+    K = max(int(np.ceil(np.sqrt(float(d2[a, b])))) - 1, 1)  # one sample where cells touch
     total = hidden = free = 0
     for kk in range(1, K + 1):
         f = kk / (K + 1)
@@ -224,7 +224,6 @@ def _hidden_gap(
             hh = htop * lv / 4.0
             ps, pt, pn = si * cell_m, sj * cell_m, hh - plane[3]
             X = [ps * e1[r] + pt * e2[r] + pn * nrm[r] for r in range(3)]
-            total += 1
             if not X[2] > 0:
                 continue
             uf = np.floor(fx * X[0] / X[2] + cx + 0.5)
@@ -234,6 +233,7 @@ def _hidden_gap(
             zm = depth_m[int(vf), int(uf)]
             if not _valid(zm):
                 continue
+            total += 1  # a sample with a measured depth: one with none tells nothing
             if float(zm) > X[2] + margin:
                 free += 1
             elif float(zm) < X[2] - margin:

@@ -11,7 +11,7 @@ from camproj.frames import inv_T, look_at, make_T, rotation_angle_deg
 from camproj.scenes import default_scene_path
 from camproj.servo.dots import snap_to_dots
 from camproj.servo.loop import approach_start, servo_to_goal
-from camproj.servo.motion import ArmMotion
+from camproj.servo.motion import ArmMotion, within_rate_limits
 from camproj.servo.params import DEFAULT
 from camproj.servo.pose import PoseEstimator
 from camproj.sim.scene import load_scene
@@ -26,6 +26,21 @@ def _dots(px, shape=(480, 640), sigma=2.5):
     for x, y in px:
         img += 200 * np.exp(-((xs - x) ** 2 + (ys - y) ** 2) / (2 * sigma**2))
     return np.clip(img + 30, 0, 255).astype(np.uint8)
+
+
+def test_joint_rates_over_their_limits_are_scaled_as_a_whole_not_clipped_per_joint():
+    vmax = np.array([2.175] * 4 + [2.61] * 3)
+    inside = np.array([0.5, -1.0, 0.2, 2.0, -2.5, 0.0, 1.0])
+    np.testing.assert_array_equal(within_rate_limits(inside, vmax), inside)
+    # a hand turn about the tool point: large, opposite rates on several joints
+    over = np.array([4.0, -1.0, 0.5, -6.0, 3.0, 0.2, 5.2])
+    sent = within_rate_limits(over, vmax)
+    assert np.max(np.abs(sent) / vmax) == pytest.approx(1.0)
+    # the same direction (clipping each joint would have changed it)
+    cos = sent @ over / (np.linalg.norm(sent) * np.linalg.norm(over))
+    assert cos == pytest.approx(1.0)
+    clipped = np.clip(over, -vmax, vmax)
+    assert clipped @ over / (np.linalg.norm(clipped) * np.linalg.norm(over)) < 0.99
 
 
 def test_snap_to_dots_finds_the_dot_centres():

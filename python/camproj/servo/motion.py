@@ -14,6 +14,20 @@ from camproj.servo.params import DEFAULT, GraspParams
 from camproj.servo.safety import FaultMonitor
 
 
+def within_rate_limits(qdot: np.ndarray, vmax_rad_s: np.ndarray) -> np.ndarray:
+    """``qdot`` scaled down as a whole until every joint is within its rate limit.
+
+    Clipping each joint on its own changes the direction of the joint motion, so the tool
+    no longer moves as the controller planned: a servo command that turns the hand about
+    the tool point (first order: the tool still) came out as a swing of the tool at up to
+    1.07 m/s against a bounded 0.42 m/s (IBVS on a hard start, scene 53002). One common
+    factor keeps the direction and every bound computed from it (the tool speed, the
+    person's bound); the joint controllers clip what is left to their limits."""
+    q = np.asarray(qdot, dtype=float)
+    over = float(np.max(np.abs(q) / np.asarray(vmax_rad_s, dtype=float)))
+    return q / over if over > 1.0 else q
+
+
 class ArmMotion:
     """Camera or tool twists to joint velocities (damped least squares, null-space
     joint-limit avoidance), the tool's speed bounded everywhere and more within the
@@ -74,10 +88,10 @@ class ArmMotion:
         return q
 
     def _command(self, q_now: np.ndarray, qdot: np.ndarray, dt_s: float) -> None:
-        """Send joint rates ``qdot`` (clipped to the rate limits) for ``dt_s``, kept for
-        :meth:`_observe`; the encoder reading ``q_now`` is where they start."""
-        vmax = self.arm.max_velocity_rad_s
-        sent = np.clip(np.asarray(qdot, dtype=float), -vmax, vmax)
+        """Send joint rates ``qdot`` (scaled into the rate limits as a whole,
+        :func:`within_rate_limits`) for ``dt_s``, kept for :meth:`_observe`; the encoder
+        reading ``q_now`` is where they start."""
+        sent = within_rate_limits(qdot, self.arm.max_velocity_rad_s)
         self.monitor.commanded(sent * dt_s)
         self.arm.command_joint_velocities(sent, dt_s)
         self._sent = [*self._sent[-1:], (self.t_s + dt_s, np.asarray(q_now, dtype=float), sent)]

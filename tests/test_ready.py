@@ -532,7 +532,7 @@ def test_a_turn_is_taken_only_where_the_kinect_sees_the_turned_fingers_land_free
     by_footprints = [t for t in turns if ap.turn_fits(strip, t, open_m)
                      and not ap.top_blocked(strip, [cup_d], open_m, t)]  # fmt: skip
     assert by_footprints  # the footprints alone would turn the hand
-    assert all(ap.fingers_land(strip, depth, K, plane, open_m, t, labels) for t in by_footprints)
+    assert all(ap.landing_unclear(strip, depth, K, plane, open_m, t, labels) for t in by_footprints)
     got = ap.choose_approach(None, T, T, strip, [cup_d], plane, open_m, (depth, K, labels))
     assert got.kind == "refused" and "hand's body" in got.why
     block = (1, (-0.02, 0.02), (-0.015, 0.015), 0.03)
@@ -542,4 +542,4 @@ def test_a_turn_is_taken_only_where_the_kinect_sees_the_turned_fingers_land_free
     cup_d = _detected_box(2, T, (0.0, 0.11), (0.072, 0.072, 0.09))
     got = ap.choose_approach(None, T, T, whole, [cup_d], plane, open_m, (depth, K, labels))
     assert got.kind == "top" and got.turn_rad != 0.0
-    assert not ap.fingers_land(whole, depth, K, plane, open_m, got.turn_rad, labels)
+    assert not ap.landing_unclear(whole, depth, K, plane, open_m, got.turn_rad, labels)

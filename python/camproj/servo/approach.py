@@ -29,7 +29,7 @@ arrow the goal image is made for); what follows it may approach from the side:
   a 7 × 10 cm box has none (its span grows past the opening within 10°). In the clutter
   tuning scene 28000 the hand's body came down on a 9 cm cup beside a 3.5 cm sponge
   (refused, the sponge leaves no turn); round 4's held-out 50004 was the same refusal
-  beside a 9 cm cup. A turn also asks the Kinect's depth itself (:func:`fingers_land`):
+  beside a 9 cm cup. A turn also asks the Kinect's depth itself (:func:`landing_unclear`):
   the turned fingers' landing seen free, since a target detected too narrow looks
   turnable: in 28000 the sponge (70 mm wide) was detected 23 mm
   wide and 36 mm off its centre, the hand turned by −15° and the fingers closed 39 mm
@@ -162,7 +162,7 @@ LAND_SHARE = 0.25  # half of one finger's samples not seen free: the landing unc
 LAND_STEP_M = 0.004  # the samples' spacing over a finger's landing box
 
 
-def fingers_land(obj: DetectedObject, depth_m: np.ndarray, K: np.ndarray, plane_w: np.ndarray,
+def landing_unclear(obj: DetectedObject, depth_m: np.ndarray, K: np.ndarray, plane_w: np.ndarray,
                  open_m: float, turn_rad: float = 0.0,
                  labels: np.ndarray | None = None) -> bool:  # fmt: skip
     """Whether the landing of the turned fingers is unclear: :func:`landing_unseen` at
@@ -305,14 +305,14 @@ def choose_approach(
     the object is tall enough and a side grasp has a clear corridor that the arm
     reaches; else ``refused`` (module docstring). The reasons are kept in ``why``.
     ``depth``: the Kinect's depth frame, its intrinsics and the detection's region image
-    ``(depth_m, K, labels)``, without which no turn is tried (:func:`fingers_land`)."""
+    ``(depth_m, K, labels)``, without which no turn is tried (:func:`landing_unclear`)."""
     blocked = top_blocked(obj, others, open_m)
     if not blocked:
         return Approach("top", why="top-down fingers, hand and link 7 clear")
     for deg in TOP_TURNS_DEG if depth is not None else ():  # the smallest turn first
         turn = float(np.radians(deg))
         if (turn_fits(obj, turn, open_m) and not top_blocked(obj, others, open_m, turn)
-                and not fingers_land(obj, depth[0], depth[1], plane_w, open_m, turn,
+                and not landing_unclear(obj, depth[0], depth[1], plane_w, open_m, turn,
                                      depth[2])):  # fmt: skip
             return Approach("top", why=f"top-down, the hand turned by {deg:+.0f}°: untouched, "
                             f"{blocked}", turn_rad=turn)  # fmt: skip

@@ -163,8 +163,8 @@ LAND_STEP_M = 0.004  # the samples' spacing over a finger's landing box
 
 
 def landing_unclear(obj: DetectedObject, depth_m: np.ndarray, K: np.ndarray, plane_w: np.ndarray,
-                 open_m: float, turn_rad: float = 0.0,
-                 labels: np.ndarray | None = None) -> bool:  # fmt: skip
+                    open_m: float, turn_rad: float = 0.0,
+                    labels: np.ndarray | None = None) -> bool:  # fmt: skip
     """Whether the landing of the turned fingers is unclear: :func:`landing_unseen` at
     least ``LAND_SHARE``."""
     return landing_unseen(obj, depth_m, K, plane_w, open_m, turn_rad, labels) >= LAND_SHARE

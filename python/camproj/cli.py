@@ -197,12 +197,11 @@ def _coersu_trials(args: argparse.Namespace) -> int:
     if args.repeats < 1:
         raise InputError("--repeats", f"must be 1 or more, got {args.repeats}")
     build = {"coersu-recognition": cs.recognition_study, "coersu-pose": cs.pose_study}
+    feats = getattr(args, "coersu_features", DEFAULT_FEATURE_SET)
     if args.study == "coersu-pick":
         plan = getattr(args, "coersu_pick_plan", "full")
-        feats = getattr(args, "coersu_features", DEFAULT_FEATURE_SET)
         study = cs.pick_study(out, dict(TUNED_PARAMS), args.seed, args.repeats, plan, feats)
     else:
-        feats = getattr(args, "coersu_features", DEFAULT_FEATURE_SET)
         study = build[args.study](out, dict(TUNED_PARAMS), args.seed, features=feats)
     if args.limit is not None:
         study.specs = study.specs[: args.limit]

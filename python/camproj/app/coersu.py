@@ -62,9 +62,7 @@ def train_prototypes(
     seeded poses, seen by the rig's own camera, its largest region's ``features`` (a
     :data:`camproj.coersu.recognition.FEATURE_SETS` key; ``"seed"`` for seed 002's
     seven); the feature weights fitted on them by leave-one-out."""
-    if features not in rec.FEATURE_SETS:
-        raise InputError("features", f"expected one of {list(rec.FEATURE_SETS)}, got {features!r}")
-    cols = rec.FEATURE_SETS[features]
+    cols = rec.feature_columns(features)
     rng = np.random.default_rng([seed, 31])
     samples = []
     with CoersuSimRig([], seed=seed) as rig:
@@ -149,7 +147,9 @@ def classify_scene(
     objs = analyse_scene(rgb, seg_params, store)
     for o in objs:
         cl = o.pop("centre_line_px")
-        yaw = ori.table_yaw_deg(cam, np.array(o["centroid_px"]), o["theta_rad"], 0.02, 20.0, cl)
+        yaw = ori.table_yaw_deg(
+            cam, np.array(o["centroid_px"]), o["theta_rad"], 0.02, centre_line_px=cl
+        )
         o["image_angle_deg"] = float(np.degrees(o.pop("theta_rad")))
         o["table_yaw_deg"] = yaw
     res = {"scene": str(scene_file), "objects": objs}

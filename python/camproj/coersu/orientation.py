@@ -53,6 +53,23 @@ def principal_axis(moments_row: np.ndarray) -> tuple[np.ndarray, float]:
     return c, 0.5 * float(np.arctan2(2.0 * m[4], m[3] - m[5]))
 
 
+def mask_axis(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float, float] | None:
+    """(xs, ys, cx, cy, theta): a region's pixels, their centroid and the slope of its
+    Eq. 7 axis (radians, from its central second moments); None for an empty mask.
+
+    References
+    ----------
+    Seed 002, Sec. 3.6, Eq. 7.
+    """
+    ys, xs = np.nonzero(np.asarray(mask))
+    if xs.size == 0:
+        return None
+    cx, cy = float(xs.mean()), float(ys.mean())
+    x, y = xs - cx, ys - cy
+    th = 0.5 * float(np.arctan2(2.0 * (x * y).mean(), (x * x).mean() - (y * y).mean()))
+    return xs, ys, cx, cy, th
+
+
 def centre_line(mask: np.ndarray) -> np.ndarray:
     """(N, 3) rows (x px, y px, pixels) of a region's centre line: its pixels binned by
     their position along the Eq. 7 axis (one-pixel bins), each bin's centroid and count.
@@ -61,12 +78,11 @@ def centre_line(mask: np.ndarray) -> np.ndarray:
     ----------
     Seed 002, Sec. 3.6, Eq. 7 (the axis); the centre line is our extension (issue 15).
     """
-    ys, xs = np.nonzero(np.asarray(mask))
-    if xs.size == 0:
+    axis = mask_axis(mask)
+    if axis is None:
         return np.zeros((0, 3))
-    x, y = xs - xs.mean(), ys - ys.mean()
-    th = 0.5 * np.arctan2(2.0 * (x * y).mean(), (x * x).mean() - (y * y).mean())
-    along = x * np.cos(th) + y * np.sin(th)
+    xs, ys, cx, cy, th = axis
+    along = (xs - cx) * np.cos(th) + (ys - cy) * np.sin(th)
     k = np.floor(along - along.min()).astype(int)
     n = np.bincount(k).astype(float)
     keep = n > 0

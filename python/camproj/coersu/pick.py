@@ -347,7 +347,9 @@ def pick(
         R.target_px = c.tolist()
         h_c = z_surf + P.nominal_half_height_m
         cl = tgt["centre_line_px"]
-        yaw = ori.finger_yaw_deg(ori.table_yaw_deg(cam, c, tgt["theta_rad"], h_c, 20.0, cl))
+        yaw = ori.finger_yaw_deg(
+            ori.table_yaw_deg(cam, c, tgt["theta_rad"], h_c, centre_line_px=cl)
+        )
         R.finger_yaw_deg = yaw
         if attempt == 0:
             R.images.append(("frame 1: scene, target " + R.label, rgb0))

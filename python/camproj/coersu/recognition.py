@@ -57,6 +57,7 @@ from camproj.coersu.feature_sets import (  # noqa: F401  (re-exported)
     FEATURES_EXTENDED,
     FEATURES_WIDTH,
 )
+from camproj.coersu.orientation import mask_axis
 from camproj.errors import InputError
 
 _MOMENT_COL = {"perimeter_px": 12, "area_px": 13, "A": 9, "B": 10, "mean_r": 14, "mean_g": 15}
@@ -154,12 +155,11 @@ def width_profile(mask: np.ndarray) -> np.ndarray:
     Seed 002, Sec. 3.6, Eq. 7 (the axis) and Sec. 3.2 (features of the segmented
     region); the profile itself is our extension (issue 15).
     """
-    ys, xs = np.nonzero(np.asarray(mask))
-    if xs.size == 0:
+    axis = mask_axis(mask)
+    if axis is None:
         return np.zeros(0)
-    cx, cy = xs.mean(), ys.mean()
+    xs, ys, cx, cy, th = axis
     x, y = xs - cx, ys - cy
-    th = 0.5 * math.atan2(2.0 * float((x * y).mean()), float((x * x).mean() - (y * y).mean()))
     side = int(math.ceil(2.0 * float(np.hypot(x, y).max()))) + 8
     c, s = math.cos(th), math.sin(th)
     h = side / 2.0  # the centroid goes to the output's centre, the axis to +x
@@ -361,12 +361,19 @@ def feature_set_name(feature_names: Sequence[str]) -> str:
     raise ValueError(f"features: {list(feature_names)} is none of {list(FEATURE_SETS)}")
 
 
+def feature_columns(features: str) -> tuple:
+    """The columns of the feature set named ``features``; :class:`InputError` naming
+    ``features`` when it is none of :data:`FEATURE_SETS`."""
+    if features not in FEATURE_SETS:
+        raise InputError("features", f"expected one of {list(FEATURE_SETS)}, got {features!r}")
+    return FEATURE_SETS[features]
+
+
 def check_feature_set(store: PrototypeStore, features: str, source: str | None = None) -> None:
     """Raise :class:`InputError` naming ``features`` when ``store`` was trained with
     another feature set than ``features`` (a :data:`FEATURE_SETS` key): its distances
     would compare other columns than the scene's."""
-    if features not in FEATURE_SETS:
-        raise InputError("features", f"expected one of {list(FEATURE_SETS)}, got {features!r}")
+    feature_columns(features)
     held = feature_set_name(store.feature_names)
     if held != features:
         raise InputError(

@@ -30,6 +30,7 @@ from camproj.perception.colour_split import ColourSplitParams, colour_split
 from camproj.perception.footprint import footprint_rectangle, side_direction, surface_normals
 from camproj.perception.occlusion import OcclusionParams, complete_occluded
 from camproj.perception.separate import SeparationParams, separate_regions
+from camproj.reference.separate import table_basis
 from camproj.rig.protocols import RGBDFrame
 
 FEATURES = ("intensity", "colour", "orientation", "disparity")  # the conspicuity maps' order
@@ -497,9 +498,7 @@ def _add_footprints(
     import cv2
 
     n = plane[:3]
-    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
+    e1, e2 = table_basis(plane)
     for o in objects:
         P = points[offsets[o.label - 1] : offsets[o.label]].astype(np.float64)
         if len(P) < 3:
@@ -553,10 +552,7 @@ def _drop_small(
     margin leaves regions of noise there (issue #20's distractors)."""
     import cv2
 
-    n = plane[:3]
-    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
+    e1, e2 = table_basis(plane)
 
     def flat(o: DetectedObject) -> np.ndarray:
         return np.column_stack([o.footprint_w @ e1, o.footprint_w @ e2]).astype(np.float32)

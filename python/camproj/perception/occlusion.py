@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from camproj.perception.footprint import footprint_rectangle
+from camproj.reference.separate import table_basis
 
 
 @dataclass(frozen=True)
@@ -39,12 +40,6 @@ class OcclusionParams:
     clear_of_occluder_m: float = 0.01
     reach_m: float = 0.04
     subsample: int = 3
-
-
-def _basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(n, e1)
 
 
 def hidden_points(
@@ -91,7 +86,7 @@ def complete_occluded(
     if len(objects) < 2:
         return
     n, d = plane[:3], float(plane[3])
-    e1, e2 = _basis(n)
+    e1, e2 = table_basis(plane)
     H, W = labels.shape
     u = (np.arange(W) - K[0, 2]) / K[0, 0]
     v = (np.arange(H) - K[1, 2]) / K[1, 1]
